@@ -1,0 +1,1 @@
+"""dirlight baker: scenes in, spherical-harmonics lightmaps out (no GL in this package)."""

@@ -1,0 +1,245 @@
+"""The bake: scene -> atlas -> texels -> direct + gather passes on worker processes -> bake folder.
+
+Follows the lightmapper shape: settings, a context, passes with a progress bar, small post
+functions. Interrupted bakes resume from the last finished pass (a checkpoint beside the bake
+folder); the bake folder itself is only ever replaced whole.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from baker import integrate, sh
+from baker.atlas import build_atlas
+from baker.bakefolder import default_folder, read_manifest, write_bake
+from baker.errors import DirlightError
+from baker.geometry import flatten
+from baker.post import dilate
+from baker.scene import Scene
+from baker.texels import rasterize
+
+CHUNK_TEXELS = 512  # texels per worker task; ~130k rays at 256 samples
+QUALITY = {  # multipliers on the scene's [bake] settings
+    "draft": {"samples": 0.25, "light_samples": 0.5, "texel_density": 0.5},
+    "default": {"samples": 1.0, "light_samples": 1.0, "texel_density": 1.0},
+    "high": {"samples": 4.0, "light_samples": 2.0, "texel_density": 1.0},
+}
+
+
+@dataclass
+class BakeConfig:
+    """The settings a bake actually used; stored in its manifest, so any bake can be redone."""
+
+    quality: str = "default"
+    texel_density: float = 8.0  # texels per metre
+    samples: int = 256  # gather rays per texel per pass
+    bounces: int = 3  # diffuse bounces
+    light_samples: int = 32  # shadow rays per texel per light type
+    seed: int = 0
+    exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
+    workers: int = 2  # processes; embreex traces on one core each
+
+    def key(self, scene_hash: str) -> str:
+        d = asdict(self)
+        d.pop("workers")  # results do not depend on the process count
+        return hashlib.sha256(json.dumps([scene_hash, d], sort_keys=True).encode()).hexdigest()
+
+
+def resolve_config(scene: Scene, quality: str = "default", samples: int | None = None,
+                   bounces: int | None = None, texel_density: float | None = None,
+                   seed: int = 0, workers: int | None = None, exact_normal: bool = True) -> BakeConfig:
+    if quality not in QUALITY:
+        raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
+    q, b = QUALITY[quality], scene.bake
+    cfg = BakeConfig(
+        quality=quality,
+        texel_density=float(texel_density or b.texel_density * q["texel_density"]),
+        samples=int(samples or max(4, round(b.samples * q["samples"]))),
+        bounces=int(b.bounces if bounces is None else bounces),
+        light_samples=max(1, round(b.light_samples * q["light_samples"])),
+        seed=int(seed),
+        exact_normal=bool(exact_normal),
+        workers=int(workers or min(2, os.cpu_count() or 1)),
+    )
+    if cfg.samples < 1 or cfg.bounces < 0 or cfg.texel_density <= 0 or cfg.workers < 1:
+        raise DirlightError(f"invalid bake settings: {cfg}")
+    return cfg
+
+
+_WORK: integrate.Work | None = None  # set in the parent before fork; inherited by the workers
+_RADIOSITY: np.ndarray | None = None
+
+
+def _task(args: tuple) -> tuple[int, integrate.Result, int]:
+    kind, pass_index, chunk, start, stop = args
+    assert _WORK is not None
+    tr = _WORK.get_tracer()
+    before = tr.rays_cast
+    sl = slice(start, stop)
+    if kind == "direct":
+        res = integrate.direct(_WORK, sl, chunk)
+    else:
+        res = integrate.gather(_WORK, sl, chunk, pass_index, _RADIOSITY)
+    return start, res, tr.rays_cast - before
+
+
+def _run_pass(kind: str, pass_index: int, n: int, workers: int, progress) -> tuple[integrate.Result, int]:
+    """Run one pass over all texels; returns the stitched result and the rays it cast."""
+    chunks = [(kind, pass_index, c, s, min(s + CHUNK_TEXELS, n)) for c, s in enumerate(range(0, n, CHUNK_TEXELS))]
+    sh = np.zeros((n, 9, 3), np.float32)
+    e = np.zeros((n, 3), np.float32)
+    back = np.zeros(n, np.float32)
+    rays = 0
+
+    def take(item):
+        nonlocal rays
+        start, res, r = item
+        m = len(res.irradiance)
+        sh[start : start + m] = res.sh
+        e[start : start + m] = res.irradiance
+        if res.backface is not None:
+            back[start : start + m] = res.backface
+        rays += r
+        progress.update(1)
+
+    if workers <= 1:
+        for c in chunks:
+            take(_task(c))
+    else:
+        with mp.get_context("fork").Pool(workers) as pool:
+            for item in pool.imap_unordered(_task, chunks):
+                take(item)
+    return integrate.Result(sh, e, back), rays
+
+
+def _to_map(values: np.ndarray, index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    w, h = size
+    out = np.zeros((h * w, *values.shape[1:]), np.float32)
+    out[index] = values
+    return out.reshape(h, w, *values.shape[1:])
+
+
+def scene_eps(scene: Scene) -> float:
+    lo, hi = scene.bounds()
+    return float(max(1e-4, 2e-4 * np.linalg.norm(hi - lo)))
+
+
+def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = False, log=print) -> Path:
+    """Bake `scene` into its bake folder (reused when its key matches) and return the folder."""
+    global _WORK, _RADIOSITY
+    from tqdm import tqdm
+
+    folder = Path(out) if out else default_folder(scene.path)
+    key = cfg.key(scene.content_hash)
+    old = read_manifest(folder)
+    if not force and old and old.get("bake_key") == key:
+        log(f"bake is current: {folder}")
+        return folder
+    t0 = time.perf_counter()
+    atlas, size = build_atlas(scene.meshes, cfg.texel_density)
+    tris = flatten(scene, atlas)
+    texels = rasterize(tris, size)
+    if len(texels) == 0:
+        raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
+    t_setup = time.perf_counter() - t0
+    _WORK = integrate.Work(
+        tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
+        lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
+        eps=scene_eps(scene), seed=cfg.seed,
+    )
+    n = len(texels)
+    n_chunks = -(-n // CHUNK_TEXELS)
+    log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
+        f"{cfg.samples} samples, {cfg.bounces} bounces, {cfg.workers} workers")
+    ckpt = folder.with_name(folder.name + ".partial")
+    state = _load_checkpoint(ckpt, key)
+    rays = 0
+    t_trace = 0.0
+    with tqdm(total=n_chunks * (cfg.bounces + 2), desc="bake", unit="chunk", leave=False,
+              disable=None) as bar:
+        if state is None:
+            t = time.perf_counter()
+            d, r = _run_pass("direct", 0, n, cfg.workers, bar)
+            t_trace += time.perf_counter() - t
+            rays += r
+            state = {"pass": -1, "direct_sh": d.sh, "direct_e": d.irradiance, "valid": None,
+                     "sh": None, "e": None, "radiosity": None}
+        else:
+            bar.update(n_chunks * (state["pass"] + 2))
+            log(f"resuming after pass {state['pass']} from {ckpt}")
+        for p in range(state["pass"] + 1, cfg.bounces + 1):
+            _RADIOSITY = state["radiosity"]
+            t = time.perf_counter()
+            g, r = _run_pass("gather", p, n, cfg.workers, bar)
+            t_trace += time.perf_counter() - t
+            rays += r
+            if state["valid"] is None:  # decided once, from the first gather pass
+                state["valid"] = g.backface <= integrate.BACKFACE_REJECT
+            valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
+            e_map, _ = dilate(_to_map(state["direct_e"] + g.irradiance, texels.index, size), valid_map)
+            state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,
+                          "radiosity": e_map})
+            _save_checkpoint(ckpt, key, state)
+    _WORK = _RADIOSITY = None
+    valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
+    coeffs = state["sh"]
+    if cfg.exact_normal:
+        coeffs = constrain_normal_irradiance(coeffs, texels.normal, state["e"])
+    sh_map, _ = dilate(_to_map(coeffs, texels.index, size), valid_map)
+    elapsed = time.perf_counter() - t0
+    stats = {
+        "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
+        "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
+        "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
+        "seconds": round(elapsed, 3),
+    }
+    manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
+                "settings": asdict(cfg), "stats": stats}
+    write_bake(folder, sh_map, atlas, manifest)
+    shutil.rmtree(ckpt, ignore_errors=True)
+    if rays:
+        log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
+            f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected")
+    return folder
+
+
+def constrain_normal_irradiance(coeffs: np.ndarray, normals: np.ndarray, e_exact: np.ndarray) -> np.ndarray:
+    """Smallest change of each texel's SH (n, 9, 3) that makes its irradiance at the normal (n, 3)
+    equal the cosine-weighted Monte Carlo estimate e_exact (n, 3).
+
+    L2 SH truncates the clamped cosine: a distant sun at normal incidence reads 1.0625 x its true
+    irradiance. Constraining E(n) along the surface normal (the idea of Roughton et al. 2024,
+    "exact irradiance along the normal") removes that bias where flat shading looks; the minimal-norm
+    correction in coefficient space is c + alpha y with y = A_hat Y(n), alpha = (E - y.c) / |y|^2.
+    """
+    y = (sh.basis(normals) * sh.A_HAT).astype(np.float64)  # (n, 9)
+    e_sh = np.einsum("nk,nkc->nc", y, coeffs)
+    alpha = (e_exact - e_sh) / np.einsum("nk,nk->n", y, y)[:, None]
+    return (coeffs + y[:, :, None] * alpha[:, None, :]).astype(np.float32)
+
+
+def _save_checkpoint(ckpt: Path, key: str, state: dict) -> None:
+    ckpt.mkdir(parents=True, exist_ok=True)
+    tmp = ckpt / "state.tmp.npz"
+    np.savez(tmp, key=key, **{k: v for k, v in state.items() if v is not None})
+    os.replace(tmp, ckpt / "state.npz")
+
+
+def _load_checkpoint(ckpt: Path, key: str) -> dict | None:
+    try:
+        with np.load(ckpt / "state.npz") as z:
+            if str(z["key"]) != key:
+                return None
+            return {"pass": int(z["pass"]), "direct_sh": z["direct_sh"], "direct_e": z["direct_e"],
+                    "valid": z["valid"], "sh": z["sh"], "e": z["e"], "radiosity": z["radiosity"]}
+    except (OSError, KeyError, ValueError):
+        return None

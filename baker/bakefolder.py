@@ -1,0 +1,137 @@
+"""The bake folder (DESIGN.md section 3): EXR maps + atlas + manifest, written atomically.
+
+Layout of NAME.bake/:
+  manifest.json  format_version, scene_hash, settings, lightmap size, stats, sha256 of each file
+  sh_l2.exr      (H, W) x 27 channels "L{k}.{R,G,B}", k = SH index 0..8, half float, linear
+  atlas.npz      per mesh i: vmap_i (k,) int32 source vertex of each atlas vertex,
+                 indices_i (m, 3) int32, uv1_i (k, 2) float32 lightmap UV in [0, 1], v up
+Map arrays are (H, W, ...) with row 0 at v = 0 (OpenGL texture order); the EXR files are
+flipped on write and read so that image viewers show them upright.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from baker.errors import DirlightError
+
+FORMAT_VERSION = 1
+CHANNELS = "RGB"
+
+
+@dataclass
+class AtlasMesh:
+    vmap: np.ndarray  # (k,) int32 index into Scene.meshes[i] vertices
+    indices: np.ndarray  # (m, 3) int32 into the atlas vertices
+    uv1: np.ndarray  # (k, 2) float32 lightmap UV
+
+
+@dataclass
+class Bake:
+    folder: Path
+    manifest: dict
+    sh: np.ndarray  # (H, W, 9, 3) float32 SH radiance coefficients per texel
+    atlas: list[AtlasMesh]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.sh.shape[1], self.sh.shape[0]
+
+
+def default_folder(scene_path: Path) -> Path:
+    scene_path = Path(scene_path)
+    name = scene_path.parent.name if scene_path.name == "scene.toml" else scene_path.stem
+    return scene_path.parent / f"{name}.bake"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_exr(path: Path, channels: dict[str, np.ndarray], half: bool = True) -> None:
+    """channels: name -> (H, W) arrays in GL row order (row 0 = bottom)."""
+    import OpenEXR
+
+    dtype = np.float16 if half else np.float32
+    data = {k: np.ascontiguousarray(np.flipud(v).astype(dtype)) for k, v in channels.items()}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    OpenEXR.File(header, data).write(str(path))
+
+
+def read_exr(path: Path) -> dict[str, np.ndarray]:
+    import OpenEXR
+
+    try:
+        with OpenEXR.File(str(path), separate_channels=True) as f:
+            return {k: np.flipud(np.asarray(v.pixels, np.float32)).copy() for k, v in f.channels().items()}
+    except Exception as e:  # OpenEXR raises RuntimeError/ValueError variously
+        raise DirlightError(f"cannot read {path} ({e})") from None
+
+
+def sh_channels(sh: np.ndarray) -> dict[str, np.ndarray]:
+    """(H, W, 9, 3) -> {"L0.R": (H, W), ...}."""
+    return {f"L{k}.{c}": sh[:, :, k, j] for k in range(sh.shape[2]) for j, c in enumerate(CHANNELS)}
+
+
+def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict) -> None:
+    """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake)."""
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
+    try:
+        write_exr(tmp / "sh_l2.exr", sh_channels(sh))
+        arrays = {}
+        for i, a in enumerate(atlas):
+            arrays[f"vmap_{i}"] = a.vmap.astype(np.int32)
+            arrays[f"indices_{i}"] = a.indices.astype(np.int32)
+            arrays[f"uv1_{i}"] = a.uv1.astype(np.float32)
+        np.savez_compressed(tmp / "atlas.npz", **arrays)
+        manifest = dict(manifest, format_version=FORMAT_VERSION,
+                        lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
+                        files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True))
+        old = folder.with_name(folder.name + ".old")
+        if old.exists():
+            shutil.rmtree(old)
+        if folder.exists():
+            os.rename(folder, old)
+        os.rename(tmp, folder)
+        if old.exists():
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def read_manifest(folder: Path) -> dict | None:
+    try:
+        return json.loads((Path(folder) / "manifest.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def read_bake(folder: Path, verify: bool = True) -> Bake:
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    if manifest is None:
+        raise DirlightError(f"no bake at {folder} (run: dirlight bake SCENE)")
+    if manifest.get("format_version") != FORMAT_VERSION:
+        raise DirlightError(f"{folder}: bake format {manifest.get('format_version')} is not {FORMAT_VERSION}; rebake")
+    if verify:
+        for name, digest in manifest["files"].items():
+            if not (folder / name).is_file() or _sha256(folder / name) != digest:
+                raise DirlightError(f"{folder}: {name} is missing or does not match the manifest; rebake")
+    ch = read_exr(folder / "sh_l2.exr")
+    sh = np.stack([np.stack([ch[f"L{k}.{c}"] for c in CHANNELS], -1) for k in range(9)], 2)
+    with np.load(folder / "atlas.npz") as z:
+        n = len([k for k in z.files if k.startswith("vmap_")])
+        atlas = [AtlasMesh(z[f"vmap_{i}"], z[f"indices_{i}"], z[f"uv1_{i}"]) for i in range(n)]
+    return Bake(folder=folder, manifest=manifest, sh=sh.astype(np.float32), atlas=atlas)

@@ -1,0 +1,57 @@
+"""The scene's atlas meshes flattened into per-triangle arrays, the form the baker traces."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from baker.bakefolder import AtlasMesh
+from baker.scene import Scene
+
+
+@dataclass
+class Triangles:
+    """All triangles of the scene, T of them, in world space.
+
+    positions (T, 3, 3) f32, normals (T, 3, 3) f32 shading normals per corner,
+    uv0 (T, 3, 2) f32 texture coordinates (zeros where a mesh has none),
+    uv1 (T, 3, 2) f32 lightmap UV, material (T,) int32, face_normal (T, 3) f32 unit,
+    area (T,) f32 in m^2.
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    uv0: np.ndarray
+    uv1: np.ndarray
+    material: np.ndarray
+    face_normal: np.ndarray
+    area: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.material)
+
+
+def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
+    pos, nrm, uv0, uv1, mat = [], [], [], [], []
+    for mesh, am in zip(scene.meshes, atlas, strict=True):
+        tri = am.indices
+        src = am.vmap[tri]  # (m, 3) source vertex of every corner
+        pos.append(mesh.positions[src])
+        nrm.append(mesh.normals[src])
+        uv0.append(mesh.uv0[src] if mesh.uv0 is not None else np.zeros((*tri.shape, 2), np.float32))
+        uv1.append(am.uv1[tri])
+        mat.append(np.full(len(tri), mesh.material, np.int32))
+    p = np.concatenate(pos).astype(np.float32)
+    cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    length = np.linalg.norm(cross, axis=1)
+    face_n = cross / np.maximum(length, 1e-20)[:, None]
+    return Triangles(
+        positions=p,
+        normals=np.concatenate(nrm).astype(np.float32),
+        uv0=np.concatenate(uv0).astype(np.float32),
+        uv1=np.concatenate(uv1).astype(np.float32),
+        material=np.concatenate(mat),
+        face_normal=face_n.astype(np.float32),
+        area=(0.5 * length).astype(np.float32),
+    )

@@ -1,0 +1,473 @@
+"""Scene loading and validation: scene.toml + glTF 2.0 (via trimesh) into plain arrays.
+
+Everything downstream sees `Scene`: world-space triangle meshes with float32 arrays, linear
+materials, punctual lights, sun, sky, cameras and bake settings. Unknown keys, missing files and
+malformed input raise `DirlightError` with one line that names the problem.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import struct
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from baker.errors import DirlightError
+
+SRGB_CUTOFF = 0.04045
+
+
+@dataclass
+class Material:
+    """A glTF metallic-roughness material, colours in linear RGB.
+
+    Textures are (H, W, C) float32 arrays with row 0 at v = 0 (OpenGL orientation, as trimesh's
+    V-flipped texture coordinates expect); base colour is already decoded from sRGB.
+    """
+
+    name: str
+    base_color: np.ndarray  # (3,) linear albedo factor
+    emission: np.ndarray  # (3,) radiance, W/(m^2 sr), emissiveFactor x emissive_strength
+    roughness: float = 1.0
+    metallic: float = 0.0
+    base_color_texture: np.ndarray | None = None  # (H, W, 3) linear
+    normal_texture: np.ndarray | None = None  # (H, W, 3) in [0, 1], tangent space
+
+
+@dataclass
+class Mesh:
+    """One glTF primitive in world space. positions/normals (n, 3) f32, uv0 (n, 2) f32 or None,
+    indices (m, 3) int32, material an index into Scene.materials."""
+
+    name: str
+    positions: np.ndarray
+    normals: np.ndarray
+    indices: np.ndarray
+    material: int
+    uv0: np.ndarray | None = None
+
+
+@dataclass
+class Light:
+    """KHR_lights_punctual point or spot light; intensity = colour x intensity (W/sr per channel)."""
+
+    kind: str
+    position: np.ndarray  # (3,)
+    direction: np.ndarray  # (3,) unit, where a spot light points
+    intensity: np.ndarray  # (3,)
+    range: float = math.inf
+    inner_cone: float = 0.0  # radians
+    outer_cone: float = math.pi / 4
+
+
+@dataclass
+class Sun:
+    direction: np.ndarray  # (3,) unit, towards the sun
+    irradiance: np.ndarray  # (3,) on a surface facing the sun
+    angular_diameter_deg: float = 0.53
+
+
+@dataclass
+class Sky:
+    """Radiance of escaping rays: horizon + (zenith - horizon) * max(dir.y, 0)."""
+
+    zenith: np.ndarray  # (3,)
+    horizon: np.ndarray  # (3,)
+
+    def radiance(self, dirs: np.ndarray) -> np.ndarray:
+        """dirs (n, 3) unit -> (n, 3) radiance."""
+        t = np.clip(dirs[:, 1:2], 0.0, 1.0)
+        return self.horizon[None, :] + (self.zenith - self.horizon)[None, :] * t
+
+    @property
+    def uniform(self) -> bool:
+        return bool(np.allclose(self.zenith, self.horizon))
+
+
+@dataclass
+class Camera:
+    name: str
+    position: np.ndarray  # (3,)
+    target: np.ndarray  # (3,)
+    fov_y_deg: float = 60.0
+
+
+@dataclass
+class BakeSettings:
+    """Per-scene bake parameters (the `default` quality)."""
+
+    texel_density: float = 8.0  # texels per metre; typical 4-32
+    samples: int = 256  # hemisphere rays per texel; typical 64-1024
+    bounces: int = 3  # diffuse bounces after the direct light; >= 0
+    light_samples: int = 32  # shadow rays per texel to the sun cone and to emissive surfaces
+
+
+@dataclass
+class Occluder:
+    """A dynamic occluder entry, kept as given for the occluder passes (later stages)."""
+
+    kind: str
+    params: dict = field(default_factory=dict)
+
+
+@dataclass
+class Scene:
+    path: Path
+    meshes: list[Mesh]
+    materials: list[Material]
+    lights: list[Light]
+    sun: Sun | None
+    sky: Sky | None
+    cameras: list[Camera]
+    bake: BakeSettings
+    occluders: list[Occluder]
+    render_size: tuple[int, int] = (320, 240)
+    exposure: float = 1.0
+    content_hash: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.path.parent.name if self.path.name == "scene.toml" else self.path.stem
+
+    def camera(self, name: str) -> Camera:
+        for cam in self.cameras:
+            if cam.name == name:
+                return cam
+        known = ", ".join(c.name for c in self.cameras) or "none"
+        raise DirlightError(f"unknown camera '{name}' in {self.path} (cameras: {known})")
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.min([m.positions.min(0) for m in self.meshes], axis=0)
+        hi = np.max([m.positions.max(0) for m in self.meshes], axis=0)
+        return lo, hi
+
+
+# ---------------------------------------------------------------- scene.toml schema
+_TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder"}
+_SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg"}
+_SKY_KEYS = {"radiance", "zenith", "horizon"}
+_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples"}
+_RENDER_KEYS = {"size", "exposure"}
+_CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
+_OCCLUDER_KINDS = {"character", "sphere", "capsule", "prop"}
+
+
+def _check_keys(table: dict, allowed: set[str], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise DirlightError(f"unknown key '{key}' in {where} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _vec(value, n: int, where: str, positive: bool = False) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DirlightError(f"{where} must be a list of {n} numbers, got {value!r}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise DirlightError(f"{where} must be a list of {n} finite numbers, got {value!r}")
+    if positive and np.any(arr < 0):
+        raise DirlightError(f"{where} must not be negative, got {value!r}")
+    return arr
+
+
+def _num(value, where: str, lo: float, hi: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
+        raise DirlightError(f"{where} must be a number in [{lo}, {hi}], got {value!r}")
+    return float(value)
+
+
+def _int(value, where: str, lo: int, hi: int = 1 << 30) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise DirlightError(f"{where} must be an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _unit(v: np.ndarray, where: str) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise DirlightError(f"{where} must not be the zero vector")
+    return v / n
+
+
+def _parse_sun(t: dict) -> Sun:
+    _check_keys(t, _SUN_KEYS, "[sun]")
+    for key in ("direction", "irradiance"):
+        if key not in t:
+            raise DirlightError(f"[sun] needs '{key}'")
+    return Sun(
+        direction=_unit(_vec(t["direction"], 3, "sun.direction"), "sun.direction"),
+        irradiance=_vec(t["irradiance"], 3, "sun.irradiance", positive=True),
+        angular_diameter_deg=_num(t.get("angular_diameter_deg", 0.53), "sun.angular_diameter_deg", 0.0, 30.0),
+    )
+
+
+def _parse_sky(t: dict) -> Sky:
+    _check_keys(t, _SKY_KEYS, "[sky]")
+    if "radiance" in t:
+        if "zenith" in t or "horizon" in t:
+            raise DirlightError("[sky] takes either 'radiance' or 'zenith' + 'horizon', not both")
+        r = _vec(t["radiance"], 3, "sky.radiance", positive=True)
+        return Sky(zenith=r, horizon=r.copy())
+    if "zenith" not in t or "horizon" not in t:
+        raise DirlightError("[sky] needs 'radiance', or both 'zenith' and 'horizon'")
+    return Sky(
+        zenith=_vec(t["zenith"], 3, "sky.zenith", positive=True),
+        horizon=_vec(t["horizon"], 3, "sky.horizon", positive=True),
+    )
+
+
+def _parse_bake(t: dict) -> BakeSettings:
+    _check_keys(t, _BAKE_KEYS, "[bake]")
+    d = BakeSettings()
+    return BakeSettings(
+        texel_density=_num(t.get("texel_density", d.texel_density), "bake.texel_density", 0.01, 1000.0),
+        samples=_int(t.get("samples", d.samples), "bake.samples", 1, 1 << 16),
+        bounces=_int(t.get("bounces", d.bounces), "bake.bounces", 0, 64),
+        light_samples=_int(t.get("light_samples", d.light_samples), "bake.light_samples", 1, 4096),
+    )
+
+
+def _parse_camera(t: dict, i: int) -> Camera:
+    where = f"[[camera]] #{i + 1}"
+    if not isinstance(t, dict):
+        raise DirlightError(f"{where} must be a table")
+    _check_keys(t, _CAMERA_KEYS, where)
+    for key in ("name", "position", "target"):
+        if key not in t:
+            raise DirlightError(f"{where} needs '{key}'")
+    if not isinstance(t["name"], str) or not t["name"]:
+        raise DirlightError(f"{where}: name must be a non-empty string")
+    cam = Camera(
+        name=t["name"],
+        position=_vec(t["position"], 3, f"camera '{t['name']}'.position"),
+        target=_vec(t["target"], 3, f"camera '{t['name']}'.target"),
+        fov_y_deg=_num(t.get("fov_y_deg", 60.0), f"camera '{t['name']}'.fov_y_deg", 1.0, 170.0),
+    )
+    fwd = cam.target - cam.position
+    if np.linalg.norm(fwd) < 1e-9 or np.linalg.norm(np.cross(fwd / np.linalg.norm(fwd), [0, 1, 0])) < 1e-6:
+        raise DirlightError(f"camera '{cam.name}' must look at a target apart from its position and not straight up/down")
+    return cam
+
+
+def _parse_occluder(t: dict, i: int) -> Occluder:
+    where = f"[[occluder]] #{i + 1}"
+    if not isinstance(t, dict) or "kind" not in t:
+        raise DirlightError(f"{where} needs 'kind' ({', '.join(sorted(_OCCLUDER_KINDS))})")
+    if t["kind"] not in _OCCLUDER_KINDS:
+        raise DirlightError(f"{where}: unknown kind {t['kind']!r} ({', '.join(sorted(_OCCLUDER_KINDS))})")
+    return Occluder(kind=t["kind"], params={k: v for k, v in t.items() if k != "kind"})
+
+
+def _parse_render(t: dict) -> tuple[tuple[int, int], float]:
+    _check_keys(t, _RENDER_KEYS, "[render]")
+    size = t.get("size", [320, 240])
+    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(s, int) and 8 <= s <= 8192 for s in size)):
+        raise DirlightError(f"render.size must be [width, height] in pixels, got {size!r}")
+    return (size[0], size[1]), _num(t.get("exposure", 1.0), "render.exposure", 1e-6, 1e6)
+
+
+# ---------------------------------------------------------------- glTF
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= SRGB_CUTOFF, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def read_gltf_json(path: Path) -> dict:
+    """The JSON part of a .glb or .gltf (for the extensions trimesh does not read)."""
+    data = path.read_bytes()
+    if path.suffix.lower() == ".glb":
+        if len(data) < 20 or data[:4] != b"glTF":
+            raise DirlightError(f"{path}: not a binary glTF file (bad magic)")
+        length, kind = struct.unpack_from("<II", data, 12)
+        if kind != 0x4E4F534A or 20 + length > len(data):
+            raise DirlightError(f"{path}: malformed GLB (first chunk is not JSON)")
+        data = data[20 : 20 + length]
+    try:
+        return json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DirlightError(f"{path}: malformed glTF JSON ({e})") from None
+
+
+def _image_array(img, srgb: bool) -> np.ndarray | None:
+    if img is None:
+        return None
+    arr = np.asarray(img.convert("RGB"), dtype=np.float32) / 255.0
+    arr = np.ascontiguousarray(np.flipud(arr))
+    return srgb_to_linear(arr).astype(np.float32) if srgb else arr
+
+
+def _material(pbr, gltf_mats: dict[str, dict]) -> Material:
+    # factors come from the glTF JSON itself: trimesh rounds baseColorFactor to 8 bits
+    name = getattr(pbr, "name", None) or "unnamed"
+    gm = gltf_mats.get(name, {})
+    mr = gm.get("pbrMetallicRoughness", {})
+    color = np.asarray(mr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), float)
+    emissive = np.asarray(gm.get("emissiveFactor", [0.0, 0.0, 0.0]), float)
+    strength = float(gm.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0))
+    rough = mr.get("roughnessFactor")
+    metal = mr.get("metallicFactor")
+    return Material(
+        name=name,
+        base_color=color[:3].astype(np.float64),
+        emission=emissive[:3] * strength,
+        roughness=1.0 if rough is None else float(rough),
+        metallic=0.0 if metal is None else float(metal),
+        base_color_texture=_image_array(getattr(pbr, "baseColorTexture", None), srgb=True),
+        normal_texture=_image_array(getattr(pbr, "normalTexture", None), srgb=False),
+    )
+
+
+def _node_matrices(gj: dict) -> dict[int, np.ndarray]:
+    """World matrix of every glTF node (column-vector convention, 4x4)."""
+    nodes = gj.get("nodes", [])
+    out: dict[int, np.ndarray] = {}
+
+    def local(n: dict) -> np.ndarray:
+        if "matrix" in n:
+            return np.asarray(n["matrix"], float).reshape(4, 4).T
+        t = np.eye(4)
+        t[:3, 3] = n.get("translation", [0, 0, 0])
+        x, y, z, w = n.get("rotation", [0, 0, 0, 1])
+        r = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ])
+        s = np.diag(list(n.get("scale", [1, 1, 1])) + [1.0])
+        rr = np.eye(4)
+        rr[:3, :3] = r
+        return t @ rr @ s
+
+    def visit(i: int, parent: np.ndarray, depth: int) -> None:
+        if depth > 64 or i in out:
+            raise DirlightError("glTF node hierarchy has a cycle or is deeper than 64")
+        out[i] = parent @ local(nodes[i])
+        for c in nodes[i].get("children", []):
+            visit(c, out[i], depth + 1)
+
+    scenes = gj.get("scenes", [])
+    roots = scenes[gj.get("scene", 0)].get("nodes", []) if scenes else range(len(nodes))
+    for r in roots:
+        visit(r, np.eye(4), 0)
+    return out
+
+
+def _lights(gj: dict) -> list[Light]:
+    defs = gj.get("extensions", {}).get("KHR_lights_punctual", {}).get("lights", [])
+    out = []
+    for i, m in _node_matrices(gj).items():
+        li = gj["nodes"][i].get("extensions", {}).get("KHR_lights_punctual", {}).get("light")
+        if li is None:
+            continue
+        d = defs[li]
+        if d.get("type") not in ("point", "spot"):
+            raise DirlightError(f"light {d.get('name', li)!r}: type {d.get('type')!r} not supported (point, spot; use [sun] for directional)")
+        spot = d.get("spot", {})
+        direction = -m[:3, 2] / max(np.linalg.norm(m[:3, 2]), 1e-12)
+        out.append(Light(
+            kind=d["type"],
+            position=m[:3, 3].copy(),
+            direction=direction,
+            intensity=np.asarray(d.get("color", [1, 1, 1]), float) * float(d.get("intensity", 1.0)),
+            range=float(d.get("range", math.inf)),
+            inner_cone=float(spot.get("innerConeAngle", 0.0)),
+            outer_cone=float(spot.get("outerConeAngle", math.pi / 4)),
+        ))
+    return out
+
+
+def load_geometry(path: Path) -> tuple[list[Mesh], list[Material], list[Light]]:
+    """glTF file -> world-space meshes, materials and punctual lights."""
+    import trimesh  # imported here: loading it costs ~0.3 s and only scene loading needs it
+
+    if not path.is_file():
+        raise DirlightError(f"geometry file not found: {path}")
+    gj = read_gltf_json(path)
+    try:
+        tscene = trimesh.load(str(path), force="scene", process=False)
+    except Exception as e:  # trimesh raises many kinds on malformed files
+        raise DirlightError(f"{path}: cannot read glTF ({type(e).__name__}: {e})") from None
+    gltf_mats = {m.get("name", f"material_{i}"): m for i, m in enumerate(gj.get("materials", []))}
+    materials: list[Material] = []
+    mat_index: dict[int, int] = {}
+    meshes: list[Mesh] = []
+    for node in tscene.graph.nodes_geometry:
+        transform, geom_name = tscene.graph[node]
+        geom = tscene.geometry[geom_name]
+        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+            continue
+        pbr = getattr(geom.visual, "material", None)
+        key = id(pbr)
+        if key not in mat_index:
+            mat_index[key] = len(materials)
+            materials.append(_material(pbr, gltf_mats) if pbr is not None else
+                             Material(name="default", base_color=np.full(3, 0.8), emission=np.zeros(3)))
+        m = np.asarray(transform, float)
+        pos = geom.vertices @ m[:3, :3].T + m[:3, 3]
+        nrm = geom.vertex_normals @ np.linalg.inv(m[:3, :3])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+        faces = np.asarray(geom.faces, np.int32)
+        if np.linalg.det(m[:3, :3]) < 0:
+            faces = faces[:, ::-1].copy()
+        uv = getattr(geom.visual, "uv", None)
+        meshes.append(Mesh(
+            name=str(node),
+            positions=pos.astype(np.float32),
+            normals=nrm.astype(np.float32),
+            indices=faces,
+            material=mat_index[key],
+            uv0=None if uv is None or len(uv) != len(pos) else np.asarray(uv, np.float32),
+        ))
+    if not meshes:
+        raise DirlightError(f"{path}: the scene has no triangle geometry")
+    for mesh in meshes:
+        if not (np.all(np.isfinite(mesh.positions)) and np.all(np.isfinite(mesh.normals))):
+            raise DirlightError(f"{path}: mesh '{mesh.name}' has non-finite vertices")
+    return meshes, materials, _lights(gj)
+
+
+def _hash_files(paths: list[Path]) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def load_scene(path: str | Path) -> Scene:
+    """scene.toml (or a folder holding one) -> validated Scene."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "scene.toml"
+    if not path.is_file():
+        raise DirlightError(f"scene file not found: {path}")
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise DirlightError(f"{path}: malformed TOML ({e})") from None
+    _check_keys(doc, _TOP_KEYS, path.name)
+    if "geometry" not in doc or not isinstance(doc["geometry"], str):
+        raise DirlightError(f"{path}: needs geometry = \"FILE.glb\"")
+    geo_path = (path.parent / doc["geometry"]).resolve()
+    sun = _parse_sun(doc["sun"]) if "sun" in doc else None
+    sky = _parse_sky(doc["sky"]) if "sky" in doc else None
+    bake = _parse_bake(doc.get("bake", {}))
+    size, exposure = _parse_render(doc.get("render", {}))
+    cams = doc.get("camera", [])
+    if not isinstance(cams, list):
+        raise DirlightError(f"{path}: cameras are [[camera]] tables")
+    cameras = [_parse_camera(c, i) for i, c in enumerate(cams)]
+    names = [c.name for c in cameras]
+    if len(set(names)) != len(names):
+        raise DirlightError(f"{path}: camera names must be unique, got {names}")
+    occluders = [_parse_occluder(o, i) for i, o in enumerate(doc.get("occluder", []))]
+    meshes, materials, lights = load_geometry(geo_path)
+    return Scene(
+        path=path.resolve(), meshes=meshes, materials=materials, lights=lights, sun=sun, sky=sky,
+        cameras=cameras, bake=bake, occluders=occluders, render_size=size, exposure=exposure,
+        content_hash=_hash_files([path, geo_path]),
+    )

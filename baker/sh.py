@@ -1,0 +1,41 @@
+"""Real spherical harmonics, bands 0..2, in the order and constants of DESIGN.md section 4.
+
+Order: (0,0), (1,-1), (1,0), (1,1), (2,-2), (2,-1), (2,0), (2,1), (2,2); no Condon-Shortley sign.
+Irradiance convolution: Ramamoorthi & Hanrahan 2001, A_hat = (pi, 2pi/3, pi/4) per band.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+N_COEFFS = 9
+BAND = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2])
+A_HAT = np.array([np.pi, 2 * np.pi / 3, np.pi / 4])[BAND]  # (9,) cosine-lobe convolution
+LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 luminance weights
+
+
+def basis(dirs: np.ndarray) -> np.ndarray:
+    """dirs (..., 3) unit vectors -> (..., 9) real SH basis values Y_lm."""
+    x, y, z = dirs[..., 0], dirs[..., 1], dirs[..., 2]
+    return np.stack([
+        np.full_like(x, 0.282095),
+        0.488603 * y,
+        0.488603 * z,
+        0.488603 * x,
+        1.092548 * x * y,
+        1.092548 * y * z,
+        0.315392 * (3 * z * z - 1),
+        1.092548 * x * z,
+        0.546274 * (x * x - y * y),
+    ], axis=-1)
+
+
+def irradiance(sh: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """sh (..., 9, C) radiance coefficients, normals (..., 3) unit -> (..., C) irradiance E(n)."""
+    y = basis(normals) * A_HAT
+    return np.einsum("...k,...kc->...c", y, sh)
+
+
+def project_delta(direction: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """Radiance that is a delta of integral `value` (C,) from `direction` (3,) -> (9, C)."""
+    return basis(direction)[:, None] * value[None, :]

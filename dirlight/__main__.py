@@ -1,0 +1,3 @@
+from dirlight.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,97 @@
+"""Tiny scenes written to disk for tests: boxes and quads -> .glb + scene.toml."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def box(center, size, name: str, color=(0.5, 0.5, 0.5), inward: bool = False):
+    """A trimesh box with flat normals (24 vertices); inward flips it to face its inside."""
+    import trimesh
+
+    m = trimesh.creation.box(extents=size)
+    tri = m.triangles.reshape(-1, 3)  # one vertex per corner: flat normals
+    faces = np.arange(len(tri)).reshape(-1, 3)
+    if inward:
+        faces = faces[:, ::-1]
+    out = trimesh.Trimesh(tri + np.asarray(center, float), faces, process=False)
+    out.visual = trimesh.visual.TextureVisuals(material=_material(name, color))
+    out.metadata["name"] = name
+    return out
+
+
+def quad(center, size, normal_axis: int, name: str, color=(0.5, 0.5, 0.5), sign: float = 1.0,
+         emission=None):
+    """An axis-aligned rectangle facing +/- axis `normal_axis`, split in 2 triangles."""
+    import trimesh
+
+    a, b = [i for i in range(3) if i != normal_axis]
+    c = np.asarray(center, float)
+    corners = []
+    for u, v in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+        p = c.copy()
+        p[a] += u * size[0] / 2
+        p[b] += v * size[1] / 2
+        corners.append(p)
+    corners = np.array(corners)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    n = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+    if np.sign(n[normal_axis]) != np.sign(sign):
+        faces = faces[:, ::-1]
+    m = trimesh.Trimesh(corners, faces, process=False)
+    m.visual = trimesh.visual.TextureVisuals(material=_material(name, color, emission))
+    return m
+
+
+def _material(name, color, emission=None):
+    import trimesh
+
+    kw = {}
+    if emission is not None:
+        e = np.asarray(emission, float)
+        kw["emissiveFactor"] = e / e.max()
+    mat = trimesh.visual.material.PBRMaterial(name=name, baseColorFactor=[*color, 1.0], metallicFactor=0.0,
+                                              roughnessFactor=1.0, **kw)
+    mat.emissive_strength = float(np.max(emission)) if emission is not None else 1.0
+    mat.exact_color = tuple(color)
+    return mat
+
+
+def write_scene(folder: Path, meshes: dict, toml: str) -> Path:
+    """meshes: name -> trimesh.Trimesh. Writes scene.glb (+ emissive strength) and scene.toml."""
+    import trimesh
+
+    folder.mkdir(parents=True, exist_ok=True)
+    sc = trimesh.Scene()
+    exact = {}
+    for name, m in meshes.items():
+        sc.add_geometry(m, geom_name=name, node_name=name)
+        mat = m.visual.material
+        exact[mat.name] = (getattr(mat, "exact_color", None), getattr(mat, "emissive_strength", 1.0))
+    glb = _patch_glb(sc.export(file_type="glb"), exact)
+    (folder / "scene.glb").write_bytes(glb)
+    (folder / "scene.toml").write_text('geometry = "scene.glb"\n' + toml)
+    return folder / "scene.toml"
+
+
+def _patch_glb(glb: bytes, exact: dict) -> bytes:
+    """trimesh writes colour factors rounded to 8 bits and no emissive strength: set both exactly."""
+    import json
+    import struct
+
+    length = struct.unpack_from("<I", glb, 12)[0]
+    doc = json.loads(glb[20 : 20 + length])
+    for m in doc.get("materials", []):
+        color, s = exact.get(m.get("name"), (None, 1.0))
+        if color is not None:
+            m.setdefault("pbrMetallicRoughness", {})["baseColorFactor"] = [*map(float, color), 1.0]
+        if s != 1.0:
+            m.setdefault("extensions", {})["KHR_materials_emissive_strength"] = {"emissiveStrength": s}
+    doc.setdefault("extensionsUsed", []).append("KHR_materials_emissive_strength")
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    rest = glb[20 + length :]
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js + rest
+    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
