@@ -156,6 +156,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
         eps=scene_eps(scene), seed=cfg.seed,
     )
+    albedo = integrate.triangle_albedo(tris, scene.materials, seed=cfg.seed)
     n = len(texels)
     n_chunks = -(-n // CHUNK_TEXELS)
     log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
@@ -185,7 +186,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             if state["valid"] is None:  # decided once, from the first gather pass
                 state["valid"] = g.backface <= integrate.BACKFACE_REJECT
             valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
-            e_map, _ = dilate(_to_map(state["direct_e"] + g.irradiance, texels.index, size), valid_map)
+            exitant = albedo[texels.triangle] / np.pi * (state["direct_e"] + g.irradiance)
+            e_map, _ = dilate(_to_map(exitant, texels.index, size), valid_map)
             state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,
                           "radiosity": e_map})
             _save_checkpoint(ckpt, key, state)

@@ -19,7 +19,7 @@ import numpy as np
 
 from baker import sh
 from baker.geometry import Triangles
-from baker.sampling import stratified, to_world, uniform_cone, uniform_hemisphere
+from baker.sampling import frame, stratified, to_world, uniform_cone, uniform_hemisphere
 from baker.scene import Light, Material, Sky, Sun
 from baker.texels import Texels
 from baker.tracer import Tracer
@@ -141,68 +141,102 @@ def _punctual_falloff(light: Light, dirs: np.ndarray, dist: np.ndarray) -> np.nd
     return f
 
 
-def albedo_at(w: Work, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
-    """Linear albedo (n, 3) at hits (tri (n,), embree bary (n, 2)); texture lookups nearest-texel."""
-    out = np.empty((len(tri), 3), np.float32)
-    mats = w.tris.material[tri]
-    for mi in np.unique(mats):
-        m = w.materials[mi]
-        sel = mats == mi
+def triangle_albedo(tris: Triangles, materials: list[Material], taps: int = 16, seed: int = 0) -> np.ndarray:
+    """Mean linear albedo (T, 3) of every triangle: base colour x its texture averaged over
+    `taps` points of the triangle. Bounced light needs only this mean (tiled detail averages out)."""
+    rng = np.random.default_rng(seed)
+    r1, r2 = rng.random((2, taps))
+    s = np.sqrt(r1)
+    bary = np.stack([1 - s, s * (1 - r2), s * r2], 1)  # uniform points in a triangle
+    out = np.zeros((len(tris), 3), np.float32)
+    for mi, m in enumerate(materials):
+        sel = tris.material == mi
         out[sel] = m.base_color
-        if m.base_color_texture is not None:
-            b = bary[sel]
-            uv = w.tris.uv0[tri[sel]]
-            st = (1 - b[:, 0] - b[:, 1])[:, None] * uv[:, 0] + b[:, 0:1] * uv[:, 1] + b[:, 1:2] * uv[:, 2]
-            th, tw = m.base_color_texture.shape[:2]
-            x = np.floor(st[:, 0] * tw).astype(np.int64) % tw
-            y = np.floor(st[:, 1] * th).astype(np.int64) % th
-            out[sel] *= m.base_color_texture[y, x]
+        tex = m.base_color_texture
+        if tex is not None and sel.any():
+            st = np.einsum("pk,tkc->tpc", bary, tris.uv0[sel])  # (t, taps, 2)
+            th, tw = tex.shape[:2]
+            x = np.floor(st[..., 0] * tw).astype(np.int64) % tw
+            y = np.floor(st[..., 1] * th).astype(np.int64) % th
+            out[sel] *= tex[y, x].mean(1)
     return out
 
 
 def bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """img (H, W, C), uv (n, 2) in [0, 1] -> (n, C); texel centres at (i + 0.5) / W, clamped."""
     h, w_ = img.shape[:2]
+    flat = img.reshape(h * w_, -1)
     x = uv[:, 0] * w_ - 0.5
     y = uv[:, 1] * h - 0.5
     x0 = np.floor(x)
     y0 = np.floor(y)
     fx = (x - x0)[:, None]
     fy = (y - y0)[:, None]
-    x0 = x0.astype(np.int64)
-    y0 = y0.astype(np.int64)
+    x0 = x0.astype(np.int32)
+    y0 = y0.astype(np.int32)
     xa, xb = np.clip(x0, 0, w_ - 1), np.clip(x0 + 1, 0, w_ - 1)
-    ya, yb = np.clip(y0, 0, h - 1), np.clip(y0 + 1, 0, h - 1)
-    return ((img[ya, xa] * (1 - fx) + img[ya, xb] * fx) * (1 - fy)
-            + (img[yb, xa] * (1 - fx) + img[yb, xb] * fx) * fy)
+    ya, yb = np.clip(y0, 0, h - 1) * w_, np.clip(y0 + 1, 0, h - 1) * w_
+    top = flat[ya + xa] * (1 - fx) + flat[ya + xb] * fx
+    bottom = flat[yb + xa] * (1 - fx) + flat[yb + xb] * fx
+    return (top * (1 - fy) + bottom * fy).reshape(len(uv), *img.shape[2:])
 
 
-def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, radiosity: np.ndarray | None) -> Result:
-    """One gather pass for texels[sl]. radiosity (H, W, 3) is the irradiance map of the previous
-    pass (None in pass 0: hits then carry no light)."""
-    tr = w.get_tracer()
+def _texel_frames(w: Work, sl: slice, rng: np.random.Generator) -> np.ndarray:
+    """(n, 3, 3) rows (t, b, n): the shading-normal frame of each texel, turned by a random angle
+    about the normal so that texels sharing one local pattern still see different directions."""
+    n_s = w.texels.normal[sl].astype(np.float32)
+    t, b = frame(n_s)
+    phi = rng.random(len(n_s), dtype=np.float32) * np.float32(2 * np.pi)
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    return np.stack([c * t + s * b, c * b - s * t, n_s], 1)
+
+
+def gather_rays(w: Work, sl: slice, chunk: int, bounce_pass: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The gather rays of texels[sl].
+
+    One stratified uniform-hemisphere pattern local (k, 3) per chunk, turned per texel: returns
+    origins (n*k, 3), world dirs (n, k, 3), frames (n, 3, 3) and the local pattern (k, 3).
+    """
     rng = np.random.default_rng([w.seed, 2, bounce_pass, chunk])
-    o = _origins(w, sl)
-    n_s, n_g = w.texels.normal[sl], w.texels.face_normal[sl]
-    n, k = len(o), w.samples
-    local = uniform_hemisphere(stratified(rng, n, k)).astype(np.float32)
-    dirs = to_world(local, n_s)
-    hits = tr.intersect(np.repeat(o, k, 0), dirs.reshape(-1, 3))
+    local = uniform_hemisphere(stratified(rng, 1, w.samples)[0]).astype(np.float32)
+    frames = _texel_frames(w, sl, rng)
+    dirs = np.matmul(local[None], frames)  # (n, k, 3): sum_j local_j * frame row j
+    return np.repeat(_origins(w, sl), w.samples, 0), dirs, frames, local
+
+
+def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray | None) -> Result:
+    """One gather pass for texels[sl]. exitant (H, W, 3) is the diffuse exitant radiance of every
+    texel from the previous pass, albedo / pi x irradiance (None in pass 0: hits carry no light).
+
+    SH are accumulated in each texel's frame against the one local pattern (a matrix product) and
+    then rotated to world space per texel, so no basis is evaluated per ray.
+    """
+    tr = w.get_tracer()
+    o, dirs, frames, local = gather_rays(w, sl, chunk, bounce_pass)
+    n, k = dirs.shape[:2]
+    hits = tr.intersect(o, dirs.reshape(-1, 3))
+    front = hits.front
     radiance = np.zeros((n * k, 3), np.float32)
-    miss = ~hits.hit
     if w.sky is not None:
-        radiance[miss] = w.sky.radiance(dirs.reshape(-1, 3)[miss])
-    front = hits.hit & hits.front
-    if radiosity is not None and front.any():
+        if w.sky.uniform:
+            radiance[:] = np.where(hits.hit[:, None], np.float32(0), w.sky.zenith.astype(np.float32))
+        else:
+            miss = ~hits.hit
+            radiance[miss] = w.sky.radiance(dirs.reshape(-1, 3)[miss])
+    if exitant is not None and front.any():
         t, b = hits.triangle[front], hits.bary[front]
         uv1 = w.tris.uv1[t]
         st = (1 - b[:, 0] - b[:, 1])[:, None] * uv1[:, 0] + b[:, 0:1] * uv1[:, 1] + b[:, 1:2] * uv1[:, 2]
-        radiance[front] = albedo_at(w, t, b) / np.pi * bilinear(radiosity, st)
+        radiance[front] = bilinear(exitant, st)
     radiance = radiance.reshape(n, k, 3)
-    below = np.einsum("nkc,nc->nk", dirs, n_g) <= 0  # rays into the surface carry nothing
-    radiance[below] = 0
+    # rays below the face plane (possible where shading and face normals differ) carry nothing
+    ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl])
+    radiance *= (ng_local @ local.T > 0)[..., None]
     scale = np.float32(2 * np.pi / k)  # uniform hemisphere pdf
-    out_sh = np.matmul(sh.basis(dirs).transpose(0, 2, 1), radiance) * scale
-    out_e = np.einsum("nk,nkc->nc", local[..., 2], radiance) * scale
-    backface = (hits.hit & ~hits.front).reshape(n, k).mean(1)
-    return Result(out_sh.astype(np.float32), out_e.astype(np.float32), backface.astype(np.float32))
+    # one GEMM over the chunk: (n, k, 3) x (k, 10) -> (n, 3, 10); column 9 is cos(theta)
+    proj = np.concatenate([sh.basis(local), local[:, 2:3]], 1).astype(np.float32) * scale
+    acc = np.tensordot(radiance, proj, axes=([1], [0]))
+    sh_local = acc[:, :, :9].transpose(0, 2, 1)
+    out_e = acc[:, :, 9]
+    backface = (hits.hit & ~front).reshape(n, k).mean(1)
+    return Result(sh.rotate(sh_local, frames), out_e.astype(np.float32), backface.astype(np.float32))
