@@ -280,8 +280,10 @@ def read_gltf_json(path: Path) -> dict:
     """The JSON part of a .glb or .gltf (for the extensions trimesh does not read)."""
     data = path.read_bytes()
     if path.suffix.lower() == ".glb":
-        if len(data) < 20 or data[:4] != b"glTF":
+        if data[:4] != b"glTF":
             raise DirlightError(f"{path}: not a binary glTF file (bad magic)")
+        if len(data) < 20:
+            raise DirlightError(f"{path}: malformed GLB (truncated header)")
         length, kind = struct.unpack_from("<II", data, 12)
         if kind != 0x4E4F534A or 20 + length > len(data):
             raise DirlightError(f"{path}: malformed GLB (first chunk is not JSON)")

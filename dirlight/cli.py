@@ -19,14 +19,15 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _add_bake_args(p: argparse.ArgumentParser) -> None:
+def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
     p.add_argument("--quality", default="default", choices=["draft", "default", "high"])
     p.add_argument("--samples", type=int, help="gather rays per texel per pass")
     p.add_argument("--bounces", type=int, help="diffuse bounces")
     p.add_argument("--texel-density", type=float, help="texels per metre")
     p.add_argument("--workers", type=int, help="processes (default: 2)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, help="bake folder (default: NAME.bake beside the scene)")
+    p.add_argument("--bake-dir" if not out else "--out", dest="out", type=Path,
+                   help="bake folder (default: NAME.bake beside the scene)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,6 +37,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", type=Path)
     _add_bake_args(p)
     p.add_argument("--force", action="store_true", help="rebake even if the bake is current")
+    p.add_argument("--no-exact-normal", action="store_true",
+                   help="store the raw SH projection (no constraint of the irradiance at the normal)")
+
+    p = sub.add_parser("shot", help="headless screenshot: tonemapped PNG + linear EXR")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--camera", required=True)
+    p.add_argument("--out", dest="image", type=Path, required=True, help="FILE.png (FILE.exr beside it)")
+    p.add_argument("--size", type=_size, help="WxH (default: the scene's render size)")
+    p.add_argument("--ssaa", type=int, default=3, help="supersampling per axis (box filter)")
+    p.add_argument("--time", type=float, default=0.0, help="animation time of dynamic occluders, s")
+    _add_bake_args(p, out=False)
+
+    p = sub.add_parser("compare", help="compare a shot with the Mitsuba 3 path-traced reference")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--camera", required=True)
+    p.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
+    p.add_argument("--size", type=_size)
+    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--outdir", type=Path, default=Path("out/compare"))
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--noise-floor", action="store_true",
+                   help="also render a second reference (another seed) and report their disagreement")
+    _add_bake_args(p, out=False)
+
+    p = sub.add_parser("bench", help="frame timing per pass, medians and 95th percentiles")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--frames", type=int, default=60)
+    p.add_argument("--size", type=_size, default=(1280, 720))
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--chart", type=Path, help="write a PNG chart of the pass times")
+    _add_bake_args(p, out=False)
+
+    p = sub.add_parser("walk", help="interactive walkthrough (glfw window)")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--size", type=_size, default=(1280, 720))
+    p.add_argument("--frames", type=int, help="quit after N frames (for tests)")
+    p.add_argument("--screenshot", type=Path, help="save the last frame to this PNG")
+    _add_bake_args(p, out=False)
+
+    p = sub.add_parser("demo", help="bake SCENE, then walk it (or, with no display, shoot every camera)")
+    p.add_argument("scene", type=Path, nargs="?", default=Path("assets/scenes/courtyard/scene.toml"))
+    p.add_argument("--outdir", type=Path, default=Path("out/demo"))
+    _add_bake_args(p, out=False)
+
+    p = sub.add_parser("raybench", help="bake's ray rate against raw embreex casting the same rays")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--json", action="store_true")
+    _add_bake_args(p, out=False)
     return ap
 
 
@@ -50,9 +99,16 @@ def ensure_bake(scene, args) -> Path:
     from baker.bake import bake, resolve_config
 
     cfg = resolve_config(scene, args.quality, args.samples, args.bounces, args.texel_density,
-                         args.seed, args.workers)
+                         args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False))
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
                 log=lambda m: print(m, file=sys.stderr))
+
+
+def _scene_and_bake(args):
+    from baker.bakefolder import read_bake
+
+    scene = _scene(args.scene)
+    return scene, read_bake(ensure_bake(scene, args))
 
 
 def cmd_bake(args) -> int:
@@ -60,7 +116,102 @@ def cmd_bake(args) -> int:
     return 0
 
 
-COMMANDS = {"bake": cmd_bake}
+def cmd_shot(args) -> int:
+    from viewer.shot import render_linear, write_shot
+
+    scene = _scene(args.scene)
+    camera = scene.camera(args.camera)  # before baking: a typo must not cost a bake
+    _, bake = _scene_and_bake(args)
+    linear = render_linear(scene, bake, camera, size=args.size, ssaa=args.ssaa, time=args.time)
+    args.image.parent.mkdir(parents=True, exist_ok=True)
+    png, exr = write_shot(linear, args.image, scene.exposure)
+    print(f"wrote {png} and {exr}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    import json
+
+    from viewer.compare import compare
+
+    scene = _scene(args.scene)
+    scene.camera(args.camera)
+    _, bake = _scene_and_bake(args)
+    result = compare(scene, bake, args.camera, size=args.size, spp=args.spp, ssaa=args.ssaa,
+                     outdir=args.outdir, noise_floor=args.noise_floor, log=lambda m: print(m, file=sys.stderr))
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        for k in ("scene", "camera", "size", "spp", "rel_mae", "rel_mse", "flip_mean", "noise_floor_rel_mae",
+                  "noise_floor_flip"):
+            if k in result:
+                print(f"{k:>20}: {result[k]}")
+        print(f"{'images':>20}: {args.outdir}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    import json
+
+    from viewer.bench import bench, format_report, write_chart
+
+    scene, bake = _scene_and_bake(args)
+    report = bench(scene, bake, frames=args.frames, size=args.size)
+    print(json.dumps(report, sort_keys=True) if args.json else format_report(report))
+    if args.chart:
+        write_chart(report, args.chart)
+    return 0
+
+
+def cmd_walk(args) -> int:
+    from viewer.walk import walk
+
+    scene, bake = _scene_and_bake(args)
+    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot)
+    return 0
+
+
+def cmd_demo(args) -> int:
+    """Bake the scene, then walk it if there is a display; otherwise shoot every camera."""
+    import os
+
+    from viewer.shot import render_linear, write_shot
+
+    scene, bake = _scene_and_bake(args)
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        from viewer.walk import walk
+
+        walk(scene, bake)
+        return 0
+    args.outdir.mkdir(parents=True, exist_ok=True)
+    for cam in scene.cameras:
+        png, _ = write_shot(render_linear(scene, bake, cam), args.outdir / f"{scene.name}_{cam.name}.png",
+                            scene.exposure)
+        print(f"no display: wrote {png}")
+    return 0
+
+
+def cmd_raybench(args) -> int:
+    import json
+
+    from baker import raybench
+    from baker.bake import resolve_config
+
+    scene = _scene(args.scene)
+    cfg = resolve_config(scene, args.quality, args.samples, args.bounces, args.texel_density, args.seed, args.workers)
+    r = raybench.run(scene, cfg)
+    if args.json:
+        print(json.dumps(r, sort_keys=True))
+    else:
+        print(f"{r['scene']}: {r['rays'] / 1e6:.1f} M gather rays on {r['workers']} processes")
+        print(f"  raw embreex : {r['raw_rays_per_second'] / 1e6:7.2f} M rays/s")
+        print(f"  bake        : {r['bake_rays_per_second'] / 1e6:7.2f} M rays/s")
+        print(f"  ratio       : {r['ratio']:.2f}")
+    return 0
+
+
+COMMANDS = {"bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
+            "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,101 @@
+"""Bad input: one clear error line, a non-zero exit, and an existing bake left untouched."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from scenegen import quad, write_scene
+
+from baker import bake as bake_mod
+from dirlight.cli import main
+
+TOML = ('[sky]\nradiance = [0.5, 0.5, 0.5]\n[bake]\ntexel_density = 2\nsamples = 16\nbounces = 1\n'
+        '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')
+
+
+def _folder_digest(folder: Path) -> dict:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture
+def baked(tmp_path):
+    """A valid scene with a finished bake; yields (scene.toml, bake folder, digest of the bake)."""
+    path = write_scene(tmp_path / "ok", {"ground": quad([0, 0, 0], [2, 2], 1, "ground")}, TOML)
+    assert main(["bake", str(path), "--workers", "1"]) == 0
+    folder = path.parent / "ok.bake"
+    return path, folder, _folder_digest(folder)
+
+
+def _run(args, capsys) -> tuple[int, list[str]]:
+    code = main(args)
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    return code, err
+
+
+BREAKAGES = {
+    "missing_file": (lambda p: p.unlink(), "scene file not found"),
+    "malformed_toml": (lambda p: p.write_text("geometry = [unclosed\n"), "malformed TOML"),
+    "unknown_key": (lambda p: p.write_text(p.read_text() + "colour = 3\n"), "unknown key 'colour'"),
+    "unknown_bake_key": (lambda p: p.write_text(p.read_text().replace("bounces = 1", "bounces = 1\nbounce = 2")),
+                         "unknown key 'bounce' in [bake]"),
+    "missing_geometry": (lambda p: p.write_text(p.read_text().replace("scene.glb", "nope.glb")), "geometry file not found"),
+    "malformed_gltf": (lambda p: (p.parent / "scene.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage"), "malformed GLB"),
+    "bad_value": (lambda p: p.write_text(p.read_text().replace("samples = 16", "samples = -4")), "bake.samples"),
+    "no_geometry": (lambda p: (p.parent / "scene.glb").write_bytes(_empty_glb()), "no triangle geometry"),
+}
+
+
+def _empty_glb() -> bytes:
+    import struct
+
+    js = json.dumps({"asset": {"version": "2.0"}, "scenes": [{"nodes": []}], "scene": 0}).encode()
+    js += b" " * (-len(js) % 4)
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js
+    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+
+
+@pytest.mark.parametrize("name", sorted(BREAKAGES))
+def test_bad_scene_gives_one_line_and_keeps_the_bake(baked, capsys, name):
+    path, folder, digest = baked
+    breakage, message = BREAKAGES[name]
+    breakage(path)
+    code, err = _run(["bake", str(path), "--workers", "1", "--force"], capsys)
+    assert code != 0
+    assert len(err) == 1 and err[0].startswith("dirlight: error:") and message in err[0], err
+    assert _folder_digest(folder) == digest
+
+
+def test_crashed_bake_keeps_the_previous_bake_and_resumes(baked, capsys, monkeypatch):
+    path, folder, digest = baked
+    path.write_text(path.read_text().replace("radiance = [0.5, 0.5, 0.5]", "radiance = [0.7, 0.5, 0.5]"))
+    real = bake_mod._run_pass
+    calls = []
+
+    def crash_after_first_gather(kind, *a, **k):
+        calls.append(kind)
+        if calls.count("gather") == 2:
+            raise RuntimeError("simulated crash")
+        return real(kind, *a, **k)
+
+    monkeypatch.setattr(bake_mod, "_run_pass", crash_after_first_gather)
+    with pytest.raises(RuntimeError):
+        main(["bake", str(path), "--workers", "1"])
+    assert _folder_digest(folder) == digest  # the old bake is intact
+    assert (folder.parent / "ok.bake.partial" / "state.npz").is_file()
+    monkeypatch.setattr(bake_mod, "_run_pass", real)
+    code, err = _run(["bake", str(path), "--workers", "1"], capsys)
+    assert code == 0 and any("resuming after pass 0" in line for line in err)
+    assert _folder_digest(folder) != digest
+    assert not (folder.parent / "ok.bake.partial").exists()
+
+
+def test_console_script_reports_errors_without_traceback(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "dirlight", "bake", str(tmp_path / "none.toml")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [f"dirlight: error: scene file not found: {tmp_path / 'none.toml'}"]

@@ -1,0 +1,46 @@
+"""`dirlight compare`: our headless shot against the Mitsuba 3 reference of the same view."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from baker.bakefolder import Bake
+from baker.scene import Scene
+
+
+def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None = None, spp: int = 1024,
+            ssaa: int = 4, outdir: Path | None = None, noise_floor: bool = False, log=print) -> dict:
+    """Render ours (ssaa x ssaa box-filtered) and the cached reference; return the metrics.
+
+    With noise_floor, a second reference with another seed is rendered and the same metrics
+    between the two references are reported: the part of the error that is reference noise.
+    """
+    from viewer import metrics
+    from viewer.reference import render_reference_timed
+    from viewer.shot import render_linear, write_exr
+
+    cam = scene.camera(camera)
+    size = tuple(size) if size else tuple(scene.render_size)
+    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa)
+    ref = render_reference_timed(scene, cam, size=size, spp=spp, seed=0)
+    log(f"reference: {'cached' if ref.cached else f'rendered in {ref.seconds:.1f} s'} ({ref.path})")
+    res = metrics.compare_images(ours, ref.image, scene.exposure)
+    out = {
+        "scene": scene.name, "camera": cam.name, "size": list(size), "spp": spp, "ssaa": ssaa,
+        "rel_mae": res["rel_mae"], "rel_mse": res["rel_mse"], "flip_mean": res["flip_mean"],
+        "reference_seconds": ref.seconds, "bake_settings": bake.manifest.get("settings", {}),
+    }
+    if noise_floor:
+        ref_b = render_reference_timed(scene, cam, size=size, spp=spp, seed=1)
+        nf = metrics.noise_floor(ref.image, ref_b.image, scene.exposure)
+        out.update({"noise_floor_rel_mae": nf["rel_mae"], "noise_floor_flip": nf["flip_mean"]})
+    if outdir is not None:
+        stem = f"{scene.name}_{cam.name}"
+        paths = metrics.write_comparison(outdir, stem, ours, ref.image, res, scene.exposure)
+        write_exr(Path(outdir) / f"{stem}.ours.exr", np.asarray(ours, np.float32))
+        (Path(outdir) / f"{stem}.json").write_text(json.dumps(out, indent=2, sort_keys=True))
+        out["images"] = {k: str(v) for k, v in paths.items()}
+    return out
