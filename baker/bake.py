@@ -23,7 +23,7 @@ from baker.atlas import build_atlas
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
-from baker.post import dilate
+from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
@@ -46,6 +46,7 @@ class BakeConfig:
     light_samples: int = 32  # shadow rays per texel per light type
     seed: int = 0
     exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
+    filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -56,7 +57,8 @@ class BakeConfig:
 
 def resolve_config(scene: Scene, quality: str = "default", samples: int | None = None,
                    bounces: int | None = None, texel_density: float | None = None,
-                   seed: int = 0, workers: int | None = None, exact_normal: bool = True) -> BakeConfig:
+                   seed: int = 0, workers: int | None = None, exact_normal: bool = True,
+                   filter_sigma: float | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -68,6 +70,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         light_samples=max(1, round(b.light_samples * q["light_samples"])),
         seed=int(seed),
         exact_normal=bool(exact_normal),
+        filter_sigma=BakeConfig.filter_sigma if filter_sigma is None else float(filter_sigma),
         workers=int(workers or min(2, os.cpu_count() or 1)),
     )
     if cfg.samples < 1 or cfg.bounces < 0 or cfg.texel_density <= 0 or cfg.workers < 1:
@@ -121,6 +124,18 @@ def _run_pass(kind: str, pass_index: int, n: int, workers: int, progress) -> tup
     return integrate.Result(sh, e, back), rays
 
 
+def _filter_gather(g: integrate.Result, texels, size, valid_map, labels, normal_map, sigma: float) -> integrate.Result:
+    """Blur the gathered light (sky + bounces: smooth, but the noisiest part) within charts; the
+    direct light (sun, lights, emitters) stays unfiltered, so its shadows keep their edges."""
+    if sigma <= 0:
+        return g
+    n = len(texels)
+    packed = np.concatenate([g.sh.reshape(n, 27), g.irradiance], 1)
+    blurred = chart_filter(_to_map(packed, texels.index, size), valid_map, labels, normal_map, sigma)
+    flat = blurred.reshape(-1, 30)[texels.index]
+    return integrate.Result(flat[:, :27].reshape(n, 9, 3).copy(), flat[:, 27:].copy(), g.backface)
+
+
 def _to_map(values: np.ndarray, index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     w, h = size
     out = np.zeros((h * w, *values.shape[1:]), np.float32)
@@ -157,6 +172,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         eps=scene_eps(scene), seed=cfg.seed,
     )
     albedo = integrate.triangle_albedo(tris, scene.materials, seed=cfg.seed)
+    labels = chart_labels(_to_map(np.ones(len(texels), bool), texels.index, size).astype(bool))
+    normal_map = _to_map(texels.normal, texels.index, size)
     n = len(texels)
     n_chunks = -(-n // CHUNK_TEXELS)
     log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
@@ -186,6 +203,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             if state["valid"] is None:  # decided once, from the first gather pass
                 state["valid"] = g.backface <= integrate.BACKFACE_REJECT
             valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
+            g = _filter_gather(g, texels, size, valid_map, labels, normal_map, cfg.filter_sigma)
             exitant = albedo[texels.triangle] / np.pi * (state["direct_e"] + g.irradiance)
             e_map, _ = dilate(_to_map(exitant, texels.index, size), valid_map)
             state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,

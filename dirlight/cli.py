@@ -26,6 +26,8 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
     p.add_argument("--texel-density", type=float, help="texels per metre")
     p.add_argument("--workers", type=int, help="processes (default: 2)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--filter", type=float, dest="filter_sigma",
+                   help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
     p.add_argument("--bake-dir" if not out else "--out", dest="out", type=Path,
                    help="bake folder (default: NAME.bake beside the scene)")
 
@@ -99,7 +101,8 @@ def ensure_bake(scene, args) -> Path:
     from baker.bake import bake, resolve_config
 
     cfg = resolve_config(scene, args.quality, args.samples, args.bounces, args.texel_density,
-                         args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False))
+                         args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False),
+                         filter_sigma=args.filter_sigma)
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
                 log=lambda m: print(m, file=sys.stderr))
 
