@@ -1,0 +1,132 @@
+"""Shared fixtures: ONE headless GL context for the session, a GL error check around every test
+that uses it, and hand-built scenes + bakes (no baker run needed) for the viewer tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import moderngl
+import numpy as np
+import pytest
+
+from baker import sh
+from baker.bakefolder import AtlasMesh, Bake
+from baker.scene import BakeSettings, Camera, Material, Mesh, Scene, Sky
+
+SKY_SAMPLES = 4096  # Fibonacci-sphere points for projecting a synthetic sky onto SH
+
+
+@pytest.fixture(scope="session")
+def gl_session():
+    """The process's one headless EGL context (viewer.context.headless_context)."""
+    from viewer.context import headless_context
+
+    return headless_context()
+
+
+@pytest.fixture
+def ctx(gl_session):
+    """The session context with GL_NO_ERROR asserted before and after the test, state reset."""
+    assert gl_session.error == "GL_NO_ERROR", "GL error left over from an earlier test"
+    yield gl_session
+    error = gl_session.error
+    gl_session.enable_only(moderngl.NOTHING)  # passes set what they need; leave no test's state behind
+    gl_session.depth_mask = True
+    assert error == "GL_NO_ERROR"
+
+
+# ---------------------------------------------------------------- hand-built scenes
+def quad(center, u, v, material: int, name: str = "quad") -> Mesh:
+    """Rectangle center +- u +- v, normal along u x v, uv0 over [0, 1]^2."""
+    c, u, v = (np.asarray(a, np.float64) for a in (center, u, v))
+    pos = np.array([c - u - v, c + u - v, c + u + v, c - u + v], np.float32)
+    n = np.cross(u, v)
+    n = np.tile(n / np.linalg.norm(n), (4, 1)).astype(np.float32)
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    return Mesh(name, pos, n, np.array([[0, 1, 2], [0, 2, 3]], np.int32), material, uv)
+
+
+def box(center, half, material: int, name: str = "box") -> Mesh:
+    """Axis-aligned box with 24 vertices (flat normals per face)."""
+    c, h = np.asarray(center, np.float64), np.asarray(half, np.float64)
+    faces = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            a, b = np.eye(3)[(axis + 1) % 3], np.eye(3)[(axis + 2) % 3]  # a x b = +axis
+            if sign < 0:
+                a, b = b, a
+            faces.append(quad(c + n * h, a * h, b * h, material))
+    pos = np.concatenate([f.positions for f in faces])
+    nrm = np.concatenate([f.normals for f in faces])
+    idx = np.concatenate([f.indices + 4 * i for i, f in enumerate(faces)]).astype(np.int32)
+    uv = np.concatenate([f.uv0 for f in faces])
+    return Mesh(name, pos, nrm, idx, material, uv)
+
+
+def material(color, emission=(0, 0, 0), texture=None, name="mat") -> Material:
+    return Material(name, np.asarray(color, np.float64), np.asarray(emission, np.float64),
+                    base_color_texture=texture)
+
+
+def make_scene(meshes: list[Mesh], materials: list[Material], cameras: list[Camera],
+               sky: Sky | None = None, size=(64, 48), exposure=1.0) -> Scene:
+    return Scene(path=Path("/synthetic/scene.toml"), meshes=meshes, materials=materials, lights=[],
+                 sun=None, sky=sky, cameras=cameras, bake=BakeSettings(), occluders=[],
+                 render_size=size, exposure=exposure)
+
+
+def constant_sh(radiance) -> np.ndarray:
+    """(9, 3) SH of a constant radiance L from every direction: only L_00 = L * 4 pi * Y_00."""
+    out = np.zeros((9, 3), np.float32)
+    out[0] = np.asarray(radiance, np.float64) * 4 * np.pi * 0.282095
+    return out
+
+
+def sky_sh(sky: Sky, sun_dir=None, sun_irradiance=None) -> np.ndarray:
+    """(9, 3) SH projection of an unoccluded sky (+ a sun delta): an analytic stand-in for a bake."""
+    i = np.arange(SKY_SAMPLES) + 0.5
+    z = 1 - 2 * i / SKY_SAMPLES
+    phi = np.pi * (1 + 5**0.5) * i
+    r = np.sqrt(1 - z * z)
+    dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+    out = sh.basis(dirs).T @ sky.radiance(dirs) * (4 * np.pi / SKY_SAMPLES)
+    if sun_dir is not None:
+        d = np.asarray(sun_dir, np.float64)
+        out += sh.project_delta(d / np.linalg.norm(d), np.asarray(sun_irradiance, np.float64))
+    return out.astype(np.float32)
+
+
+def make_bake(scene: Scene, per_mesh_sh: list[np.ndarray], block: int = 4) -> Bake:
+    """A lightmap with one block x block tile of constant SH per mesh; each mesh's uv1 points at
+    the centre of its tile, so bilinear filtering returns the tile value exactly."""
+    n = len(scene.meshes)
+    w, h = block * n, block
+    lm = np.zeros((h, w, 9, 3), np.float32)
+    atlas = []
+    for i, (mesh, coeffs) in enumerate(zip(scene.meshes, per_mesh_sh, strict=True)):
+        lm[:, i * block : (i + 1) * block] = coeffs
+        k = len(mesh.positions)
+        uv1 = np.tile([(i * block + block / 2) / w, 0.5], (k, 1)).astype(np.float32)
+        atlas.append(AtlasMesh(np.arange(k, dtype=np.int32), mesh.indices.copy(), uv1))
+    return Bake(folder=Path("/synthetic/scene.bake"), manifest={}, sh=lm, atlas=atlas)
+
+
+def demo_scene() -> tuple[Scene, Bake]:
+    """Floor, a red box on the left (-x), a blue box on the right, a green block up high, under a
+    gradient sky and a sun from the upper right; camera on +z looking at the origin."""
+    sky = Sky(zenith=np.array([0.25, 0.35, 0.6]), horizon=np.array([0.7, 0.7, 0.75]))
+    mats = [material((0.6, 0.6, 0.6), name="floor"), material((0.8, 0.1, 0.1), name="red"),
+            material((0.1, 0.2, 0.8), name="blue"), material((0.1, 0.7, 0.1), name="green"),
+            material((0.2, 0.2, 0.2), emission=(4.0, 3.0, 1.5), name="lamp")]
+    meshes = [quad((0, 0, 0), (4, 0, 0), (0, 0, -4), 0, "floor"),
+              box((-1.6, 0.5, 0), (0.5, 0.5, 0.5), 1, "red"),
+              box((1.6, 0.75, 0), (0.5, 0.75, 0.5), 2, "blue"),
+              box((0, 2.6, -1), (1.2, 0.2, 0.2), 3, "green"),
+              box((0, 0.15, 1.2), (0.15, 0.15, 0.15), 4, "lamp")]
+    cams = [Camera("front", np.array([0.0, 1.6, 5.5]), np.array([0.0, 1.0, 0.0]), 55.0),
+            Camera("side", np.array([5.0, 2.5, 3.0]), np.array([0.0, 0.8, 0.0]), 60.0)]
+    scene = make_scene(meshes, mats, cams, sky=sky, size=(160, 120))
+    coeffs = sky_sh(sky, sun_dir=(0.5, 0.8, 0.3), sun_irradiance=(2.5, 2.3, 2.0))
+    return scene, make_bake(scene, [coeffs] * len(meshes))

@@ -1,0 +1,86 @@
+"""bench(): the report's shape, that any pass in the renderer is timed by name, the chart.
+
+Timing values are not asserted (benchmarks are commands, not timed tests: DESIGN.md section 5).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from conftest import demo_scene
+from PIL import Image
+
+from viewer import bench as bench_mod
+from viewer.bench import bench, camera_path, format_report, write_chart
+from viewer.context import is_software
+from viewer.renderer import Renderer
+
+
+def test_bench_report_and_chart(ctx, tmp_path):
+    scene, bake = demo_scene()
+    report = bench(scene, bake, frames=4, size=(64, 48), ctx=ctx, warmup=1)
+    json.dumps(report)  # JSON-ready as returned
+    assert report["clock"] == ("cpu-finish" if is_software(ctx) else "gl-timer-query")
+    assert report["renderer"] == ctx.info["GL_RENDERER"] and report["size"] == [64, 48]
+    assert list(report["passes"]) == ["lightmap", "sky", "tonemap"]
+    assert len(report["samples"]["frame"]) == 4
+    for name, stats in report["passes"].items():
+        assert len(report["samples"][name]) == 4
+        assert 0 < stats["median_ms"] <= stats["p95_ms"]
+    f = report["frame"]
+    assert f["fps_median"] == 1000.0 / f["median_ms"]
+    text = format_report(report)
+    for name in ("lightmap", "sky", "tonemap", "frame", "cpu-finish" if is_software(ctx) else "gl-timer-query"):
+        assert name in text
+    png = write_chart(report, tmp_path / "bench.png")
+    assert Image.open(png).size[0] > 300
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.png"]
+
+
+def test_a_new_pass_is_timed_without_bench_code(ctx, monkeypatch):
+    calls = []
+
+    class Extra:
+        name = "extra"
+        reads = ("radiance",)
+        writes = ("radiance",)
+
+        def render(self, frame):
+            calls.append(frame.size)
+
+        def release(self):
+            pass
+
+    class WithExtra(Renderer):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.scene_passes.append(Extra())
+
+    monkeypatch.setattr(bench_mod, "Renderer", WithExtra)
+    scene, bake = demo_scene()
+    report = bench(scene, bake, frames=2, size=(32, 24), ctx=ctx, warmup=0)
+    assert list(report["passes"]) == ["lightmap", "sky", "extra", "tonemap"]
+    assert calls == [(32, 24)] * 2 and len(report["samples"]["extra"]) == 2
+
+
+def test_camera_paths():
+    scene, _ = demo_scene()
+    path = camera_path(scene, 10)
+    assert len(path) == 10
+    np.testing.assert_allclose(path[0].position, scene.cameras[0].position)
+    np.testing.assert_allclose(path[5].position, scene.cameras[1].position)  # halfway round the loop
+    one = demo_scene()[0]
+    one.cameras = one.cameras[:1]
+    pan = camera_path(one, 8)
+    assert all(np.allclose(v.position, one.cameras[0].position) for v in pan)
+    assert len({round(float(v.forward[0]), 6) for v in pan}) > 3
+    none = demo_scene()[0]
+    none.cameras = []
+    orbit = camera_path(none, 8)
+    lo, hi = none.bounds()
+    radii = [np.linalg.norm((v.position - (lo + hi) / 2)[[0, 2]]) for v in orbit]
+    np.testing.assert_allclose(radii, radii[0])
+    for v in orbit:  # always looking at the middle of the box
+        to_centre = (lo + hi) / 2 - v.position
+        assert np.dot(to_centre / np.linalg.norm(to_centre), v.forward) > 0.999

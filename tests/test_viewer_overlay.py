@@ -1,0 +1,56 @@
+"""The frame-time overlay: bitmap font, layout, and the pass drawing glyphs where they belong."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import demo_scene
+
+from viewer import font
+from viewer.camera import View
+from viewer.passes import TextOverlayPass
+from viewer.passes.overlay import MARGIN
+from viewer.renderer import Renderer
+from viewer.walk import FrameClock
+
+
+def test_font_atlas_and_layout():
+    atlas = font.atlas()
+    assert atlas.shape == (font.CELL_H, font.CELL_W * len(font.CHARS)) and atlas.dtype == np.uint8
+    one = atlas[:, font.CHARS.index("1") * font.CELL_W:][:, : font.CELL_W]
+    assert one[1, 2] == 255 and one[0].max() == 0 and one[:, 5].max() == 0  # spacing row and column
+    quads = font.layout("12", 10, 20, scale=3)
+    assert quads.shape == (12, 4)
+    assert quads[:, 0].min() == 10 and quads[:, 0].max() == 10 + 2 * font.CELL_W * 3
+    assert quads[:, 1].min() == 20 and quads[:, 1].max() == 20 + font.CELL_H * 3
+    with pytest.raises(ValueError, match="not in the overlay font"):
+        font.layout("12 ms!", 0, 0, 1)
+
+
+def test_frame_clock_text_uses_font_characters():
+    clock = FrameClock()
+    assert clock.text() == ""
+    clock.tick()
+    text = clock.text()
+    assert text.endswith("fps") and " ms " in text
+    font.layout(text, 0, 0, 1)
+
+
+def test_overlay_draws_text_in_the_top_left(ctx):
+    scene, bake = demo_scene()
+    r = Renderer(ctx, scene, bake)
+    overlay = TextOverlayPass(ctx, scale=2)
+    r.display_passes.append(overlay)
+    frame = r.frame(View.from_camera(scene.cameras[0]), (160, 120))
+    r.render(frame)
+    plain = r.read_output(frame).astype(int)
+    overlay.text = "88.88 ms"
+    r.render(frame)
+    shown = r.read_output(frame).astype(int)
+    r.release()
+    changed = np.nonzero(np.abs(shown - plain).sum(-1) > 0)
+    rows, cols = changed
+    assert rows.min() == MARGIN and rows.max() == MARGIN + font.CELL_H * 2 - 1  # row 0 = top
+    assert cols.min() == MARGIN and cols.max() == MARGIN + 8 * font.CELL_W * 2 - 1
+    ink = (shown[..., 0] > 240) & (shown[..., 2] < 170) & (shown[..., 2] > 140)
+    assert ink.sum() > 100

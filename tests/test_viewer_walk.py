@@ -1,0 +1,81 @@
+"""walk() in a real glfw window under Xvfb: a few frames, the last read back from the window."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import demo_scene
+from PIL import Image
+
+from viewer.camera import View
+from viewer.passes.overlay import MARGIN
+from viewer.renderer import Renderer
+
+REPO = Path(__file__).resolve().parent.parent
+SIZE = (320, 240)
+OVERLAY_ROWS = 40  # the frame-time readout's band at the top; excluded from the comparison
+XVFB_START_TIMEOUT = 10.0  # seconds
+WALK_TIMEOUT = 120  # seconds for the walk subprocess (llvmpipe, 2 cores)
+
+
+@pytest.fixture
+def xvfb_display():
+    """Start `Xvfb :9x` on a free display number -> ":9x"; stopped after the test."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed")
+    for n in range(90, 100):
+        if not Path(f"/tmp/.X{n}-lock").exists() and not Path(f"/tmp/.X11-unix/X{n}").exists():
+            break
+    else:
+        pytest.fail("no free X display number in :90..:99")
+    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + XVFB_START_TIMEOUT
+    while not Path(f"/tmp/.X11-unix/X{n}").exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"Xvfb :{n} did not start: {proc.stderr.read().decode(errors='replace')[-500:]}")
+        time.sleep(0.05)
+    yield f":{n}"
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def test_walk_renders_and_reads_back_the_window(xvfb_display, tmp_path, ctx):
+    scene, bake = demo_scene()
+    with open(tmp_path / "scene.pkl", "wb") as f:
+        pickle.dump((scene, bake), f)
+    shot = tmp_path / "walk.png"
+    script = ("import pickle, sys; from viewer.walk import walk; "
+              "s, b = pickle.load(open(sys.argv[1], 'rb')); "
+              f"walk(s, b, frames=8, screenshot=sys.argv[2], size={SIZE})")
+    env = dict(os.environ, DISPLAY=xvfb_display, PYTHONPATH=str(REPO))
+    run = subprocess.run([sys.executable, "-c", script, str(tmp_path / "scene.pkl"), str(shot)],
+                         env=env, cwd=REPO, capture_output=True, text=True, timeout=WALK_TIMEOUT)
+    assert run.returncode == 0, run.stderr[-2000:]
+    got = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    assert got.shape == (SIZE[1], SIZE[0], 3)
+    assert got.std() > 10, "the window frame is blank"
+
+    # The same view headless: equal up to driver noise outside the overlay band (no input was
+    # given, so the walk camera never left the scene's first camera).
+    r = Renderer(ctx, scene, bake)
+    frame = r.frame(View.from_camera(scene.cameras[0]), SIZE)
+    r.render(frame)
+    want = r.read_output(frame).astype(int)
+    r.release()
+    diff = np.abs(got - want)[OVERLAY_ROWS:]
+    assert diff.mean() < 0.5 and (diff <= 2).mean() > 0.99, f"mean diff {diff.mean():.2f}"
+
+    # The frame-time readout is drawn: overlay ink (1, 1, 0.6) in the top-left band only.
+    band = got[MARGIN:OVERLAY_ROWS, :200]
+    ink = (band[..., 0] > 240) & (band[..., 1] > 240) & (np.abs(band[..., 2] - 153) < 8)
+    assert ink.sum() > 50

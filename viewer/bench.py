@@ -1,0 +1,210 @@
+"""Frame timing: every pass of the renderer timed by name along a camera path, headless.
+
+Clocks (DESIGN.md section 5): on Mesa's CPU rasterisers GL timer queries measure submission
+only (a 12.5 ms full-screen pass read 0.05 ms), so there each pass is bracketed by ctx.finish()
+and timed on time.perf_counter; on real GPUs each pass gets a GL_TIME_ELAPSED query. The frame
+time is always CPU wall time from the first pass to a finish after the last.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import moderngl
+import numpy as np
+
+from baker.bakefolder import Bake
+from baker.errors import DirlightError
+from baker.scene import Scene
+from viewer.camera import View, start_view
+from viewer.context import headless_context, is_software
+from viewer.renderer import Renderer
+
+DEFAULT_SIZE = (1280, 720)  # pixels
+WARMUP_FRAMES = 5  # rendered first and not recorded: shader compilation, first-touch allocation
+PAN_DEG = 20.0  # one camera: the path pans this far either side of its direction
+CLOCK_CPU = "cpu-finish"  # perf_counter around each pass with ctx.finish() before and after
+CLOCK_GPU = "gl-timer-query"  # GL_TIME_ELAPSED per pass
+
+
+def camera_path(scene: Scene, frames: int) -> list[View]:
+    """A closed loop through the scene's cameras (position and target interpolated); with one
+    camera a pan of +-PAN_DEG about it; with none an orbit of the overview view."""
+    cams = scene.cameras
+    if len(cams) >= 2:
+        pos = np.array([c.position for c in cams] + [cams[0].position], np.float64)
+        tgt = np.array([c.target for c in cams] + [cams[0].target], np.float64)
+        fov = np.array([c.fov_y_deg for c in cams] + [cams[0].fov_y_deg])
+        s = np.linspace(0, len(cams), frames, endpoint=False)
+        i, f = np.floor(s).astype(int), (s - np.floor(s))[:, None]
+        p, t = pos[i] * (1 - f) + pos[i + 1] * f, tgt[i] * (1 - f) + tgt[i + 1] * f
+        fv = fov[i] * (1 - f[:, 0]) + fov[i + 1] * f[:, 0]
+        return [View(pk, (tk - pk) / np.linalg.norm(tk - pk), float(fk)) for pk, tk, fk in zip(p, t, fv, strict=True)]
+    base = start_view(scene)
+    views = []
+    for k in range(frames):
+        phase = 2 * math.pi * k / frames
+        if cams:  # pan: yaw about +Y
+            a = math.radians(PAN_DEG) * math.sin(phase)
+            pos, fwd = base.position, base.forward
+        else:  # orbit the box centre
+            a = phase
+            lo, hi = scene.bounds()
+            centre = (lo + hi) / 2
+            pos = centre + _yaw(base.position - centre, a)
+            fwd = base.forward
+        views.append(View(np.array(pos, np.float64), _yaw(fwd, a), base.fov_y_deg))
+    return views
+
+
+def _yaw(v: np.ndarray, a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([c * v[0] - s * v[2], v[1], s * v[0] + c * v[2]])
+
+
+class _CpuFinishTimer:
+    """hook(name): finish the queue, time the pass, finish again (llvmpipe / softpipe)."""
+
+    clock = CLOCK_CPU
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.times: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        self.ctx.finish()
+        t0 = time.perf_counter()
+        yield
+        self.ctx.finish()
+        self.times[name] = (time.perf_counter() - t0) * 1000.0
+
+    def collect(self) -> dict[str, float]:
+        out, self.times = self.times, {}
+        return out
+
+
+class _GpuQueryTimer:
+    """hook(name): one reusable GL_TIME_ELAPSED query per pass, read after the frame's finish."""
+
+    clock = CLOCK_GPU
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.queries: dict[str, moderngl.Query] = {}
+
+    @contextlib.contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        q = self.queries.get(name)
+        if q is None:
+            q = self.queries[name] = self.ctx.query(time=True)
+        with q:
+            yield
+
+    def collect(self) -> dict[str, float]:
+        return {name: q.elapsed / 1e6 for name, q in self.queries.items()}
+
+
+def _stats(ms: list[float]) -> dict[str, float]:
+    a = np.asarray(ms, np.float64)
+    return {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95)), "mean_ms": float(a.mean())}
+
+
+def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | None = DEFAULT_SIZE,
+          ctx: moderngl.Context | None = None, warmup: int = WARMUP_FRAMES) -> dict:
+    """Render `frames` headless frames along camera_path -> JSON-ready report (size None = DEFAULT_SIZE).
+
+    Keys: scene, renderer, gl_version, clock, size, frames, warmup, passes {name: stats},
+    frame {stats + fps_median}, samples {"frame": [ms...], name: [ms...]}; stats are
+    median_ms, p95_ms, mean_ms.
+    """
+    if frames < 1:
+        raise DirlightError(f"bench needs at least one frame, got {frames}")
+    size = DEFAULT_SIZE if size is None else tuple(size)
+    ctx = headless_context() if ctx is None else ctx
+    timer = _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
+    renderer = Renderer(ctx, scene, bake)
+    path = camera_path(scene, frames)
+    samples: dict[str, list[float]] = {"frame": []}
+    try:
+        for k in range(-warmup, frames):
+            frame = renderer.frame(path[k % frames], size)
+            ctx.finish()
+            t0 = time.perf_counter()
+            renderer.render(frame, hook=timer)
+            ctx.finish()
+            frame_ms = (time.perf_counter() - t0) * 1000.0
+            per_pass = timer.collect()
+            if k < 0:
+                continue
+            samples["frame"].append(frame_ms)
+            for name, ms in per_pass.items():
+                samples.setdefault(name, []).append(ms)
+        names = [p.name for p in renderer.passes]
+    finally:
+        renderer.release()
+    frame_stats = _stats(samples["frame"])
+    frame_stats["fps_median"] = 1000.0 / frame_stats["median_ms"]
+    return {
+        "scene": scene.name,
+        "renderer": ctx.info["GL_RENDERER"],
+        "gl_version": ctx.info["GL_VERSION"],
+        "clock": timer.clock,
+        "size": list(size),
+        "frames": frames,
+        "warmup": warmup,
+        "passes": {n: _stats(samples[n]) for n in names},
+        "frame": frame_stats,
+        "samples": samples,
+    }
+
+
+def format_report(report: dict) -> str:
+    """The report as a text table (one row per pass, then the frame)."""
+    w, h = report["size"]
+    lines = [f"dirlight bench: {report['scene']}  {w}x{h}  {report['frames']} frames "
+             f"(+{report['warmup']} warm-up)",
+             f"renderer: {report['renderer']}  clock: {report['clock']}",
+             f"{'pass':<14}{'median ms':>11}{'p95 ms':>10}{'mean ms':>10}{'share':>8}"]
+    total = sum(s["median_ms"] for s in report["passes"].values()) or 1.0
+    for name, s in report["passes"].items():
+        lines.append(f"{name:<14}{s['median_ms']:>11.3f}{s['p95_ms']:>10.3f}{s['mean_ms']:>10.3f}"
+                     f"{100 * s['median_ms'] / total:>7.1f}%")
+    f = report["frame"]
+    lines.append(f"{'frame':<14}{f['median_ms']:>11.3f}{f['p95_ms']:>10.3f}{f['mean_ms']:>10.3f}"
+                 f"   {f['fps_median']:.1f} fps")
+    return "\n".join(lines)
+
+
+def write_chart(report: dict, out_png: str | Path) -> Path:
+    """PNG chart: per-pass times stacked over the frame index, frame time as a line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_png)
+    names = list(report["passes"])
+    x = np.arange(report["frames"])
+    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
+    try:
+        ax.stackplot(x, *[report["samples"][n] for n in names], labels=names, alpha=0.85)
+        ax.plot(x, report["samples"]["frame"], color="black", linewidth=1.2, label="frame")
+        w, h = report["size"]
+        ax.set_title(f"{report['scene']}  {w}x{h}  {report['renderer']}  ({report['clock']})", fontsize=9)
+        ax.set_xlabel("frame")
+        ax.set_ylabel("ms")
+        ax.set_xlim(0, max(report["frames"] - 1, 1))
+        ax.set_ylim(0, None)
+        ax.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        tmp = out.with_name(f".{out.name}.tmp")
+        fig.savefig(tmp, format="png")
+        tmp.replace(out)
+    finally:
+        plt.close(fig)
+    return out

@@ -1,0 +1,82 @@
+"""Per-frame state shared by the passes: camera matrices, the off-screen targets, the output.
+
+Targets by name (what passes declare in `reads`/`writes`):
+  "radiance"  RGBA32F linear radiance (the lighting result; no exposure, no tonemap)
+  "depth"     depth attachment of the radiance framebuffer
+  "output"    the display framebuffer (window or off-screen RGBA8), written by display passes
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from viewer.camera import View, perspective
+from viewer.context import release_framebuffer
+
+
+class Targets:
+    """Off-screen render targets, reallocated when the frame size changes."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.size: tuple[int, int] | None = None
+        self.radiance: moderngl.Texture | None = None
+        self.depth: moderngl.Texture | None = None
+        self.radiance_fbo: moderngl.Framebuffer | None = None
+
+    def ensure(self, size: tuple[int, int]) -> None:
+        if size == self.size:
+            return
+        self.release()
+        self.radiance = self.ctx.texture(size, 4, dtype="f4")
+        self.radiance.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.radiance.repeat_x = self.radiance.repeat_y = False
+        self.depth = self.ctx.depth_texture(size)
+        self.radiance_fbo = self.ctx.framebuffer([self.radiance], self.depth)
+        self.size = size
+
+    def release(self) -> None:
+        if self.radiance_fbo is not None:
+            release_framebuffer(self.radiance_fbo)
+        for obj in (self.radiance, self.depth):
+            if obj is not None:
+                obj.release()
+        self.radiance = self.depth = self.radiance_fbo = None
+        self.size = None
+
+
+@dataclass
+class Frame:
+    """One frame's inputs. Matrices are numpy (4, 4) column-vector convention (clip = P @ V @ p)."""
+
+    view: View
+    size: tuple[int, int]  # (width, height) pixels
+    near: float
+    far: float
+    exposure: float
+    targets: Targets
+    output: moderngl.Framebuffer  # where display passes draw (ctx.screen in a window)
+    time: float = 0.0  # seconds, places animated occluders (later passes)
+
+    @property
+    def aspect(self) -> float:
+        return self.size[0] / self.size[1]
+
+    @property
+    def view_matrix(self) -> np.ndarray:
+        return self.view.view_matrix()
+
+    @property
+    def projection(self) -> np.ndarray:
+        return perspective(self.view.fov_y_deg, self.aspect, self.near, self.far)
+
+    @property
+    def view_proj(self) -> np.ndarray:
+        return self.projection @ self.view_matrix
+
+    @property
+    def ray_basis(self) -> np.ndarray:
+        return self.view.ray_basis(self.aspect)

@@ -1,0 +1,160 @@
+"""Image metrics against the Mitsuba reference (DESIGN.md §5 "How we measure").
+
+Linear HDR: relative mean absolute error and relative MSE of luminance. Perceptual: mean FLIP
+(NVIDIA's `flip-evaluator`, LDR mode) on both images after one shared tonemap. All functions take
+(h, w, 3) float linear-radiance arrays, row 0 = top, and are pure numpy except the writers.
+
+Reading the numbers: two independent renders with the same spp disagree by about sqrt(2) times
+the rel_mae of either against the truth, and twice its rel_mse; `noise_floor` measures that
+disagreement, which is an upper bound on how much of a measured error is the reference's own noise.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+REC709_LUMA = np.array([0.2126, 0.7152, 0.0722])  # linear sRGB / Rec. 709 primaries
+DIFF_RANGE_PERCENTILE = 99.0  # the signed-difference image saturates at this |dY| percentile
+
+
+def _check(ours: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    ours, ref = np.asarray(ours, np.float64), np.asarray(ref, np.float64)
+    if ours.shape != ref.shape or ours.ndim != 3 or ours.shape[2] < 3:
+        raise ValueError(f"images must both be (h, w, 3), got {ours.shape} and {ref.shape}")
+    return ours[..., :3], ref[..., :3]
+
+
+def luminance(img: np.ndarray) -> np.ndarray:
+    """(h, w, 3) linear RGB -> (h, w) luminance Y (Rec. 709 weights)."""
+    return np.asarray(img, np.float64)[..., :3] @ REC709_LUMA
+
+
+def relative_mae(ours: np.ndarray, ref: np.ndarray) -> float:
+    """sum |Y_ours - Y_ref| / sum Y_ref over all pixels (0 = identical; 0.1 = 10 % off)."""
+    ours, ref = _check(ours, ref)
+    yo, yr = luminance(ours), luminance(ref)
+    return float(np.abs(yo - yr).sum() / max(yr.sum(), 1e-30))
+
+
+def relative_mse(ours: np.ndarray, ref: np.ndarray) -> float:
+    """sum (Y_ours - Y_ref)^2 / sum Y_ref^2 over all pixels."""
+    ours, ref = _check(ours, ref)
+    yo, yr = luminance(ours), luminance(ref)
+    return float(np.square(yo - yr).sum() / max(np.square(yr).sum(), 1e-30))
+
+
+def tonemap_float(img: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """The viewer's display transform (viewer/tonemap.py: exposure, ACES fit of Narkowicz 2015,
+    sRGB encode) without the 8-bit rounding: (h, w, 3) linear -> float32 in [0, 1]."""
+    from viewer.tonemap import ACES_INPUT_MAX, aces_narkowicz, srgb_encode
+
+    x = np.clip(np.asarray(img, np.float64)[..., :3] * exposure, 0.0, ACES_INPUT_MAX)
+    return srgb_encode(aces_narkowicz(x)).astype(np.float32)
+
+
+def default_tonemap(exposure: float = 1.0) -> Callable[[np.ndarray], np.ndarray]:
+    """The tonemap FLIP sees both images through, unless the caller passes its own."""
+    return lambda img: tonemap_float(img, exposure)
+
+
+def flip(ours_ldr: np.ndarray, ref_ldr: np.ndarray) -> tuple[float, np.ndarray]:
+    """Mean FLIP and the (h, w) error map of two tonemapped, sRGB-encoded images in [0, 1]
+    (flip-evaluator, LDR mode, default 67 pixels per degree)."""
+    import flip_evaluator
+
+    ours_ldr, ref_ldr = _check(ours_ldr, ref_ldr)
+    err, mean, _ = flip_evaluator.evaluate(
+        np.ascontiguousarray(np.clip(ref_ldr, 0, 1), np.float32),
+        np.ascontiguousarray(np.clip(ours_ldr, 0, 1), np.float32),
+        "LDR", inputsRGB=True, applyMagma=False, computeMeanError=True)
+    return float(mean), np.asarray(err, np.float32).reshape(ours_ldr.shape[:2])
+
+
+def compare_images(ours: np.ndarray, ref: np.ndarray, exposure: float = 1.0,
+                   tonemap: Callable[[np.ndarray], np.ndarray] | None = None) -> dict:
+    """All metrics of `ours` against `ref` (both (h, w, 3) linear radiance).
+
+    Returns {"rel_mae", "rel_mse", "flip_mean": floats, "flip_map": (h, w) float32}; FLIP sees
+    both images through the same `tonemap` (default: exposure x ACES fit x sRGB).
+    """
+    ours, ref = _check(ours, ref)
+    if not (np.all(np.isfinite(ours)) and np.all(np.isfinite(ref))):
+        raise ValueError("images contain NaN or infinite pixels")
+    tm = tonemap or default_tonemap(exposure)
+    flip_mean, flip_map = flip(tm(ours), tm(ref))
+    return {"rel_mae": relative_mae(ours, ref), "rel_mse": relative_mse(ours, ref),
+            "flip_mean": flip_mean, "flip_map": flip_map}
+
+
+def noise_floor(ref_a: np.ndarray, ref_b: np.ndarray, exposure: float = 1.0) -> dict:
+    """The metrics between two references that differ only in their seed: how much of a
+    measured error the reference's own Monte Carlo noise can explain (see the module docstring).
+    """
+    return compare_images(ref_a, ref_b, exposure)
+
+
+# ---------------------------------------------------------------- images
+def heat_image(err_map: np.ndarray, vmax: float = 1.0, cmap: str = "magma") -> np.ndarray:
+    """(h, w) error in [0, vmax] -> (h, w, 3) uint8 through a matplotlib colormap."""
+    from matplotlib import colormaps
+
+    t = np.clip(np.asarray(err_map, np.float64) / vmax, 0.0, 1.0)
+    return (colormaps[cmap](t)[..., :3] * 255.0 + 0.5).astype(np.uint8)
+
+
+def signed_difference_image(ours: np.ndarray, ref: np.ndarray, scale: float | None = None) -> tuple[np.ndarray, float]:
+    """Y_ours - Y_ref through a diverging colormap (red = ours brighter, blue = darker, white =
+    equal), saturating at +-scale (default: the 99th percentile of |dY|). -> (uint8 image, scale)."""
+    from matplotlib import colormaps
+
+    ours, ref = _check(ours, ref)
+    dy = luminance(ours) - luminance(ref)
+    if scale is None:
+        scale = float(np.percentile(np.abs(dy), DIFF_RANGE_PERCENTILE)) if dy.size else 0.0
+    scale = max(scale, 1e-12)
+    t = np.clip(0.5 + 0.5 * dy / scale, 0.0, 1.0)
+    return (colormaps["RdBu_r"](t)[..., :3] * 255.0 + 0.5).astype(np.uint8), scale
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _png(path: Path, rgb8: np.ndarray) -> None:
+    from PIL import Image
+
+    _atomic(path, lambda p: Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(p, format="PNG"))
+
+
+def to_uint8(ldr: np.ndarray) -> np.ndarray:
+    return (np.clip(ldr, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def write_comparison(out_dir: str | Path, stem: str, ours: np.ndarray, ref: np.ndarray, result: dict,
+                     exposure: float = 1.0,
+                     tonemap: Callable[[np.ndarray], np.ndarray] | None = None) -> dict[str, Path]:
+    """Write `<stem>.ref.png`, `<stem>.ref.exr`, `<stem>.ours.png`, `<stem>.flip.png` (FLIP map,
+    magma) and `<stem>.diff.png` (signed luminance difference) into out_dir; each file is written
+    to a temporary name and renamed. `result` is `compare_images`'s dict. -> name -> path."""
+    from viewer.reference import write_image_exr
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tm = tonemap or default_tonemap(exposure)
+    paths = {k: out / f"{stem}.{k.replace('_', '.')}" for k in
+             ("ref_png", "ref_exr", "ours_png", "flip_png", "diff_png")}
+    _png(paths["ref_png"], to_uint8(tm(ref)))
+    write_image_exr(paths["ref_exr"], np.asarray(ref, np.float32))
+    _png(paths["ours_png"], to_uint8(tm(ours)))
+    _png(paths["flip_png"], heat_image(result["flip_map"]))
+    _png(paths["diff_png"], signed_difference_image(ours, ref)[0])
+    return paths

@@ -1,0 +1,442 @@
+"""Mitsuba 3 ground truth for the viewer's images (DESIGN.md §5 "How we measure").
+
+The same geometry, materials, lights, sun, sky and camera as the baker and the viewer see, path
+traced with Mitsuba's `scalar_rgb` variant (full global illumination, `MAX_DEPTH` bounces).
+This is the only module that imports Mitsuba, and it does so lazily: importing this module is
+free, and the rest of the project runs without Mitsuba installed.
+
+Conventions, each pinned by a test in tests/test_reference.py:
+- Images are (h, w, 3) float32 linear radiance, row 0 = top of the image.
+- Camera: pinhole at `position` looking at `target`, up +Y, vertical field of view; +X world
+  appears on the right when looking down -Z. Box pixel filter, so geometry edges agree with a
+  supersampled rasteriser.
+- Texture V: our uv0 has v up (OpenGL) and our textures have row 0 at v = 0. Mitsuba's `bitmap`
+  texture reads memory row v * H from the start of the buffer, so handing Mitsuba our array and
+  our uvs unchanged samples the same texel as OpenGL does.
+- Sun + sky are one `envmap` emitter (lat-long). Mitsuba maps a direction d to
+  u = atan2(d.x, -d.z) / 2pi, v = acos(d.y) / pi; texel column x is centred at u = (x + 0.5) / W
+  (periodic), row y sits at v = y / (H - 1) (row 0 = +Y, the last row = -Y); the map is
+  interpolated bilinearly. `envmap_eval` is a numpy twin of that lookup, which lets us scale the
+  sun disk so that the irradiance on a surface facing the sun equals `Sun.irradiance` exactly.
+- Materials are plain (one-sided) Lambertian `diffuse` with the base colour (factor x texture);
+  roughness, metallic and normal maps are ignored, as the baker's lightmaps are diffuse.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baker.scene import Camera, Light, Material, Mesh, Scene, Sky, Sun
+
+REFERENCE_VERSION = 1  # bump when the rendered image for the same inputs changes
+MAX_DEPTH = 64  # path length limit; ground truth is full global illumination
+SAMPLER = "independent"  # Mitsuba sampler plugin
+ENV_WIDTH_SKY = 256  # lat-long width (pixels) when there is no sun: the sky is smooth
+ENV_WIDTH_MIN = 2048  # lat-long width bounds (pixels) when there is a sun
+ENV_WIDTH_MAX = 8192
+SUN_DIAMETER_TEXELS = 6.0  # at least this many envmap texels across the sun's diameter
+SUN_COVERAGE_SAMPLES = 4  # per axis, sub-samples that anti-alias the sun disk per texel
+SUN_QUADRATURE = 8  # per axis, midpoint sub-samples per envmap cell for the sun's irradiance
+ENV_ROW_BLOCK = 256  # envmap rows evaluated at once (bounds memory for 8k maps)
+
+
+def _mitsuba():
+    """Import Mitsuba and select the only variant we use (it runs on any x86 CPU)."""
+    import mitsuba as mi
+
+    if mi.variant() != "scalar_rgb":
+        mi.set_variant("scalar_rgb")
+    return mi
+
+
+# ---------------------------------------------------------------- environment map
+def uv_to_direction(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Mitsuba's lat-long mapping: (u, v) in [0, 1]^2 -> (..., 3) unit directions."""
+    u, v = np.broadcast_arrays(np.asarray(u, np.float64), np.asarray(v, np.float64))
+    theta, phi = np.pi * v, 2.0 * np.pi * u
+    st = np.sin(theta)
+    return np.stack([np.sin(phi) * st, np.cos(theta), -np.cos(phi) * st], axis=-1)
+
+
+def direction_to_uv(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(..., 3) unit directions -> (u, v) of Mitsuba's lat-long map, u in [0, 1)."""
+    d = np.asarray(d, np.float64)
+    u = np.arctan2(d[..., 0], -d[..., 2]) / (2.0 * np.pi)
+    return u - np.floor(u), np.arccos(np.clip(d[..., 1], -1.0, 1.0)) / np.pi
+
+
+def envmap_texel_directions(width: int, height: int) -> np.ndarray:
+    """(height, width, 3): the direction each lat-long texel of Mitsuba's envmap sits at."""
+    return _texel_rows(width, height, 0, height)
+
+
+def _texel_rows(width: int, height: int, lo: int, hi: int) -> np.ndarray:
+    u = (np.arange(width) + 0.5) / width
+    v = np.arange(lo, hi) / (height - 1)
+    return uv_to_direction(u[None, :], v[:, None])
+
+
+def envmap_eval(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """numpy twin of Mitsuba's envmap lookup: image (H, W, C), dirs (n, 3) -> (n, C)."""
+    h, w = image.shape[:2]
+    u, v = direction_to_uv(dirs)
+    fx = np.mod(u - 0.5 / w, 1.0) * w
+    fy = v * (h - 1)
+    x0 = np.minimum(np.floor(fx).astype(np.int64), w - 1)
+    y0 = np.minimum(np.floor(fy).astype(np.int64), h - 2)
+    ax, ay = (fx - x0)[:, None], (fy - y0)[:, None]
+    x1 = (x0 + 1) % w
+    top = image[y0, x0] * (1 - ax) + image[y0, x1] * ax
+    bot = image[y0 + 1, x0] * (1 - ax) + image[y0 + 1, x1] * ax
+    return top * (1 - ay) + bot * ay
+
+
+def envmap_width(sun: Sun | None) -> int:
+    """Lat-long width that puts SUN_DIAMETER_TEXELS texels across the sun (height = w/2 + 1)."""
+    if sun is None:
+        return ENV_WIDTH_SKY
+    diameter = max(sun.angular_diameter_deg, 1e-3)
+    w = math.ceil(360.0 * SUN_DIAMETER_TEXELS / diameter / 256.0) * 256
+    return int(np.clip(w, ENV_WIDTH_MIN, ENV_WIDTH_MAX))
+
+
+def _sun_rows(sun_dir: np.ndarray, radius: float, height: int) -> tuple[int, int]:
+    """Texel rows [lo, hi] that can see the disk, with two rows of margin."""
+    theta = math.acos(float(np.clip(sun_dir[1], -1.0, 1.0)))
+    dt = math.pi / (height - 1)
+    lo = max(int(math.floor((theta - radius) / dt)) - 2, 0)
+    hi = min(int(math.ceil((theta + radius) / dt)) + 2, height - 1)
+    return lo, hi
+
+
+def sun_disk_coverage(sun: Sun, width: int, height: int) -> np.ndarray:
+    """(height, width) fraction of each texel's footprint inside the sun's cone (anti-aliased)."""
+    s = np.asarray(sun.direction, np.float64)
+    s = s / np.linalg.norm(s)
+    radius = math.radians(sun.angular_diameter_deg) / 2.0
+    cover = np.zeros((height, width))
+    lo, hi = _sun_rows(s, radius, height)
+    n = SUN_COVERAGE_SAMPLES
+    off = (np.arange(n) + 0.5) / n - 0.5
+    rows = np.arange(lo, hi + 1)
+    u = ((np.arange(width)[:, None] + 0.5 + off[None, :]) / width).ravel()  # (width * n,)
+    v = ((rows[:, None] + off[None, :]) / (height - 1)).ravel()  # (rows * n,)
+    inside_v = (v >= 0) & (v <= 1)
+    d = uv_to_direction(u[None, :], np.clip(v, 0, 1)[:, None])
+    hit = (d @ s >= math.cos(radius)) & inside_v[:, None]
+    hit = hit.reshape(len(rows), n, width, n).sum(axis=(1, 3))
+    counts = inside_v.reshape(len(rows), n).sum(axis=1)[:, None] * n
+    cover[lo : hi + 1] = hit / counts
+    if not cover.any():  # a disk far smaller than a texel: light the nearest texel
+        u0, v0 = direction_to_uv(s)
+        cover[int(round(float(v0) * (height - 1))), int(float(u0) * width) % width] = 1.0
+    return cover
+
+
+def envmap_cosine_integral(values: np.ndarray, normal: np.ndarray, n_sub: int = SUN_QUADRATURE) -> float:
+    """Irradiance  E = integral of L(w) max(0, n.w) dw  of the bilinear lat-long map `values`
+    (H, W) as Mitsuba interpolates it, over the cells next to its non-zero texels (midpoint rule,
+    n_sub^2 points per cell, with the exact solid angle dw = 2 pi^2 sin(pi v) du dv)."""
+    h, w = values.shape
+    nz = values != 0
+    # cell (y, x) spans texel rows y..y+1 and columns x..x+1 (mod w)
+    cell = nz[:-1] | nz[1:]
+    cell = cell | np.roll(cell, -1, axis=1)
+    cy, cx = np.nonzero(cell)
+    if len(cy) == 0:
+        return 0.0
+    t = (np.arange(n_sub) + 0.5) / n_sub
+    ty, tx = np.meshgrid(t, t, indexing="ij")
+    ty, tx = ty.ravel()[None, :], tx.ravel()[None, :]
+    cy, cx = cy[:, None], cx[:, None]
+    x1 = (cx + 1) % w
+    val = ((values[cy, cx] * (1 - tx) + values[cy, x1] * tx) * (1 - ty)
+           + (values[cy + 1, cx] * (1 - tx) + values[cy + 1, x1] * tx) * ty)
+    u = (cx + 0.5 + tx) / w
+    v = (cy + ty) / (h - 1)
+    cos = np.maximum(uv_to_direction(u, v) @ np.asarray(normal, np.float64), 0.0)
+    d_omega = 2.0 * np.pi**2 * np.sin(np.pi * v) / (w * (h - 1) * n_sub * n_sub)
+    return float(np.sum(val * cos * d_omega))
+
+
+def environment_image(sun: Sun | None, sky: Sky | None, width: int | None = None) -> np.ndarray | None:
+    """(H, W, 3) float32 lat-long radiance for Mitsuba's envmap, or None without sun and sky.
+
+    The sky: `Sky.radiance` at each texel's direction (uniform over every direction, below the
+    horizon too, for a uniform sky). The sun: an anti-aliased disk of the sun's angular diameter
+    added on top, scaled per channel so that the irradiance it gives a surface facing the sun,
+    integrated over Mitsuba's own interpolation of this map, equals `Sun.irradiance`.
+    """
+    if sun is None and sky is None:
+        return None
+    w = width or envmap_width(sun)
+    h = w // 2 + 1
+    img = np.zeros((h, w, 3), np.float32)
+    if sky is not None:
+        for y in range(0, h, ENV_ROW_BLOCK):
+            dirs = _texel_rows(w, h, y, min(y + ENV_ROW_BLOCK, h))
+            img[y : y + len(dirs)] = sky.radiance(dirs.reshape(-1, 3)).reshape(len(dirs), w, 3)
+    if sun is not None and np.any(sun.irradiance > 0):
+        cover = sun_disk_coverage(sun, w, h)
+        s = np.asarray(sun.direction, np.float64) / np.linalg.norm(sun.direction)
+        e_unit = envmap_cosine_integral(cover, s)
+        rows = np.nonzero(cover.any(axis=1))[0]
+        lo, hi = rows[0], rows[-1] + 1
+        img[lo:hi] += (cover[lo:hi, :, None] * (np.asarray(sun.irradiance, np.float64) / e_unit)).astype(np.float32)
+    return img
+
+
+# ---------------------------------------------------------------- scene translation
+def _rgb(value: np.ndarray) -> dict:
+    return {"type": "rgb", "value": [float(c) for c in value]}
+
+
+def _look_at(mi, origin, target, up=(0.0, 1.0, 0.0)):
+    return mi.ScalarTransform4f().look_at(
+        origin=[float(c) for c in origin], target=[float(c) for c in target], up=list(up))
+
+
+def _bsdf(mi, material: Material, has_uv: bool):
+    factor = np.asarray(material.base_color, np.float64)[:3]
+    tex = material.base_color_texture
+    if tex is None:
+        reflectance: dict = _rgb(factor)
+    elif not has_uv:  # nothing to look the texture up with: its mean is the best constant
+        reflectance = _rgb(factor * tex.reshape(-1, tex.shape[-1])[:, :3].mean(axis=0))
+    else:
+        # row 0 = v = 0 in both our array and Mitsuba's lookup (see the module docstring)
+        data = np.ascontiguousarray(tex[..., :3] * factor[None, None, :], dtype=np.float32)
+        reflectance = {"type": "bitmap", "bitmap": mi.Bitmap(data), "raw": True,
+                       "filter_type": "bilinear", "wrap_mode": "repeat"}
+    return mi.load_dict({"type": "diffuse", "reflectance": reflectance})
+
+
+def _safe_normals(mesh: Mesh) -> np.ndarray:
+    """(n, 3) float32 vertex normals, with zero or non-finite ones replaced by the area-weighted
+    face normal (Mitsuba would build NaN shading frames from them)."""
+    nrm = np.asarray(mesh.normals, np.float64).copy()
+    bad = ~np.isfinite(nrm).all(axis=1) | (np.linalg.norm(np.nan_to_num(nrm), axis=1) < 1e-6)
+    if bad.any():
+        p = np.asarray(mesh.positions, np.float64)[mesh.indices]
+        face = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        acc = np.zeros_like(nrm)
+        for k in range(3):
+            np.add.at(acc, mesh.indices[:, k], face)
+        length = np.linalg.norm(acc, axis=1, keepdims=True)
+        fallback = np.where(length > 1e-20, acc / np.maximum(length, 1e-30), [0.0, 1.0, 0.0])
+        nrm[bad] = fallback[bad]
+    return np.ascontiguousarray(nrm, np.float32)
+
+
+def _mesh(mi, mesh: Mesh, material: Material, name: str):
+    props = mi.Properties()
+    props["bsdf"] = _bsdf(mi, material, mesh.uv0 is not None)
+    if np.any(np.asarray(material.emission) > 0):
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(material.emission)})
+    has_uv = mesh.uv0 is not None
+    m = mi.Mesh(name, len(mesh.positions), len(mesh.indices), props=props,
+                has_vertex_normals=True, has_vertex_texcoords=has_uv)
+    params = mi.traverse(m)
+    params["vertex_positions"] = np.ascontiguousarray(mesh.positions, np.float32).ravel()
+    params["faces"] = np.ascontiguousarray(mesh.indices, np.uint32).ravel()
+    params["vertex_normals"] = _safe_normals(mesh).ravel()
+    if has_uv:
+        params["vertex_texcoords"] = np.ascontiguousarray(mesh.uv0, np.float32).ravel()
+    params.update()
+    return m
+
+
+def _light(mi, light: Light) -> dict:
+    """KHR_lights_punctual -> Mitsuba. Intensities are W/sr in both. Spot lights map to `spot`
+    with beam_width = inner cone and cutoff_angle = outer cone; Mitsuba's falloff between them is
+    a smoothstep in angle, glTF's a squared linear ramp in cos(angle), so the penumbra differs
+    (the centre and the cut-off agree). glTF's `range` window is not modelled (infinite range).
+    """
+    intensity = _rgb(light.intensity)
+    if light.kind == "point":
+        return {"type": "point", "position": [float(c) for c in light.position], "intensity": intensity}
+    d = np.asarray(light.direction, np.float64)
+    up = (0.0, 1.0, 0.0) if abs(d[1]) < 0.99 else (1.0, 0.0, 0.0)
+    outer = math.degrees(light.outer_cone)
+    return {"type": "spot", "intensity": intensity, "cutoff_angle": outer,
+            "beam_width": min(math.degrees(light.inner_cone), outer),
+            "to_world": _look_at(mi, light.position, np.asarray(light.position) + d, up)}
+
+
+def _sensor(mi, scene: Scene, camera: Camera, size: tuple[int, int], spp: int, seed: int) -> dict:
+    if scene.meshes:
+        lo, hi = scene.bounds()
+        reach = float(np.linalg.norm(hi - lo) + np.linalg.norm(np.asarray(camera.position) - (lo + hi) / 2))
+    else:
+        reach = 0.0
+    return {
+        "type": "perspective",
+        "fov_axis": "y",
+        "fov": float(camera.fov_y_deg),
+        "near_clip": 1e-3,
+        "far_clip": max(10.0 * reach, 100.0),
+        "to_world": _look_at(mi, camera.position, camera.target),
+        "film": {"type": "hdrfilm", "width": int(size[0]), "height": int(size[1]),
+                 "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
+        "sampler": {"type": SAMPLER, "sample_count": int(spp), "seed": int(seed)},
+    }
+
+
+def mitsuba_scene_dict(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, seed: int,
+                       max_depth: int = MAX_DEPTH) -> dict[str, Any]:
+    """A dict for `mi.load_dict` that renders `scene` from `camera` at size (w, h).
+
+    Meshes are instantiated Mitsuba objects (built from the numpy arrays); everything else is
+    plain plugin dicts. No sun and no sky -> no envmap (black background).
+    """
+    mi = _mitsuba()
+    if size[0] < 1 or size[1] < 1 or spp < 1:
+        raise ValueError(f"size {size} and spp {spp} must be positive")
+    d: dict[str, Any] = {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": int(max_depth)},
+        "sensor": _sensor(mi, scene, camera, size, spp, seed),
+    }
+    for i, mesh in enumerate(scene.meshes):
+        if len(mesh.indices) == 0:
+            continue
+        d[f"mesh_{i:04d}"] = _mesh(mi, mesh, scene.materials[mesh.material], f"mesh_{i:04d}")
+    for i, light in enumerate(scene.lights):
+        d[f"light_{i:03d}"] = _light(mi, light)
+    env = environment_image(scene.sun, scene.sky)
+    if env is not None:
+        d["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(env)}
+    return d
+
+
+# ---------------------------------------------------------------- render + cache
+@dataclass
+class ReferenceResult:
+    image: np.ndarray  # (h, w, 3) float32 linear radiance, row 0 = top
+    seconds: float  # Mitsuba's render time (the original render's when read from the cache)
+    cached: bool  # True when read from the cache
+    path: Path | None  # the cache file
+
+
+def _scene_digest(scene: Scene) -> str:
+    """Hash of what Mitsuba sees, so an edited in-memory Scene never reuses a stale render."""
+    h = hashlib.sha256(scene.content_hash.encode())
+    for m in scene.meshes:
+        for a in (m.positions, m.normals, m.indices, m.uv0):
+            if a is not None:
+                h.update(np.ascontiguousarray(a).tobytes())
+        h.update(str(m.material).encode())
+    for mat in scene.materials:
+        for a in (mat.base_color, mat.emission, mat.base_color_texture):
+            if a is not None:
+                h.update(np.ascontiguousarray(a, np.float32).tobytes())
+    for li in scene.lights:
+        h.update(repr((li.kind, li.position.tolist(), li.direction.tolist(), li.intensity.tolist(),
+                       li.inner_cone, li.outer_cone)).encode())
+    if scene.sun is not None:
+        h.update(repr((scene.sun.direction.tolist(), scene.sun.irradiance.tolist(),
+                       scene.sun.angular_diameter_deg)).encode())
+    if scene.sky is not None:
+        h.update(repr((scene.sky.zenith.tolist(), scene.sky.horizon.tolist())).encode())
+    return h.hexdigest()
+
+
+def cache_key(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, seed: int,
+              max_depth: int = MAX_DEPTH) -> str:
+    """sha256 of everything that changes the reference image."""
+    fields = {
+        "scene": scene.content_hash, "digest": _scene_digest(scene),
+        "camera": [list(map(float, camera.position)), list(map(float, camera.target)), float(camera.fov_y_deg)],
+        "size": [int(size[0]), int(size[1])], "spp": int(spp), "seed": int(seed), "max_depth": int(max_depth),
+        "sampler": SAMPLER, "version": REFERENCE_VERSION,
+    }
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
+
+
+def default_cache_dir(scene: Scene) -> Path:
+    return scene.path.parent / f"{scene.name}.reference"
+
+
+def write_image_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None = None) -> None:
+    """(h, w, 3) float32, row 0 = top, written atomically (temporary file + rename)."""
+    import OpenEXR
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(attributes or {})}
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.exr")
+    try:
+        OpenEXR.File(header, {"RGB": np.ascontiguousarray(image[..., :3], np.float32)}).write(str(tmp))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def read_image_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
+    """-> ((h, w, 3) float32 row 0 = top, header)."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        ch = f.channels()
+        rgb = ch["RGB"].pixels if "RGB" in ch else np.stack([ch[c].pixels for c in "RGB"], axis=-1)
+        return np.asarray(rgb, np.float32).copy(), dict(f.header())
+
+
+def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, int] | None = None,
+                           spp: int = 1024, seed: int = 0, cache_dir: str | Path | None = None,
+                           max_depth: int = MAX_DEPTH, use_cache: bool = True,
+                           verbose: bool = True) -> ReferenceResult:
+    """Render (or read from the cache) the Mitsuba reference; see `render_reference`."""
+    cam = scene.camera(camera) if isinstance(camera, str) else camera
+    size = tuple(size) if size is not None else tuple(scene.render_size)
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir(scene)
+    path = folder / f"{cache_key(scene, cam, size, spp, seed, max_depth)}.exr"
+    if use_cache and path.is_file():
+        try:
+            img, header = read_image_exr(path)
+            if img.shape == (size[1], size[0], 3):
+                return ReferenceResult(img, float(header.get("dirlight_seconds", 0.0)), True, path)
+        except Exception as e:  # a damaged cache entry is re-rendered, never trusted
+            print(f"reference: ignoring unreadable cache {path} ({e})", file=sys.stderr)
+    mi = _mitsuba()
+    t0 = time.perf_counter()
+    mscene = mi.load_dict(mitsuba_scene_dict(scene, cam, size, spp, seed, max_depth))
+    t1 = time.perf_counter()
+    if verbose:
+        print(f"reference: mitsuba {size[0]}x{size[1]} @ {spp} spp (seed {seed}) ...", file=sys.stderr, flush=True)
+    img = np.asarray(mi.render(mscene, spp=spp, seed=seed), np.float32)[..., :3].copy()
+    seconds = time.perf_counter() - t1
+    bad = ~np.isfinite(img)
+    if bad.any():  # never hand NaN on; say so, as it points at broken input geometry
+        print(f"reference: {int(bad.any(axis=2).sum())} non-finite pixels set to 0", file=sys.stderr)
+        img[bad] = 0.0
+    if verbose:
+        rate = size[0] * size[1] * spp / max(seconds, 1e-9) / 1e6
+        print(f"reference: rendered in {seconds:.1f} s ({rate:.2f} Msamples/s; scene built in "
+              f"{t1 - t0:.1f} s)", file=sys.stderr, flush=True)
+    if use_cache:
+        write_image_exr(path, img, {"dirlight_seconds": float(seconds), "dirlight_spp": int(spp),
+                                    "dirlight_seed": int(seed), "dirlight_version": REFERENCE_VERSION})
+    return ReferenceResult(img, seconds, False, path if use_cache else None)
+
+
+def render_reference(scene: Scene, camera: Camera | str, size: tuple[int, int] | None = None,
+                     spp: int = 1024, seed: int = 0, cache_dir: str | Path | None = None) -> np.ndarray:
+    """Mitsuba path-traced ground truth: (h, w, 3) float32 linear radiance, row 0 = top.
+
+    size (w, h) defaults to scene.render_size; camera is a Camera or a camera name. The image is
+    cached in cache_dir (default `<scene folder>/<scene name>.reference/`) as
+    `<sha256 of scene, camera, size, spp, seed, max_depth, REFERENCE_VERSION>.exr` and reused.
+    `render_reference_timed` also returns the render seconds and whether the cache answered.
+    """
+    return render_reference_timed(scene, camera, size, spp, seed, cache_dir).image

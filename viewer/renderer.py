@@ -1,0 +1,97 @@
+"""The frame as an ordered list of passes over one scene + bake.
+
+    scene passes   lightmap -> sky                 (write the linear "radiance" target)
+    display passes tonemap [-> overlay]            (write frame.output)
+
+Later passes (G-buffer, occluders, lighting) slot into `scene_passes`; `render` runs whatever is
+in the lists, and its `hook` lets bench time each pass by name with no per-pass code.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+
+import moderngl
+import numpy as np
+
+from baker.bakefolder import Bake
+from baker.scene import Scene
+from viewer.camera import View, clip_range
+from viewer.context import release_framebuffer
+from viewer.frame import Frame, Targets
+from viewer.passes import LightmapPass, Pass, SkyPass, TonemapPass
+from viewer.passes.base import check_order
+from viewer.resources import SceneResources
+
+PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapped around its render()
+
+
+class Renderer:
+    """Owns the GPU copies of one scene + bake, the targets and the passes; works on any context."""
+
+    def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto") -> None:
+        self.ctx = ctx
+        self.scene = scene
+        self.bounds = scene.bounds()
+        self.resources = SceneResources(ctx, scene, bake, precision)
+        self.targets = Targets(ctx)
+        self.scene_passes: list[Pass] = [LightmapPass(ctx, self.resources), SkyPass(ctx, scene.sky)]
+        self.display_passes: list[Pass] = [TonemapPass(ctx)]
+        self._output: moderngl.Framebuffer | None = None  # off-screen RGBA8 when no output is given
+        check_order(self.passes)
+
+    @property
+    def passes(self) -> list[Pass]:
+        return self.scene_passes + self.display_passes
+
+    def frame(self, view: View, size: tuple[int, int], output: moderngl.Framebuffer | None = None,
+              exposure: float | None = None, time: float = 0.0) -> Frame:
+        """Frame state for `view` at `size`; output defaults to an off-screen RGBA8 framebuffer."""
+        self.targets.ensure(size)
+        if output is None:
+            output = self._offscreen_output(size)
+        near, far = clip_range(np.asarray(view.position), self.bounds)
+        return Frame(view=view, size=size, near=near, far=far,
+                     exposure=self.scene.exposure if exposure is None else exposure,
+                     targets=self.targets, output=output, time=time)
+
+    def render(self, frame: Frame, display: bool = True, hook: PassHook | None = None) -> None:
+        """Run the scene passes (and the display passes unless display=False) in order."""
+        for p in self.passes if display else self.scene_passes:
+            with hook(p.name) if hook else contextlib.nullcontext():
+                p.render(frame)
+
+    def read_radiance(self) -> np.ndarray:
+        """The linear radiance target -> (h, w, 3) float32, row 0 = top of the picture."""
+        w, h = self.targets.size
+        data = np.frombuffer(self.targets.radiance.read(), np.float32).reshape(h, w, 4)
+        return np.ascontiguousarray(data[::-1, :, :3])  # GL row 0 is the bottom
+
+    def read_output(self, frame: Frame) -> np.ndarray:
+        """frame.output -> (h, w, 3) uint8, row 0 = top."""
+        w, h = frame.size
+        data = np.frombuffer(frame.output.read(viewport=(0, 0, w, h), components=3), np.uint8)
+        return np.ascontiguousarray(data.reshape(h, w, 3)[::-1])
+
+    def _offscreen_output(self, size: tuple[int, int]) -> moderngl.Framebuffer:
+        if self._output is None or self._output.size != size:
+            self._release_output()
+            self._output = self.ctx.framebuffer([self.ctx.renderbuffer(size, 4)])
+        return self._output
+
+    def _release_output(self) -> None:
+        if self._output is not None:
+            attachments = self._output.color_attachments
+            release_framebuffer(self._output)
+            for att in attachments:
+                att.release()
+            self._output = None
+
+    def release(self) -> None:
+        for p in self.passes:
+            p.release()
+        self._release_output()
+        self.targets.release()
+        self.resources.release()

@@ -1,0 +1,94 @@
+"""Headless screenshots: linear radiance with supersampling, written as PNG + EXR.
+
+The radiance is rendered at ssaa x the size and box-filtered down in numpy, so geometry edges
+are pixel-area averages like a box-filtered path-traced reference.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import moderngl
+import numpy as np
+
+from baker.bakefolder import Bake
+from baker.errors import DirlightError
+from baker.scene import Camera, Scene
+from viewer.camera import View
+from viewer.context import headless_context
+from viewer.renderer import Renderer
+from viewer.tonemap import tonemap
+
+
+def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
+    """(h * f, w * f, C) -> (h, w, C) float32 mean over each f x f block."""
+    hf, wf, c = image.shape
+    if hf % factor or wf % factor:
+        raise ValueError(f"image {wf}x{hf} is not a multiple of the factor {factor}")
+    blocks = image.reshape(hf // factor, factor, wf // factor, factor, c)
+    return blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+
+
+def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[int, int] | None = None,
+                  ssaa: int = 3, ctx: moderngl.Context | None = None, time: float = 0.0) -> np.ndarray:
+    """Linear radiance of `camera`'s view -> (h, w, 3) float32, row 0 = top of the picture.
+
+    size defaults to scene.render_size; ssaa >= 1 samples per pixel along each axis;
+    ctx defaults to the shared headless EGL context.
+    """
+    w, h = scene.render_size if size is None else size
+    if ssaa < 1 or w < 1 or h < 1:
+        raise DirlightError(f"bad shot size {w}x{h} or ssaa {ssaa}")
+    ctx = headless_context() if ctx is None else ctx
+    limit = min(ctx.info["GL_MAX_TEXTURE_SIZE"], ctx.info["GL_MAX_VIEWPORT_DIMS"][0])
+    if max(w, h) * ssaa > limit:
+        raise DirlightError(f"{w}x{h} at ssaa {ssaa} exceeds the GL size limit {limit}; lower --ssaa or the size")
+    view = camera if isinstance(camera, View) else View.from_camera(camera)
+    renderer = Renderer(ctx, scene, bake)
+    try:
+        frame = renderer.frame(view, (w * ssaa, h * ssaa), time=time)
+        renderer.render(frame, display=False)
+        radiance = renderer.read_radiance()
+    finally:
+        renderer.release()
+    return box_downsample(radiance, ssaa) if ssaa > 1 else radiance
+
+
+def _atomic_write(path: Path, write) -> None:
+    """write(tmp_path) into a temporary sibling, then rename: no half-written file on failure."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_exr(path: Path, linear: np.ndarray) -> None:
+    """(h, w, 3) float32 -> RGB float32 EXR, row 0 = top scanline."""
+    import OpenEXR
+
+    channels = {c: np.ascontiguousarray(linear[:, :, i], np.float32) for i, c in enumerate("RGB")}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    OpenEXR.File(header, channels).write(str(path))
+
+
+def write_shot(linear: np.ndarray, out_png: str | Path, exposure: float) -> tuple[Path, Path]:
+    """Tonemapped PNG at out_png and the linear radiance as the .exr beside it -> (png, exr)."""
+    from PIL import Image
+
+    if linear.ndim != 3 or linear.shape[2] != 3:
+        raise ValueError(f"linear image must be (h, w, 3), got {linear.shape}")
+    png = Path(out_png)
+    if png.suffix.lower() != ".png":
+        raise DirlightError(f"shot output must be a .png file, got {png}")
+    if not png.parent.is_dir():
+        raise DirlightError(f"output folder does not exist: {png.parent}")
+    exr = png.with_suffix(".exr")
+    _atomic_write(exr, lambda p: write_exr(p, linear))
+    _atomic_write(png, lambda p: Image.fromarray(tonemap(linear, exposure)).save(p, format="PNG"))
+    return png, exr

@@ -1,0 +1,137 @@
+"""Interactive walkthrough in a glfw window: WASD + mouse look, frame time on screen.
+
+Keys: W/S forward/back, A/D left/right, Q/E down/up, Shift faster, -/= exposure down/up a half
+stop, Esc quits. The mouse is captured (cursor disabled); its motion turns the view.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import glfw
+import numpy as np
+
+from baker.bakefolder import Bake
+from baker.scene import Scene
+from viewer.camera import FlyCamera, start_view
+from viewer.context import create_window
+from viewer.passes import TextOverlayPass
+from viewer.renderer import Renderer
+
+DEFAULT_SIZE = (1280, 720)  # window, pixels
+SPEED_PER_DIAGONAL = 0.25  # walking speed as a fraction of the scene box diagonal per second
+MIN_SPEED = 1.0  # m/s
+FAST_FACTOR = 4.0  # with Shift
+READOUT_INTERVAL = 0.25  # seconds between updates of the on-screen and title frame time
+SMOOTHING = 0.1  # exponential moving average weight of the newest frame time
+EXPOSURE_STEP = math.sqrt(2.0)  # half a stop per key press
+
+
+class FrameClock:
+    """Frame-to-frame CPU time, smoothed, with a readout that changes at a readable rate."""
+
+    def __init__(self) -> None:
+        self.last = time.perf_counter()
+        self.mean_ms: float | None = None
+        self.shown_ms: float | None = None
+        self.shown_at = -math.inf
+
+    def tick(self) -> float:
+        """-> seconds since the previous tick."""
+        now = time.perf_counter()
+        dt, self.last = now - self.last, now
+        ms = dt * 1000.0
+        self.mean_ms = ms if self.mean_ms is None else (1 - SMOOTHING) * self.mean_ms + SMOOTHING * ms
+        if now - self.shown_at >= READOUT_INTERVAL:
+            self.shown_ms, self.shown_at = self.mean_ms, now
+        return dt
+
+    def text(self) -> str:
+        """'12.34 ms  81 fps' (only characters the overlay font has)."""
+        if self.shown_ms is None:
+            return ""
+        return f"{self.shown_ms:.2f} ms  {1000.0 / max(self.shown_ms, 1e-6):.0f} fps"
+
+
+def _movement(window) -> tuple[float, float, float, bool]:
+    def down(*keys: int) -> bool:
+        return any(glfw.get_key(window, k) == glfw.PRESS for k in keys)
+
+    forward = float(down(glfw.KEY_W)) - float(down(glfw.KEY_S))
+    right = float(down(glfw.KEY_D)) - float(down(glfw.KEY_A))
+    up = float(down(glfw.KEY_E)) - float(down(glfw.KEY_Q))
+    return forward, right, up, down(glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT)
+
+
+def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | Path | None = None,
+         size: tuple[int, int] | None = DEFAULT_SIZE, camera: str | None = None, vsync: bool = False) -> None:
+    """Open a window and walk through the lit scene until Esc (or after `frames` frames).
+
+    size: window (width, height), None = DEFAULT_SIZE. camera: start at this scene camera
+    (default: the first). screenshot: PNG path for the last frame as shown (the window's
+    framebuffer, read back before the buffer swap).
+    """
+    from PIL import Image
+
+    size = DEFAULT_SIZE if size is None else size
+    fly = FlyCamera.from_view(start_view(scene, camera))
+    lo, hi = scene.bounds()
+    speed = max(MIN_SPEED, SPEED_PER_DIAGONAL * float(np.linalg.norm(hi - lo)))
+    window, ctx = create_window(size, f"dirlight - {scene.name}", vsync)
+    renderer = None
+    try:
+        renderer = Renderer(ctx, scene, bake)
+        overlay = TextOverlayPass(ctx)
+        renderer.display_passes.append(overlay)
+        exposure = scene.exposure
+
+        def on_key(win, key, scancode, action, mods) -> None:
+            nonlocal exposure
+            if action != glfw.PRESS:
+                return
+            if key == glfw.KEY_ESCAPE:
+                glfw.set_window_should_close(win, True)
+            elif key == glfw.KEY_MINUS:
+                exposure /= EXPOSURE_STEP
+            elif key == glfw.KEY_EQUAL:
+                exposure *= EXPOSURE_STEP
+
+        glfw.set_key_callback(window, on_key)
+        glfw.set_input_mode(window, glfw.CURSOR, glfw.CURSOR_DISABLED)
+        if glfw.raw_mouse_motion_supported():
+            glfw.set_input_mode(window, glfw.RAW_MOUSE_MOTION, True)
+        glfw.poll_events()
+        cursor = glfw.get_cursor_pos(window)  # after disabling: that mode change may move it
+        clock, count, last = FrameClock(), 0, None
+        while not glfw.window_should_close(window):
+            glfw.poll_events()
+            dt = clock.tick()
+            x, y = glfw.get_cursor_pos(window)
+            fly.look(x - cursor[0], y - cursor[1])
+            cursor = (x, y)
+            forward, right, up, fast = _movement(window)
+            fly.move(forward, right, up, speed * (FAST_FACTOR if fast else 1.0) * min(dt, 0.1))
+            w, h = glfw.get_framebuffer_size(window)
+            if w == 0 or h == 0:  # minimised: nothing to draw into
+                continue
+            ctx.screen.viewport = (0, 0, w, h)
+            overlay.text = clock.text()
+            if overlay.text:
+                glfw.set_window_title(window, f"dirlight - {scene.name} - {overlay.text}")
+            frame = renderer.frame(fly.view(), (w, h), output=ctx.screen, exposure=exposure)
+            renderer.render(frame)
+            count += 1
+            if frames is not None and count >= frames:
+                if screenshot is not None:
+                    last = renderer.read_output(frame)
+                break
+            glfw.swap_buffers(window)
+        if last is not None:
+            Image.fromarray(last).save(str(screenshot))
+    finally:
+        if renderer is not None:
+            renderer.release()
+        glfw.destroy_window(window)
+        glfw.terminate()
