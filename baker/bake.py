@@ -79,49 +79,76 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
 
 
 _WORK: integrate.Work | None = None  # set in the parent before fork; inherited by the workers
-_RADIOSITY: np.ndarray | None = None
+_SHARED: np.ndarray | None = None  # (H, W, 3) exitant radiance in shared memory, written by the parent
 
 
-def _task(args: tuple) -> tuple[int, integrate.Result, int]:
-    kind, pass_index, chunk, start, stop = args
+def _task(args: tuple) -> tuple[int, integrate.Result | None, int]:
+    kind, pass_index, chunk, start, stop, lit = args
     assert _WORK is not None
     tr = _WORK.get_tracer()
+    if kind == "warm":  # builds this process's BVH before any pass is timed
+        return start, None, 0
     before = tr.rays_cast
     sl = slice(start, stop)
     if kind == "direct":
         res = integrate.direct(_WORK, sl, chunk)
     else:
-        res = integrate.gather(_WORK, sl, chunk, pass_index, _RADIOSITY)
+        res = integrate.gather(_WORK, sl, chunk, pass_index, _SHARED if lit else None)
     return start, res, tr.rays_cast - before
 
 
-def _run_pass(kind: str, pass_index: int, n: int, workers: int, progress) -> tuple[integrate.Result, int]:
-    """Run one pass over all texels; returns the stitched result and the rays it cast."""
-    chunks = [(kind, pass_index, c, s, min(s + CHUNK_TEXELS, n)) for c, s in enumerate(range(0, n, CHUNK_TEXELS))]
-    sh = np.zeros((n, 9, 3), np.float32)
-    e = np.zeros((n, 3), np.float32)
-    back = np.zeros(n, np.float32)
-    rays = 0
+class Workers:
+    """Processes forked once per bake that share the Work (copy-on-write) and one exitant-radiance
+    map in shared memory, so each pass costs only its rays (no re-fork, no BVH rebuild)."""
 
-    def take(item):
-        nonlocal rays
-        start, res, r = item
-        m = len(res.irradiance)
-        sh[start : start + m] = res.sh
-        e[start : start + m] = res.irradiance
-        if res.backface is not None:
-            back[start : start + m] = res.backface
-        rays += r
-        progress.update(1)
+    def __init__(self, work: integrate.Work, size: tuple[int, int], count: int):
+        global _WORK, _SHARED
+        w, h = size
+        _WORK = work
+        _SHARED = np.frombuffer(mp.RawArray("f", w * h * 3), np.float32).reshape(h, w, 3)
+        self.n = len(work.texels)
+        self.count = count
+        self.pool = mp.get_context("fork").Pool(count) if count > 1 else None
+        warm = [("warm", 0, i, i, i, False) for i in range(count)]
+        if self.pool is not None:
+            self.pool.map(_task, warm, chunksize=1)
+        else:
+            _task(warm[0])
 
-    if workers <= 1:
-        for c in chunks:
-            take(_task(c))
-    else:
-        with mp.get_context("fork").Pool(workers) as pool:
-            for item in pool.imap_unordered(_task, chunks):
-                take(item)
-    return integrate.Result(sh, e, back), rays
+    def run_pass(self, kind: str, pass_index: int, exitant: np.ndarray | None, progress) -> tuple[integrate.Result, int]:
+        """One pass over all texels; returns the stitched result and the rays it cast."""
+        if exitant is not None:
+            _SHARED[:] = exitant
+        n = self.n
+        chunks = [(kind, pass_index, c, s, min(s + CHUNK_TEXELS, n), exitant is not None)
+                  for c, s in enumerate(range(0, n, CHUNK_TEXELS))]
+        sh_out = np.zeros((n, 9, 3), np.float32)
+        e = np.zeros((n, 3), np.float32)
+        back = np.zeros(n, np.float32)
+        rays = 0
+        results = self.pool.imap_unordered(_task, chunks) if self.pool else map(_task, chunks)
+        for start, res, r in results:
+            m = len(res.irradiance)
+            sh_out[start : start + m] = res.sh
+            e[start : start + m] = res.irradiance
+            if res.backface is not None:
+                back[start : start + m] = res.backface
+            rays += r
+            progress.update(1)
+        return integrate.Result(sh_out, e, back), rays
+
+    def close(self) -> None:
+        global _WORK, _SHARED
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+        _WORK = _SHARED = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def _filter_gather(g: integrate.Result, texels, size, valid_map, labels, normal_map, sigma: float) -> integrate.Result:
@@ -150,7 +177,6 @@ def scene_eps(scene: Scene) -> float:
 
 def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = False, log=print) -> Path:
     """Bake `scene` into its bake folder (reused when its key matches) and return the folder."""
-    global _WORK, _RADIOSITY
     from tqdm import tqdm
 
     folder = Path(out) if out else default_folder(scene.path)
@@ -166,7 +192,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     if len(texels) == 0:
         raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
     t_setup = time.perf_counter() - t0
-    _WORK = integrate.Work(
+    work = integrate.Work(
         tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
         lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
         eps=scene_eps(scene), seed=cfg.seed,
@@ -183,10 +209,10 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     rays = 0
     t_trace = 0.0
     with tqdm(total=n_chunks * (cfg.bounces + 2), desc="bake", unit="chunk", leave=False,
-              disable=None) as bar:
+              disable=None) as bar, Workers(work, size, cfg.workers) as pool:
         if state is None:
             t = time.perf_counter()
-            d, r = _run_pass("direct", 0, n, cfg.workers, bar)
+            d, r = pool.run_pass("direct", 0, None, bar)
             t_trace += time.perf_counter() - t
             rays += r
             state = {"pass": -1, "direct_sh": d.sh, "direct_e": d.irradiance, "valid": None,
@@ -195,9 +221,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             bar.update(n_chunks * (state["pass"] + 2))
             log(f"resuming after pass {state['pass']} from {ckpt}")
         for p in range(state["pass"] + 1, cfg.bounces + 1):
-            _RADIOSITY = state["radiosity"]
             t = time.perf_counter()
-            g, r = _run_pass("gather", p, n, cfg.workers, bar)
+            g, r = pool.run_pass("gather", p, state["radiosity"], bar)
             t_trace += time.perf_counter() - t
             rays += r
             if state["valid"] is None:  # decided once, from the first gather pass
@@ -209,7 +234,6 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,
                           "radiosity": e_map})
             _save_checkpoint(ckpt, key, state)
-    _WORK = _RADIOSITY = None
     valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
     coeffs = state["sh"]
     if cfg.exact_normal:

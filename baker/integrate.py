@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baker import sh
+from baker import kernels, sh
 from baker.geometry import Triangles
 from baker.sampling import frame, stratified, to_world, uniform_cone, uniform_hemisphere
 from baker.scene import Light, Material, Sky, Sun
@@ -200,43 +200,27 @@ def gather_rays(w: Work, sl: slice, chunk: int, bounce_pass: int) -> tuple[np.nd
     rng = np.random.default_rng([w.seed, 2, bounce_pass, chunk])
     local = uniform_hemisphere(stratified(rng, 1, w.samples)[0]).astype(np.float32)
     frames = _texel_frames(w, sl, rng)
-    dirs = np.matmul(local[None], frames)  # (n, k, 3): sum_j local_j * frame row j
-    return np.repeat(_origins(w, sl), w.samples, 0), dirs, frames, local
+    o, d = kernels.gather_rays(w.texels.position[sl], w.texels.face_normal[sl], frames, local, np.float32(w.eps))
+    return o, d.reshape(len(frames), w.samples, 3), frames, local
 
 
 def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray | None) -> Result:
     """One gather pass for texels[sl]. exitant (H, W, 3) is the diffuse exitant radiance of every
     texel from the previous pass, albedo / pi x irradiance (None in pass 0: hits carry no light).
 
-    SH are accumulated in each texel's frame against the one local pattern (a matrix product) and
-    then rotated to world space per texel, so no basis is evaluated per ray.
+    The per-ray work (radiance lookup, SH accumulation) is one compiled loop (baker.kernels).
     """
     tr = w.get_tracer()
     o, dirs, frames, local = gather_rays(w, sl, chunk, bounce_pass)
     n, k = dirs.shape[:2]
-    hits = tr.intersect(o, dirs.reshape(-1, 3))
-    front = hits.front
-    radiance = np.zeros((n * k, 3), np.float32)
-    if w.sky is not None:
-        if w.sky.uniform:
-            radiance[:] = np.where(hits.hit[:, None], np.float32(0), w.sky.zenith.astype(np.float32))
-        else:
-            miss = ~hits.hit
-            radiance[miss] = w.sky.radiance(dirs.reshape(-1, 3)[miss])
-    if exitant is not None and front.any():
-        t, b = hits.triangle[front], hits.bary[front]
-        uv1 = w.tris.uv1[t]
-        st = (1 - b[:, 0] - b[:, 1])[:, None] * uv1[:, 0] + b[:, 0:1] * uv1[:, 1] + b[:, 1:2] * uv1[:, 2]
-        radiance[front] = bilinear(exitant, st)
-    radiance = radiance.reshape(n, k, 3)
-    # rays below the face plane (possible where shading and face normals differ) carry nothing
-    ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl])
-    radiance *= (ng_local @ local.T > 0)[..., None]
-    scale = np.float32(2 * np.pi / k)  # uniform hemisphere pdf
-    # one GEMM over the chunk: (n, k, 3) x (k, 10) -> (n, 3, 10); column 9 is cos(theta)
-    proj = np.concatenate([sh.basis(local), local[:, 2:3]], 1).astype(np.float32) * scale
-    acc = np.tensordot(radiance, proj, axes=([1], [0]))
-    sh_local = acc[:, :, :9].transpose(0, 2, 1)
-    out_e = acc[:, :, 9]
-    backface = (hits.hit & ~front).reshape(n, k).mean(1)
-    return Result(sh.rotate(sh_local, frames), out_e.astype(np.float32), backface.astype(np.float32))
+    flat = dirs.reshape(-1, 3)
+    hits = tr.intersect_raw(o, flat)
+    weight = np.float32(2 * np.pi / k)  # uniform hemisphere pdf
+    sky = w.sky
+    zen = np.zeros(3, np.float32) if sky is None else sky.zenith.astype(np.float32)
+    hor = np.zeros(3, np.float32) if sky is None else sky.horizon.astype(np.float32)
+    ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl]).astype(np.float32)
+    ex = np.zeros((0, 0, 3), np.float32) if exitant is None else np.ascontiguousarray(exitant, np.float32)
+    acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], flat, w.tris.face_normal, w.tris.uv1, ex, zen, hor,
+                                         sky is not None, ng_local, local, weight, k)
+    return Result(np.ascontiguousarray(acc[:, :, :9].transpose(0, 2, 1)), acc[:, :, 9].copy(), backface)

@@ -39,24 +39,3 @@ def irradiance(sh: np.ndarray, normals: np.ndarray) -> np.ndarray:
 def project_delta(direction: np.ndarray, value: np.ndarray) -> np.ndarray:
     """Radiance that is a delta of integral `value` (C,) from `direction` (3,) -> (9, C)."""
     return basis(direction)[:, None] * value[None, :]
-
-
-# Directions where a band-limited (l <= 2) function is sampled to rotate it: any 9 directions
-# with a well-conditioned basis matrix do (cond ~ 3 for these).
-_ROT_DIRS = np.array([
-    [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.7071, 0.7071, 0.0],
-    [0.7071, 0.0, 0.7071], [0.0, 0.7071, 0.7071], [-0.7071, 0.0, 0.7071], [0.0, -0.7071, 0.7071],
-])
-_ROT_DIRS /= np.linalg.norm(_ROT_DIRS, axis=1, keepdims=True)
-_ROT_B = basis(_ROT_DIRS)  # (9, 9)
-
-
-def rotate(coeffs: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """SH given in local frames -> world. coeffs (n, 9, C) of f_local; frames (n, 3, 3) with rows
-    (t, b, n), world = local @ frame. Returns (n, 9, C) of f_world(w) = f_local(frame w).
-
-    f_world(frame^T d) = f_local(d) at the 9 directions d: solve Y(frame^T D) c = Y(D) c_local.
-    """
-    world_dirs = np.einsum("dj,njc->ndc", _ROT_DIRS, frames)  # (n, 9, 3) = D @ frame
-    values = np.einsum("dk,nkc->ndc", _ROT_B, coeffs.astype(np.float64))
-    return np.linalg.solve(basis(world_dirs), values).astype(np.float32)

@@ -73,21 +73,21 @@ def test_bad_scene_gives_one_line_and_keeps_the_bake(baked, capsys, name):
 def test_crashed_bake_keeps_the_previous_bake_and_resumes(baked, capsys, monkeypatch):
     path, folder, digest = baked
     path.write_text(path.read_text().replace("radiance = [0.5, 0.5, 0.5]", "radiance = [0.7, 0.5, 0.5]"))
-    real = bake_mod._run_pass
+    real = bake_mod.Workers.run_pass
     calls = []
 
-    def crash_after_first_gather(kind, *a, **k):
+    def crash_after_first_gather(self, kind, *a, **k):
         calls.append(kind)
         if calls.count("gather") == 2:
             raise RuntimeError("simulated crash")
-        return real(kind, *a, **k)
+        return real(self, kind, *a, **k)
 
-    monkeypatch.setattr(bake_mod, "_run_pass", crash_after_first_gather)
+    monkeypatch.setattr(bake_mod.Workers, "run_pass", crash_after_first_gather)
     with pytest.raises(RuntimeError):
         main(["bake", str(path), "--workers", "1"])
     assert _folder_digest(folder) == digest  # the old bake is intact
     assert (folder.parent / "ok.bake.partial" / "state.npz").is_file()
-    monkeypatch.setattr(bake_mod, "_run_pass", real)
+    monkeypatch.setattr(bake_mod.Workers, "run_pass", real)
     code, err = _run(["bake", str(path), "--workers", "1"], capsys)
     assert code == 0 and any("resuming after pass 0" in line for line in err)
     assert _folder_digest(folder) != digest

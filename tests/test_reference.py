@@ -171,9 +171,11 @@ def test_sun_direction_on_tilted_planes(tmp_path, mirror):
     assert img[..., 0].mean() == pytest.approx(float(n @ s) / math.pi, rel=0.01)
 
 
-def test_point_light_closed_form(tmp_path):
+@pytest.mark.parametrize("kind", ["point", "spot"])
+def test_point_and_spot_light_closed_form(tmp_path, kind):
     d, intensity = 2.0, np.array([4.0, 8.0, 12.0])
-    light = Light("point", np.array([0.0, d, 0.0]), np.array([0.0, -1.0, 0.0]), intensity)
+    light = Light(kind, np.array([0.0, d, 0.0]), np.array([0.0, -1.0, 0.0]), intensity,
+                  inner_cone=math.radians(10.0), outer_cone=math.radians(20.0))
     scene = make_scene(tmp_path, [plane([0, 1, 0], half=5.0)], [WHITE], lights=[light])
     img = render(scene, facing_camera([0, 0, 0], [0, 1, 0], dist=0.2, fov=2.0), size=(8, 8), spp=32)
     # the view covers ~7 mm around the foot of the light: cos^3 falloff < 1e-5
@@ -328,8 +330,11 @@ def test_custom_cache_dir(tmp_path):
     assert res.image.dtype == np.float32
 
 
-def test_no_sun_no_sky_has_no_envmap(tmp_path):
-    scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE])
+@pytest.mark.parametrize("dark", ["none", "zero"])
+def test_no_sun_no_sky_has_no_envmap(tmp_path, dark):
+    zero = np.zeros(3)
+    kw = {} if dark == "none" else {"sun": Sun(np.array([0.0, 1.0, 0.0]), zero), "sky": Sky(zero, zero.copy())}
+    scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], **kw)
     d = reference.mitsuba_scene_dict(scene, facing_camera([0, 0, 0], [0, 1, 0]), (8, 8), 4, 0)
     assert not any(isinstance(v, dict) and v.get("type") == "envmap" for v in d.values())
     assert render(scene, facing_camera([0, 0, 0], [0, 1, 0]), size=(8, 8), spp=4).max() == 0.0
