@@ -45,7 +45,7 @@ class Work:
 
     def get_tracer(self) -> Tracer:
         if self.tracer is None:
-            self.tracer = Tracer(self.tris.positions, self.tris.face_normal)
+            self.tracer = Tracer(self.tris.positions)
         return self.tracer
 
 
@@ -214,7 +214,7 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     o, dirs, frames, local = gather_rays(w, sl, chunk, bounce_pass)
     n, k = dirs.shape[:2]
     flat = dirs.reshape(-1, 3)
-    hits = tr.intersect_raw(o, flat)
+    hits = tr.intersect(o, flat)
     weight = np.float32(2 * np.pi / k)  # uniform hemisphere pdf
     sky = w.sky
     zen = np.zeros(3, np.float32) if sky is None else sky.zenith.astype(np.float32)

@@ -8,16 +8,15 @@ import numpy as np
 class Tracer:
     """Closest-hit and occlusion queries against a fixed triangle soup (T, 3, 3)."""
 
-    def __init__(self, positions: np.ndarray, face_normal: np.ndarray):
+    def __init__(self, positions: np.ndarray):
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
         self._scene = rtcore_scene.EmbreeScene()
         TriangleMesh(self._scene, np.ascontiguousarray(positions, np.float32))
-        self._face_normal = np.ascontiguousarray(face_normal, np.float32)
         self.rays_cast = 0
 
-    def intersect_raw(self, origins: np.ndarray, dirs: np.ndarray) -> dict[str, np.ndarray]:
+    def intersect(self, origins: np.ndarray, dirs: np.ndarray) -> dict[str, np.ndarray]:
         """Closest hits as embree returns them: geomID (n,) (-1 = miss), primID, u, v, tfar, Ng."""
         o = np.ascontiguousarray(origins, np.float32)
         d = np.ascontiguousarray(dirs, np.float32)

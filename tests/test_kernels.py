@@ -1,0 +1,66 @@
+"""The compiled gather kernels against plain numpy references of the same math."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baker import kernels, sh
+from baker.integrate import bilinear
+from baker.sampling import frame, stratified, uniform_hemisphere
+
+
+def _setup(n=40, k=64, seed=0):
+    rng = np.random.default_rng(seed)
+    normals = rng.normal(size=(n, 3)).astype(np.float32)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    t, b = frame(normals)
+    frames = np.stack([t, b, normals], 1).astype(np.float32)
+    local = uniform_hemisphere(stratified(rng, 1, k)[0]).astype(np.float32)
+    pos = rng.normal(size=(n, 3)).astype(np.float32)
+    return rng, normals, frames, local, pos
+
+
+def test_gather_rays_matches_numpy():
+    _, normals, frames, local, pos = _setup()
+    o, d = kernels.gather_rays(pos, normals, frames, local, np.float32(0.01))
+    k = len(local)
+    assert np.allclose(o, np.repeat(pos + 0.01 * normals, k, 0), atol=1e-6)
+    assert np.allclose(d.reshape(len(pos), k, 3), np.einsum("kj,njc->nkc", local, frames), atol=1e-6)
+
+
+def test_shade_gather_matches_numpy():
+    rng, normals, frames, local, pos = _setup()
+    n, k = len(normals), len(local)
+    tris_n, h, w = 7, 5, 6
+    face_normal = rng.normal(size=(tris_n, 3)).astype(np.float32)
+    uv1 = rng.random((tris_n, 3, 2)).astype(np.float32)
+    exitant = rng.random((h, w, 3)).astype(np.float32)
+    zen, hor = np.array([0.2, 0.3, 0.9], np.float32), np.array([0.6, 0.5, 0.4], np.float32)
+    dirs = np.einsum("kj,njc->nkc", local, frames).reshape(-1, 3).astype(np.float32)
+    geom = np.where(rng.random(n * k) < 0.4, -1, 0).astype(np.int32)
+    prim = rng.integers(0, tris_n, n * k).astype(np.int32)
+    u = (rng.random(n * k) * 0.5).astype(np.float32)
+    v = (rng.random(n * k) * 0.5).astype(np.float32)
+    face = rng.normal(size=(n, 3)).astype(np.float32)  # a face normal per texel, partly off the shading normal
+    face = normals + 0.3 * face
+    face /= np.linalg.norm(face, axis=1, keepdims=True)
+    ng_local = np.einsum("nij,nj->ni", frames, face).astype(np.float32)
+    weight = np.float32(2 * np.pi / k)
+    acc, back = kernels.shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, zen, hor, True,
+                                     ng_local, local, weight, k)
+    # numpy reference
+    hit = geom >= 0
+    rad = np.where(hit[:, None], 0.0, hor + (zen - hor) * np.clip(dirs[:, 1:2], 0, 1))
+    front = hit & (np.einsum("ij,ij->i", face_normal[prim], dirs) < 0)
+    bary = np.stack([1 - u - v, u, v], 1)
+    st = np.einsum("nk,nkc->nc", bary, uv1[prim])
+    rad[front] = bilinear(exitant, st[front])
+    below = (ng_local @ local.T <= 0).ravel()
+    rad[below] = 0
+    rad = rad.reshape(n, k, 3)
+    expect_sh = np.einsum("nkj,nkc->njc", sh.basis(dirs.reshape(n, k, 3)), rad) * weight
+    expect_e = np.einsum("k,nkc->nc", local[:, 2], rad) * weight
+    backfaces = (hit & ~front & ~below).reshape(n, k).sum(1) / k
+    assert np.allclose(acc[:, :, :9].transpose(0, 2, 1), expect_sh, atol=1e-5)
+    assert np.allclose(acc[:, :, 9], expect_e, atol=1e-5)
+    assert np.allclose(back, backfaces)
