@@ -83,6 +83,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--outdir", type=Path, default=Path("out/demo"))
     _add_bake_args(p, out=False)
 
+    p = sub.add_parser("accuracy", help="compare every camera of SCENES with Mitsuba: a markdown table")
+    p.add_argument("scenes", type=Path, nargs="+")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--noise-floor", action="store_true")
+    p.add_argument("--outdir", type=Path, default=Path("out/compare"))
+    p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("chart", help="speed-versus-accuracy chart over bake settings")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--camera", help="default: the scene's first camera")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--out", type=Path, help="PNG (default: out/chart_SCENE.png)")
+    p.add_argument("--json", action="store_true")
+
     p = sub.add_parser("raybench", help="bake's ray rate against raw embreex casting the same rays")
     p.add_argument("scene", type=Path)
     p.add_argument("--json", action="store_true")
@@ -213,7 +229,41 @@ def cmd_raybench(args) -> int:
     return 0
 
 
-COMMANDS = {"bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
+def cmd_accuracy(args) -> int:
+    import json
+
+    from dirlight.studies import accuracy_markdown, accuracy_rows
+
+    scenes = [_scene(p) for p in args.scenes]
+    rows = accuracy_rows(scenes, args.spp, args.ssaa, args.outdir, args.noise_floor,
+                         log=lambda m: print(m, file=sys.stderr))
+    print(json.dumps(rows, sort_keys=True) if args.json else accuracy_markdown(rows))
+    return 0
+
+
+def cmd_chart(args) -> int:
+    import json
+
+    from dirlight.studies import sweep, write_chart
+
+    scene = _scene(args.scene)
+    camera = scene.camera(args.camera).name if args.camera else scene.cameras[0].name if scene.cameras else None
+    if camera is None:
+        raise DirlightError(f"{scene.path} has no [[camera]] to compare")
+    rows = sweep(scene, camera, args.spp, args.ssaa, log=lambda m: print(m, file=sys.stderr))
+    out = args.out or Path("out") / f"chart_{scene.name}.png"
+    write_chart(rows, out, f"{scene.name} / {camera}: bake time against error (Mitsuba {args.spp} spp)")
+    if args.json:
+        print(json.dumps(rows, sort_keys=True))
+    else:
+        print("| setting | texels | bake s | rel. MAE | FLIP |\n|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['label']} | {r['texels']} | {r['bake_seconds']:.1f} | {r['rel_mae']:.4f} | {r['flip_mean']:.4f} |")
+        print(f"chart: {out}")
+    return 0
+
+
+COMMANDS = {"accuracy": cmd_accuracy, "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
             "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench}
 
 

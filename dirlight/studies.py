@@ -1,0 +1,104 @@
+"""Accuracy tables and speed-versus-accuracy charts: bakes (baker) judged by compare (viewer).
+
+The one module besides the CLI that knows both halves; every number it prints comes from a bake
+and a Mitsuba comparison made in the same run (references are cached by content hash).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from baker.bake import bake, resolve_config
+from baker.bakefolder import read_bake
+from baker.scene import Scene
+
+
+def accuracy_rows(scenes: list[Scene], spp: int, ssaa: int, outdir: Path | None, noise_floor: bool,
+                  log=print, **bake_kw) -> list[dict]:
+    """compare() for every camera of every scene at the scenes' default bake settings."""
+    from viewer.compare import compare
+
+    rows = []
+    for scene in scenes:
+        folder = bake(scene, resolve_config(scene, **bake_kw), log=log)
+        b = read_bake(folder)
+        for cam in scene.cameras:
+            r = compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=outdir, noise_floor=noise_floor, log=log)
+            r["bake_seconds"] = b.manifest["stats"]["seconds"]
+            r["rays_per_second"] = b.manifest["stats"]["rays_per_second"]
+            rows.append(r)
+    return rows
+
+
+def accuracy_markdown(rows: list[dict]) -> str:
+    head = ("| scene | camera | bake (samples, bounces, texels/m) | bake s | ref spp | rel. MAE | rel. MSE "
+            "| FLIP | noise floor MAE / FLIP |\n|---|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for r in rows:
+        s = r["bake_settings"]
+        nf = (f"{r['noise_floor_rel_mae']:.4f} / {r['noise_floor_flip']:.4f}" if "noise_floor_rel_mae" in r else "-")
+        lines.append(f"| {r['scene']} | {r['camera']} | {s.get('samples')}, {s.get('bounces')}, "
+                     f"{s.get('texel_density')} | {r['bake_seconds']:.1f} | {r['spp']} | {r['rel_mae']:.4f} | "
+                     f"{r['rel_mse']:.5f} | {r['flip_mean']:.4f} | {nf} |")
+    return head + "\n".join(lines)
+
+
+# the settings a chart sweeps: (label, resolve_config keyword arguments)
+SWEEP = [
+    ("draft", {"quality": "draft"}),
+    ("default x0.5 density", {"quality": "default", "density_scale": 0.5}),
+    ("default", {"quality": "default"}),
+    ("default, 1 bounce", {"quality": "default", "bounces": 1}),
+    ("default, no filter", {"quality": "default", "filter_sigma": 0.0}),
+    ("default, raw SH", {"quality": "default", "exact_normal": False}),
+    ("high", {"quality": "high"}),
+]
+
+
+def sweep(scene: Scene, camera: str, spp: int, ssaa: int, log=print) -> list[dict]:
+    """Bake `scene` at each SWEEP setting (in temporary folders) and compare one camera."""
+    from viewer.compare import compare
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="dirlight-chart-") as tmp:
+        for label, kw in SWEEP:
+            kw = dict(kw)
+            scale = kw.pop("density_scale", 1.0)
+            if scale != 1.0:
+                kw["texel_density"] = scene.bake.texel_density * scale
+            cfg = resolve_config(scene, **kw)
+            t = time.perf_counter()
+            folder = bake(scene, cfg, out=Path(tmp) / f"{len(out)}.bake", log=log)
+            seconds = time.perf_counter() - t
+            b = read_bake(folder)
+            r = compare(scene, b, camera, spp=spp, ssaa=ssaa, outdir=None, log=log)
+            r.update({"label": label, "bake_seconds": seconds, "texels": b.manifest["stats"]["texels"]})
+            out.append(r)
+            log(f"chart: {label}: bake {seconds:.1f} s, rel MAE {r['rel_mae']:.4f}, FLIP {r['flip_mean']:.4f}")
+    return out
+
+
+def write_chart(rows: list[dict], path: Path, title: str) -> Path:
+    """Bake seconds against error (relative MAE and FLIP), one labelled point per setting."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, key, name in ((axes[0], "rel_mae", "relative MAE (linear luminance)"), (axes[1], "flip_mean", "mean FLIP")):
+        for r in rows:
+            ax.scatter(r["bake_seconds"], r[key], s=30)
+            ax.annotate(r["label"], (r["bake_seconds"], r[key]), fontsize=8, xytext=(4, 3), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_xlabel("bake time, s (2 processes)")
+        ax.set_ylabel(name)
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
