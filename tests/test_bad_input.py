@@ -99,3 +99,14 @@ def test_console_script_reports_errors_without_traceback(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [f"dirlight: error: scene file not found: {tmp_path / 'none.toml'}"]
+
+
+@pytest.mark.parametrize("command", ["shot", "compare"])
+def test_unknown_camera_is_one_line(baked, capsys, tmp_path, command):
+    path, folder, digest = baked
+    extra = ["--out", str(tmp_path / "x.png")] if command == "shot" else ["--outdir", str(tmp_path)]
+    code, err = _run([command, str(path), "--camera", "nope", *extra], capsys)
+    assert code == 2
+    assert err == [f"dirlight: error: unknown camera 'nope' in {path.resolve()} (cameras: a)"]
+    assert _folder_digest(folder) == digest
+    assert not list(tmp_path.glob("x.*"))
