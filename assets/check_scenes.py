@@ -7,9 +7,16 @@
 
 Loads each GLB the way the baker does (trimesh.load(force='scene', process=False))
 plus the raw glTF JSON, and checks: unit normals that agree with the winding,
-closed outward-facing solids, no zero-area triangles, no coplanar overlapping
-faces between objects, uvs where textures are used, material conventions,
-KHR_materials_emissive_strength, scene.toml keys.  Exits 1 on any error.
+closed outward-facing solids, no zero-area triangles, uvs where textures are
+used, material conventions, KHR_materials_emissive_strength, scene.toml keys,
+and how the solids meet.  A "solid" is one connected part of an object (a table's
+top and each of its legs are separate solids).  No two solids may have coplanar
+overlapping faces facing the same way (z-fighting), and outside CONTACTS_OK no two
+solids may touch at all: no coplanar overlapping faces of any facing (a face
+resting on another face) and no vertex of one solid on a face of another.  Such
+contacts are T-junctions (one mesh's edges in the middle of another's face) and
+the rasteriser leaves pixel cracks along them; solids must interpenetrate
+instead (make_scenes.OVERLAP).  Exits 1 on any error.
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ import numpy as np
 import tomllib
 import trimesh
 from PIL import Image
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from make_scenes import read_glb, srgb_to_linear  # noqa: E402
@@ -40,6 +49,11 @@ TOML_KEYS = {
 }
 # open one-sided surfaces (everything else must be a closed solid)
 OPEN_OK = {"cornell": {"floor", "ceiling", "back", "green_wall", "red_wall", "light"}}
+# scenes whose solids may touch (face on face, vertex on face): Mitsuba's cornell_box
+# (its boxes stand on the floor rectangle; its geometry is kept exactly)
+CONTACTS_OK = {"cornell"}
+PLANE_TOL = 1e-3  # m: faces this close to one plane count as coplanar
+VERTEX_TOL = 1e-4  # m: a vertex this close to another solid's face lies on it
 
 
 class Report:
@@ -111,36 +125,95 @@ def _isect(p1, p2, q1, q2):
     return p1 + t * d1
 
 
-def coplanar_pairs(meshes):
-    """Faces of different objects lying in the same plane and overlapping."""
-    groups = defaultdict(list)
+def solids(meshes):
+    """Split every object into its connected parts (by shared vertex positions).
+
+    Returns {label: (object name, triangles (k, 3, 3))}; label is the object name
+    when it is one part, else "name#i"."""
+    out = {}
     for name, m in meshes.items():
-        fn = m.face_normals
-        d = np.einsum("ij,ij->i", fn, m.triangles[:, 0])
-        for i in range(len(m.faces)):
+        tri = np.asarray(m.triangles, dtype=np.float64)
+        _, vid = np.unique(np.round(np.asarray(m.vertices), 6), axis=0, return_inverse=True)
+        vid = vid.ravel()
+        F = vid[np.asarray(m.faces)]
+        nf, nv = len(F), int(vid.max()) + 1
+        rows = np.repeat(np.arange(nf), 3)
+        A = coo_matrix((np.ones(3 * nf), (rows, F.ravel())), shape=(nf, nv)).tocsr()
+        ncomp, lab = connected_components(A @ A.T, directed=False)
+        for k in range(ncomp):
+            label = name if ncomp == 1 else f"{name}#{k}"
+            out[label] = (name, tri[lab == k])
+    return out
+
+
+def coplanar_pairs(parts, tol=PLANE_TOL):
+    """Faces of different solids lying in (nearly, within tol) the same plane and
+    overlapping: {(solid a, solid b, "same-facing" | "touching"): overlap area}."""
+    groups = defaultdict(list)
+    for label, (_, tris) in parts.items():
+        fn = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        fn /= np.linalg.norm(fn, axis=1, keepdims=True)
+        d = np.einsum("ij,ij->i", fn, tris[:, 0])
+        for i in range(len(tris)):
             n = fn[i]
             k = int(np.argmax(np.abs(n)))
             s = 1.0 if n[k] > 0 else -1.0
-            key = (tuple(np.round(n * s, 4)), round(float(d[i] * s), 4))
-            groups[key].append((name, i, s))
+            groups[tuple(np.round(n * s, 4))].append((float(d[i] * s), label, i, s))
     found = defaultdict(float)
     for key, items in groups.items():
-        names = {it[0] for it in items}
-        if len(names) < 2:
+        if len({it[1] for it in items}) < 2:
             continue
-        n = np.array(key[0])
+        items.sort()
+        n = np.array(key) / np.linalg.norm(key)
         t = np.cross(n, [1, 0, 0] if abs(n[0]) < 0.9 else [0, 1, 0])
         t /= np.linalg.norm(t)
         basis = np.stack([t, np.cross(n, t)])
         for i in range(len(items)):
             for j in range(i + 1, len(items)):
-                (na, fa, sa), (nb, fb, sb) = items[i], items[j]
+                (da, na, fa, sa), (db, nb, fb, sb) = items[i], items[j]
+                if db - da > tol:
+                    break
                 if na == nb:
                     continue
-                area = tri_overlap_area(meshes[na].triangles[fa], meshes[nb].triangles[fb], basis)
+                area = tri_overlap_area(parts[na][1][fa], parts[nb][1][fb], basis)
                 if area > 1e-6:
                     kind = "same-facing" if sa == sb else "touching"
                     found[(min(na, nb), max(na, nb), kind)] += area
+    return found
+
+
+def vertex_contacts(parts, tol=VERTEX_TOL):
+    """Vertices of one solid lying on a face of another (T-junction points):
+    {(solid with the vertex, solid with the face): count}."""
+    found = defaultdict(int)
+    labels = list(parts)
+    for lb in labels:
+        tris = parts[lb][1]
+        v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        n = np.cross(e1, e2)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        lo, hi = tris.min(axis=1) - tol, tris.max(axis=1) + tol
+        # barycentric solve in the triangle's plane
+        d00, d01, d11 = (np.einsum("ij,ij->i", a, b) for a, b in ((e1, e1), (e1, e2), (e2, e2)))
+        den = d00 * d11 - d01 * d01
+        for la in labels:
+            if la == lb:
+                continue
+            V = np.unique(parts[la][1].reshape(-1, 3), axis=0)
+            near = np.all((V[:, None, :] >= lo[None]) & (V[:, None, :] <= hi[None]), axis=2)
+            vi, ti = np.nonzero(near)
+            if not len(vi):
+                continue
+            w = V[vi] - v0[ti]
+            dist = np.abs(np.einsum("ij,ij->i", w, n[ti]))
+            d20, d21 = np.einsum("ij,ij->i", w, e1[ti]), np.einsum("ij,ij->i", w, e2[ti])
+            b1 = (d11[ti] * d20 - d01[ti] * d21) / den[ti]
+            b2 = (d00[ti] * d21 - d01[ti] * d20) / den[ti]
+            eps = 1e-6
+            on = (dist < tol) & (b1 >= -eps) & (b2 >= -eps) & (b1 + b2 <= 1 + eps)
+            cnt = len(np.unique(vi[on]))
+            if cnt:
+                found[(la, lb)] += cnt
     return found
 
 
@@ -247,12 +320,30 @@ def check_scene(name, rep: Report, verbose=True):
             print(f"  {node:18s} {mat['name']:16s} {len(m.vertices):4d} verts {nt:4d} tris {area:8.2f} m^2{closed}")
     print(f"  total: {tot_tri} triangles, {tot_area:.1f} m^2 surface")
 
-    pairs = coplanar_pairs(meshes)
-    for (a, b, kind), ar in sorted(pairs.items()):
-        if kind == "same-facing":
-            rep.err(f"{name}: coplanar same-facing overlap {a} / {b} ({ar:.3f} m^2)")
-    touching = [f"{a}/{b}" for (a, b, k) in pairs if k == "touching"]
-    print(f"  touching contacts (opposite-facing coplanar, allowed): {len(touching)}")
+    # --- how the solids meet ---
+    parts = solids(meshes)
+    contacts_ok = name in CONTACTS_OK
+    pairs = coplanar_pairs(parts)
+    same = {k: ar for k, ar in pairs.items() if k[2] == "same-facing"}
+    touching = {k: ar for k, ar in pairs.items() if k[2] == "touching"}
+    for (a, b, _), ar in sorted(same.items()):
+        rep.err(f"{name}: coplanar same-facing overlap {a} / {b} ({ar:.4f} m^2)")
+    if contacts_ok:
+        print(f"  opposite-facing coplanar contacts (touching solids, allowed here): {len(touching)}")
+    else:
+        print(f"  opposite-facing coplanar contacts (touching solids, expected 0): {len(touching)}")
+        for (a, b, _), ar in sorted(touching.items()):
+            rep.err(f"{name}: {a} and {b} touch face to face ({ar:.4f} m^2) -- make them overlap")
+    print(
+        f"  coplanar overlapping faces between solids ({len(parts)} solids): {len(pairs)} pair(s)"
+        f" ({len(same)} same-facing, {len(touching)} opposite-facing)"
+    )
+    vc = vertex_contacts(parts)
+    nvc = sum(vc.values())
+    print(f"  vertices of one solid on a face of another{' (allowed here)' if contacts_ok else ''}: {nvc}")
+    if not contacts_ok:
+        for (a, b), c in sorted(vc.items()):
+            rep.err(f"{name}: {c} vertex(es) of {a} lie on a face of {b} (T-junction)")
     return cfg, gltf, blob, meshes, tot_tri, tot_area
 
 

@@ -453,6 +453,37 @@ class MeshBuilder:
         N = np.repeat(normal[None], len(P), 0)
         self._emit(P, N, self._planar_uv(P, normal), tris)
 
+    def holed_poly(self, outer, inner, normal):
+        """Planar convex polygon `outer` with one convex hole `inner` (same number of
+        corners), oriented to face `normal`: the ring between them as quads
+        outer[i] -> outer[i+1] -> inner[i+1] -> inner[i].  Conforming: its only
+        vertices are the given corners (no T-junctions with neighbouring faces
+        that share those corners)."""
+        n = np.asarray(normal, float)
+        n = n / np.linalg.norm(n)
+        po, pi = np.asarray(outer, float), np.asarray(inner, float)
+        assert len(po) == len(pi)
+        t = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t /= np.linalg.norm(t)
+        b = np.cross(n, t)
+        c = po.mean(axis=0)
+
+        def ccw(Q):
+            ang = np.arctan2((Q - c) @ b, (Q - c) @ t)
+            return Q[np.argsort(ang)]
+
+        po, pi = ccw(po), ccw(pi)
+        k = len(po)
+        shift = int(np.argmin(np.linalg.norm(pi - po[0], axis=1)))
+        pi = np.roll(pi, -shift, axis=0)
+        P = np.vstack([po, pi])
+        tris = []
+        for i in range(k):
+            j = (i + 1) % k
+            tris += [(i, j, k + j), (i, k + j, k + i)]
+        N = np.repeat(n[None], len(P), 0)
+        self._emit(P, N, self._planar_uv(P, n), tris)
+
     def grid(self, P, N, UV):
         """Smooth quad grid, P/N (nu+1, nv+1, 3), UV (nu+1, nv+1, 2) in tile units.
 
@@ -533,9 +564,11 @@ class MeshBuilder:
             [(xs[-1], y0, -t), (xs[-1], y0 + hs[-1], -t), (xs[-1], y0 + hs[-1], t), (xs[-1], y0, t)], (1, 0, 0)
         )
 
-    def arch_ring(self, r_in, r_out, depth, y_spring, segments=12):
+    def arch_ring(self, r_in, r_out, depth, y_spring, segments=12, leg=0.0):
         """Semicircular ring in the local xy plane (centre (0, y_spring)), extruded over
-        z in [-depth/2, depth/2]; one closed solid, smooth intrados / extrados."""
+        z in [-depth/2, depth/2]; one closed solid, smooth intrados / extrados.
+        leg > 0: both feet continue straight down to y_spring - leg (to sink them
+        into the piers they stand on)."""
         th = np.linspace(0.0, math.pi, segments + 1)
         d = depth / 2
         radial = np.stack([np.cos(th), np.sin(th), np.zeros_like(th)], -1)
@@ -544,7 +577,13 @@ class MeshBuilder:
             P = np.array([[[r * c[0], y_spring + r * c[1], z] for z in zs] for c in radial])
             N = np.repeat(sgn * radial[:, None, :], 2, axis=1)
             U = (r * th / self.tile)[:, None].repeat(2, 1)
-            V = ((zs + self.uv_offset[2]) / self.tile)[None, :].repeat(segments + 1, 0)
+            if leg > 0:  # straight feet below the springing line, same (horizontal) normals
+                foot0 = P[:1] - np.array([0.0, leg, 0.0])
+                foot1 = P[-1:] - np.array([0.0, leg, 0.0])
+                P = np.concatenate([foot0, P, foot1])
+                N = np.concatenate([N[:1], N, N[-1:]])
+                U = np.concatenate([U[:1] - leg / self.tile, U, U[-1:] + leg / self.tile])
+            V = ((zs + self.uv_offset[2]) / self.tile)[None, :].repeat(len(P), 0)
             if sgn < 0:  # flip the parameter order so the quads face the centre
                 P, N, U, V = P[:, ::-1], N[:, ::-1], U[:, ::-1], V[:, ::-1]
             self.grid(P, N, np.stack([U, V], -1))
@@ -560,8 +599,13 @@ class MeshBuilder:
                     ],
                     n,
                 )
+            if leg > 0:
+                for x0, x1 in ((r_in, r_out), (-r_out, -r_in)):
+                    yl = y_spring - leg
+                    self.flat_poly([(x0, yl, z), (x1, yl, z), (x1, y_spring, z), (x0, y_spring, z)], n)
+        yb = y_spring - max(leg, 0.0)
         for x0, x1 in ((r_in, r_out), (-r_out, -r_in)):
-            self.flat_poly([(x0, y_spring, -d), (x1, y_spring, -d), (x1, y_spring, d), (x0, y_spring, d)], (0, -1, 0))
+            self.flat_poly([(x0, yb, -d), (x1, yb, -d), (x1, yb, d), (x0, yb, d)], (0, -1, 0))
 
     # -- output ----------------------------------------------------------
     def finish(self, world_boxmap=False):
@@ -815,6 +859,14 @@ def cam(name, position, target, fov_y_deg):
 # --------------------------------------------------------------------------
 
 SUN_IRRADIANCE = [3.0, 2.8, 2.5]
+# Solids never just touch (courtyard, room): a face lying on another solid's face
+# leaves T-junctions (one mesh's edges in the middle of the other's face) and the
+# rasteriser leaves pixel cracks along them, through which hidden faces (with
+# unrelated lightmap texels) shine.  So every solid that rests on or abuts another
+# reaches INTO it by OVERLAP (walls / pillars / crates start below the ground,
+# walls go up into the ceiling slab, wall ends into the wall they meet, ...), and
+# no two solids have coplanar overlapping faces (check_scenes.py checks both).
+OVERLAP = 0.03
 SKY_RADIANCE = [0.25, 0.32, 0.45]
 
 
@@ -932,30 +984,38 @@ def scene_courtyard(texsets):
     g.box((-half, -0.2, -half), (half, 0.0, half))
     sc.add(g.finish())
 
-    # ruined perimeter walls (0.4 m thick, stepped tops); local x along the wall
-    wt = 0.4
+    # ruined perimeter walls (0.4 m thick, stepped tops); local x along the wall.
+    # All stand in the ground (tops unchanged).  Corners: the west / east walls end
+    # OVERLAP inside the north wall, and the north wall's outer ends reach OVERLAP
+    # past their outer faces (so no faces are flush there); the west / east walls
+    # go 2 x OVERLAP deep so that their bottoms are not coplanar with the north
+    # wall's bottom where they overlap.
+    wt, ov = 0.4, OVERLAP
     walls = [
         # name, rotation about y, centre-line point (T), xs, heights
-        ("wall_north_0", 0.0, (0, 0, -9.0), [-9.6, -7.0, -4.6, -3.4, -1.2], [3.8, 3.5, 2.4, 3.1]),
-        ("wall_north_1", 0.0, (0, 0, -9.0), [1.2, 3.0, 5.8, 7.4, 9.6], [3.6, 3.9, 2.7, 3.4]),
-        # west wall: local +x -> world -z (rot +90 about y maps x->-z), outer face at x=-9.6
-        ("wall_west", 90.0, (-9.4, 0, 0), [-8.8 + 0.0, -5.0, -1.5, 0.8, 2.5], [3.4, 2.9, 2.0, 1.1]),
-        ("wall_east", 90.0, (9.4, 0, 0), [-8.8 + 0.0, -6.0, -4.2, -2.0], [3.7, 3.2, 2.3]),
+        ("wall_north_0", 0.0, (0, 0, -9.0), [-9.6 - ov, -7.0, -4.6, -3.4, -1.2], [3.8, 3.5, 2.4, 3.1]),
+        ("wall_north_1", 0.0, (0, 0, -9.0), [1.2, 3.0, 5.8, 7.4, 9.6 + ov], [3.6, 3.9, 2.7, 3.4]),
+        # west wall: local +x -> world -z (rot +90 about y maps x->-z), outer face at x=-9.6;
+        # its north end (z = -8.8, the north wall's inner face) reaches ov into that wall
+        ("wall_west", 90.0, (-9.4, 0, 0), [-8.8 - ov, -5.0, -1.5, 0.8, 2.5], [3.4, 2.9, 2.0, 1.1]),
+        ("wall_east", 90.0, (9.4, 0, 0), [-8.8 - ov, -6.0, -4.2, -2.0], [3.7, 3.2, 2.3]),
     ]
     for name, rdeg, T, xs, hs in walls:
         b = B(name, "stone_wall", R=rot_y(rdeg), T=T)
         if rdeg == 90.0:
             xs = [-x for x in xs][::-1]  # local x = -world z
             hs = hs[::-1]
-        b.skyline_wall(xs, hs, wt)
+        sink = ov if rdeg == 0.0 else 2 * ov
+        b.skyline_wall(xs, [h + sink for h in hs], wt, y0=-sink)
         sc.add(b.finish())
 
-    # portico: roof slab on four square pillars (large shadow)
+    # portico: roof slab on four square pillars (large shadow); the pillars go
+    # ov into the ground and ov up into the slab
     px0, px1, pz0, pz1 = 4.2, 8.2, -1.6, 2.2
     ph, ps = 3.2, 0.25
     for i, (x, z) in enumerate(((px0, pz0), (px1, pz0), (px0, pz1), (px1, pz1))):
         b = B(f"pillar_{i}", "brick")
-        b.box((x - ps, 0.0, z - ps), (x + ps, ph, z + ps))
+        b.box((x - ps, -ov, z - ps), (x + ps, ph + ov, z + ps))
         sc.add(b.finish())
     b = B("roof_slab", "stone_wall")
     b.box((px0 - 0.7, ph, pz0 - 0.7), (px1 + 0.7, ph + 0.3, pz1 + 0.7))
@@ -964,22 +1024,26 @@ def scene_courtyard(texsets):
     # two free-standing round columns (16-sided), one broken
     for i, (x, z, h) in enumerate(((0.4, 0.8, 3.4), (1.6, -5.2, 1.7))):
         b = B(f"column_{i}", "stone_wall")
-        b.prism(x, z, 0.3, 0.0, h, sides=16)
+        b.prism(x, z, 0.3, -ov, h, sides=16)
         sc.add(b.finish())
 
-    # arch over two piers; the opening faces +z (towards the entrance camera)
+    # arch over two piers; the opening faces +z (towards the entrance camera).
+    # Piers stand ov deep in the ground; the ring's feet reach ov down into the
+    # piers, whose tops are ov / 2 above the springing line (so the ring's vertex
+    # row there does not lie on the pier's top face).
     ax, az = -3.4, -1.5
     r_in, r_out, depth, pier_h = 1.2, 1.75, 0.6, 2.3
     for i, sx in enumerate((-1, 1)):
         b = B(f"arch_pier_{i}", "stone_wall")
         x0, x1 = sorted((ax + sx * r_in, ax + sx * r_out))
-        b.box((x0 - 0.05, 0.0, az - depth / 2 - 0.05), (x1 + 0.05, pier_h, az + depth / 2 + 0.05))
+        b.box((x0 - 0.05, -ov, az - depth / 2 - 0.05), (x1 + 0.05, pier_h + ov / 2, az + depth / 2 + 0.05))
         sc.add(b.finish())
     b = B("arch_ring", "brick", T=(ax, 0.0, az))
-    b.arch_ring(r_in, r_out, depth, pier_h, segments=12)
+    b.arch_ring(r_in, r_out, depth, pier_h, segments=12, leg=ov)
     sc.add(b.finish())
 
-    # crates
+    # crates (y0: what they stand on -- the ground, or crate_0 for crate_2); each
+    # reaches ov down into it, tops unchanged
     crates = [
         ("crate_0", (7.4, -6.6), 1.0, 0.0, 0.0),
         ("crate_1", (8.4, -5.2), 0.8, 22.0, 0.0),
@@ -989,7 +1053,7 @@ def scene_courtyard(texsets):
     ]
     for name, (x, z), s, rdeg, y0 in crates:
         b = B(name, "wood", R=rot_y(rdeg), T=(x, y0, z))
-        b.box((-s / 2, 0.0, -s / 2), (s / 2, s, s / 2))
+        b.box((-s / 2, -ov, -s / 2), (s / 2, s, s / 2))
         sc.add(b.finish())
 
     cfg = {
@@ -1027,50 +1091,69 @@ def scene_room(texsets):
 
     X, Z, H, t, ft = ROOM["x"], ROOM["z"], ROOM["h"], ROOM["t"], ROOM["floor_t"]
     (wz0, wz1), (wy0, wy1) = ROOM["win_z"], ROOM["win_y"]
+    ov = OVERLAP
 
     g = B("ground", "flagstone_ground")  # outside, 3 m beyond the walls, under the floor
     g.box((-X - t - 3.0, -ft - 0.2, -Z - t - 3.0), (X + t + 3.0, -ft, Z + t + 3.0))
     sc.add(g.finish())
-    b = B("floor", "wood_floor")  # extends under the walls; walls stand on it
-    b.box((-X - t, -ft, -Z - t), (X + t, 0.0, Z + t))
+    # floor slab: top at 0, sunk ov into the ground, ov wider than the walls' outside
+    # (a 3 cm plinth) so that no wall face is flush with a floor face
+    b = B("floor", "wood_floor")
+    b.box((-X - t - ov, -ft - ov, -Z - t - ov), (X + t + ov, 0.0, Z + t + ov))
     sc.add(b.finish())
-    b = B("ceiling", "plaster")  # rests on the walls
-    b.box((-X - t, H, -Z - t), (X + t, H + t, Z + t))
+    # ceiling slab: bottom at H, ov wider than the walls' outside (a 3 cm eave);
+    # the walls reach ov up into it
+    b = B("ceiling", "plaster")
+    b.box((-X - t - ov, H, -Z - t - ov), (X + t + ov, H + t, Z + t + ov))
     sc.add(b.finish())
 
-    def wall(name, lo, hi):
-        b = B(name, "plaster")
-        b.box(lo, hi)
-        sc.add(b.finish())
+    # the four walls as ONE closed solid (a rectangular ring with the west window
+    # cut through it): separate wall boxes would either touch (T-junctions at the
+    # corners and around the window) or, flush as they are, overlap coplanar.
+    # y from -ov (in the floor slab) to H + ov (in the ceiling slab).
+    b = B("walls", "plaster")
+    y0, y1 = -ov, H + ov
+    ox, oz, ix, iz = X + t, Z + t, X, Z
+    outer = [(-ox, -oz), (ox, -oz), (ox, oz), (-ox, oz)]
+    inner = [(-ix, -iz), (ix, -iz), (ix, iz), (-ix, iz)]
+    for y, n in ((y1, (0, 1, 0)), (y0, (0, -1, 0))):
+        b.holed_poly([(x, y, z) for x, z in outer], [(x, y, z) for x, z in inner], n)
+    b.flat_poly([(-ox, y0, -oz), (ox, y0, -oz), (ox, y1, -oz), (-ox, y1, -oz)], (0, 0, -1))  # north, outside
+    b.flat_poly([(-ox, y0, oz), (ox, y0, oz), (ox, y1, oz), (-ox, y1, oz)], (0, 0, 1))  # south, outside
+    b.flat_poly([(ox, y0, -oz), (ox, y0, oz), (ox, y1, oz), (ox, y1, -oz)], (1, 0, 0))  # east, outside
+    b.flat_poly([(-ix, y0, -iz), (ix, y0, -iz), (ix, y1, -iz), (-ix, y1, -iz)], (0, 0, 1))  # north, inside
+    b.flat_poly([(-ix, y0, iz), (ix, y0, iz), (ix, y1, iz), (-ix, y1, iz)], (0, 0, -1))  # south, inside
+    b.flat_poly([(ix, y0, -iz), (ix, y0, iz), (ix, y1, iz), (ix, y1, -iz)], (-1, 0, 0))  # east, inside
+    win = [(wy0, wz0), (wy0, wz1), (wy1, wz1), (wy1, wz0)]
+    for x, zz, n in ((-ox, oz, (-1, 0, 0)), (-ix, iz, (1, 0, 0))):  # west, outside / inside, with the window
+        rect = [(x, y0, -zz), (x, y0, zz), (x, y1, zz), (x, y1, -zz)]
+        b.holed_poly(rect, [(x, y, z) for y, z in win], n)
+    b.flat_poly([(-ox, wy0, wz0), (-ix, wy0, wz0), (-ix, wy0, wz1), (-ox, wy0, wz1)], (0, 1, 0))  # sill
+    b.flat_poly([(-ox, wy1, wz0), (-ix, wy1, wz0), (-ix, wy1, wz1), (-ox, wy1, wz1)], (0, -1, 0))  # lintel
+    b.flat_poly([(-ox, wy0, wz0), (-ix, wy0, wz0), (-ix, wy1, wz0), (-ox, wy1, wz0)], (0, 0, 1))  # jamb
+    b.flat_poly([(-ox, wy0, wz1), (-ix, wy0, wz1), (-ix, wy1, wz1), (-ox, wy1, wz1)], (0, 0, -1))  # jamb
+    sc.add(b.finish())
 
-    wall("wall_north", (-X - t, 0, -Z - t), (X + t, H, -Z))
-    wall("wall_south", (-X - t, 0, Z), (X + t, H, Z + t))
-    wall("wall_east", (X, 0, -Z), (X + t, H, Z))
-    # west wall with the window opening: four pieces around the hole
-    wall("wall_west_0", (-X - t, 0, -Z), (-X, H, wz0))
-    wall("wall_west_1", (-X - t, 0, wz1), (-X, H, Z))
-    wall("wall_west_sill", (-X - t, 0, wz0), (-X, wy0, wz1))
-    wall("wall_west_lintel", (-X - t, wy1, wz0), (-X, H, wz1))
-
-    # furniture
+    # furniture: legs and boxes reach ov down into the floor, table / bench legs
+    # ov up into the top board (tops unchanged)
     b = B("table", "wood_furniture", T=(-0.2, 0.0, -0.7))
     tw, td, th, tt, lg = 1.4, 0.8, 0.75, 0.05, 0.06
     b.box((-tw / 2, th - tt, -td / 2), (tw / 2, th, td / 2))
     for sx in (-1, 1):
         for sz in (-1, 1):
             cx, cz = sx * (tw / 2 - 0.08), sz * (td / 2 - 0.08)
-            b.box((cx - lg / 2, 0.0, cz - lg / 2), (cx + lg / 2, th - tt, cz + lg / 2))
+            b.box((cx - lg / 2, -ov, cz - lg / 2), (cx + lg / 2, th - tt + ov, cz + lg / 2))
     sc.add(b.finish())
     b = B("bench", "wood_furniture", T=(0.4, 0.0, -2.15))
-    bw, bd, bh = 1.8, 0.4, 0.45
-    b.box((-bw / 2, bh - 0.05, -bd / 2), (bw / 2, bh, bd / 2))
+    bw, bd, bh, bt = 1.8, 0.4, 0.45, 0.05
+    b.box((-bw / 2, bh - bt, -bd / 2), (bw / 2, bh, bd / 2))
     for sx in (-1, 1):
         cx = sx * (bw / 2 - 0.15)
-        b.box((cx - 0.04, 0.0, -bd / 2 + 0.03), (cx + 0.04, bh - 0.05, bd / 2 - 0.03))
+        b.box((cx - 0.04, -ov, -bd / 2 + 0.03), (cx + 0.04, bh - bt + ov, bd / 2 - 0.03))
     sc.add(b.finish())
     for name, (x, z), s, rdeg in (("box_0", (2.2, 1.6), 0.6, 15.0), ("box_1", (1.3, 2.0), 0.45, -25.0)):
         b = B(name, "wood_furniture", R=rot_y(rdeg), T=(x, 0.0, z))
-        b.box((-s / 2, 0.0, -s / 2), (s / 2, s, s / 2))
+        b.box((-s / 2, -ov, -s / 2), (s / 2, s, s / 2))
         sc.add(b.finish())
 
     sun_dir = room_sun_direction()
