@@ -27,7 +27,7 @@ from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
-CHUNK_TEXELS = 512  # texels per worker task; ~130k rays at 256 samples
+CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
     "draft": {"samples": 0.25, "light_samples": 0.5, "texel_density": 0.5},
     "default": {"samples": 1.0, "light_samples": 1.0, "texel_density": 1.0},

@@ -216,11 +216,13 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     flat = dirs.reshape(-1, 3)
     hits = tr.intersect(o, flat)
     weight = np.float32(2 * np.pi / k)  # uniform hemisphere pdf
+    proj_t = np.ascontiguousarray((np.concatenate([sh.basis(local), local[:, 2:3]], 1) * weight).T, np.float32)
+    rot = sh.rotation_matrices(frames)
     sky = w.sky
     zen = np.zeros(3, np.float32) if sky is None else sky.zenith.astype(np.float32)
     hor = np.zeros(3, np.float32) if sky is None else sky.horizon.astype(np.float32)
     ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl]).astype(np.float32)
     ex = np.zeros((0, 0, 3), np.float32) if exitant is None else np.ascontiguousarray(exitant, np.float32)
     acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], flat, w.tris.face_normal, w.tris.uv1, ex, zen, hor,
-                                         sky is not None, ng_local, local, weight, k)
+                                         sky is not None, ng_local, local, proj_t, rot, k)
     return Result(np.ascontiguousarray(acc[:, :, :9].transpose(0, 2, 1)), acc[:, :, 9].copy(), backface)

@@ -9,39 +9,27 @@ import numpy as np
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
 def shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, sky_zenith, sky_horizon, has_sky,
-                 ng_local, local, weight, k):
+                 ng_local, local, proj_t, rot, k):
     """Incident radiance of one gather pass's rays, projected per texel.
 
     geom (n*k,) embree geomID (-1 = miss), prim (n*k,) hit triangle; u, v (n*k,) embree barycentrics; dirs (n*k, 3) world
     ray directions; face_normal (T, 3); uv1 (T, 3, 2); exitant (H, W, 3) diffuse exitant radiance
     or a (0, 0, 3) array in pass 0; sky zenith/horizon (3,); ng_local (n, 3) face normal in each
-    texel's frame; local (k, 3) the pattern; weight the estimator's 1 / (pdf k). Rays below the
-    face plane, on back faces, or missing with no sky carry nothing. Returns acc (n, 3, 10): per
-    channel the 9 world-space SH coefficients (DESIGN.md order, baker.sh.basis) and the
-    irradiance at the shading normal (cos(theta) = local z); backface fraction (n,).
+    texel's frame; local (k, 3) the pattern; proj_t (10, k) the pattern's SH basis and cos(theta)
+    times the estimator weight; rot (n, 9, 9) each texel's SH rotation from its frame to world.
+    Rays below the face plane, on back faces, or missing with no sky carry nothing. Returns
+    acc (n, 3, 10): per channel the 9 world-space SH coefficients (DESIGN.md order) and the
+    irradiance at the shading normal; backface fraction (n,).
     """
     n = geom.shape[0] // k
     h, w = exitant.shape[0], exitant.shape[1]
     acc = np.zeros((n, 3, 10), np.float32)
     back = np.zeros(n, np.float32)
     rad = np.zeros((3, k), np.float32)  # one texel's rays, channel-major so the dot products vectorise
-    ybuf = np.zeros((10, k), np.float32)  # SH basis of the texel's world directions, then cos(theta)
+    local_acc = np.zeros((3, 10), np.float32)
     for t in range(n):
         nb = 0
         rad[:] = 0
-        for s in range(k):
-            i = t * k + s
-            x, y, z = dirs[i, 0], dirs[i, 1], dirs[i, 2]
-            ybuf[0, s] = np.float32(0.282095) * weight
-            ybuf[1, s] = np.float32(0.488603) * y * weight
-            ybuf[2, s] = np.float32(0.488603) * z * weight
-            ybuf[3, s] = np.float32(0.488603) * x * weight
-            ybuf[4, s] = np.float32(1.092548) * x * y * weight
-            ybuf[5, s] = np.float32(1.092548) * y * z * weight
-            ybuf[6, s] = np.float32(0.315392) * (3 * z * z - 1) * weight
-            ybuf[7, s] = np.float32(1.092548) * x * z * weight
-            ybuf[8, s] = np.float32(0.546274) * (x * x - y * y) * weight
-            ybuf[9, s] = local[s, 2] * weight
         for s in range(k):
             i = t * k + s
             if ng_local[t, 0] * local[s, 0] + ng_local[t, 1] * local[s, 1] + ng_local[t, 2] * local[s, 2] <= 0:
@@ -89,8 +77,16 @@ def shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, sky_zenith, 
             for j in range(10):
                 a = np.float32(0.0)
                 for s in range(k):
-                    a += ybuf[j, s] * rad[c, s]
-                acc[t, c, j] = a
+                    a += proj_t[j, s] * rad[c, s]
+                local_acc[c, j] = a
+        # SH from the texel's frame to world: c_world = M c_local (M from baker.sh.rotation_matrices)
+        for c in range(3):
+            for i in range(9):
+                a = np.float32(0.0)
+                for j in range(9):
+                    a += rot[t, i, j] * local_acc[c, j]
+                acc[t, c, i] = a
+            acc[t, c, 9] = local_acc[c, 9]
         back[t] = nb / k
     return acc, back
 

@@ -6,6 +6,7 @@ own numpy work (sampling, SH accumulation, bounce lookups) costs on top of the r
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import time
 
 import numpy as np
@@ -18,24 +19,32 @@ from baker.scene import Scene
 from baker.texels import rasterize
 
 
-def _raw_task(args: tuple) -> tuple[int, float]:
-    chunk, start, stop = args
+_BARRIER = None  # made before the fork: both raw workers start tracing together
+
+
+def _raw_worker(chunks: list[tuple[int, int, int]]) -> tuple[int, float]:
+    """Make all of this worker's rays first, then cast them back to back (timed) with raw embreex."""
     w = bake_mod._WORK
-    assert w is not None
+    assert w is not None and _BARRIER is not None
     tr = w.get_tracer()
-    o, dirs, _, _ = integrate.gather_rays(w, slice(start, stop), chunk, 1)
-    d = np.ascontiguousarray(dirs.reshape(-1, 3), np.float32)
+    rays = []
+    for chunk, start, stop in chunks:
+        o, dirs, _, _ = integrate.gather_rays(w, slice(start, stop), chunk, 1)
+        rays.append((o, np.ascontiguousarray(dirs.reshape(-1, 3), np.float32)))
+    _BARRIER.wait()
     t = time.perf_counter()
-    tr._scene.run(o, d, output=1)  # raw embreex: the exact call the tracer wrapper makes
-    return len(o), time.perf_counter() - t
+    for o, d in rays:
+        tr._scene.run(o, d, output=1)  # raw embreex: the exact call the tracer wrapper makes
+    return sum(len(o) for o, _ in rays), time.perf_counter() - t
 
 
-def run(scene: Scene, cfg, log=print) -> dict:
+def run(scene: Scene, cfg, repeats: int = 3, log=print) -> dict:
     """Time one gather pass (bounce 1, with an exitant map) of the bake and the same rays raw.
 
-    Both use the same warmed worker processes (BVHs built): the raw side sums each call's time
-    and divides by the worker count (a perfectly balanced ideal); the bake side is wall time.
+    Both run on the same worker processes with their BVHs built, and both are wall time of the
+    workers tracing at once: the raw side casts pregenerated rays back to back, split evenly.
     """
+    global _BARRIER
     from tqdm import tqdm
 
     atlas, size = build_atlas(scene.meshes, cfg.texel_density)
@@ -49,18 +58,21 @@ def run(scene: Scene, cfg, log=print) -> dict:
     n = len(texels)
     chunks = [(c, s, min(s + bake_mod.CHUNK_TEXELS, n)) for c, s in enumerate(range(0, n, bake_mod.CHUNK_TEXELS))]
     exitant = np.ones((size[1], size[0], 3), np.float32)
+    _BARRIER = mp.get_context("fork").Barrier(cfg.workers)
     with bake_mod.Workers(work, size, cfg.workers) as pool, tqdm(total=len(chunks), disable=True) as bar:
         pool.run_pass("gather", 1, exitant, bar)  # warm-up: numba kernels compiled or loaded
-        raw = pool.pool.map(_raw_task, chunks, chunksize=1) if pool.pool else list(map(_raw_task, chunks))
-        t = time.perf_counter()
-        _, rays_bake = pool.run_pass("gather", 1, exitant, bar)
-        bake_seconds = time.perf_counter() - t
-    rays_raw = sum(r for r, _ in raw)
-    raw_seconds = sum(t for _, t in raw) / cfg.workers
+        shares = [chunks[i :: cfg.workers] for i in range(cfg.workers)]
+        raw_rates, bake_rates = [], []
+        for _ in range(repeats):  # alternate the two, so drifting machine load hits both alike
+            raw = pool.pool.map(_raw_worker, shares, chunksize=1) if pool.pool else [_raw_worker(shares[0])]
+            raw_rates.append(sum(r for r, _ in raw) / max(t for _, t in raw))
+            t = time.perf_counter()
+            _, rays_bake = pool.run_pass("gather", 1, exitant, bar)
+            bake_rates.append(rays_bake / (time.perf_counter() - t))
     result = {
         "scene": scene.name, "workers": cfg.workers, "texels": n, "samples": cfg.samples,
-        "rays": rays_bake, "raw_rays_per_second": rays_raw / raw_seconds,
-        "bake_rays_per_second": rays_bake / bake_seconds,
+        "rays": rays_bake, "repeats": repeats, "raw_rays_per_second": float(np.median(raw_rates)),
+        "bake_rays_per_second": float(np.median(bake_rates)),
     }
     result["ratio"] = result["bake_rays_per_second"] / result["raw_rays_per_second"]
     return result

@@ -39,3 +39,23 @@ def irradiance(sh: np.ndarray, normals: np.ndarray) -> np.ndarray:
 def project_delta(direction: np.ndarray, value: np.ndarray) -> np.ndarray:
     """Radiance that is a delta of integral `value` (C,) from `direction` (3,) -> (9, C)."""
     return basis(direction)[:, None] * value[None, :]
+
+
+# The 12 icosahedron vertices form a spherical 5-design: their mean of any polynomial of degree
+# <= 5 is its mean over the sphere, and products Y_i Y_j of bands <= 2 have degree 4.
+_PHI = (1 + 5 ** 0.5) / 2
+_ICO = np.array([[0, a, b * _PHI] for a in (-1, 1) for b in (-1, 1)]
+                + [[a, b * _PHI, 0] for a in (-1, 1) for b in (-1, 1)]
+                + [[b * _PHI, 0, a] for a in (-1, 1) for b in (-1, 1)], float)
+_ICO /= np.linalg.norm(_ICO, axis=1, keepdims=True)
+_ICO_Y = basis(_ICO)  # (12, 9)
+
+
+def rotation_matrices(frames: np.ndarray) -> np.ndarray:
+    """frames (n, 3, 3), rows (t, b, n): world = local @ frame -> (n, 9, 9) M with
+    c_world = M c_local, i.e. f_world(w) = f_local(frame w).
+
+    M_ij = integral Y_i(w) Y_j(frame w) dw, exact with the icosahedron design (4 pi / 12 weights).
+    """
+    local_dirs = np.matmul(_ICO.astype(frames.dtype), frames.transpose(0, 2, 1))  # (n, 12, 3) = frame @ w_p
+    return np.matmul((_ICO_Y.T * (4 * np.pi / 12)).astype(np.float32), basis(local_dirs).astype(np.float32))

@@ -222,7 +222,8 @@ def cmd_raybench(args) -> int:
     if args.json:
         print(json.dumps(r, sort_keys=True))
     else:
-        print(f"{r['scene']}: {r['rays'] / 1e6:.1f} M gather rays on {r['workers']} processes")
+        print(f"{r['scene']}: {r['rays'] / 1e6:.1f} M gather rays on {r['workers']} processes, "
+              f"median of {r['repeats']} runs each")
         print(f"  raw embreex : {r['raw_rays_per_second'] / 1e6:7.2f} M rays/s")
         print(f"  bake        : {r['bake_rays_per_second'] / 1e6:7.2f} M rays/s")
         print(f"  ratio       : {r['ratio']:.2f}")

@@ -46,9 +46,10 @@ def test_shade_gather_matches_numpy():
     face /= np.linalg.norm(face, axis=1, keepdims=True)
     ng_local = np.einsum("nij,nj->ni", frames, face).astype(np.float32)
     weight = np.float32(2 * np.pi / k)
+    proj_t = np.ascontiguousarray((np.concatenate([sh.basis(local), local[:, 2:3]], 1) * weight).T, np.float32)
     acc, back = kernels.shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, zen, hor, True,
-                                     ng_local, local, weight, k)
-    # numpy reference
+                                     ng_local, local, proj_t, sh.rotation_matrices(frames), k)
+    # numpy reference: world-space basis per ray (the kernel rotates per texel instead)
     hit = geom >= 0
     rad = np.where(hit[:, None], 0.0, hor + (zen - hor) * np.clip(dirs[:, 1:2], 0, 1))
     front = hit & (np.einsum("ij,ij->i", face_normal[prim], dirs) < 0)
