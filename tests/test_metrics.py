@@ -8,13 +8,16 @@ import pytest
 
 from viewer import metrics
 from viewer.metrics import (
+    box_downsample,
     compare_images,
     flip,
+    flip_with_map,
     heat_image,
     luminance,
     noise_floor,
     relative_mae,
     relative_mse,
+    relative_mse_debiased,
     signed_difference_image,
     write_comparison,
 )
@@ -72,8 +75,9 @@ def test_flip_grows_with_error_and_uses_one_tonemap():
 
 def test_flip_direct_and_shape_checks():
     a = np.full((16, 16, 3), 0.5, np.float32)
-    mean, err = flip(a, a)
+    mean, err = flip_with_map(a, a)
     assert mean == 0.0 and err.shape == (16, 16)
+    assert flip(a * 0.5, a) == pytest.approx(flip_with_map(a * 0.5, a)[0]) and flip(a * 0.5, a) > 0
     with pytest.raises(ValueError, match="must both be"):
         relative_mae(a, a[:8])
     with pytest.raises(ValueError, match="NaN"):
@@ -141,3 +145,23 @@ def test_write_comparison(tmp_path):
 
     back, _ = read_image_exr(paths["ref_exr"])
     np.testing.assert_array_equal(back, ref)
+
+
+def test_debiased_mse_removes_reference_noise():
+    rng = np.random.default_rng(5)
+    truth = image(shape=(96, 128))
+    ours = truth * 1.03  # a 3 % bias: relative MSE 9e-4 against the truth
+    noisy = [truth * (1 + 0.1 * rng.standard_normal(truth.shape[:2] + (1,))) for _ in range(2)]
+    assert relative_mse(ours, noisy[0]) > 5 * 9e-4  # the noise (1e-2) swamps the bias
+    assert relative_mse_debiased(ours, *noisy) == pytest.approx(9e-4, rel=0.3)
+
+
+def test_block_metrics_average_noise_away():
+    rng = np.random.default_rng(6)
+    truth = image(shape=(96, 128))
+    a, b = (truth * (1 + 0.08 * rng.standard_normal(truth.shape[:2] + (1,))) for _ in range(2))
+    full = noise_floor(a, b)["rel_mae"]
+    blocked = noise_floor(a, b, block=4)
+    assert blocked["block"] == 4 and blocked["rel_mae"] == pytest.approx(full / 4, rel=0.15)
+    assert compare_images(1.1 * truth, truth, block=4)["rel_mae"] == pytest.approx(0.1, rel=1e-6)
+    assert box_downsample(np.ones((5, 6, 3)), 2).shape == (2, 3, 3)

@@ -21,9 +21,9 @@ pytest.importorskip("mitsuba")
 from baker.scene import BakeSettings, Camera, Light, Material, Mesh, Scene, Sky, Sun, load_scene  # noqa: E402
 from viewer import reference  # noqa: E402
 from viewer.reference import (  # noqa: E402
+    environment_image,
     envmap_cosine_integral,
     envmap_eval,
-    environment_image,
     render_reference,
     render_reference_timed,
     uv_to_direction,
@@ -313,6 +313,9 @@ def test_cache_reuse_and_keys(tmp_path, monkeypatch):
     assert again.cached and again.path == first.path and again.seconds == pytest.approx(first.seconds)
     np.testing.assert_array_equal(again.image, first.image)
     assert render_reference(scene, cam, (8, 8), 4, 0).shape == (8, 8, 3)
+    scene.bake = BakeSettings(samples=7)  # what Mitsuba cannot see keeps the cache
+    scene.content_hash = "scene.toml edited"
+    assert render_reference_timed(scene, cam, (8, 8), 4, 0, verbose=False).cached
     with pytest.raises(AssertionError, match="cache"):  # another seed is another image
         render_reference(scene, cam, (8, 8), 4, 1)
     scene.materials[0] = Material("grey", np.full(3, 0.5), np.zeros(3))  # edited in memory

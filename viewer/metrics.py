@@ -47,6 +47,32 @@ def relative_mse(ours: np.ndarray, ref: np.ndarray) -> float:
     return float(np.square(yo - yr).sum() / max(np.square(yr).sum(), 1e-30))
 
 
+def relative_mse_debiased(ours: np.ndarray, ref_a: np.ndarray, ref_b: np.ndarray) -> float:
+    """relative_mse of `ours` against the (unknown) noise-free truth, estimated from two
+    references with independent seeds: with m = (a + b) / 2, E[(Y_o - Y_m)^2] = bias^2 + var/2 and
+    E[(Y_a - Y_b)^2] = 2 var, so  sum (Y_o - Y_m)^2 - sum (Y_a - Y_b)^2 / 4  is unbiased for
+    sum bias^2. Can come out slightly negative when ours is closer to the truth than the noise."""
+    ours, ref_a = _check(ours, ref_a)
+    _, ref_b = _check(ours, ref_b)
+    yo, ya, yb = luminance(ours), luminance(ref_a), luminance(ref_b)
+    ym = 0.5 * (ya + yb)
+    num = np.square(yo - ym).sum() - 0.25 * np.square(ya - yb).sum()
+    return float(num / max(np.square(ym).sum(), 1e-30))
+
+
+def box_downsample(img: np.ndarray, k: int) -> np.ndarray:
+    """(h, w, c) -> (h // k, w // k, c) means of k x k blocks (a ragged edge is dropped).
+    Averages away per-pixel Monte Carlo noise (k times less) and keeps the low-frequency
+    lighting errors that lightmaps make."""
+    if k <= 1:
+        return np.asarray(img)
+    img = np.asarray(img, np.float64)
+    h, w = (img.shape[0] // k) * k, (img.shape[1] // k) * k
+    if h == 0 or w == 0:
+        raise ValueError(f"image {img.shape[:2]} is smaller than one {k} x {k} block")
+    return img[:h, :w].reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
+
+
 def tonemap_float(img: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """The viewer's display transform (viewer/tonemap.py: exposure, ACES fit of Narkowicz 2015,
     sRGB encode) without the 8-bit rounding: (h, w, 3) linear -> float32 in [0, 1]."""
@@ -61,7 +87,12 @@ def default_tonemap(exposure: float = 1.0) -> Callable[[np.ndarray], np.ndarray]
     return lambda img: tonemap_float(img, exposure)
 
 
-def flip(ours_ldr: np.ndarray, ref_ldr: np.ndarray) -> tuple[float, np.ndarray]:
+def flip(ours_ldr: np.ndarray, ref_ldr: np.ndarray) -> float:
+    """Mean FLIP of two tonemapped, sRGB-encoded images in [0, 1] (see `flip_with_map`)."""
+    return flip_with_map(ours_ldr, ref_ldr)[0]
+
+
+def flip_with_map(ours_ldr: np.ndarray, ref_ldr: np.ndarray) -> tuple[float, np.ndarray]:
     """Mean FLIP and the (h, w) error map of two tonemapped, sRGB-encoded images in [0, 1]
     (flip-evaluator, LDR mode, default 67 pixels per degree)."""
     import flip_evaluator
@@ -75,26 +106,32 @@ def flip(ours_ldr: np.ndarray, ref_ldr: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def compare_images(ours: np.ndarray, ref: np.ndarray, exposure: float = 1.0,
-                   tonemap: Callable[[np.ndarray], np.ndarray] | None = None) -> dict:
+                   tonemap: Callable[[np.ndarray], np.ndarray] | None = None, block: int = 1) -> dict:
     """All metrics of `ours` against `ref` (both (h, w, 3) linear radiance).
 
     Returns {"rel_mae", "rel_mse", "flip_mean": floats, "flip_map": (h, w) float32}; FLIP sees
-    both images through the same `tonemap` (default: exposure x ACES fit x sRGB).
+    both images through the same `tonemap` (default: exposure x ACES fit x sRGB). With block > 1
+    the two linear metrics are taken on block x block means (`box_downsample`), FLIP still at
+    full resolution; the dict then also holds "block".
     """
     ours, ref = _check(ours, ref)
     if not (np.all(np.isfinite(ours)) and np.all(np.isfinite(ref))):
         raise ValueError("images contain NaN or infinite pixels")
     tm = tonemap or default_tonemap(exposure)
-    flip_mean, flip_map = flip(tm(ours), tm(ref))
-    return {"rel_mae": relative_mae(ours, ref), "rel_mse": relative_mse(ours, ref),
-            "flip_mean": flip_mean, "flip_map": flip_map}
+    flip_mean, flip_map = flip_with_map(tm(ours), tm(ref))
+    lo, lr = box_downsample(ours, block), box_downsample(ref, block)
+    out = {"rel_mae": relative_mae(lo, lr), "rel_mse": relative_mse(lo, lr),
+           "flip_mean": flip_mean, "flip_map": flip_map}
+    if block > 1:
+        out["block"] = block
+    return out
 
 
-def noise_floor(ref_a: np.ndarray, ref_b: np.ndarray, exposure: float = 1.0) -> dict:
+def noise_floor(ref_a: np.ndarray, ref_b: np.ndarray, exposure: float = 1.0, block: int = 1) -> dict:
     """The metrics between two references that differ only in their seed: how much of a
     measured error the reference's own Monte Carlo noise can explain (see the module docstring).
     """
-    return compare_images(ref_a, ref_b, exposure)
+    return compare_images(ref_a, ref_b, exposure, block=block)
 
 
 # ---------------------------------------------------------------- images
