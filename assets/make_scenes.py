@@ -938,7 +938,7 @@ def scene_cornell():
         sc.add(b.finish(world_boxmap=True))  # untextured; uvs = world box map, 1 m tiles
     cfg = {
         "geometry": "cornell.glb",
-        "bake": {"texel_density": 32.0, "samples": 256, "bounces": 6},
+        "bake": {"texel_density": 32.0, "samples": 256, "bounces": 6, "light_samples": 256},
         "render": {"size": [256, 256], "exposure": 1.0},
         "camera": [
             cam("front", [0, 0, 3.9], [0, 0, 0], 39.3077),

@@ -27,6 +27,8 @@ from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
+BAKER_VERSION = 2  # part of the bake key: bump when the algorithm changes what a bake holds
+EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
     "draft": {"samples": 0.25, "light_samples": 0.5, "texel_density": 0.5},
@@ -52,7 +54,7 @@ class BakeConfig:
     def key(self, scene_hash: str) -> str:
         d = asdict(self)
         d.pop("workers")  # results do not depend on the process count
-        return hashlib.sha256(json.dumps([scene_hash, d], sort_keys=True).encode()).hexdigest()
+        return hashlib.sha256(json.dumps([BAKER_VERSION, scene_hash, d], sort_keys=True).encode()).hexdigest()
 
 
 def resolve_config(scene: Scene, quality: str = "default", samples: int | None = None,
@@ -188,7 +190,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     t0 = time.perf_counter()
     atlas, size = build_atlas(scene.meshes, cfg.texel_density)
     tris = flatten(scene, atlas)
-    texels = rasterize(tris, size)
+    texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
     if len(texels) == 0:
         raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
     t_setup = time.perf_counter() - t0

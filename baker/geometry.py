@@ -27,13 +27,30 @@ class Triangles:
     material: np.ndarray
     face_normal: np.ndarray
     area: np.ndarray
+    closed: np.ndarray
 
     def __len__(self) -> int:
         return len(self.material)
 
 
+WELD = 1e-5  # metres: positions this close are one vertex for the closedness test
+
+
+def is_closed(positions: np.ndarray, indices: np.ndarray) -> bool:
+    """Every edge, with vertices welded by position, is used exactly twice, once each way."""
+    if len(indices) == 0:
+        return False
+    _, weld = np.unique(np.round(positions / WELD).astype(np.int64), axis=0, return_inverse=True)
+    tri = weld.ravel()[indices]
+    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    edges = edges[edges[:, 0] != edges[:, 1]]
+    fwd, n_fwd = np.unique(edges, axis=0, return_counts=True)
+    rev, n_rev = np.unique(edges[:, ::-1], axis=0, return_counts=True)
+    return bool(np.all(n_fwd == 1) and len(fwd) == len(rev) and np.array_equal(fwd, rev))
+
+
 def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
-    pos, nrm, uv0, uv1, mat = [], [], [], [], []
+    pos, nrm, uv0, uv1, mat, closed = [], [], [], [], [], []
     for mesh, am in zip(scene.meshes, atlas, strict=True):
         tri = am.indices
         src = am.vmap[tri]  # (m, 3) source vertex of every corner
@@ -42,6 +59,7 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
         uv0.append(mesh.uv0[src] if mesh.uv0 is not None else np.zeros((*tri.shape, 2), np.float32))
         uv1.append(am.uv1[tri])
         mat.append(np.full(len(tri), mesh.material, np.int32))
+        closed.append(np.full(len(tri), is_closed(mesh.positions, mesh.indices)))
     p = np.concatenate(pos).astype(np.float32)
     cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     length = np.linalg.norm(cross, axis=1)
@@ -54,4 +72,5 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
         material=np.concatenate(mat),
         face_normal=face_n.astype(np.float32),
         area=(0.5 * length).astype(np.float32),
+        closed=np.concatenate(closed),
     )

@@ -8,11 +8,12 @@ import numpy as np
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
-def shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, sky_zenith, sky_horizon, has_sky,
+def shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, sky_zenith, sky_horizon, has_sky,
                  ng_local, local, proj_t, rot, k):
     """Incident radiance of one gather pass's rays, projected per texel.
 
-    geom (n*k,) embree geomID (-1 = miss), prim (n*k,) hit triangle; u, v (n*k,) embree barycentrics; dirs (n*k, 3) world
+    geom (n*k,) embree geomID (-1 = miss), prim (n*k,) hit triangle; closed (T,) bool, back faces
+    of closed meshes count towards the backface fraction (open ones are just dark); u, v (n*k,) embree barycentrics; dirs (n*k, 3) world
     ray directions; face_normal (T, 3); uv1 (T, 3, 2); exitant (H, W, 3) diffuse exitant radiance
     or a (0, 0, 3) array in pass 0; sky zenith/horizon (3,); ng_local (n, 3) face normal in each
     texel's frame; local (k, 3) the pattern; proj_t (10, k) the pattern's SH basis and cos(theta)
@@ -48,7 +49,8 @@ def shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, sky_zenith, 
             else:
                 fn = face_normal[p]
                 if fn[0] * dirs[i, 0] + fn[1] * dirs[i, 1] + fn[2] * dirs[i, 2] >= 0:
-                    nb += 1  # a back face: the texel may sit inside geometry
+                    if closed[p]:
+                        nb += 1  # the back of a solid: the texel may sit inside it
                     continue
                 if h == 0:
                     continue

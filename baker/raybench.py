@@ -49,7 +49,7 @@ def run(scene: Scene, cfg, repeats: int = 3, log=print) -> dict:
 
     atlas, size = build_atlas(scene.meshes, cfg.texel_density)
     tris = flatten(scene, atlas)
-    texels = rasterize(tris, size)
+    texels = rasterize(tris, size, inset=bake_mod.EDGE_INSET * bake_mod.scene_eps(scene))
     work = integrate.Work(
         tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
         lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,

@@ -71,8 +71,13 @@ def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.nda
     return bary, dist
 
 
-def rasterize(tris: Triangles, size: tuple[int, int]) -> Texels:
-    """Sample points for every texel that some triangle covers at least partly."""
+def rasterize(tris: Triangles, size: tuple[int, int], inset: float = 0.0) -> Texels:
+    """Sample points for every texel that some triangle covers at least partly.
+
+    A texel only partly covered gets the closest point of its triangle, which lies on an edge;
+    where that edge meets other geometry (two walls in a corner) half its rays would pass behind
+    the other surface, so such points move `inset` metres towards the triangle's centroid.
+    """
     w, h = size
     uv = tris.uv1.astype(np.float64) * np.array([w, h]) - 0.5  # texel centres at integers
     lo = np.ceil(uv.min(1) - 0.5 - 1e-9).astype(np.int64)
@@ -97,6 +102,11 @@ def rasterize(tris: Triangles, size: tuple[int, int]) -> Texels:
     sel = order[first]
     tri, bary, flat, dist = tri[sel], bary[sel], flat[sel], dist[sel]
     pos = np.einsum("nk,nkc->nc", bary, tris.positions[tri])
+    edge = dist > 0
+    if inset > 0 and edge.any():
+        to_c = tris.positions[tri[edge]].mean(1) - pos[edge]
+        length = np.linalg.norm(to_c, axis=1, keepdims=True)
+        pos[edge] += to_c * np.minimum(0.5, inset / np.maximum(length, 1e-12))
     nrm = np.einsum("nk,nkc->nc", bary, tris.normals[tri])
     fn = tris.face_normal[tri]
     bad = np.linalg.norm(nrm, axis=1) < 1e-6

@@ -33,15 +33,16 @@ def accuracy_rows(scenes: list[Scene], spp: int, ssaa: int, outdir: Path | None,
 
 
 def accuracy_markdown(rows: list[dict]) -> str:
-    head = ("| scene | camera | bake (samples, bounces, texels/m) | bake s | ref spp | rel. MAE | rel. MSE "
-            "| FLIP | noise floor MAE / FLIP |\n|---|---|---|---|---|---|---|---|---|\n")
+    head = ("| scene | camera | bake (samples, bounces, texels/m) | bake s | ref spp | rel. MAE | rel. MAE 4x4 "
+            "| rel. MSE | FLIP | ref. noise: MAE / MAE 4x4 / FLIP |\n|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         s = r["bake_settings"]
-        nf = (f"{r['noise_floor_rel_mae']:.4f} / {r['noise_floor_flip']:.4f}" if "noise_floor_rel_mae" in r else "-")
+        nf = (f"{r['noise_floor_rel_mae']:.4f} / {r['noise_floor_rel_mae_block4']:.4f} / "
+              f"{r['noise_floor_flip']:.4f}" if "noise_floor_rel_mae" in r else "-")
         lines.append(f"| {r['scene']} | {r['camera']} | {s.get('samples')}, {s.get('bounces')}, "
                      f"{s.get('texel_density')} | {r['bake_seconds']:.1f} | {r['spp']} | {r['rel_mae']:.4f} | "
-                     f"{r['rel_mse']:.5f} | {r['flip_mean']:.4f} | {nf} |")
+                     f"{r['rel_mae_block4']:.4f} | {r['rel_mse']:.5f} | {r['flip_mean']:.4f} | {nf} |")
     return head + "\n".join(lines)
 
 

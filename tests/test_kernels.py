@@ -47,7 +47,8 @@ def test_shade_gather_matches_numpy():
     ng_local = np.einsum("nij,nj->ni", frames, face).astype(np.float32)
     weight = np.float32(2 * np.pi / k)
     proj_t = np.ascontiguousarray((np.concatenate([sh.basis(local), local[:, 2:3]], 1) * weight).T, np.float32)
-    acc, back = kernels.shade_gather(geom, prim, u, v, dirs, face_normal, uv1, exitant, zen, hor, True,
+    closed = rng.random(tris_n) < 0.7
+    acc, back = kernels.shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, zen, hor, True,
                                      ng_local, local, proj_t, sh.rotation_matrices(frames), k)
     # numpy reference: world-space basis per ray (the kernel rotates per texel instead)
     hit = geom >= 0
@@ -61,7 +62,7 @@ def test_shade_gather_matches_numpy():
     rad = rad.reshape(n, k, 3)
     expect_sh = np.einsum("nkj,nkc->njc", sh.basis(dirs.reshape(n, k, 3)), rad) * weight
     expect_e = np.einsum("k,nkc->nc", local[:, 2], rad) * weight
-    backfaces = (hit & ~front & ~below).reshape(n, k).sum(1) / k
+    backfaces = (hit & ~front & ~below & closed[prim]).reshape(n, k).sum(1) / k
     assert np.allclose(acc[:, :, :9].transpose(0, 2, 1), expect_sh, atol=1e-5)
     assert np.allclose(acc[:, :, 9], expect_e, atol=1e-5)
     assert np.allclose(back, backfaces)
