@@ -938,7 +938,7 @@ def scene_cornell():
         sc.add(b.finish(world_boxmap=True))  # untextured; uvs = world box map, 1 m tiles
     cfg = {
         "geometry": "cornell.glb",
-        "bake": {"texel_density": 32.0, "samples": 256, "bounces": 6, "light_samples": 256},
+        "bake": {"texel_density": 32.0, "samples": 256, "bounces": 12, "light_samples": 256},
         "render": {"size": [256, 256], "exposure": 1.0},
         "camera": [
             cam("front", [0, 0, 3.9], [0, 0, 0], 39.3077),
@@ -1060,7 +1060,7 @@ def scene_courtyard(texsets):
         "geometry": "courtyard.glb",
         "sun": {"direction": [0.55, 0.58, 0.42], "irradiance": SUN_IRRADIANCE, "angular_diameter_deg": 2.0},
         "sky": {"radiance": SKY_RADIANCE},
-        "bake": {"texel_density": 6.0, "samples": 256, "bounces": 3},
+        "bake": {"texel_density": 6.0, "samples": 256, "bounces": 6},
         "render": {"size": [320, 240], "exposure": 1.0},
         # entrance: standing in the north doorway looking south, against the sun
         "camera": [
@@ -1165,7 +1165,7 @@ def scene_room(texsets):
             "angular_diameter_deg": 1.0,
         },
         "sky": {"radiance": SKY_RADIANCE},
-        "bake": {"texel_density": 16.0, "samples": 256, "bounces": 4},
+        "bake": {"texel_density": 16.0, "samples": 256, "bounces": 12},
         "render": {"size": [320, 240], "exposure": 4.0},  # lit through one window only: darker
         "camera": [
             cam("inside", [1.8, 1.5, 2.0], [-2.0, 1.0, -0.5], 70.0),

@@ -177,6 +177,21 @@ def scene_eps(scene: Scene) -> float:
     return float(max(1e-4, 2e-4 * np.linalg.norm(hi - lo)))
 
 
+def prepare(scene: Scene, cfg: BakeConfig) -> tuple[list, tuple[int, int], integrate.Work]:
+    """Atlas, its size (W, H) and the integration context: everything before the first ray."""
+    atlas, size = build_atlas(scene.meshes, cfg.texel_density)
+    tris = flatten(scene, atlas)
+    texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
+    if len(texels) == 0:
+        raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
+    work = integrate.Work(
+        tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
+        lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
+        eps=scene_eps(scene), seed=cfg.seed,
+    )
+    return atlas, size, work
+
+
 def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = False, log=print) -> Path:
     """Bake `scene` into its bake folder (reused when its key matches) and return the folder."""
     from tqdm import tqdm
@@ -188,17 +203,9 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         log(f"bake is current: {folder}")
         return folder
     t0 = time.perf_counter()
-    atlas, size = build_atlas(scene.meshes, cfg.texel_density)
-    tris = flatten(scene, atlas)
-    texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
-    if len(texels) == 0:
-        raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
+    atlas, size, work = prepare(scene, cfg)
+    tris, texels = work.tris, work.texels
     t_setup = time.perf_counter() - t0
-    work = integrate.Work(
-        tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
-        lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
-        eps=scene_eps(scene), seed=cfg.seed,
-    )
     albedo = integrate.triangle_albedo(tris, scene.materials, seed=cfg.seed)
     labels = chart_labels(_to_map(np.ones(len(texels), bool), texels.index, size).astype(bool))
     normal_map = _to_map(texels.normal, texels.index, size)

@@ -223,6 +223,7 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     hor = np.zeros(3, np.float32) if sky is None else sky.horizon.astype(np.float32)
     ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl]).astype(np.float32)
     ex = np.zeros((0, 0, 3), np.float32) if exitant is None else np.ascontiguousarray(exitant, np.float32)
-    acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], flat, w.tris.face_normal, w.tris.closed, w.tris.uv1, ex, zen, hor,
+    acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], flat,
+                                         w.tris.face_normal, w.tris.closed, w.tris.uv1, ex, zen, hor,
                                          sky is not None, ng_local, local, proj_t, rot, k)
     return Result(np.ascontiguousarray(acc[:, :, :9].transpose(0, 2, 1)), acc[:, :, 9].copy(), backface)

@@ -13,11 +13,7 @@ import numpy as np
 
 from baker import bake as bake_mod
 from baker import integrate
-from baker.atlas import build_atlas
-from baker.geometry import flatten
 from baker.scene import Scene
-from baker.texels import rasterize
-
 
 _BARRIER = None  # made before the fork: both raw workers start tracing together
 
@@ -47,14 +43,8 @@ def run(scene: Scene, cfg, repeats: int = 3, log=print) -> dict:
     global _BARRIER
     from tqdm import tqdm
 
-    atlas, size = build_atlas(scene.meshes, cfg.texel_density)
-    tris = flatten(scene, atlas)
-    texels = rasterize(tris, size, inset=bake_mod.EDGE_INSET * bake_mod.scene_eps(scene))
-    work = integrate.Work(
-        tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
-        lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
-        eps=bake_mod.scene_eps(scene), seed=cfg.seed,
-    )
+    _, size, work = bake_mod.prepare(scene, cfg)
+    texels = work.texels
     n = len(texels)
     chunks = [(c, s, min(s + bake_mod.CHUNK_TEXELS, n)) for c, s in enumerate(range(0, n, bake_mod.CHUNK_TEXELS))]
     exitant = np.ones((size[1], size[0], 3), np.float32)

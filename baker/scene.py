@@ -11,11 +11,11 @@ import hashlib
 import json
 import math
 import struct
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import tomllib
 
 from baker.errors import DirlightError
 
@@ -367,7 +367,8 @@ def _lights(gj: dict) -> list[Light]:
             continue
         d = defs[li]
         if d.get("type") not in ("point", "spot"):
-            raise DirlightError(f"light {d.get('name', li)!r}: type {d.get('type')!r} not supported (point, spot; use [sun] for directional)")
+            raise DirlightError(f"light {d.get('name', li)!r}: type {d.get('type')!r} not supported "
+                                "(point, spot; use [sun] for directional)")
         spot = d.get("spot", {})
         direction = -m[:3, 2] / max(np.linalg.norm(m[:3, 2]), 1e-12)
         out.append(Light(

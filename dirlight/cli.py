@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", required=True)
     p.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
     p.add_argument("--size", type=_size)
-    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--ssaa", type=int, default=8)
     p.add_argument("--outdir", type=Path, default=Path("out/compare"))
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--noise-floor", action="store_true",
@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("accuracy", help="compare every camera of SCENES with Mitsuba: a markdown table")
     p.add_argument("scenes", type=Path, nargs="+")
     p.add_argument("--spp", type=int, default=1024)
-    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--ssaa", type=int, default=8)
     p.add_argument("--noise-floor", action="store_true")
     p.add_argument("--outdir", type=Path, default=Path("out/compare"))
     p.add_argument("--json", action="store_true")
@@ -95,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", type=Path)
     p.add_argument("--camera", help="default: the scene's first camera")
     p.add_argument("--spp", type=int, default=1024)
-    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--ssaa", type=int, default=8)
     p.add_argument("--out", type=Path, help="PNG (default: out/chart_SCENE.png)")
     p.add_argument("--json", action="store_true")
 

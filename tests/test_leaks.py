@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scenegen import box, quad, write_scene
+from scenegen import box, write_scene
 
 from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake

@@ -14,7 +14,7 @@ BLOCK = 4  # pixels per side of the block means in the second rel. MAE
 
 
 def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None = None, spp: int = 1024,
-            ssaa: int = 4, outdir: Path | None = None, noise_floor: bool = False, log=print) -> dict:
+            ssaa: int = 8, outdir: Path | None = None, noise_floor: bool = False, log=print) -> dict:
     """Render ours (ssaa x ssaa box-filtered) and the cached reference; return the metrics.
 
     With noise_floor, a second reference with another seed is rendered and the same metrics
