@@ -141,9 +141,16 @@ def _punctual_falloff(light: Light, dirs: np.ndarray, dist: np.ndarray) -> np.nd
     return f
 
 
-def triangle_albedo(tris: Triangles, materials: list[Material], taps: int = 16, seed: int = 0) -> np.ndarray:
+ALBEDO_TAP_BUDGET = 4_000_000  # texture lookups for all triangles' mean albedo together
+
+
+def triangle_albedo(tris: Triangles, materials: list[Material], taps: int | None = None, seed: int = 0) -> np.ndarray:
     """Mean linear albedo (T, 3) of every triangle: base colour x its texture averaged over
-    `taps` points of the triangle. Bounced light needs only this mean (tiled detail averages out)."""
+    `taps` points of the triangle. Bounced light needs only this mean (tiled detail averages out);
+    a big floor is 2 triangles over many tiles, and 16 taps read its wood 5% too dark, so the
+    default spends ALBEDO_TAP_BUDGET lookups (16 to 4096 a triangle)."""
+    if taps is None:
+        taps = int(np.clip(ALBEDO_TAP_BUDGET // max(len(tris), 1), 16, 4096))
     rng = np.random.default_rng(seed)
     r1, r2 = rng.random((2, taps))
     s = np.sqrt(r1)
