@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scenegen import box, quad, write_scene
+from scenegen import add_point_light, box, quad, write_scene
 
 from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake
@@ -72,3 +72,18 @@ def test_fully_occluded_texel_gets_no_sun(tmp_path):
     scene, b = _bake(write_scene(tmp_path / "occ", meshes, toml), workers=1)
     e = irradiance_at(scene, b, 0, _grid(), [0, 1, 0])
     assert np.abs(e).max() < 1e-6
+
+
+def test_point_light_over_a_plane_bakes_inverse_square_cosine(tmp_path):
+    # glTF KHR_lights_punctual point light of intensity I (W/sr) at height h: E(x) = I h / d^3
+    p = write_scene(tmp_path / "point", {"ground": quad([0, 0, 0], [4, 4], 1, "ground")},
+                    "[bake]\ntexel_density = 8\nsamples = 16\nbounces = 0\n" + CAMERA)
+    add_point_light(p.parent / "scene.glb", [0.5, 1.5, -0.25], 10.0, color=(1.0, 0.5, 0.25))
+    scene, b = _bake(p, workers=1)
+    assert len(scene.lights) == 1
+    pts = _grid(half=1.5, n=7)
+    e = irradiance_at(scene, b, 0, pts, [0, 1, 0])
+    d = np.array([0.5, 1.5, -0.25]) - pts
+    dist = np.linalg.norm(d, axis=1)
+    expected = 10.0 * np.array([1.0, 0.5, 0.25])[None] * (d[:, 1] / dist ** 3)[:, None]
+    assert np.abs(e / expected - 1).max() < 0.01
