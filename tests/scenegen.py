@@ -76,13 +76,28 @@ def write_scene(folder: Path, meshes: dict, toml: str) -> Path:
     return folder / "scene.toml"
 
 
-def _patch_glb(glb: bytes, exact: dict) -> bytes:
-    """trimesh writes colour factors rounded to 8 bits and no emissive strength: set both exactly."""
+def _split_glb(glb: bytes) -> tuple[dict, bytes]:
+    """GLB bytes -> (JSON document, the chunks after the JSON chunk)."""
     import json
     import struct
 
     length = struct.unpack_from("<I", glb, 12)[0]
-    doc = json.loads(glb[20 : 20 + length])
+    return json.loads(glb[20 : 20 + length]), glb[20 + length :]
+
+
+def _join_glb(doc: dict, rest: bytes) -> bytes:
+    import json
+    import struct
+
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js + rest
+    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+
+
+def _patch_glb(glb: bytes, exact: dict) -> bytes:
+    """trimesh writes colour factors rounded to 8 bits and no emissive strength: set both exactly."""
+    doc, rest = _split_glb(glb)
     for m in doc.get("materials", []):
         color, s = exact.get(m.get("name"), (None, 1.0))
         if color is not None:
@@ -90,28 +105,16 @@ def _patch_glb(glb: bytes, exact: dict) -> bytes:
         if s != 1.0:
             m.setdefault("extensions", {})["KHR_materials_emissive_strength"] = {"emissiveStrength": s}
     doc.setdefault("extensionsUsed", []).append("KHR_materials_emissive_strength")
-    js = json.dumps(doc).encode()
-    js += b" " * (-len(js) % 4)
-    rest = glb[20 + length :]
-    body = struct.pack("<II", len(js), 0x4E4F534A) + js + rest
-    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+    return _join_glb(doc, rest)
 
 
 def add_point_light(glb_path: Path, position, intensity, color=(1.0, 1.0, 1.0)) -> None:
     """Add a KHR_lights_punctual point light node to a .glb written by write_scene."""
-    import json
-    import struct
-
-    glb = glb_path.read_bytes()
-    length = struct.unpack_from("<I", glb, 12)[0]
-    doc = json.loads(glb[20 : 20 + length])
+    doc, rest = _split_glb(glb_path.read_bytes())
     lights = doc.setdefault("extensions", {}).setdefault("KHR_lights_punctual", {"lights": []})["lights"]
     lights.append({"type": "point", "intensity": float(intensity), "color": [float(c) for c in color]})
     doc.setdefault("nodes", []).append({"name": f"light_{len(lights) - 1}", "translation": [float(p) for p in position],
                                         "extensions": {"KHR_lights_punctual": {"light": len(lights) - 1}}})
     doc["scenes"][doc.get("scene", 0)]["nodes"].append(len(doc["nodes"]) - 1)
     doc.setdefault("extensionsUsed", []).append("KHR_lights_punctual")
-    js = json.dumps(doc).encode()
-    js += b" " * (-len(js) % 4)
-    body = struct.pack("<II", len(js), 0x4E4F534A) + js + glb[20 + length :]
-    glb_path.write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
+    glb_path.write_bytes(_join_glb(doc, rest))

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from scenegen import quad, write_scene
+from scenegen import _join_glb, quad, write_scene
 
 from baker import bake as bake_mod
 from dirlight.cli import main
@@ -51,12 +50,7 @@ BREAKAGES = {
 
 
 def _empty_glb() -> bytes:
-    import struct
-
-    js = json.dumps({"asset": {"version": "2.0"}, "scenes": [{"nodes": []}], "scene": 0}).encode()
-    js += b" " * (-len(js) % 4)
-    body = struct.pack("<II", len(js), 0x4E4F534A) + js
-    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+    return _join_glb({"asset": {"version": "2.0"}, "scenes": [{"nodes": []}], "scene": 0}, b"")
 
 
 @pytest.mark.parametrize("name", sorted(BREAKAGES))
