@@ -87,3 +87,16 @@ def test_point_light_over_a_plane_bakes_inverse_square_cosine(tmp_path):
     dist = np.linalg.norm(d, axis=1)
     expected = 10.0 * np.array([1.0, 0.5, 0.25])[None] * (d[:, 1] / dist ** 3)[:, None]
     assert np.abs(e / expected - 1).max() < 0.01
+
+
+def test_same_seed_same_bake_whatever_the_worker_count(tmp_path):
+    meshes = {"ground": quad([0, 0, 0], [4, 4], 1, "ground"), "block": box([0, 0.5, 0], [1, 1, 1], "block")}
+    toml = ("[sun]\ndirection = [0.3, 1, 0.2]\nirradiance = [3, 3, 3]\n[sky]\nradiance = [0.4, 0.4, 0.5]\n"
+            "[bake]\ntexel_density = 6\nsamples = 32\nbounces = 2\n" + CAMERA)
+    scene = load_scene(write_scene(tmp_path / "seed", meshes, toml))
+    maps = []
+    for i, (workers, seed) in enumerate([(1, 7), (2, 7), (2, 8)]):
+        folder = bake(scene, resolve_config(scene, workers=workers, seed=seed), out=tmp_path / f"{i}.bake", log=lambda m: None)
+        maps.append(read_bake(folder).sh)
+    assert np.array_equal(maps[0], maps[1])
+    assert not np.array_equal(maps[1], maps[2])
