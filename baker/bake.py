@@ -82,21 +82,33 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
 
 _WORK: integrate.Work | None = None  # set in the parent before fork; inherited by the workers
 _SHARED: np.ndarray | None = None  # (H, W, 3) exitant radiance in shared memory, written by the parent
+_OUT: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # per-texel sh, irradiance, backface, shared
 
 
-def _task(args: tuple) -> tuple[int, integrate.Result | None, int]:
+def _task(args: tuple) -> tuple[int, int]:
+    """One chunk of a pass; its results go straight into the shared output arrays."""
     kind, pass_index, chunk, start, stop, lit = args
-    assert _WORK is not None
+    assert _WORK is not None and _OUT is not None
     tr = _WORK.get_tracer()
     if kind == "warm":  # builds this process's BVH before any pass is timed
-        return start, None, 0
+        return start, 0
     before = tr.rays_cast
     sl = slice(start, stop)
     if kind == "direct":
         res = integrate.direct(_WORK, sl, chunk)
     else:
         res = integrate.gather(_WORK, sl, chunk, pass_index, _SHARED if lit else None)
-    return start, res, tr.rays_cast - before
+    out_sh, out_e, out_back = _OUT
+    out_sh[sl] = res.sh
+    out_e[sl] = res.irradiance
+    if res.backface is not None:
+        out_back[sl] = res.backface
+    return start, tr.rays_cast - before
+
+
+def _shared_array(shape: tuple[int, ...]) -> np.ndarray:
+    """A float32 array in shared memory: made before the fork, seen by every worker."""
+    return np.frombuffer(mp.RawArray("f", int(np.prod(shape))), np.float32).reshape(shape)
 
 
 class Workers:
@@ -104,11 +116,13 @@ class Workers:
     map in shared memory, so each pass costs only its rays (no re-fork, no BVH rebuild)."""
 
     def __init__(self, work: integrate.Work, size: tuple[int, int], count: int):
-        global _WORK, _SHARED
+        global _WORK, _SHARED, _OUT
         w, h = size
+        n = len(work.texels)
         _WORK = work
-        _SHARED = np.frombuffer(mp.RawArray("f", w * h * 3), np.float32).reshape(h, w, 3)
-        self.n = len(work.texels)
+        _SHARED = _shared_array((h, w, 3))
+        _OUT = (_shared_array((n, 9, 3)), _shared_array((n, 3)), _shared_array((n,)))
+        self.n = n
         self.count = count
         self.pool = mp.get_context("fork").Pool(count) if count > 1 else None
         warm = [("warm", 0, i, i, i, False) for i in range(count)]
@@ -124,27 +138,23 @@ class Workers:
         n = self.n
         chunks = [(kind, pass_index, c, s, min(s + CHUNK_TEXELS, n), exitant is not None)
                   for c, s in enumerate(range(0, n, CHUNK_TEXELS))]
-        sh_out = np.zeros((n, 9, 3), np.float32)
-        e = np.zeros((n, 3), np.float32)
-        back = np.zeros(n, np.float32)
+        assert _OUT is not None
+        for a in _OUT:
+            a[:] = 0
         rays = 0
         results = self.pool.imap_unordered(_task, chunks) if self.pool else map(_task, chunks)
-        for start, res, r in results:
-            m = len(res.irradiance)
-            sh_out[start : start + m] = res.sh
-            e[start : start + m] = res.irradiance
-            if res.backface is not None:
-                back[start : start + m] = res.backface
+        for _, r in results:
             rays += r
             progress.update(1)
+        sh_out, e, back = (a.copy() for a in _OUT)
         return integrate.Result(sh_out, e, back), rays
 
     def close(self) -> None:
-        global _WORK, _SHARED
+        global _WORK, _SHARED, _OUT
         if self.pool is not None:
             self.pool.terminate()
             self.pool.join()
-        _WORK = _SHARED = None
+        _WORK = _SHARED = _OUT = None
 
     def __enter__(self):
         return self
