@@ -106,6 +106,13 @@ def _task(args: tuple) -> tuple[int, int]:
     return start, tr.rays_cast - before
 
 
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the pool and reports once."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _shared_array(shape: tuple[int, ...]) -> np.ndarray:
     """A float32 array in shared memory: made before the fork, seen by every worker."""
     return np.frombuffer(mp.RawArray("f", int(np.prod(shape))), np.float32).reshape(shape)
@@ -124,7 +131,7 @@ class Workers:
         _OUT = (_shared_array((n, 9, 3)), _shared_array((n, 3)), _shared_array((n,)))
         self.n = n
         self.count = count
-        self.pool = mp.get_context("fork").Pool(count) if count > 1 else None
+        self.pool = mp.get_context("fork").Pool(count, initializer=_ignore_sigint) if count > 1 else None
         warm = [("warm", 0, i, i, i, False) for i in range(count)]
         if self.pool is not None:
             self.pool.map(_task, warm, chunksize=1)
@@ -209,7 +216,9 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     folder = Path(out) if out else default_folder(scene.path)
     key = cfg.key(scene.content_hash)
     old = read_manifest(folder)
+    ckpt = folder.with_name(folder.name + ".partial")
     if not force and old and old.get("bake_key") == key:
+        shutil.rmtree(ckpt, ignore_errors=True)  # a checkpoint of an interrupted rebake of the same bake
         log(f"bake is current: {folder}")
         return folder
     t0 = time.perf_counter()
@@ -223,7 +232,6 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     n_chunks = -(-n // CHUNK_TEXELS)
     log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
         f"{cfg.samples} samples, {cfg.bounces} bounces, {cfg.workers} workers")
-    ckpt = folder.with_name(folder.name + ".partial")
     state = _load_checkpoint(ckpt, key)
     rays = 0
     t_trace = 0.0

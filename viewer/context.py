@@ -43,8 +43,10 @@ def create_window(size: tuple[int, int], title: str = "dirlight", vsync: bool = 
     """
     import glfw
 
+    glfw.ERROR_REPORTING = "ignore"  # a failed init is reported below in one line, not as a warning too
     if not glfw.init():
         raise DirlightError("cannot initialise glfw (is there a display? set DISPLAY or use `shot`)")
+    glfw.ERROR_REPORTING = "warn"
     glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
     glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
     glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
