@@ -75,11 +75,6 @@ def direction_to_uv(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u - np.floor(u), np.arccos(np.clip(d[..., 1], -1.0, 1.0)) / np.pi
 
 
-def envmap_texel_directions(width: int, height: int) -> np.ndarray:
-    """(height, width, 3): the direction each lat-long texel of Mitsuba's envmap sits at."""
-    return _texel_rows(width, height, 0, height)
-
-
 def _texel_rows(width: int, height: int, lo: int, hi: int) -> np.ndarray:
     u = (np.arange(width) + 0.5) / width
     v = np.arange(lo, hi) / (height - 1)
