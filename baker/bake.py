@@ -85,13 +85,13 @@ _SHARED: np.ndarray | None = None  # (H, W, 3) exitant radiance in shared memory
 _OUT: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # per-texel sh, irradiance, backface, shared
 
 
-def _task(args: tuple) -> tuple[int, int]:
-    """One chunk of a pass; its results go straight into the shared output arrays."""
+def _task(args: tuple) -> int:
+    """One chunk of a pass -> the rays it cast; its results go straight into the shared arrays."""
     kind, pass_index, chunk, start, stop, lit = args
     assert _WORK is not None and _OUT is not None
     tr = _WORK.get_tracer()
     if kind == "warm":  # builds this process's BVH before any pass is timed
-        return start, 0
+        return 0
     before = tr.rays_cast
     sl = slice(start, stop)
     if kind == "direct":
@@ -103,7 +103,7 @@ def _task(args: tuple) -> tuple[int, int]:
     out_e[sl] = res.irradiance
     if res.backface is not None:
         out_back[sl] = res.backface
-    return start, tr.rays_cast - before
+    return tr.rays_cast - before
 
 
 def _ignore_sigint() -> None:
@@ -130,7 +130,6 @@ class Workers:
         _SHARED = _shared_array((h, w, 3))
         _OUT = (_shared_array((n, 9, 3)), _shared_array((n, 3)), _shared_array((n,)))
         self.n = n
-        self.count = count
         self.pool = mp.get_context("fork").Pool(count, initializer=_ignore_sigint) if count > 1 else None
         warm = [("warm", 0, i, i, i, False) for i in range(count)]
         if self.pool is not None:
@@ -150,7 +149,7 @@ class Workers:
             a[:] = 0
         rays = 0
         results = self.pool.imap_unordered(_task, chunks) if self.pool else map(_task, chunks)
-        for _, r in results:
+        for r in results:
             rays += r
             progress.update(1)
         sh_out, e, back = (a.copy() for a in _OUT)
@@ -243,13 +242,13 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             t_trace += time.perf_counter() - t
             rays += r
             state = {"pass": -1, "direct_sh": d.sh, "direct_e": d.irradiance, "valid": None,
-                     "sh": None, "e": None, "radiosity": None}
+                     "sh": None, "e": None, "exitant": None}
         else:
             bar.update(n_chunks * (state["pass"] + 2))
             log(f"resuming after pass {state['pass']} from {ckpt}")
         for p in range(state["pass"] + 1, cfg.bounces + 1):
             t = time.perf_counter()
-            g, r = pool.run_pass("gather", p, state["radiosity"], bar)
+            g, r = pool.run_pass("gather", p, state["exitant"], bar)
             t_trace += time.perf_counter() - t
             rays += r
             if state["valid"] is None:  # decided once, from the first gather pass
@@ -257,9 +256,9 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
             g = _filter_gather(g, texels, size, valid_map, labels, normal_map, cfg.filter_sigma)
             exitant = albedo[texels.triangle] / np.pi * (state["direct_e"] + g.irradiance)
-            e_map, _ = dilate(_to_map(exitant, texels.index, size), valid_map)
+            exitant_map, _ = dilate(_to_map(exitant, texels.index, size), valid_map)
             state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,
-                          "radiosity": e_map})
+                          "exitant": exitant_map})
             _save_checkpoint(ckpt, key, state)
     valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
     coeffs = state["sh"]
@@ -311,6 +310,6 @@ def _load_checkpoint(ckpt: Path, key: str) -> dict | None:
             if str(z["key"]) != key:
                 return None
             return {"pass": int(z["pass"]), "direct_sh": z["direct_sh"], "direct_e": z["direct_e"],
-                    "valid": z["valid"], "sh": z["sh"], "e": z["e"], "radiosity": z["radiosity"]}
+                    "valid": z["valid"], "sh": z["sh"], "e": z["e"], "exitant": z["exitant"]}
     except (OSError, KeyError, ValueError):
         return None

@@ -34,7 +34,7 @@ def _raw_worker(chunks: list[tuple[int, int, int]]) -> tuple[int, float]:
     return sum(len(o) for o, _ in rays), time.perf_counter() - t
 
 
-def run(scene: Scene, cfg, repeats: int = 3, log=print) -> dict:
+def run(scene: Scene, cfg, repeats: int = 3) -> dict:
     """Time one gather pass (bounce 1, with an exitant map) of the bake and the same rays raw.
 
     Both run on the same worker processes with their BVHs built, and both are wall time of the
