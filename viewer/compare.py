@@ -31,19 +31,20 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
     log(f"reference: {'cached' if ref.cached else f'rendered in {ref.seconds:.1f} s'} ({ref.path})")
     res = metrics.compare_images(ours, ref.image, scene.exposure)
     # per-pixel reference noise dominates dim interiors; 4 x 4 block means keep the bias, not the noise
-    block = metrics.compare_images(ours, ref.image, scene.exposure, block=BLOCK)
+    block_mae = metrics.relative_mae(metrics.box_downsample(ours, BLOCK), metrics.box_downsample(ref.image, BLOCK))
     out = {
         "scene": scene.name, "camera": cam.name, "size": list(size), "spp": spp, "ssaa": ssaa,
         "rel_mae": res["rel_mae"], "rel_mse": res["rel_mse"], "flip_mean": res["flip_mean"],
-        f"rel_mae_block{BLOCK}": block["rel_mae"],
+        f"rel_mae_block{BLOCK}": block_mae,
         "reference_seconds": ref.seconds, "bake_settings": bake.manifest.get("settings", {}),
     }
     if noise_floor:
         ref_b = render_reference_timed(scene, cam, size=size, spp=spp, seed=1)
         nf = metrics.noise_floor(ref.image, ref_b.image, scene.exposure)
-        nf_block = metrics.noise_floor(ref.image, ref_b.image, scene.exposure, block=BLOCK)
+        nf_block_mae = metrics.relative_mae(metrics.box_downsample(ref.image, BLOCK),
+                                            metrics.box_downsample(ref_b.image, BLOCK))
         out.update({"noise_floor_rel_mae": nf["rel_mae"], "noise_floor_flip": nf["flip_mean"],
-                    f"noise_floor_rel_mae_block{BLOCK}": nf_block["rel_mae"]})
+                    f"noise_floor_rel_mae_block{BLOCK}": nf_block_mae})
     if outdir is not None:
         stem = f"{scene.name}_{cam.name}"
         paths = metrics.write_comparison(outdir, stem, ours, ref.image, res, scene.exposure)
