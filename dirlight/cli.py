@@ -123,10 +123,14 @@ def ensure_bake(scene, args) -> Path:
                 log=lambda m: print(m, file=sys.stderr))
 
 
-def _scene_and_bake(args):
+def _scene_and_bake(args, camera: str | None = None):
+    """Load the scene, check the named camera (before baking: a typo must not cost a bake), and
+    return (scene, its current bake)."""
     from baker.bakefolder import read_bake
 
     scene = _scene(args.scene)
+    if camera is not None:
+        scene.camera(camera)
     return scene, read_bake(ensure_bake(scene, args))
 
 
@@ -138,10 +142,8 @@ def cmd_bake(args) -> int:
 def cmd_shot(args) -> int:
     from viewer.shot import render_linear, write_shot
 
-    scene = _scene(args.scene)
-    camera = scene.camera(args.camera)  # before baking: a typo must not cost a bake
-    _, bake = _scene_and_bake(args)
-    linear = render_linear(scene, bake, camera, size=args.size, ssaa=args.ssaa, time=args.time)
+    scene, bake = _scene_and_bake(args, args.camera)
+    linear = render_linear(scene, bake, scene.camera(args.camera), size=args.size, ssaa=args.ssaa, time=args.time)
     args.image.parent.mkdir(parents=True, exist_ok=True)
     png, exr = write_shot(linear, args.image, scene.exposure)
     print(f"wrote {png} and {exr}")
@@ -153,9 +155,7 @@ def cmd_compare(args) -> int:
 
     from viewer.compare import compare
 
-    scene = _scene(args.scene)
-    scene.camera(args.camera)
-    _, bake = _scene_and_bake(args)
+    scene, bake = _scene_and_bake(args, args.camera)
     result = compare(scene, bake, args.camera, size=args.size, spp=args.spp, ssaa=args.ssaa,
                      outdir=args.outdir, noise_floor=args.noise_floor, log=lambda m: print(m, file=sys.stderr))
     if args.json:
