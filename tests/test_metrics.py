@@ -141,9 +141,9 @@ def test_write_comparison(tmp_path):
     from PIL import Image
 
     assert Image.open(paths["flip_png"]).size == (64, 48)
-    from viewer.reference import read_image_exr
+    from viewer.imageio import read_exr
 
-    back, _ = read_image_exr(paths["ref_exr"])
+    back, _ = read_exr(paths["ref_exr"])
     np.testing.assert_array_equal(back, ref)
 
 

@@ -21,8 +21,9 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
     between the two references are reported: the part of the error that is reference noise.
     """
     from viewer import metrics
+    from viewer.imageio import write_exr
     from viewer.reference import render_reference_timed
-    from viewer.shot import render_linear, write_exr
+    from viewer.shot import render_linear
 
     cam = scene.camera(camera)
     size = tuple(size) if size else tuple(scene.render_size)

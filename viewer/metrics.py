@@ -11,7 +11,6 @@ disagreement, which is an upper bound on how much of a measured error is the ref
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -157,21 +156,6 @@ def signed_difference_image(ours: np.ndarray, ref: np.ndarray, scale: float | No
     return (colormaps["RdBu_r"](t)[..., :3] * 255.0 + 0.5).astype(np.uint8), scale
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _png(path: Path, rgb8: np.ndarray) -> None:
-    from PIL import Image
-
-    _atomic(path, lambda p: Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(p, format="PNG"))
-
-
 def to_uint8(ldr: np.ndarray) -> np.ndarray:
     return (np.clip(ldr, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
@@ -182,16 +166,16 @@ def write_comparison(out_dir: str | Path, stem: str, ours: np.ndarray, ref: np.n
     """Write `<stem>.ref.png`, `<stem>.ref.exr`, `<stem>.ours.png`, `<stem>.flip.png` (FLIP map,
     magma) and `<stem>.diff.png` (signed luminance difference) into out_dir; each file is written
     to a temporary name and renamed. `result` is `compare_images`'s dict. -> name -> path."""
-    from viewer.reference import write_image_exr
+    from viewer.imageio import write_exr, write_png
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tm = tonemap or default_tonemap(exposure)
     paths = {k: out / f"{stem}.{k.replace('_', '.')}" for k in
              ("ref_png", "ref_exr", "ours_png", "flip_png", "diff_png")}
-    _png(paths["ref_png"], to_uint8(tm(ref)))
-    write_image_exr(paths["ref_exr"], np.asarray(ref, np.float32))
-    _png(paths["ours_png"], to_uint8(tm(ours)))
-    _png(paths["flip_png"], heat_image(result["flip_map"]))
-    _png(paths["diff_png"], signed_difference_image(ours, ref)[0])
+    write_png(paths["ref_png"], to_uint8(tm(ref)))
+    write_exr(paths["ref_exr"], np.asarray(ref, np.float32))
+    write_png(paths["ours_png"], to_uint8(tm(ours)))
+    write_png(paths["flip_png"], heat_image(result["flip_map"]))
+    write_png(paths["diff_png"], signed_difference_image(ours, ref)[0])
     return paths

@@ -27,7 +27,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from baker.scene import Camera, Light, Material, Mesh, Scene, Sky, Sun
+from viewer.imageio import read_exr, write_exr
 
 REFERENCE_VERSION = 1  # bump when the rendered image for the same inputs changes
 MAX_DEPTH = 64  # path length limit; ground truth is full global illumination
@@ -369,31 +369,6 @@ def default_cache_dir(scene: Scene) -> Path:
     return scene.path.parent / f"{scene.name}.reference"
 
 
-def write_image_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None = None) -> None:
-    """(h, w, 3) float32, row 0 = top, written atomically (temporary file + rename)."""
-    import OpenEXR
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(attributes or {})}
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.exr")
-    try:
-        OpenEXR.File(header, {"RGB": np.ascontiguousarray(image[..., :3], np.float32)}).write(str(tmp))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def read_image_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
-    """-> ((h, w, 3) float32 row 0 = top, header)."""
-    import OpenEXR
-
-    with OpenEXR.File(str(path)) as f:
-        ch = f.channels()
-        rgb = ch["RGB"].pixels if "RGB" in ch else np.stack([ch[c].pixels for c in "RGB"], axis=-1)
-        return np.asarray(rgb, np.float32).copy(), dict(f.header())
-
-
 def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, int] | None = None,
                            spp: int = 1024, seed: int = 0, cache_dir: str | Path | None = None,
                            max_depth: int = MAX_DEPTH, use_cache: bool = True,
@@ -405,7 +380,7 @@ def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, 
     path = folder / f"{cache_key(scene, cam, size, spp, seed, max_depth)}.exr"
     if use_cache and path.is_file():
         try:
-            img, header = read_image_exr(path)
+            img, header = read_exr(path)
             if img.shape == (size[1], size[0], 3):
                 return ReferenceResult(img, float(header.get("dirlight_seconds", 0.0)), True, path)
         except Exception as e:  # a damaged cache entry is re-rendered, never trusted
@@ -427,7 +402,7 @@ def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, 
         print(f"reference: rendered in {seconds:.1f} s ({rate:.2f} Msamples/s; scene built in "
               f"{t1 - t0:.1f} s)", file=sys.stderr, flush=True)
     if use_cache:
-        write_image_exr(path, img, {"dirlight_seconds": float(seconds), "dirlight_spp": int(spp),
+        write_exr(path, img, {"dirlight_seconds": float(seconds), "dirlight_spp": int(spp),
                                     "dirlight_seed": int(seed), "dirlight_version": REFERENCE_VERSION})
     return ReferenceResult(img, seconds, False, path if use_cache else None)
 

@@ -6,8 +6,6 @@ are pixel-area averages like a box-filtered path-traced reference.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import moderngl
@@ -18,6 +16,7 @@ from baker.errors import DirlightError
 from baker.scene import Camera, Scene
 from viewer.camera import View
 from viewer.context import headless_context
+from viewer.imageio import write_exr, write_png
 from viewer.renderer import Renderer
 from viewer.tonemap import tonemap
 
@@ -56,31 +55,8 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
     return box_downsample(radiance, ssaa) if ssaa > 1 else radiance
 
 
-def _atomic_write(path: Path, write) -> None:
-    """write(tmp_path) into a temporary sibling, then rename: no half-written file on failure."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_exr(path: Path, linear: np.ndarray) -> None:
-    """(h, w, 3) float32 -> RGB float32 EXR, row 0 = top scanline."""
-    import OpenEXR
-
-    channels = {c: np.ascontiguousarray(linear[:, :, i], np.float32) for i, c in enumerate("RGB")}
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    OpenEXR.File(header, channels).write(str(path))
-
-
 def write_shot(linear: np.ndarray, out_png: str | Path, exposure: float) -> tuple[Path, Path]:
     """Tonemapped PNG at out_png and the linear radiance as the .exr beside it -> (png, exr)."""
-    from PIL import Image
-
     if linear.ndim != 3 or linear.shape[2] != 3:
         raise ValueError(f"linear image must be (h, w, 3), got {linear.shape}")
     png = Path(out_png)
@@ -89,6 +65,6 @@ def write_shot(linear: np.ndarray, out_png: str | Path, exposure: float) -> tupl
     if not png.parent.is_dir():
         raise DirlightError(f"output folder does not exist: {png.parent}")
     exr = png.with_suffix(".exr")
-    _atomic_write(exr, lambda p: write_exr(p, linear))
-    _atomic_write(png, lambda p: Image.fromarray(tonemap(linear, exposure)).save(p, format="PNG"))
+    write_exr(exr, linear)
+    write_png(png, tonemap(linear, exposure))
     return png, exr

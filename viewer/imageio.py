@@ -1,0 +1,52 @@
+"""Image files, each written to a temporary sibling and renamed: no half-written output on failure.
+
+Arrays are (h, w, 3), row 0 = the top of the picture. EXR holds float32 linear RGB.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """write(tmp) into a temporary sibling of path, then rename it over path."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None = None) -> None:
+    """(h, w, 3) float32 linear RGB (extra header attributes optional); creates the folder."""
+    import OpenEXR
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(attributes or {})}
+    pixels = {"RGB": np.ascontiguousarray(np.asarray(image)[..., :3], np.float32)}
+    atomic(path, lambda p: OpenEXR.File(header, pixels).write(str(p)))
+
+
+def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
+    """-> ((h, w, 3) float32, header)."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        ch = f.channels()
+        rgb = ch["RGB"].pixels if "RGB" in ch else np.stack([ch[c].pixels for c in "RGB"], axis=-1)
+        return np.asarray(rgb, np.float32).copy(), dict(f.header())
+
+
+def write_png(path: Path, rgb8: np.ndarray) -> None:
+    """(h, w, 3) uint8 sRGB."""
+    from PIL import Image
+
+    atomic(path, lambda p: Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(p, format="PNG"))
