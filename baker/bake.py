@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import integrate, sh
+from baker import directional, integrate, sh
 from baker.atlas import build_atlas
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -27,7 +27,7 @@ from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
-BAKER_VERSION = 3  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 4  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -49,6 +49,8 @@ class BakeConfig:
     seed: int = 0
     exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
     filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
+    direction_sigma: float = 1.0  # texels; within-chart Gaussian on the band-1 vectors before the fit, 0 = off
+    fit: str = "irradiance"  # ambient + directional least-squares measure: "irradiance" or "sh"
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -60,7 +62,8 @@ class BakeConfig:
 def resolve_config(scene: Scene, quality: str = "default", samples: int | None = None,
                    bounces: int | None = None, texel_density: float | None = None,
                    seed: int = 0, workers: int | None = None, exact_normal: bool = True,
-                   filter_sigma: float | None = None) -> BakeConfig:
+                   filter_sigma: float | None = None, direction_sigma: float | None = None,
+                   fit: str | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -73,8 +76,14 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         seed=int(seed),
         exact_normal=bool(exact_normal),
         filter_sigma=BakeConfig.filter_sigma if filter_sigma is None else float(filter_sigma),
+        direction_sigma=BakeConfig.direction_sigma if direction_sigma is None else float(direction_sigma),
+        fit=BakeConfig.fit if fit is None else str(fit),
         workers=int(workers or min(2, os.cpu_count() or 1)),
     )
+    if cfg.fit not in directional.FITS:
+        raise DirlightError(f"unknown fit '{cfg.fit}' ({', '.join(directional.FITS)})")
+    if not (0 <= cfg.direction_sigma <= 16) or not (0 <= cfg.filter_sigma <= 16):
+        raise DirlightError(f"filter sigmas must be in [0, 16] texels, got {cfg.filter_sigma}, {cfg.direction_sigma}")
     if cfg.samples < 1 or cfg.bounces < 0 or cfg.texel_density <= 0 or cfg.workers < 1:
         raise DirlightError(f"invalid bake settings: {cfg}")
     return cfg
@@ -265,21 +274,44 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     if cfg.exact_normal:
         coeffs = constrain_normal_irradiance(coeffs, texels.normal, state["e"])
     sh_map, _ = dilate(_to_map(coeffs, texels.index, size), valid_map)
+    t = time.perf_counter()
+    maps, dir_stats = directional_maps(coeffs, state["e"], texels, size, valid_map, labels, normal_map, cfg)
+    dir_stats["seconds"] = round(time.perf_counter() - t, 3)
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
-        "seconds": round(elapsed, 3),
+        "seconds": round(elapsed, 3), "directional": dir_stats,
     }
     manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
-    write_bake(folder, sh_map, atlas, manifest)
+    write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map)
     shutil.rmtree(ckpt, ignore_errors=True)
     if rays:
         log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
-            f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected")
+            f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected; "
+            f"ambient+directional ({cfg.fit} fit) hemisphere RMS error {dir_stats['hemisphere_rms']:.1%} "
+            f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
     return folder
+
+
+def directional_maps(coeffs: np.ndarray, irradiance: np.ndarray, texels, size: tuple[int, int],
+                     valid_map: np.ndarray, labels: np.ndarray, normal_map: np.ndarray,
+                     cfg: BakeConfig) -> tuple[dict[str, np.ndarray], dict]:
+    """Per-texel SH (n, 9, 3) and irradiance at the normal (n, 3) -> the bake folder's (H, W, 3)
+    maps (bakefolder.MAPS), dilated past chart borders like the SH, and the stage's stats."""
+    per_texel, stats = directional.directional_texels(coeffs, texels.normal, texels.index, size, valid_map,
+                                                      labels, normal_map, cfg.direction_sigma, cfg.fit)
+    per_texel["irradiance"] = irradiance
+    maps = {}
+    for name, values in per_texel.items():
+        maps[name], grown = dilate(_to_map(np.asarray(values, np.float32), texels.index, size), valid_map)
+    normals, _ = dilate(normal_map, valid_map)
+    for name in ("direction", "direction_unfiltered"):  # dilation averages: renormalise
+        flat = maps[name].reshape(-1, 3)
+        maps[name] = directional.normalize_or(flat, normals.reshape(-1, 3)).reshape(maps[name].shape).astype(np.float32)
+    return maps, stats
 
 
 def constrain_normal_irradiance(coeffs: np.ndarray, normals: np.ndarray, e_exact: np.ndarray) -> np.ndarray:

@@ -3,8 +3,14 @@
 Layout of NAME.bake/:
   manifest.json  format_version, scene_hash, settings, lightmap size, stats, sha256 of each file
   sh_l2.exr      (H, W) x 27 channels "L{k}.{R,G,B}", k = SH index 0..8, half float, linear
+  irradiance.exr R,G,B irradiance at the geometric normal (a traditional lightmap; mode "flat")
+  ambient.exr    R,G,B ambient radiance a (its irradiance is pi a)             } the talk's pair,
+  directional.exr R,G,B directional intensity c (irradiance c max(0, n.d))    } fitted along the
+  direction.exr  X,Y,Z unit dominant light direction d, world space, filtered } filtered direction
+  *_unfiltered.exr the same three fitted along the unfiltered direction (mode "ad-unfiltered")
   atlas.npz      per mesh i: vmap_i (k,) int32 source vertex of each atlas vertex,
-                 indices_i (m, 3) int32, uv1_i (k, 2) float32 lightmap UV in [0, 1], v up
+                 indices_i (m, 3) int32, uv1_i (k, 2) float32 lightmap UV in [0, 1], v up;
+                 valid (H, W) uint8: texels that were baked (not padding, not rejected)
 Map arrays are (H, W, ...) with row 0 at v = 0 (OpenGL texture order); the EXR files are
 flipped on write and read so that image viewers show them upright.
 """
@@ -16,15 +22,21 @@ import json
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from baker.errors import DirlightError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 CHANNELS = "RGB"
+MAPS = ("irradiance", "ambient", "directional", "direction",
+        "ambient_unfiltered", "directional_unfiltered", "direction_unfiltered")  # (H, W, 3) each
+
+
+def map_channels(name: str) -> str:
+    return "XYZ" if name.startswith("direction") and not name.startswith("directional") else CHANNELS
 
 
 @dataclass
@@ -40,6 +52,8 @@ class Bake:
     manifest: dict
     sh: np.ndarray  # (H, W, 9, 3) float32 SH radiance coefficients per texel
     atlas: list[AtlasMesh]
+    maps: dict[str, np.ndarray] = field(default_factory=dict)  # MAPS name -> (H, W, 3) float32
+    valid: np.ndarray | None = None  # (H, W) bool baked texels
 
     @property
     def size(self) -> tuple[int, int]:
@@ -81,14 +95,23 @@ def sh_channels(sh: np.ndarray) -> dict[str, np.ndarray]:
     return {f"L{k}.{c}": sh[:, :, k, j] for k in range(sh.shape[2]) for j, c in enumerate(CHANNELS)}
 
 
-def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict) -> None:
-    """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake)."""
+def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict,
+               maps: dict[str, np.ndarray] | None = None, valid: np.ndarray | None = None) -> None:
+    """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake).
+
+    sh (H, W, 9, 3); maps: MAPS names -> (H, W, 3); valid (H, W) bool."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
     try:
         write_exr(tmp / "sh_l2.exr", sh_channels(sh))
+        for name, img in (maps or {}).items():
+            if name not in MAPS or img.shape != sh.shape[:2] + (3,):
+                raise ValueError(f"bake map {name!r} has shape {img.shape}; expected one of {MAPS}, {sh.shape[:2] + (3,)}")
+            write_exr(tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))})
         arrays = {}
+        if valid is not None:
+            arrays["valid"] = np.asarray(valid, np.uint8)
         for i, a in enumerate(atlas):
             arrays[f"vmap_{i}"] = a.vmap.astype(np.int32)
             arrays[f"indices_{i}"] = a.indices.astype(np.int32)
@@ -134,4 +157,10 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
     with np.load(folder / "atlas.npz") as z:
         n = len([k for k in z.files if k.startswith("vmap_")])
         atlas = [AtlasMesh(z[f"vmap_{i}"], z[f"indices_{i}"], z[f"uv1_{i}"]) for i in range(n)]
-    return Bake(folder=folder, manifest=manifest, sh=sh.astype(np.float32), atlas=atlas)
+        valid = z["valid"].astype(bool) if "valid" in z.files else None
+    maps = {}
+    for name in MAPS:
+        if (folder / f"{name}.exr").is_file():
+            ch = read_exr(folder / f"{name}.exr")
+            maps[name] = np.stack([ch[c] for c in map_channels(name)], -1).astype(np.float32)
+    return Bake(folder=folder, manifest=manifest, sh=sh.astype(np.float32), atlas=atlas, maps=maps, valid=valid)
