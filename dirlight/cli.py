@@ -28,8 +28,29 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--filter", type=float, dest="filter_sigma",
                    help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
+    p.add_argument("--direction-filter", type=float, dest="direction_sigma",
+                   help="low-pass of the dominant direction within charts, sigma in texels (default 1.0; 0 = off)")
+    p.add_argument("--fit", choices=["irradiance", "sh"],
+                   help="least-squares measure of the ambient + directional fit (default irradiance)")
     p.add_argument("--bake-dir" if not out else "--out", dest="out", type=Path,
                    help="bake folder (default: NAME.bake beside the scene)")
+
+
+def _modes(text: str) -> list[str]:
+    from viewer.shading import MODES
+
+    modes = [m.strip() for m in text.split(",") if m.strip()]
+    bad = [m for m in modes if m not in MODES]
+    if not modes or bad:
+        raise argparse.ArgumentTypeError(f"modes must be a comma-separated list of {', '.join(MODES)}; got {text!r}")
+    return list(dict.fromkeys(modes))
+
+
+def _add_mode_arg(p: argparse.ArgumentParser) -> None:
+    from viewer.shading import DEFAULT_MODE, MODES
+
+    p.add_argument("--mode", default=DEFAULT_MODE, choices=MODES,
+                   help=f"lighting representation the viewer shades with (default {DEFAULT_MODE})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, help="WxH (default: the scene's render size)")
     p.add_argument("--ssaa", type=int, default=3, help="supersampling per axis (box filter)")
     p.add_argument("--time", type=float, default=0.0, help="animation time of dynamic occluders, s")
+    _add_mode_arg(p)
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("compare", help="compare a shot with the Mitsuba 3 path-traced reference")
@@ -61,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--noise-floor", action="store_true",
                    help="also render a second reference (another seed) and report their disagreement")
+    _add_mode_arg(p)
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("bench", help="frame timing per pass, medians and 95th percentiles")
@@ -69,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(1280, 720))
     p.add_argument("--json", action="store_true")
     p.add_argument("--chart", type=Path, help="write a PNG chart of the pass times")
+    _add_mode_arg(p)
+    p.add_argument("--modes", type=_modes,
+                   help="time these modes side by side in one run (comma-separated, interleaved); overrides --mode")
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("walk", help="interactive walkthrough (glfw window)")
@@ -76,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(1280, 720))
     p.add_argument("--frames", type=int, help="quit after N frames (for tests)")
     p.add_argument("--screenshot", type=Path, help="save the last frame to this PNG")
+    _add_mode_arg(p)
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("demo", help="bake SCENE, then walk it (or, with no display, shoot every camera)")
@@ -90,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise-floor", action="store_true")
     p.add_argument("--outdir", type=Path, default=Path("out/compare"))
     p.add_argument("--json", action="store_true")
+    p.add_argument("--modes", type=_modes,
+                   help="shading modes to compare (comma-separated): a table of mode x (bytes per texel, FLIP, "
+                        "rel. MAE) per camera")
 
     p = sub.add_parser("chart", help="speed-versus-accuracy chart over bake settings")
     p.add_argument("scene", type=Path)
@@ -118,7 +148,7 @@ def ensure_bake(scene, args) -> Path:
 
     cfg = resolve_config(scene, args.quality, args.samples, args.bounces, args.texel_density,
                          args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False),
-                         filter_sigma=args.filter_sigma)
+                         filter_sigma=args.filter_sigma, direction_sigma=args.direction_sigma, fit=args.fit)
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
                 log=lambda m: print(m, file=sys.stderr))
 
@@ -143,7 +173,8 @@ def cmd_shot(args) -> int:
     from viewer.shot import render_linear, write_shot
 
     scene, bake = _scene_and_bake(args, args.camera)
-    linear = render_linear(scene, bake, scene.camera(args.camera), size=args.size, ssaa=args.ssaa, time=args.time)
+    linear = render_linear(scene, bake, scene.camera(args.camera), size=args.size, ssaa=args.ssaa, time=args.time,
+                           mode=args.mode)
     args.image.parent.mkdir(parents=True, exist_ok=True)
     png, exr = write_shot(linear, args.image, scene.exposure)
     print(f"wrote {png} and {exr}")
@@ -157,11 +188,12 @@ def cmd_compare(args) -> int:
 
     scene, bake = _scene_and_bake(args, args.camera)
     result = compare(scene, bake, args.camera, size=args.size, spp=args.spp, ssaa=args.ssaa,
-                     outdir=args.outdir, noise_floor=args.noise_floor, log=lambda m: print(m, file=sys.stderr))
+                     outdir=args.outdir, noise_floor=args.noise_floor, log=lambda m: print(m, file=sys.stderr),
+                     mode=args.mode)
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:
-        for k in ("scene", "camera", "size", "spp", "rel_mae", "rel_mse", "flip_mean", "noise_floor_rel_mae",
+        for k in ("scene", "camera", "mode", "size", "spp", "rel_mae", "rel_mse", "flip_mean", "noise_floor_rel_mae",
                   "noise_floor_flip"):
             if k in result:
                 print(f"{k:>20}: {result[k]}")
@@ -175,7 +207,7 @@ def cmd_bench(args) -> int:
     from viewer.bench import bench, format_report, write_chart
 
     scene, bake = _scene_and_bake(args)
-    report = bench(scene, bake, frames=args.frames, size=args.size)
+    report = bench(scene, bake, frames=args.frames, size=args.size, modes=args.modes or [args.mode])
     print(json.dumps(report, sort_keys=True) if args.json else format_report(report))
     if args.chart:
         write_chart(report, args.chart)
@@ -186,7 +218,7 @@ def cmd_walk(args) -> int:
     from viewer.walk import walk
 
     scene, bake = _scene_and_bake(args)
-    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot)
+    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot, mode=args.mode)
     return 0
 
 
@@ -233,12 +265,15 @@ def cmd_raybench(args) -> int:
 def cmd_accuracy(args) -> int:
     import json
 
-    from dirlight.studies import accuracy_markdown, accuracy_rows
+    from dirlight.studies import accuracy_markdown, accuracy_rows, modes_markdown
 
     scenes = [_scene(p) for p in args.scenes]
     rows = accuracy_rows(scenes, args.spp, args.ssaa, args.outdir, args.noise_floor,
-                         log=lambda m: print(m, file=sys.stderr))
-    print(json.dumps(rows, sort_keys=True) if args.json else accuracy_markdown(rows))
+                         log=lambda m: print(m, file=sys.stderr), modes=args.modes)
+    if args.json:
+        print(json.dumps(rows, sort_keys=True))
+    else:
+        print(modes_markdown(rows) if args.modes else accuracy_markdown(rows))
     return 0
 
 

@@ -16,20 +16,36 @@ from baker.scene import Scene
 
 
 def accuracy_rows(scenes: list[Scene], spp: int, ssaa: int, outdir: Path | None, noise_floor: bool,
-                  log=print, **bake_kw) -> list[dict]:
-    """compare() for every camera of every scene at the scenes' default bake settings."""
+                  log=print, modes: list[str] | None = None, **bake_kw) -> list[dict]:
+    """compare() for every camera of every scene at the scenes' default bake settings, once per
+    shading mode (default: the viewer's default mode); the reference is rendered once per camera."""
     from viewer.compare import compare
+    from viewer.shading import DEFAULT_MODE
 
     rows = []
     for scene in scenes:
         folder = bake(scene, resolve_config(scene, **bake_kw), log=log)
         b = read_bake(folder)
         for cam in scene.cameras:
-            r = compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=outdir, noise_floor=noise_floor, log=log)
-            r["bake_seconds"] = b.manifest["stats"]["seconds"]
-            r["rays_per_second"] = b.manifest["stats"]["rays_per_second"]
-            rows.append(r)
+            for k, mode in enumerate(modes or [DEFAULT_MODE]):
+                r = compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=outdir,
+                            noise_floor=noise_floor and k == 0, log=log, mode=mode)
+                r["bake_seconds"] = b.manifest["stats"]["seconds"]
+                r["rays_per_second"] = b.manifest["stats"]["rays_per_second"]
+                rows.append(r)
     return rows
+
+
+def modes_markdown(rows: list[dict]) -> str:
+    """Mode x (bytes per texel, GPU bytes, FLIP, relative MAE) per scene and camera.
+
+    Bytes per texel are the lightmaps the mode reads as packed storage (RGB16F colour, RGB8
+    direction, 27 halves of SH); GPU bytes as uploaded (RGBA16F, RGBA8, 9 RGBA16F layers)."""
+    head = ("| scene | camera | mode | bytes/texel | GPU bytes/texel | FLIP | rel. MAE | rel. MAE 4x4 |\n"
+            "|---|---|---|---|---|---|---|---|\n")
+    lines = [f"| {r['scene']} | {r['camera']} | {r['mode']} | {r['bytes_per_texel']} | {r['gpu_bytes_per_texel']} "
+             f"| {r['flip_mean']:.4f} | {r['rel_mae']:.4f} | {r['rel_mae_block4']:.4f} |" for r in rows]
+    return head + "\n".join(lines)
 
 
 def accuracy_markdown(rows: list[dict]) -> str:

@@ -1,38 +1,73 @@
 #version 330 core
-// Lightmap lighting: linear radiance = base colour / pi * E(n) + emission, E from the SH L2
-// lightmap at the interpolated vertex normal. Writes the RGBA32F linear target (no exposure).
+// Lightmap lighting: linear radiance = diffuse + specular + emission from the baked lightmaps,
+// one program per shading mode (define MODE_FLAT, MODE_SH, MODE_DOMINANT or MODE_AD; the
+// ad-unfiltered mode is MODE_AD bound to the unfiltered maps). Formulas: include/shading.glsl,
+// twin viewer/shading.py. Writes the RGBA32F linear target (no exposure).
 #include "include/common.glsl"
+
+#if !defined MODE_FLAT && !defined MODE_SH && !defined MODE_DOMINANT && !defined MODE_AD
+#error "lightmap.glsl needs one of MODE_FLAT, MODE_SH, MODE_DOMINANT, MODE_AD"
+#endif
 
 #if defined VERTEX_SHADER
 
+invariant gl_Position;  // the depth pre-pass and the lighting pass must agree bit for bit
 uniform mat4 u_view_proj;
 
 in vec3 in_position;  // world space: the scene loader has applied the node transforms
 in vec3 in_normal;
+in vec4 in_tangent;   // xyz = dp/du, w = handedness: B = cross(N, T) w = dp/dv (viewer/tangents.py)
 in vec2 in_texcoord_0;
 in vec2 in_texcoord_1;  // lightmap UV, v up
 
+out vec3 v_position;
 out vec3 v_normal;
+out vec4 v_tangent;
 out vec2 v_uv0;
 out vec2 v_uv1;
 
 void main()
 {
+    v_position = in_position;
     v_normal = in_normal;
+    v_tangent = in_tangent;
     v_uv0 = in_texcoord_0;
     v_uv1 = in_texcoord_1;
     gl_Position = u_view_proj * vec4(in_position, 1.0);
 }
 
 #elif defined FRAGMENT_SHADER
-#include "include/sh.glsl"
+#include "include/shading.glsl"
 
-uniform sampler2DArray u_lightmap;
+uniform vec3 u_eye;                      // camera position, world space
 uniform sampler2D u_base_color_texture;  // linear; a 1x1 white texture when the material has none
 uniform vec3 u_base_color;               // glTF baseColorFactor (linear)
 uniform vec3 u_emission;                 // radiance
+uniform sampler2D u_metallic_roughness;  // (roughness, metallic) in RG; 1x1 white when none
+uniform float u_roughness;               // glTF roughnessFactor
+uniform float u_metallic;                // glTF metallicFactor
+uniform sampler2D u_spec_lut;            // viewer.brdf.specular_lut()
+#if !defined MODE_FLAT
+uniform sampler2D u_normal_texture;      // tangent space in [0, 1]; 1x1 (0.5, 0.5, 1) when none
+uniform float u_normal_scale;            // glTF normalTexture.scale
+#endif
 
+#if defined MODE_FLAT
+uniform sampler2D u_irradiance;
+#elif defined MODE_SH
+uniform sampler2DArray u_lightmap;
+#elif defined MODE_DOMINANT
+uniform sampler2D u_irradiance;
+uniform sampler2D u_direction;
+#elif defined MODE_AD
+uniform sampler2D u_ambient;
+uniform sampler2D u_directional;
+uniform sampler2D u_direction;
+#endif
+
+in vec3 v_position;
 in vec3 v_normal;
+in vec4 v_tangent;
 in vec2 v_uv0;
 in vec2 v_uv1;
 
@@ -40,11 +75,30 @@ out vec4 f_radiance;
 
 void main()
 {
-    vec3 n = normalize(v_normal);
+    vec3 n0 = normalize(v_normal);
+#if defined MODE_FLAT
+    vec3 n = n0;  // a flat lightmap stores irradiance at the geometric normal only
+#else
+    vec3 n = perturb_normal(n0, v_tangent, texture(u_normal_texture, v_uv0).rgb, u_normal_scale);
+#endif
+    vec3 v = normalize(u_eye - v_position);
     vec3 albedo = u_base_color * texture(u_base_color_texture, v_uv0).rgb;
-    // Clamp the L2 ringing: negative irradiance would be negative radiance on screen.
-    vec3 irradiance = max(sh_irradiance_lightmap(u_lightmap, v_uv1, n), vec3(0.0));
-    f_radiance = vec4(albedo / PI * irradiance + u_emission, 1.0);
+    vec2 rm = texture(u_metallic_roughness, v_uv0).rg;
+    Surface s = make_surface(n0, n, v, albedo, u_roughness * rm.x, u_metallic * rm.y);
+#if defined MODE_FLAT
+    vec3 radiance = shade_flat(s, texture(u_irradiance, v_uv1).rgb, u_spec_lut);
+#elif defined MODE_SH
+    vec3 L[9];
+    sh_lightmap_coeffs(u_lightmap, v_uv1, L);
+    vec3 radiance = shade_sh(s, L, u_spec_lut);
+#elif defined MODE_DOMINANT
+    vec3 d = decode_direction(texture(u_direction, v_uv1).rgb, n0);
+    vec3 radiance = shade_dominant(s, texture(u_irradiance, v_uv1).rgb, d);
+#elif defined MODE_AD
+    vec3 d = decode_direction(texture(u_direction, v_uv1).rgb, n0);
+    vec3 radiance = shade_ad(s, texture(u_ambient, v_uv1).rgb, texture(u_directional, v_uv1).rgb, d, u_spec_lut);
+#endif
+    f_radiance = vec4(radiance + u_emission, 1.0);
 }
 
 #endif

@@ -84,3 +84,21 @@ def test_camera_paths():
     for v in orbit:  # always looking at the middle of the box
         to_centre = (lo + hi) / 2 - v.position
         assert np.dot(to_centre / np.linalg.norm(to_centre), v.forward) > 0.999
+
+
+def test_bench_times_modes_side_by_side(ctx):
+    scene, bake = demo_scene()
+    modes = ["ad", "flat", "sh"]
+    report = bench(scene, bake, frames=3, size=(48, 32), ctx=ctx, warmup=1, modes=modes)
+    json.dumps(report)
+    assert report["mode"] == "ad" and report["baseline"] == "flat"
+    assert list(report["modes"]) == modes
+    for r in report["modes"].values():
+        assert len(r["samples"]["frame"]) == 3 and list(r["passes"]) == ["lightmap", "sky", "tonemap"]
+        assert r["ratio"] == r["frame"]["median_ms"] / report["modes"]["flat"]["frame"]["median_ms"]
+    assert report["modes"]["flat"]["ratio"] == 1.0
+    assert report["frame"] == report["modes"]["ad"]["frame"]  # the top level is the first mode's
+    text = format_report(report)
+    assert "ratio to flat" in text and "goal: no mode above 1.5x flat" in text
+    for m in modes:
+        assert f"\n{m} " in text

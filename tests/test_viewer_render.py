@@ -1,4 +1,8 @@
-"""The lighting pass and the sky into the linear target: exact values, orientation, lightmap layout."""
+"""The lighting pass and the sky into the linear target: exact values, orientation, lightmap layout.
+
+Exact values include the specular: under uniform light every mode but "dominant" adds L S(v), the
+specular directional albedo (viewer/shading.py), which `uniform_specular` evaluates per pixel.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +14,12 @@ from baker import sh
 from baker.bakefolder import AtlasMesh, Bake
 from baker.errors import DirlightError
 from baker.scene import Camera, Sky
+from viewer import brdf
 from viewer.camera import View, perspective, pixel_rays
 from viewer.renderer import Renderer
 from viewer.resources import lightmap_layers
-from viewer.shot import render_linear
+from viewer.shading import spec_lut
+from viewer.shot import box_downsample, render_linear
 
 FACING = Camera("facing", np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.0]), 90.0)
 
@@ -23,6 +29,18 @@ def screen_quad_scene(aspect: float, mats, sky=None):
     map affinely to uv (u right, v up) over [0, 1]^2."""
     q = quad((0, 0, 0), (aspect, 0, 0), (0, 1, 0), 0, "screen")
     return make_scene([q], mats, [FACING], sky=sky)
+
+
+def uniform_specular(cam: Camera, size, ssaa: int, normal=(0.0, 0.0, 1.0), roughness=1.0, f0=0.04) -> np.ndarray:
+    """(h, w, 1) S(v) of a plane with `normal` filling the view, box-filtered like render_linear."""
+    w, h = size
+    rays = pixel_rays(View.from_camera(cam), (w * ssaa, h * ssaa))
+    nv = np.clip(-rays @ np.asarray(normal, np.float64), 0.0, 1.0)
+    s = brdf.specular_albedo(nv, np.full(nv.shape, roughness), f0, spec_lut())[..., None]
+    return box_downsample(s.astype(np.float32), ssaa) if ssaa > 1 else s
+
+
+LUT_RTOL = 6e-4  # the maps are half floats (2^-11 relative) and GL_LINEAR weighs the LUT in fixed point
 
 
 def test_constant_sh_gives_albedo_times_radiance(ctx):
@@ -35,7 +53,12 @@ def test_constant_sh_gives_albedo_times_radiance(ctx):
     e = sh.irradiance(bake.sh[0, 0].astype(np.float64), np.array([0.0, 0.0, 1.0]))
     want = albedo / np.pi * e + emission
     assert np.allclose(want, albedo * radiance + emission, rtol=5e-6)
-    np.testing.assert_allclose(img, np.broadcast_to(want, img.shape), rtol=2e-6, atol=1e-7)
+    want = want + radiance * uniform_specular(FACING, (16, 12), 2)
+    np.testing.assert_allclose(img, want, rtol=LUT_RTOL, atol=1e-7)
+    # The same in every mode that treats uniform light as uniform (not "dominant": it is all sun).
+    for mode in ("flat", "sh", "ad-unfiltered"):
+        other = render_linear(scene, bake, FACING, size=(16, 12), ssaa=2, ctx=ctx, mode=mode)
+        np.testing.assert_allclose(other, want, rtol=LUT_RTOL, atol=1e-7, err_msg=mode)
 
 
 def test_texture_times_factor_and_texture_rows(ctx):
@@ -45,7 +68,7 @@ def test_texture_times_factor_and_texture_rows(ctx):
     scene = screen_quad_scene(1.0, [material(factor, texture=tex)])
     img = render_linear(scene, make_bake(scene, [constant_sh((1, 1, 1))]), FACING, size=(2, 2), ssaa=1, ctx=ctx)
     # Image row 0 is the top (v = 0.75: texture row 1); half-float texture storage.
-    np.testing.assert_allclose(img, factor * tex[::-1], rtol=2e-3)
+    np.testing.assert_allclose(img, factor * tex[::-1] + uniform_specular(FACING, (2, 2), 1), rtol=2e-3)
 
 
 def test_lightmap_texel_centres_and_rows(ctx):
@@ -59,8 +82,9 @@ def test_lightmap_texel_centres_and_rows(ctx):
     bake = Bake(folder=None, manifest={}, sh=lm, atlas=[AtlasMesh(np.arange(4, dtype=np.int32),
                                                                   scene.meshes[0].indices, uv1)])
     img = render_linear(scene, bake, FACING, size=(w, h), ssaa=1, ctx=ctx)
-    want = (np.arange(w * h).reshape(h, w) + 1) * 0.1
-    np.testing.assert_allclose(img[::-1, :, 0], want, rtol=1e-5)
+    want = (np.arange(w * h).reshape(h, w) + 1) * 0.1  # = radiance: albedo 1
+    want = want * (1 + uniform_specular(FACING, (w, h), 1)[::-1, :, 0])
+    np.testing.assert_allclose(img[::-1, :, 0], want, rtol=LUT_RTOL)
 
 
 def test_sky_background_per_pixel(ctx):
@@ -107,12 +131,15 @@ def test_ssaa_box_filters_edges(ctx):
     # A quad edge through a pixel column: ssaa 4 gives the covered fraction, ssaa 1 a hard edge.
     scene = make_scene([quad((-5.0, 0, 0), (5.0, 0, 0), (0, 5, 0), 0)], [material((1, 1, 1))], [FACING])
     bake = make_bake(scene, [constant_sh((1, 1, 1))])
-    hard = render_linear(scene, bake, FACING, size=(9, 9), ssaa=1, ctx=ctx)[..., 0]
+    # Divided by the covered value 1 + S(v) (albedo 1, radiance 1) per sample: coverage remains.
+    spec_hard = uniform_specular(FACING, (9, 9), 1)[..., 0]
+    hard = render_linear(scene, bake, FACING, size=(9, 9), ssaa=1, ctx=ctx)[..., 0] / (1 + spec_hard)
     soft = render_linear(scene, bake, FACING, size=(9, 9), ssaa=4, ctx=ctx)[..., 0]
-    assert set(np.unique(hard.round(5))) <= {0.0, 1.0}
-    # The edge x = 0 sits in the middle of column 4: half covered.
-    np.testing.assert_allclose(soft[:, 4], 0.5, atol=1e-5)
-    np.testing.assert_allclose(soft[:, :4], 1.0, atol=1e-5)
+    full = 1 + uniform_specular(FACING, (9, 9), 4)[..., 0]
+    assert set(np.unique(hard.round(3))) <= {0.0, 1.0}
+    # The edge x = 0 sits in the middle of column 4: half covered (S(v) varies by < 1e-3 across it).
+    np.testing.assert_allclose(soft[:, 4] / full[:, 4], 0.5, atol=1e-3)
+    np.testing.assert_allclose(soft[:, :4] / full[:, :4], 1.0, atol=LUT_RTOL)
     np.testing.assert_allclose(soft[:, 5:], 0.0, atol=1e-6)
 
 

@@ -79,3 +79,22 @@ def test_walk_renders_and_reads_back_the_window(xvfb_display, tmp_path, ctx):
     band = got[MARGIN:OVERLAY_ROWS, :200]
     ink = (band[..., 0] > 240) & (band[..., 1] > 240) & (np.abs(band[..., 2] - 153) < 8)
     assert ink.sum() > 50
+
+
+def test_mode_key_cycles_every_mode_and_the_readout_names_it():
+    from viewer import font
+    from viewer.shading import MODES
+    from viewer.walk import next_mode, overlay_text
+
+    seen, m = [], MODES[0]
+    for _ in MODES:
+        seen.append(m)
+        m = next_mode(m)
+    assert seen == list(MODES) and m == MODES[0]
+    for mode in MODES:
+        text = overlay_text(mode, "12.34 ms  81 fps")
+        assert text.endswith("12.34 ms  81 fps")
+        font.layout(text, 0, 0, 1)  # every character is drawable
+        if all(ch in font.CHARS for ch in mode):
+            assert text.startswith(mode)
+    assert overlay_text("sh", "") == ("sh" if "h" in font.CHARS else "")

@@ -4,6 +4,10 @@ Clocks (DESIGN.md section 5): on Mesa's CPU rasterisers GL timer queries measure
 only (a 12.5 ms full-screen pass read 0.05 ms), so there each pass is bracketed by ctx.finish()
 and timed on time.perf_counter; on real GPUs each pass gets a GL_TIME_ELAPSED query. The frame
 time is always CPU wall time from the first pass to a finish after the last.
+
+Several shading modes are timed in one run, side by side: every frame of the path is rendered
+once per mode, in an order that rotates each frame, so drift (thermal, other load) hits every
+mode alike; the report gives each mode's frame median/p95 and its ratio to "flat".
 """
 
 from __future__ import annotations
@@ -23,12 +27,14 @@ from baker.scene import Scene
 from viewer.camera import View, start_view
 from viewer.context import headless_context, is_software
 from viewer.renderer import Renderer
+from viewer.shading import DEFAULT_MODE, check_mode
 
 DEFAULT_SIZE = (1280, 720)  # pixels
 WARMUP_FRAMES = 5  # rendered first and not recorded: shader compilation, first-touch allocation
 PAN_DEG = 20.0  # one camera: the path pans this far either side of its direction
 CLOCK_CPU = "cpu-finish"  # perf_counter around each pass with ctx.finish() before and after
 CLOCK_GPU = "gl-timer-query"  # GL_TIME_ELAPSED per pass
+MODE_BUDGET = 1.5  # the goal: no shading mode's median frame above this multiple of "flat"
 
 
 def camera_path(scene: Scene, frames: int) -> list[View]:
@@ -115,40 +121,59 @@ def _stats(ms: list[float]) -> dict[str, float]:
 
 
 def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | None = DEFAULT_SIZE,
-          ctx: moderngl.Context | None = None, warmup: int = WARMUP_FRAMES) -> dict:
+          ctx: moderngl.Context | None = None, warmup: int = WARMUP_FRAMES,
+          modes: list[str] | None = None) -> dict:
     """Render `frames` headless frames along camera_path -> JSON-ready report (size None = DEFAULT_SIZE).
 
-    Keys: scene, renderer, gl_version, clock, size, frames, warmup, passes {name: stats},
-    frame {stats + fps_median}, samples {"frame": [ms...], name: [ms...]}; stats are
-    median_ms, p95_ms, mean_ms.
+    modes: shading modes timed side by side (default [DEFAULT_MODE]); each frame of the path is
+    rendered once per mode, the order rotating by one mode per frame.
+    Keys: scene, renderer, gl_version, clock, size, frames, warmup, mode (the first of modes),
+    passes {name: stats}, frame {stats + fps_median}, samples {"frame": [ms...], name: [ms...]}
+    (all three of the first mode), modes {mode: {passes, frame, samples, ratio}} with ratio = the
+    mode's median frame / the baseline's (flat when timed, else the first mode), baseline;
+    stats are median_ms, p95_ms, mean_ms.
     """
     if frames < 1:
         raise DirlightError(f"bench needs at least one frame, got {frames}")
+    modes = [check_mode(m) for m in dict.fromkeys(modes or [DEFAULT_MODE])]
     size = DEFAULT_SIZE if size is None else tuple(size)
     ctx = headless_context() if ctx is None else ctx
     timer = _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
-    renderer = Renderer(ctx, scene, bake)
+    renderer = Renderer(ctx, scene, bake, mode=modes[0])
     path = camera_path(scene, frames)
-    samples: dict[str, list[float]] = {"frame": []}
+    samples: dict[str, dict[str, list[float]]] = {m: {"frame": []} for m in modes}
     try:
+        for m in modes:  # compile every program and upload its maps before any timing
+            renderer.set_mode(m)
         for k in range(-warmup, frames):
             frame = renderer.frame(path[k % frames], size)
-            ctx.finish()
-            t0 = time.perf_counter()
-            renderer.render(frame, hook=timer)
-            ctx.finish()
-            frame_ms = (time.perf_counter() - t0) * 1000.0
-            per_pass = timer.collect()
-            if k < 0:
-                continue
-            samples["frame"].append(frame_ms)
-            for name, ms in per_pass.items():
-                samples.setdefault(name, []).append(ms)
+            for j in range(len(modes)):
+                mode = modes[(j + k) % len(modes)]
+                renderer.set_mode(mode)
+                ctx.finish()
+                t0 = time.perf_counter()
+                renderer.render(frame, hook=timer)
+                ctx.finish()
+                frame_ms = (time.perf_counter() - t0) * 1000.0
+                per_pass = timer.collect()
+                if k < 0:
+                    continue
+                samples[mode]["frame"].append(frame_ms)
+                for name, ms in per_pass.items():
+                    samples[mode].setdefault(name, []).append(ms)
         names = [p.name for p in renderer.passes]
     finally:
         renderer.release()
-    frame_stats = _stats(samples["frame"])
-    frame_stats["fps_median"] = 1000.0 / frame_stats["median_ms"]
+    per_mode = {}
+    for m in modes:
+        frame_stats = _stats(samples[m]["frame"])
+        frame_stats["fps_median"] = 1000.0 / frame_stats["median_ms"]
+        per_mode[m] = {"passes": {n: _stats(samples[m][n]) for n in names}, "frame": frame_stats,
+                       "samples": samples[m]}
+    baseline = "flat" if "flat" in modes else modes[0]
+    for m in modes:
+        per_mode[m]["ratio"] = per_mode[m]["frame"]["median_ms"] / per_mode[baseline]["frame"]["median_ms"]
+    first = per_mode[modes[0]]
     return {
         "scene": scene.name,
         "renderer": ctx.info["GL_RENDERER"],
@@ -157,9 +182,12 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
         "size": list(size),
         "frames": frames,
         "warmup": warmup,
-        "passes": {n: _stats(samples[n]) for n in names},
-        "frame": frame_stats,
-        "samples": samples,
+        "mode": modes[0],
+        "passes": first["passes"],
+        "frame": first["frame"],
+        "samples": first["samples"],
+        "modes": per_mode,
+        "baseline": baseline,
     }
 
 
@@ -177,6 +205,19 @@ def format_report(report: dict) -> str:
     f = report["frame"]
     lines.append(f"{'frame':<14}{f['median_ms']:>11.3f}{f['p95_ms']:>10.3f}{f['mean_ms']:>10.3f}"
                  f"   {f['fps_median']:.1f} fps")
+    lines[2:2] = [f"mode: {report['mode']}"]
+    modes = report.get("modes", {})
+    if len(modes) > 1:
+        base = report["baseline"]
+        lines += ["", f"modes side by side (interleaved), frame time; ratio to {base}:",
+                  f"{'mode':<14}{'median ms':>11}{'p95 ms':>10}{'ratio':>8}"]
+        for m, r in modes.items():
+            lines.append(f"{m:<14}{r['frame']['median_ms']:>11.3f}{r['frame']['p95_ms']:>10.3f}{r['ratio']:>8.2f}")
+        if base == "flat":
+            worst = max(modes, key=lambda m: modes[m]["ratio"])
+            verdict = "met" if modes[worst]["ratio"] <= MODE_BUDGET else "MISSED"
+            lines.append(f"goal: no mode above {MODE_BUDGET}x flat: {verdict} (worst: {worst} "
+                         f"{modes[worst]['ratio']:.2f}x)")
     return "\n".join(lines)
 
 

@@ -44,14 +44,14 @@ def fresnel_schlick(vh, f0) -> np.ndarray:
     return f0 + (1.0 - f0) * (1.0 - np.clip(vh, 0.0, 1.0)) ** 5
 
 
-def specular(n, l, v, roughness, f0) -> np.ndarray:
+def specular(n, wi, v, roughness, f0) -> np.ndarray:
     """Specular BRDF value (without the cosine), 0 where l or v is below the surface.
 
-    n, l, v (..., 3) unit; roughness (...,); f0 (...,) or (..., 3) -> (...,) or (..., 3)."""
-    n, l, v = (np.asarray(x, np.float64) for x in (n, l, v))
-    h = l + v
+    n, wi (light), v (view) (..., 3) unit; roughness (...,); f0 (...,) or (..., 3) -> (...,) or (..., 3)."""
+    n, wi, v = (np.asarray(x, np.float64) for x in (n, wi, v))
+    h = wi + v
     h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
-    nl, nv = np.sum(n * l, -1), np.sum(n * v, -1)
+    nl, nv = np.sum(n * wi, -1), np.sum(n * v, -1)
     nh, vh = np.clip(np.sum(n * h, -1), 0.0, 1.0), np.sum(v * h, -1)
     a = alpha(roughness)
     value = ggx_d(nh, a) * smith_g1(nl, a) * smith_g1(nv, a) / (4.0 * np.maximum(nl, 1e-8) * np.maximum(nv, 1e-8))
@@ -91,8 +91,8 @@ def specular_albedo_scale_bias(nv, roughness, n: int = LUT_QUADRATURE) -> tuple[
         h = np.stack([st[:, None] * np.cos(p)[None], st[:, None] * np.sin(p)[None], np.broadcast_to(ct[:, None], (n, 2 * n))], -1)
         v = np.array([np.sqrt(1 - nv[i] ** 2), 0.0, nv[i]])
         vh = h @ v
-        l = 2 * vh[..., None] * h - v
-        nl = l[..., 2]
+        wi = 2 * vh[..., None] * h - v
+        nl = wi[..., 2]
         ok = (nl > 0) & (vh > 0)
         # integrand f nl dl with dl = 4 vh dh and D dh = dx dphi / (2 pi cos t):
         g = smith_g1(nl, a[i]) * smith_g1(nv[i], a[i])

@@ -9,13 +9,16 @@ import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
+from viewer.shading import DEFAULT_MODE, gpu_bytes, storage_bytes
 
 BLOCK = 4  # pixels per side of the block means in the second rel. MAE
 
 
 def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None = None, spp: int = 1024,
-            ssaa: int = 8, outdir: Path | None = None, noise_floor: bool = False, log=print) -> dict:
-    """Render ours (ssaa x ssaa box-filtered) and the cached reference; return the metrics.
+            ssaa: int = 8, outdir: Path | None = None, noise_floor: bool = False, log=print,
+            mode: str = DEFAULT_MODE) -> dict:
+    """Render ours (ssaa x ssaa box-filtered, shading `mode`) and the cached reference; return the
+    metrics, with the mode's lightmap bytes per texel (packed storage and as uploaded).
 
     With noise_floor, a second reference with another seed is rendered and the same metrics
     between the two references are reported: the part of the error that is reference noise.
@@ -27,14 +30,15 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
 
     cam = scene.camera(camera)
     size = tuple(size) if size else tuple(scene.render_size)
-    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa)
+    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa, mode=mode)
     ref = render_reference_timed(scene, cam, size=size, spp=spp, seed=0)
     log(f"reference: {'cached' if ref.cached else f'rendered in {ref.seconds:.1f} s'} ({ref.path})")
     res = metrics.compare_images(ours, ref.image, scene.exposure)
     # per-pixel reference noise dominates dim interiors; 4 x 4 block means keep the bias, not the noise
     block_mae = metrics.relative_mae(metrics.box_downsample(ours, BLOCK), metrics.box_downsample(ref.image, BLOCK))
     out = {
-        "scene": scene.name, "camera": cam.name, "size": list(size), "spp": spp, "ssaa": ssaa,
+        "scene": scene.name, "camera": cam.name, "mode": mode, "size": list(size), "spp": spp, "ssaa": ssaa,
+        "bytes_per_texel": storage_bytes(mode), "gpu_bytes_per_texel": gpu_bytes(mode, _sh_dtype(bake)),
         "rel_mae": res["rel_mae"], "rel_mse": res["rel_mse"], "flip_mean": res["flip_mean"],
         f"rel_mae_block{BLOCK}": block_mae,
         "reference_seconds": ref.seconds, "bake_settings": bake.manifest.get("settings", {}),
@@ -47,9 +51,15 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
         out.update({"noise_floor_rel_mae": nf["rel_mae"], "noise_floor_flip": nf["flip_mean"],
                     f"noise_floor_rel_mae_block{BLOCK}": nf_block_mae})
     if outdir is not None:
-        stem = f"{scene.name}_{cam.name}"
+        stem = f"{scene.name}_{cam.name}_{mode}"
         paths = metrics.write_comparison(outdir, stem, ours, ref.image, res, scene.exposure)
         write_exr(Path(outdir) / f"{stem}.ours.exr", np.asarray(ours, np.float32))
         (Path(outdir) / f"{stem}.json").write_text(json.dumps(out, indent=2, sort_keys=True))
         out["images"] = {k: str(v) for k, v in paths.items()}
     return out
+
+
+def _sh_dtype(bake: Bake) -> str:
+    """How the SH array uploads: "f2" when every value is a half (viewer.resources.lightmap_layers)."""
+    with np.errstate(over="ignore"):
+        return "f2" if np.array_equal(bake.sh.astype(np.float16).astype(np.float32), bake.sh) else "f4"

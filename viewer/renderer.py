@@ -24,6 +24,7 @@ from viewer.frame import Frame, Targets
 from viewer.passes import LightmapPass, Pass, SkyPass, TonemapPass
 from viewer.passes.base import check_order
 from viewer.resources import SceneResources
+from viewer.shading import DEFAULT_MODE
 
 PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapped around its render()
 
@@ -31,16 +32,31 @@ PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapp
 class Renderer:
     """Owns the GPU copies of one scene + bake, the targets and the passes; works on any context."""
 
-    def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto") -> None:
+    def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto",
+                 mode: str = DEFAULT_MODE) -> None:
         self.ctx = ctx
         self.scene = scene
         self.bounds = scene.bounds()
         self.resources = SceneResources(ctx, scene, bake, precision)
         self.targets = Targets(ctx)
-        self.scene_passes: list[Pass] = [LightmapPass(ctx, self.resources), SkyPass(ctx, scene.sky)]
+        try:
+            self.lighting = LightmapPass(ctx, self.resources, mode)
+        except BaseException:  # a bad mode or a missing map: free what was uploaded
+            self.resources.release()
+            raise
+        self.scene_passes: list[Pass] = [self.lighting, SkyPass(ctx, scene.sky)]
         self.display_passes: list[Pass] = [TonemapPass(ctx)]
         self._output: moderngl.Framebuffer | None = None  # off-screen RGBA8 when no output is given
         check_order(self.passes)
+
+    @property
+    def mode(self) -> str:
+        """The shading mode (viewer/shading.py MODES) the lighting pass draws with."""
+        return self.lighting.mode
+
+    def set_mode(self, mode: str) -> None:
+        """Switch the shading mode; the first switch to a mode compiles it and uploads its maps."""
+        self.lighting.set_mode(mode)
 
     @property
     def passes(self) -> list[Pass]:

@@ -1,12 +1,18 @@
-"""GPU copies of a scene and its bake: atlas meshes, materials, the SH lightmap texture array.
+"""GPU copies of a scene and its bake: atlas meshes (with tangents), materials (base colour,
+normal and metallic-roughness textures), the specular LUT and the lightmaps.
 
 Passes build their own vertex arrays from these buffers (a VAO binds one program's attribute
 locations), through `vertex_array`, which pads the attributes a program does not read.
+
+Lightmaps are uploaded on first use (`lightmap_texture(name)`), so a frame that shades with one
+mode holds only that mode's maps: colour maps as RGBA16F, the unit direction as RGBA8
+(d * 0.5 + 0.5, part of the storage a mode is charged for), the SH as a 9-layer array.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import moderngl
 import numpy as np
@@ -14,10 +20,15 @@ import numpy as np
 from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Material, Scene
+from viewer.shading import MODE_MAPS, bake_maps, check_mode, encode_direction, spec_lut
+from viewer.tangents import mesh_tangents
 
 # Interleaved vertex layout, attribute names after glTF: (name, float count).
-VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_texcoord_0", 2), ("in_texcoord_1", 2))
+VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_tangent", 4), ("in_texcoord_0", 2),
+                 ("in_texcoord_1", 2))
+VERTEX_FLOATS = sum(n for _, n in VERTEX_LAYOUT)
 LIGHTMAP_LAYERS = 9  # SH L2 coefficients, one texture layer each
+FLAT_NORMAL = (0.5, 0.5, 1.0)  # the tangent-space texel of an unperturbed normal
 
 
 @dataclass
@@ -33,6 +44,19 @@ class GpuMaterial:
     base_color: np.ndarray  # (3,) linear factor
     emission: np.ndarray  # (3,) radiance
     texture: moderngl.Texture  # linear RGBA16F with mipmaps; 1x1 white when untextured
+    normal_texture: moderngl.Texture  # RGBA16F tangent space in [0, 1]; 1x1 FLAT_NORMAL when none
+    metallic_roughness: moderngl.Texture  # RG16F (roughness, metallic); 1x1 white when none
+    roughness: float  # glTF roughnessFactor (multiplies the texture)
+    metallic: float  # glTF metallicFactor
+    normal_scale: float  # glTF normalTexture.scale
+
+    def textures(self) -> tuple[moderngl.Texture, ...]:
+        return self.texture, self.normal_texture, self.metallic_roughness
+
+
+@lru_cache(maxsize=1)
+def _spec_lut_bytes() -> bytes:
+    return np.ascontiguousarray(spec_lut(), np.float32).tobytes()
 
 
 def check_bake(scene: Scene, bake: Bake) -> None:
@@ -67,16 +91,23 @@ def lightmap_layers(sh: np.ndarray, precision: str = "auto") -> tuple[np.ndarray
     raise ValueError(f"lightmap precision must be auto, f2 or f4, got {precision!r}")
 
 
-def _material_texture(ctx: moderngl.Context, mat: Material) -> moderngl.Texture:
-    img = mat.base_color_texture
+def _image_texture(ctx: moderngl.Context, mat: Material, img: np.ndarray | None, what: str, channels: int,
+                   default: tuple[float, ...]) -> moderngl.Texture:
+    """(H, W, channels) float image, row 0 at v = 0 -> half-float texture with mipmaps (4
+    components for 3-channel images: RGB16F rows are badly aligned); 1x1 `default` when None."""
+    comps = 4 if channels == 3 else channels
     if img is None:
-        tex = ctx.texture((1, 1), 4, np.ones(4, np.float16).tobytes(), dtype="f2")
+        texel = np.array(list(default) + [1.0] * (comps - len(default)), np.float16)
+        tex = ctx.texture((1, 1), comps, texel.tobytes(), dtype="f2")
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return tex
-    if img.ndim != 3 or img.shape[2] != 3:
-        raise DirlightError(f"material '{mat.name}': base colour texture has shape {img.shape}, expected (H, W, 3)")
-    rgba = np.concatenate([img, np.ones(img.shape[:2] + (1,), img.dtype)], -1).astype(np.float16)
-    tex = ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(rgba).tobytes(), dtype="f2")
+    img = np.asarray(img, np.float32)
+    if img.ndim != 3 or img.shape[2] != channels:
+        raise DirlightError(f"material '{mat.name}': {what} texture has shape {img.shape}, expected (H, W, {channels})")
+    if comps != channels:
+        img = np.concatenate([img, np.ones(img.shape[:2] + (1,), np.float32)], -1)
+    tex = ctx.texture((img.shape[1], img.shape[0]), comps, np.ascontiguousarray(img.astype(np.float16)).tobytes(),
+                      dtype="f2")
     tex.repeat_x = tex.repeat_y = True
     tex.build_mipmaps()
     # Trilinear, no anisotropy: llvmpipe's anisotropic path blurs even at 1 texel per pixel
@@ -85,22 +116,50 @@ def _material_texture(ctx: moderngl.Context, mat: Material) -> moderngl.Texture:
     return tex
 
 
+def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
+    return GpuMaterial(
+        base_color=np.asarray(mat.base_color, np.float32), emission=np.asarray(mat.emission, np.float32),
+        texture=_image_texture(ctx, mat, mat.base_color_texture, "base colour", 3, (1.0, 1.0, 1.0)),
+        normal_texture=_image_texture(ctx, mat, getattr(mat, "normal_texture", None), "normal", 3, FLAT_NORMAL),
+        metallic_roughness=_image_texture(ctx, mat, getattr(mat, "metallic_roughness_texture", None),
+                                          "metallic-roughness", 2, (1.0, 1.0)),
+        roughness=float(getattr(mat, "roughness", 1.0)), metallic=float(getattr(mat, "metallic", 0.0)),
+        normal_scale=float(getattr(mat, "normal_scale", 1.0)),
+    )
+
+
 def _vertices(scene: Scene, bake: Bake, i: int) -> np.ndarray:
-    """Atlas mesh i -> (k, 10) float32 interleaved VERTEX_LAYOUT."""
+    """Atlas mesh i -> (k, VERTEX_FLOATS) float32 interleaved VERTEX_LAYOUT."""
     mesh, atlas = scene.meshes[i], bake.atlas[i]
     uv0 = mesh.uv0[atlas.vmap] if mesh.uv0 is not None else np.zeros((len(atlas.vmap), 2), np.float32)
-    cols = [mesh.positions[atlas.vmap], mesh.normals[atlas.vmap], uv0, atlas.uv1]
+    # Tangents per source vertex: the atlas splits vertices along charts, not along uv0 seams.
+    tangents = mesh_tangents(mesh)[atlas.vmap]
+    cols = [mesh.positions[atlas.vmap], mesh.normals[atlas.vmap], tangents, uv0, atlas.uv1]
     return np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=np.float32)
 
 
+def lightmap_upload(name: str, img: np.ndarray) -> tuple[bytes, int, str]:
+    """Bake.maps[name] (H, W, 3) -> (texel bytes, components, dtype) as uploaded: directions as
+    RGBA8 unorm d * 0.5 + 0.5, everything else RGBA16F."""
+    img = np.asarray(img, np.float32)
+    h, w = img.shape[:2]
+    if name.startswith("direction") and not name.startswith("directional"):
+        rgba = np.concatenate([encode_direction(img), np.full((h, w, 1), 255, np.uint8)], -1)
+        return np.ascontiguousarray(rgba).tobytes(), 4, "f1"  # "f1" = GL_RGBA8 unorm ("u1" is RGBA8UI)
+    rgba = np.concatenate([img, np.zeros((h, w, 1), np.float32)], -1)
+    with np.errstate(over="ignore"):
+        return np.ascontiguousarray(rgba.astype(np.float16)).tobytes(), 4, "f2"
+
+
 class SceneResources:
-    """Uploads once; `release()` frees every GL object it made."""
+    """Uploads meshes and materials once, lightmaps on first use; `release()` frees every GL object."""
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto") -> None:
         check_bake(scene, bake)
         self.ctx = ctx
-        self.materials = [GpuMaterial(np.asarray(m.base_color, np.float32), np.asarray(m.emission, np.float32),
-                                      _material_texture(ctx, m)) for m in scene.materials]
+        self.bake = bake
+        self.precision = precision
+        self.materials = [_gpu_material(ctx, m) for m in scene.materials]
         self.meshes: list[GpuMesh] = []
         for i, atlas in enumerate(bake.atlas):
             if atlas.indices.size == 0:
@@ -111,12 +170,57 @@ class SceneResources:
                 material=scene.meshes[i].material,
                 triangles=len(atlas.indices),
             ))
-        layers, dtype = lightmap_layers(bake.sh, precision)
-        h, w = bake.sh.shape[:2]
-        self.lightmap = ctx.texture_array((w, h, LIGHTMAP_LAYERS), layers.shape[-1], layers.tobytes(), dtype=dtype)
-        self.lightmap.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self.lightmap.repeat_x = self.lightmap.repeat_y = False  # CLAMP_TO_EDGE
-        self.lightmap_dtype = dtype
+        self.spec_lut = ctx.texture(spec_lut().shape[1::-1], 2, _spec_lut_bytes(), dtype="f4")
+        self.spec_lut.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.spec_lut.repeat_x = self.spec_lut.repeat_y = False  # CLAMP_TO_EDGE
+        self._maps: dict[str, np.ndarray] | None = None
+        self._lightmaps: dict[str, moderngl.Texture] = {}
+        self.lightmap_dtype: str | None = None  # the SH array's, once uploaded
+
+    @property
+    def maps(self) -> dict[str, np.ndarray]:
+        """The bake's maps (derived from its SH when the bake has none: viewer.shading.bake_maps)."""
+        if self._maps is None:
+            self._maps = bake_maps(self.bake)
+        return self._maps
+
+    @property
+    def lightmap(self) -> moderngl.Texture:
+        """The SH lightmap texture array (uploaded on first use)."""
+        return self.lightmap_texture("sh")
+
+    def lightmap_texture(self, name: str) -> moderngl.Texture:
+        """"sh" or a Bake.maps name -> its texture (LINEAR, CLAMP_TO_EDGE), uploaded once."""
+        tex = self._lightmaps.get(name)
+        if tex is not None:
+            return tex
+        if name == "sh":
+            layers, dtype = lightmap_layers(self.bake.sh, self.precision)
+            h, w = self.bake.sh.shape[:2]
+            tex = self.ctx.texture_array((w, h, LIGHTMAP_LAYERS), layers.shape[-1], layers.tobytes(), dtype=dtype)
+            self.lightmap_dtype = dtype
+        else:
+            img = self.maps.get(name)
+            if img is None:
+                raise DirlightError(f"the bake has no '{name}' map (it has {', '.join(sorted(self.maps)) or 'none'}); rebake")
+            if img.shape != self.bake.sh.shape[:2] + (3,):
+                raise DirlightError(f"bake map '{name}' has shape {img.shape}, expected {self.bake.sh.shape[:2] + (3,)}")
+            data, comps, dtype = lightmap_upload(name, img)
+            tex = self.ctx.texture((img.shape[1], img.shape[0]), comps, data, dtype=dtype)
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = False  # CLAMP_TO_EDGE
+        self._lightmaps[name] = tex
+        return tex
+
+    def mode_textures(self, mode: str) -> dict[str, moderngl.Texture]:
+        """The lightmaps shading `mode` reads, by MODE_MAPS name."""
+        return {name: self.lightmap_texture(name) for name in MODE_MAPS[check_mode(mode)]}
+
+    def uploaded_bytes(self) -> int:
+        """GPU bytes of the lightmaps uploaded so far (RGBA padding included)."""
+        per = {"f1": 1, "f2": 2, "f4": 4}
+        return sum(t.width * t.height * getattr(t, "layers", 1) * t.components * per[t.dtype]
+                   for t in self._lightmaps.values())
 
     def vertex_array(self, prog: moderngl.Program, mesh: GpuMesh) -> moderngl.VertexArray:
         """VAO over the mesh for `prog`; attributes the program lacks become padding."""
@@ -135,5 +239,9 @@ class SceneResources:
             m.vbo.release()
             m.ibo.release()
         for mat in self.materials:
-            mat.texture.release()
-        self.lightmap.release()
+            for tex in mat.textures():
+                tex.release()
+        for tex in self._lightmaps.values():
+            tex.release()
+        self._lightmaps.clear()
+        self.spec_lut.release()

@@ -18,6 +18,7 @@ from viewer.camera import View
 from viewer.context import headless_context
 from viewer.imageio import write_exr, write_png
 from viewer.renderer import Renderer
+from viewer.shading import DEFAULT_MODE
 from viewer.tonemap import tonemap
 
 
@@ -31,11 +32,12 @@ def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
 
 
 def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[int, int] | None = None,
-                  ssaa: int = 3, ctx: moderngl.Context | None = None, time: float = 0.0) -> np.ndarray:
+                  ssaa: int = 3, ctx: moderngl.Context | None = None, time: float = 0.0,
+                  mode: str = DEFAULT_MODE) -> np.ndarray:
     """Linear radiance of `camera`'s view -> (h, w, 3) float32, row 0 = top of the picture.
 
     size defaults to scene.render_size; ssaa >= 1 samples per pixel along each axis;
-    ctx defaults to the shared headless EGL context.
+    ctx defaults to the shared headless EGL context; mode is a viewer.shading.MODES name.
     """
     w, h = scene.render_size if size is None else size
     if ssaa < 1 or w < 1 or h < 1:
@@ -45,7 +47,7 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
     if max(w, h) * ssaa > limit:
         raise DirlightError(f"{w}x{h} at ssaa {ssaa} exceeds the GL size limit {limit}; lower --ssaa or the size")
     view = camera if isinstance(camera, View) else View.from_camera(camera)
-    renderer = Renderer(ctx, scene, bake)
+    renderer = Renderer(ctx, scene, bake, mode=mode)
     try:
         frame = renderer.frame(view, (w * ssaa, h * ssaa), time=time)
         renderer.render(frame, display=False)

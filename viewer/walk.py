@@ -1,7 +1,8 @@
 """Interactive walkthrough in a glfw window: WASD + mouse look, frame time on screen.
 
 Keys: W/S forward/back, A/D left/right, Q/E down/up, Shift faster, -/= exposure down/up a half
-stop, Esc quits. The mouse is captured (cursor disabled); its motion turns the view.
+stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), Esc quits.
+The mouse is captured (cursor disabled); its motion turns the view.
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
+from viewer import font
 from viewer.camera import FlyCamera, start_view
 from viewer.context import create_window
 from viewer.passes import TextOverlayPass
 from viewer.renderer import Renderer
+from viewer.shading import DEFAULT_MODE, MODES, check_mode
 
 DEFAULT_SIZE = (1280, 720)  # window, pixels
 SPEED_PER_DIAGONAL = 0.25  # walking speed as a fraction of the scene box diagonal per second
@@ -55,6 +58,18 @@ class FrameClock:
         return f"{self.shown_ms:.2f} ms  {1000.0 / max(self.shown_ms, 1e-6):.0f} fps"
 
 
+def next_mode(mode: str) -> str:
+    """The mode after `mode` in MODES, wrapping around (key M)."""
+    return MODES[(MODES.index(check_mode(mode)) + 1) % len(MODES)]
+
+
+def overlay_text(mode: str, timing: str) -> str:
+    """On-screen readout: the mode name, then the frame time. Letters the overlay font lacks
+    (viewer/font.py has only the readout's characters) are left to the window title."""
+    name = mode if all(ch in font.CHARS for ch in mode) else ""
+    return "  ".join(t for t in (name, timing) if t)
+
+
 def _movement(window) -> tuple[float, float, float, bool]:
     def down(*keys: int) -> bool:
         return any(glfw.get_key(window, k) == glfw.PRESS for k in keys)
@@ -66,12 +81,13 @@ def _movement(window) -> tuple[float, float, float, bool]:
 
 
 def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | Path | None = None,
-         size: tuple[int, int] | None = DEFAULT_SIZE, camera: str | None = None, vsync: bool = False) -> None:
+         size: tuple[int, int] | None = DEFAULT_SIZE, camera: str | None = None, vsync: bool = False,
+         mode: str = DEFAULT_MODE) -> None:
     """Open a window and walk through the lit scene until Esc (or after `frames` frames).
 
     size: window (width, height), None = DEFAULT_SIZE. camera: start at this scene camera
     (default: the first). screenshot: PNG path for the last frame as shown (the window's
-    framebuffer, read back before the buffer swap).
+    framebuffer, read back before the buffer swap). mode: the shading mode to start in.
     """
     from PIL import Image
 
@@ -82,7 +98,7 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
     window, ctx = create_window(size, f"dirlight - {scene.name}", vsync)
     renderer = None
     try:
-        renderer = Renderer(ctx, scene, bake)
+        renderer = Renderer(ctx, scene, bake, mode=mode)
         overlay = TextOverlayPass(ctx)
         renderer.display_passes.append(overlay)
         exposure = scene.exposure
@@ -97,6 +113,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 exposure /= EXPOSURE_STEP
             elif key == glfw.KEY_EQUAL:
                 exposure *= EXPOSURE_STEP
+            elif key == glfw.KEY_M:
+                renderer.set_mode(next_mode(renderer.mode))
 
         glfw.set_key_callback(window, on_key)
         glfw.set_input_mode(window, glfw.CURSOR, glfw.CURSOR_DISABLED)
@@ -117,9 +135,10 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
             if w == 0 or h == 0:  # minimised: nothing to draw into
                 continue
             ctx.screen.viewport = (0, 0, w, h)
-            overlay.text = clock.text()
-            if overlay.text:
-                glfw.set_window_title(window, f"dirlight - {scene.name} - {overlay.text}")
+            timing = clock.text()
+            overlay.text = overlay_text(renderer.mode, timing)
+            if timing:
+                glfw.set_window_title(window, f"dirlight - {scene.name} - {renderer.mode} - {timing}")
             frame = renderer.frame(fly.view(), (w, h), output=ctx.screen, exposure=exposure)
             renderer.render(frame)
             count += 1

@@ -33,12 +33,17 @@ vec3 sh_irradiance(vec3 L[9], vec3 n)
 }
 
 // The SH lightmap is a 9-layer texture array, layer k = coefficient k (RGB).
-vec3 sh_irradiance_lightmap(sampler2DArray lightmap, vec2 uv, vec3 n)
+void sh_lightmap_coeffs(sampler2DArray lightmap, vec2 uv, out vec3 L[9])
 {
-    vec3 L[9];
     for (int k = 0; k < 9; ++k) {
         L[k] = texture(lightmap, vec3(uv, float(k))).rgb;
     }
+}
+
+vec3 sh_irradiance_lightmap(sampler2DArray lightmap, vec2 uv, vec3 n)
+{
+    vec3 L[9];
+    sh_lightmap_coeffs(lightmap, uv, L);
     return sh_irradiance(L, n);
 }
 

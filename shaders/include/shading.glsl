@@ -1,0 +1,119 @@
+// Shading modes from the lightmaps; the numpy twin is viewer/shading.py (formulas and the list
+// of modes in its docstring), tests/test_shading.py renders one against the other.
+// Each shade_* returns linear radiance diffuse + specular (emission is the caller's).
+#ifndef SHADING_GLSL
+#define SHADING_GLSL
+
+#include "common.glsl"
+#include "brdf.glsl"
+#include "sh.glsl"
+
+const float DIRECTION_EPS = 1e-3;      // shorter decoded directions fall back to n0
+const float DOMINANT_MIN_NDOTL = 0.1;  // the dominant mode's max(n0.d, 0.1)
+const float DOMINANT_MIN_WRAP = 1e-4;  // and its max(0.5 + 0.5 n0.d, 1e-4)
+// A tangent (after Gram-Schmidt) or perturbed normal shorter than this has no direction; above
+// float32 rounding (a tangent parallel to n0 leaves ~1e-7), so both twins take the same branch.
+const float FRAME_EPS = 1e-4;
+
+struct Surface {
+    vec3 n0;          // interpolated vertex normal, unit
+    vec3 n;           // normal-mapped normal, unit
+    vec3 v;           // unit vector to the eye
+    vec3 kd;          // (1 - metallic) albedo
+    vec3 f0;          // mix(0.04, albedo, metallic)
+    float roughness;  // perceptual, clamped to [MIN_ROUGHNESS, 1]
+};
+
+Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, float metallic)
+{
+    Surface s;
+    s.n0 = n0;
+    s.n = n;
+    s.v = v;
+    s.kd = (1.0 - metallic) * albedo;
+    s.f0 = mix(vec3(DIELECTRIC_F0), albedo, metallic);
+    s.roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
+    return s;
+}
+
+// Tangent-space normal map (glTF: +X = +u, +Y = +v): m = (2 texel - 1) (scale, scale, 1),
+// n = normalize(T m.x + B m.y + n0 m.z), T Gram-Schmidt against n0, B = cross(n0, T) sign(w).
+vec3 perturb_normal(vec3 n0, vec4 tangent, vec3 texel, float scale)
+{
+    vec3 t = tangent.xyz - n0 * dot(n0, tangent.xyz);
+    float tl = length(t);
+    t = tl > FRAME_EPS ? t / tl : vec3(0.0);
+    vec3 b = cross(n0, t) * (tangent.w < 0.0 ? -1.0 : 1.0);
+    vec3 m = (2.0 * texel - 1.0) * vec3(scale, scale, 1.0);
+    vec3 n = t * m.x + b * m.y + n0 * m.z;
+    float nl = length(n);
+    return nl > FRAME_EPS ? n / nl : n0;
+}
+
+// The RGBA8 direction map stores d * 0.5 + 0.5; bilinear filtering shortens it between texels.
+vec3 decode_direction(vec3 rgb, vec3 fallback)
+{
+    vec3 d = 2.0 * rgb - 1.0;
+    float len = length(d);
+    return len > DIRECTION_EPS ? d / len : fallback;
+}
+
+// spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance arriving along l.
+vec3 specular_light(Surface s, vec3 l)
+{
+    return brdf_specular(s.n, l, s.v, s.roughness, s.f0) * max(dot(s.n, l), 0.0);
+}
+
+// S(v): the reflectance of the specular lobe under uniform light.
+vec3 specular_ambient(Surface s, sampler2D lut)
+{
+    return specular_albedo(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness, s.f0);
+}
+
+// Phong exponent matching GGX alpha: s = max(2 / alpha^2 - 2, 0); per-band SH attenuation of the
+// normalised Phong lobe h_l = exp(-l^2 / (2 s)) (Ramamoorthi & Hanrahan 2001); s = 0: band 0 only.
+vec3 phong_sh_bands(float roughness)
+{
+    float a = ggx_alpha(roughness);
+    float s = max(2.0 / (a * a) - 2.0, 0.0);
+    return s > 0.0 ? exp(-vec3(0.0, 1.0, 4.0) / (2.0 * s)) : vec3(1.0, 0.0, 0.0);
+}
+
+// Radiance prefiltered by that lobe around r: max(0, sum_l h_l L_lm Y_lm(r)).
+vec3 sh_lobe_radiance(vec3 L[9], vec3 r, float roughness)
+{
+    vec3 h = phong_sh_bands(roughness);
+    float y[9];
+    sh_basis(r, y);
+    vec3 sum = h.x * L[0] * y[0]
+             + h.y * (L[1] * y[1] + L[2] * y[2] + L[3] * y[3])
+             + h.z * (L[4] * y[4] + L[5] * y[5] + L[6] * y[6] + L[7] * y[7] + L[8] * y[8]);
+    return max(sum, vec3(0.0));
+}
+
+vec3 shade_flat(Surface s, vec3 irradiance, sampler2D lut)
+{
+    return s.kd / PI * irradiance + irradiance / PI * specular_ambient(s, lut);
+}
+
+vec3 shade_sh(Surface s, vec3 L[9], sampler2D lut)
+{
+    vec3 e = max(sh_irradiance(L, s.n), vec3(0.0));
+    vec3 lobe = sh_lobe_radiance(L, reflect(-s.v, s.n), s.roughness);
+    return s.kd / PI * e + specular_ambient(s, lut) * lobe;
+}
+
+vec3 shade_dominant(Surface s, vec3 irradiance, vec3 d)
+{
+    float wrap = (0.5 + 0.5 * dot(s.n, d)) / max(0.5 + 0.5 * dot(s.n0, d), DOMINANT_MIN_WRAP);
+    vec3 spec = irradiance / max(dot(s.n0, d), DOMINANT_MIN_NDOTL) * specular_light(s, d);
+    return s.kd / PI * irradiance * wrap + spec;
+}
+
+vec3 shade_ad(Surface s, vec3 ambient, vec3 directional, vec3 d, sampler2D lut)
+{
+    vec3 diffuse = s.kd / PI * (PI * ambient + directional * max(dot(s.n, d), 0.0));
+    return diffuse + directional * specular_light(s, d) + ambient * specular_ambient(s, lut);
+}
+
+#endif

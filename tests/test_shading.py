@@ -1,0 +1,328 @@
+"""GLSL shading (shaders/include/brdf.glsl, shading.glsl) against the numpy twins viewer/brdf.py and
+viewer/shading.py, plus the twins' own invariants.
+
+A micro-render like tests/test_shaders_sh.py: every pixel of a 32 x 32 float target is one sample;
+its inputs come from RGBA32F textures (texelFetch, no filtering), one probe function per program.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baker import sh
+from viewer import brdf, shading
+from viewer.context import release_framebuffer
+from viewer.shaders import load_program, set_uniforms
+
+SIZE = 32  # samples per side
+N = SIZE * SIZE
+INPUTS = 7
+
+PROBE = """#version 330 core
+#include "include/common.glsl"
+#if defined VERTEX_SHADER
+void main() { gl_Position = vec4(fullscreen_position(gl_VertexID), 0.0, 1.0); }
+#elif defined FRAGMENT_SHADER
+#include "include/shading.glsl"
+uniform sampler2D u_in0;
+uniform sampler2D u_in1;
+uniform sampler2D u_in2;
+uniform sampler2D u_in3;
+uniform sampler2D u_in4;
+uniform sampler2D u_in5;
+uniform sampler2D u_in6;
+uniform sampler2D u_spec_lut;
+uniform vec3 u_sh[9];
+out vec4 f_out;
+void main()
+{
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    vec4 i0 = texelFetch(u_in0, p, 0), i1 = texelFetch(u_in1, p, 0), i2 = texelFetch(u_in2, p, 0);
+    vec4 i3 = texelFetch(u_in3, p, 0), i4 = texelFetch(u_in4, p, 0), i5 = texelFetch(u_in5, p, 0);
+    vec4 i6 = texelFetch(u_in6, p, 0);
+    // i0 = (n0, roughness), i1 = (n, metallic), i2 = v, i3 = albedo, i4 = E or a, i5 = c, i6 = d
+    Surface s = make_surface(i0.xyz, i1.xyz, i2.xyz, i3.rgb, i0.w, i1.w);
+    vec3 r;
+#if defined PROBE_SPECULAR
+    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i3.rgb);
+#elif defined PROBE_SPEC_ALBEDO
+    r = specular_albedo(u_spec_lut, i2.x, i0.w, i3.rgb);
+#elif defined PROBE_PERTURB
+    r = perturb_normal(i0.xyz, i5, i4.rgb, i6.w);
+#elif defined PROBE_DECODE
+    r = decode_direction(i4.rgb, i0.xyz);
+#elif defined PROBE_LOBE
+    r = sh_lobe_radiance(u_sh, i1.xyz, i0.w);
+#elif defined PROBE_FLAT
+    r = shade_flat(s, i4.rgb, u_spec_lut);
+#elif defined PROBE_SH
+    r = shade_sh(s, u_sh, u_spec_lut);
+#elif defined PROBE_DOMINANT
+    r = shade_dominant(s, i4.rgb, i6.xyz);
+#elif defined PROBE_AD
+    r = shade_ad(s, i4.rgb, i5.rgb, i6.xyz, u_spec_lut);
+#endif
+    f_out = vec4(r, 1.0);
+}
+#endif
+"""
+
+
+@pytest.fixture
+def probe(ctx, tmp_path):
+    """probe(name, inputs: list of up to 7 (N, <=4) arrays, sh=None) -> (N, 3) GLSL result."""
+    (tmp_path / "probe.glsl").write_text(PROBE)
+    made = []
+    target = ctx.texture((SIZE, SIZE), 4, dtype="f4")
+    fbo = ctx.framebuffer([target])
+    lut = ctx.texture((brdf.SPEC_LUT_SIZE,) * 2, 2, shading.spec_lut().astype(np.float32).tobytes(), dtype="f4")
+    lut.repeat_x = lut.repeat_y = False
+    programs = {}
+
+    def run(name: str, inputs: list[np.ndarray], coeffs: np.ndarray | None = None) -> np.ndarray:
+        if name not in programs:
+            prog = load_program(ctx, tmp_path / "probe.glsl", {f"PROBE_{name}": 1})
+            programs[name] = (prog, ctx.vertex_array(prog, []))
+        prog, vao = programs[name]
+        for k, arr in enumerate(inputs):
+            a = np.zeros((N, 4), np.float32)
+            a[:, : arr.shape[1]] = arr
+            tex = ctx.texture((SIZE, SIZE), 4, a.tobytes(), dtype="f4")
+            made.append(tex)
+            if f"u_in{k}" in prog:
+                tex.use(k)
+                set_uniforms(prog, {f"u_in{k}": k})
+        if "u_spec_lut" in prog:
+            lut.use(INPUTS)
+            set_uniforms(prog, {"u_spec_lut": INPUTS})
+        if coeffs is not None:
+            set_uniforms(prog, {"u_sh": coeffs.astype(np.float32)})
+        fbo.use()
+        fbo.clear()
+        vao.render(vertices=3)
+        return np.frombuffer(target.read(), np.float32).reshape(-1, 4)[:, :3].astype(np.float64)
+
+    yield run
+    release_framebuffer(fbo)
+    for prog, vao in programs.values():
+        vao.release()
+        prog.release()
+    for obj in (*made, target, lut):
+        obj.release()
+
+
+def unit(rng, n=N) -> np.ndarray:
+    v = rng.normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def toward(rng, n, spread) -> np.ndarray:
+    """Unit vectors scattered around n (N, 3): mostly above its surface, some below."""
+    return shading._normalize(n + spread * unit(rng, len(n)), n)
+
+
+def f32(a) -> np.ndarray:
+    return np.asarray(a, np.float32).astype(np.float64)
+
+
+def samples(seed: int) -> dict[str, np.ndarray]:
+    """One scene-like sample per pixel: normals, view, light, material, lightmap values (float32-exact)."""
+    rng = np.random.default_rng(seed)
+    n0 = unit(rng)
+    n = toward(rng, n0, 0.5)
+    return {k: f32(v) for k, v in {
+        "n0": n0, "n": n, "v": toward(rng, n, 0.9), "d": toward(rng, n0, 1.0),
+        "albedo": rng.uniform(0, 1, (N, 3)), "roughness": rng.uniform(0.15, 1.0, N), "metallic": rng.uniform(0, 1, N),
+        "e": rng.uniform(0, 3, (N, 3)), "c": rng.uniform(0, 3, (N, 3)),
+    }.items()}
+
+
+def surface_inputs(s: dict) -> list[np.ndarray]:
+    return [np.c_[s["n0"], s["roughness"]], np.c_[s["n"], s["metallic"]], s["v"], s["albedo"], s["e"], s["c"], s["d"]]
+
+
+def assert_close(gl, want, rel=2e-4, what="") -> None:
+    scale = max(np.abs(want).max(), 1e-6)
+    err = np.abs(gl - want).max() / scale
+    assert np.isfinite(gl).all()
+    assert err < rel, f"{what}: max error {err:.2e} of the largest value {scale:.3g}"
+
+
+# ---------------------------------------------------------------- BRDF pieces
+def test_glsl_ggx_specular_matches_viewer_brdf(probe):
+    s = samples(1)
+    s["roughness"][:64] = np.linspace(0.045, 0.15, 64)  # sharp lobes too: the float32 D path
+    f0 = s["albedo"]
+    gl = probe("SPECULAR", surface_inputs(s))
+    want = brdf.specular(s["n"], s["d"], s["v"], s["roughness"], f0)
+    assert (want == 0).any() and (want > 0).mean() > 0.3  # both branches sampled
+    # per-sample relative error: the sharp lobes reach 1e4 and must not hide the rest
+    rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-3)
+    assert rel.max() < 2e-3, f"max relative error {rel.max():.2e}"
+
+
+def test_glsl_specular_albedo_lut_lookup(probe):
+    rng = np.random.default_rng(2)
+    s = samples(2)
+    nv = f32(rng.uniform(-0.1, 1.1, N))  # outside [0, 1] too: clamp-to-edge like lut_lookup
+    s["v"][:, 0] = nv
+    gl = probe("SPEC_ALBEDO", surface_inputs(s))
+    want = brdf.specular_albedo(nv, s["roughness"], s["albedo"], shading.spec_lut())
+    # GL_LINEAR weights are fixed point on llvmpipe (8 bits): ~1/256 of a texel step
+    assert_close(gl, want, rel=3e-3, what="S(v)")
+
+
+def test_glsl_perturb_normal_and_decode_direction(probe):
+    rng = np.random.default_rng(3)
+    n0 = f32(unit(rng))
+    t = f32(np.c_[unit(rng), np.where(rng.uniform(size=N) < 0.5, -1.0, 1.0)])
+    texel = f32(rng.uniform(0, 1, (N, 3)))
+    scale = f32(rng.uniform(0, 2, N))
+    t[:8, :3] = n0[:8]  # tangent parallel to the normal: degenerate frame, must stay finite
+    texel[8:16] = (0.5, 0.5, 0.5)  # a zero vector in tangent space: falls back to n0
+    inputs = [n0, np.zeros((N, 4)), np.zeros((N, 4)), np.zeros((N, 4)), texel, t, np.c_[np.zeros((N, 3)), scale]]
+    gl = probe("PERTURB", inputs)
+    want = shading.perturb_normal(n0, t, texel, scale)
+    np.testing.assert_allclose(np.linalg.norm(want, axis=1), 1.0, atol=1e-9)
+    assert_close(gl, want, rel=1e-4, what="perturbed normal")
+    np.testing.assert_allclose(gl[8:16], n0[8:16], atol=1e-6)
+    rgb = f32(shading.encode_direction(unit(rng)) / 255.0)
+    rgb[:8] = 0.5  # a zero vector: the fallback
+    gl = probe("DECODE", [n0, *[np.zeros((N, 4))] * 3, rgb])
+    assert_close(gl, shading.decode_direction(rgb, n0), rel=1e-5, what="direction")
+
+
+def test_flat_normal_texel_and_plain_tangent_give_n0():
+    rng = np.random.default_rng(4)
+    n0 = unit(rng, 50)
+    t = np.c_[shading._normalize(np.cross(n0, unit(rng, 50)), 0.0), np.ones(50)]
+    n = shading.perturb_normal(n0, t, np.tile([0.5, 0.5, 1.0], (50, 1)), np.full(50, 1.7))
+    np.testing.assert_allclose(n, n0, atol=1e-12)
+    # +X of the map tilts the normal toward +T (glTF convention), +Y toward B = cross(n0, T) w
+    tilted = shading.perturb_normal(n0, t, np.tile([1.0, 0.5, 1.0], (50, 1)), np.ones(50))
+    assert (np.sum(tilted * t[:, :3], 1) > 0.7).all()
+    tilted = shading.perturb_normal(n0, t * [1, 1, 1, -1], np.tile([0.5, 1.0, 1.0], (50, 1)), np.ones(50))
+    assert (np.sum(tilted * -np.cross(n0, t[:, :3]), 1) > 0.7).all()
+
+
+# ---------------------------------------------------------------- SH specular lobe
+def test_glsl_sh_lobe_matches_twin(probe):
+    rng = np.random.default_rng(5)
+    coeffs = f32(rng.normal(0, 1, (9, 3)))
+    coeffs[0] = np.abs(coeffs[0]) * 4  # mostly positive radiance
+    s = samples(5)
+    gl = probe("LOBE", surface_inputs(s), coeffs)
+    want = shading.sh_lobe_radiance(np.broadcast_to(coeffs, (N, 9, 3)), s["n"], s["roughness"])
+    assert_close(gl, want, rel=2e-5, what="SH lobe")
+
+
+def test_sh_lobe_bands_limits():
+    # roughness 1: alpha 1, s = 0, band 0 only; a mirror keeps every band; attenuation decreases with l
+    np.testing.assert_allclose(shading.phong_sh_bands(1.0), [1, 0, 0])
+    h = shading.phong_sh_bands(np.array([0.0, 0.3, 0.6]))
+    assert np.all(np.diff(h, axis=-1) <= 0) and np.all(h[:, 0] == 1)
+    assert h[0, 2] > 0.999
+    # constant radiance: the lobe-averaged radiance is the radiance, at every direction and roughness
+    coeffs = np.zeros((9, 3))
+    coeffs[0] = np.array([0.5, 1.0, 2.0]) * 4 * np.pi * 0.282095
+    rng = np.random.default_rng(6)
+    got = shading.sh_lobe_radiance(np.broadcast_to(coeffs, (20, 9, 3)), unit(rng, 20), rng.uniform(0, 1, 20))
+    np.testing.assert_allclose(got, np.tile([0.5, 1.0, 2.0], (20, 1)), rtol=1e-5)
+
+
+# ---------------------------------------------------------------- the modes
+def _material(s):
+    kd, f0 = shading.material_terms(s["albedo"], s["metallic"])
+    return kd, f0, s["roughness"]
+
+
+def test_glsl_shade_flat(probe):
+    s = samples(7)
+    kd, f0, r = _material(s)
+    gl = probe("FLAT", surface_inputs(s))
+    assert_close(gl, shading.shade_flat(kd, f0, r, s["n"], s["v"], s["e"]), rel=3e-3, what="flat")
+
+
+def test_glsl_shade_sh(probe):
+    rng = np.random.default_rng(8)
+    coeffs = f32(sh.project_delta(np.array([0.3, 0.8, 0.5]) / np.linalg.norm([0.3, 0.8, 0.5]), np.array([2.0, 1.8, 1.5]))
+                 + rng.uniform(0, 0.3, (9, 3)) * [[3.5]] + [[0.0]] * 9)
+    s = samples(8)
+    kd, f0, r = _material(s)
+    gl = probe("SH", surface_inputs(s), coeffs)
+    want = shading.shade_sh(kd, f0, r, s["n"], s["v"], np.broadcast_to(coeffs, (N, 9, 3)))
+    assert_close(gl, want, rel=3e-3, what="sh")
+
+
+def test_glsl_shade_dominant(probe):
+    s = samples(9)
+    kd, f0, r = _material(s)
+    gl = probe("DOMINANT", surface_inputs(s))
+    want = shading.shade_dominant(kd, f0, r, s["n"], s["n0"], s["v"], s["e"], s["d"])
+    rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
+    assert np.isfinite(gl).all() and rel.max() < 2e-3, f"max relative error {rel.max():.2e}"
+
+
+def test_glsl_shade_ad(probe):
+    s = samples(10)
+    kd, f0, r = _material(s)
+    gl = probe("AD", surface_inputs(s))
+    want = shading.shade_ad(kd, f0, r, s["n"], s["v"], s["e"], s["c"], s["d"])
+    rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
+    assert np.isfinite(gl).all() and rel.max() < 3e-3, f"max relative error {rel.max():.2e}"
+
+
+def test_uniform_light_flat_sh_ad_agree():
+    # Constant radiance L: E = pi L everywhere, the pair is (a, c) = (L, 0), so on a surface without
+    # a normal map the three representations must give the same radiance, specular included.
+    rng = np.random.default_rng(11)
+    k = 200
+    L = np.array([0.4, 0.7, 1.3])
+    coeffs = np.zeros((k, 9, 3))
+    coeffs[:, 0] = L * 4 * np.pi * 0.282095
+    n = unit(rng, k)
+    v = toward(rng, n, 0.7)
+    kd, f0 = shading.material_terms(rng.uniform(0, 1, (k, 3)), rng.uniform(0, 1, k))
+    r = rng.uniform(0, 1, k)
+    flat = shading.shade_flat(kd, f0, r, n, v, np.pi * np.broadcast_to(L, (k, 3)))
+    shm = shading.shade_sh(kd, f0, r, n, v, coeffs)
+    maps = shading.derive_maps(coeffs.reshape(1, k, 9, 3))
+    np.testing.assert_allclose(maps["ambient"][0], np.broadcast_to(L, (k, 3)), rtol=1e-5)
+    np.testing.assert_allclose(maps["directional"][0], 0.0, atol=1e-5)  # Y00 = 0.282095 is rounded
+    ad = shading.shade_ad(kd, f0, r, n, v, maps["ambient"][0], maps["directional"][0], maps["direction"][0])
+    np.testing.assert_allclose(shm, flat, rtol=1e-5)
+    np.testing.assert_allclose(ad, flat, rtol=1e-5)
+
+
+def test_dominant_without_normal_map_is_the_flat_diffuse():
+    # n = n0: the (0.5 + 0.5 n.d) / (0.5 + 0.5 n0.d) ratio is 1, diffuse = kd / pi E0
+    rng = np.random.default_rng(12)
+    n = unit(rng, 100)
+    d = unit(rng, 100)
+    e = rng.uniform(0, 2, (100, 3))
+    kd, f0 = shading.material_terms(rng.uniform(0, 1, (100, 3)), np.zeros(100))
+    got = shading.shade_dominant(kd, np.zeros((100, 3)), np.ones(100), n, n, -n, e, d)  # v below: no specular
+    np.testing.assert_allclose(got, kd / np.pi * e, rtol=1e-12)
+
+
+def test_storage_claims():
+    assert {m: shading.storage_bytes(m) for m in shading.MODES} == {
+        "flat": 6, "sh": 54, "dominant": 9, "ad": 15, "ad-unfiltered": 15}
+    assert {m: shading.gpu_bytes(m) for m in shading.MODES} == {
+        "flat": 8, "sh": 72, "dominant": 12, "ad": 20, "ad-unfiltered": 20}
+    assert shading.gpu_bytes("sh", "f4") == 108
+    with pytest.raises(ValueError, match="unknown shading mode"):
+        shading.storage_bytes("phong")
+
+
+def test_derive_maps_light_from_plus_x():
+    # A delta light from +x: direction +x, no ambient, the irradiance along it is the L2 value 1.0625
+    coeffs = sh.project_delta(np.array([1.0, 0, 0]), np.ones(3)).reshape(1, 1, 9, 3)
+    m = shading.derive_maps(coeffs)
+    np.testing.assert_allclose(m["direction"][0, 0], [1, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(m["directional"][0, 0], 1.0, rtol=1e-5)
+    np.testing.assert_allclose(m["ambient"][0, 0], 0.0, atol=1e-6)
+    dark = shading.derive_maps(np.zeros((2, 2, 9, 3)))
+    assert all(np.isfinite(v).all() for v in dark.values())
+    np.testing.assert_allclose(dark["direction"], np.broadcast_to([0, 0, 1.0], (2, 2, 3)))

@@ -1,0 +1,222 @@
+"""Shading modes from the lightmaps: the numpy twins of shaders/include/shading.glsl.
+
+Every mode writes linear radiance = diffuse + specular (+ emission, added by the caller):
+
+  kd = (1 - metallic) albedo, f0 = mix(0.04, albedo, metallic), spec(l) = f_spec(n, l, v) max(0, n.l)
+  (viewer/brdf.py), S(v) = the specular directional albedo from the (n.v, roughness) LUT.
+
+  flat           E = irradiance map (at the geometric normal: no normal mapping, n = n0)
+                 diffuse = kd / pi E, specular = E / pi S(v) (E taken as uniform ambient radiance)
+  sh             diffuse = kd / pi max(0, E_SH(n)), specular = S(v) max(0, sum h_l L_lm Y_lm(R))
+  dominant       Unity-style directional lightmap: E0 = irradiance map, d = direction map,
+                 diffuse = kd / pi E0 (0.5 + 0.5 n.d) / max(0.5 + 0.5 n0.d, 1e-4),
+                 specular = E0 / max(n0.d, 0.1) spec(d)
+  ad             the talk's pair: diffuse = kd / pi (pi a + c max(0, n.d)), specular = c spec(d) + a S(v)
+  ad-unfiltered  the same with the pair fitted along the unfiltered direction
+
+Shapes: vectors (..., 3), scalars (...,); colours (..., 3). Everything is float64 here; the GLSL
+twin is float32, and tests/test_shading.py renders one against the other.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from baker import sh
+from viewer import brdf
+
+MODES = ("flat", "sh", "dominant", "ad", "ad-unfiltered")
+DEFAULT_MODE = "ad"
+# lightmaps each mode samples (Bake.maps keys; "sh" = the SH texture array)
+MODE_MAPS = {
+    "flat": ("irradiance",),
+    "sh": ("sh",),
+    "dominant": ("irradiance", "direction"),
+    "ad": ("ambient", "directional", "direction"),
+    "ad-unfiltered": ("ambient_unfiltered", "directional_unfiltered", "direction_unfiltered"),
+}
+# bytes per texel of each map: packed storage (RGB16F colour, RGB8 direction, 27 halves of SH) ...
+MAP_STORAGE_BYTES = {"irradiance": 6, "ambient": 6, "directional": 6, "direction": 3, "sh": 54}
+# ... and as uploaded to the GPU (RGBA16F colour, RGBA8 direction, 9 RGBA16F layers of SH)
+MAP_GPU_BYTES = {"irradiance": 8, "ambient": 8, "directional": 8, "direction": 4, "sh": 72}
+DIRECTION_EPS = 1e-3  # a decoded (interpolated) direction shorter than this falls back to n0
+DOMINANT_MIN_NDOTL = 0.1  # the dominant mode's max(n0.d, 0.1) divisor
+DOMINANT_MIN_WRAP = 1e-4  # and its max(0.5 + 0.5 n0.d, 1e-4)
+FRAME_EPS = 1e-4  # a tangent or perturbed normal shorter than this has no direction (above float32 noise)
+
+
+def map_base(name: str) -> str:
+    """"ambient_unfiltered" -> "ambient" (the storage format of a map)."""
+    return name.removesuffix("_unfiltered")
+
+
+def storage_bytes(mode: str) -> int:
+    """Packed bytes per texel of the lightmaps `mode` reads (flat 6, dominant 9, ad 15, sh 54)."""
+    return sum(MAP_STORAGE_BYTES[map_base(m)] for m in MODE_MAPS[check_mode(mode)])
+
+
+def gpu_bytes(mode: str, sh_dtype: str = "f2") -> int:
+    """Bytes per texel as uploaded (RGBA padding; SH as RGB32F when it is not exactly half)."""
+    per = {**MAP_GPU_BYTES, "sh": 72 if sh_dtype == "f2" else 9 * 12}
+    return sum(per[map_base(m)] for m in MODE_MAPS[check_mode(mode)])
+
+
+def check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise ValueError(f"unknown shading mode {mode!r} (one of {', '.join(MODES)})")
+    return mode
+
+
+@lru_cache(maxsize=1)
+def spec_lut() -> np.ndarray:
+    """viewer.brdf.specular_lut(), computed once per process (about 1.5 s); read-only."""
+    lut = brdf.specular_lut()
+    lut.setflags(write=False)
+    return lut
+
+
+def _dot(a, b) -> np.ndarray:
+    return np.sum(a * b, -1)
+
+
+def _normalize(v, fallback, eps: float = 1e-12) -> np.ndarray:
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    ok = length > eps
+    return np.where(ok, v / np.where(ok, length, 1.0), fallback)
+
+
+# ---------------------------------------------------------------- surface
+def material_terms(albedo, metallic) -> tuple[np.ndarray, np.ndarray]:
+    """glTF metallic-roughness: (kd, f0) = ((1 - m) albedo, mix(0.04, albedo, m)); (..., 3)."""
+    albedo = np.asarray(albedo, np.float64)
+    m = np.asarray(metallic, np.float64)[..., None]
+    return (1.0 - m) * albedo, brdf.DIELECTRIC_F0 * (1.0 - m) + albedo * m
+
+
+def clamp_roughness(roughness) -> np.ndarray:
+    return np.clip(np.asarray(roughness, np.float64), brdf.MIN_ROUGHNESS, 1.0)
+
+
+def perturb_normal(n0, tangent, texel, scale) -> np.ndarray:
+    """Tangent-space normal map: n0 (..., 3) unit interpolated normal, tangent (..., 4) (xyz, w),
+    texel (..., 3) in [0, 1], scale (...,) -> unit n = normalize(T m.x + B m.y + n0 m.z) with
+    m = (2 texel - 1) (scale, scale, 1), T = tangent Gram-Schmidt against n0, B = cross(n0, T) sign(w)."""
+    n0 = np.asarray(n0, np.float64)
+    t4 = np.asarray(tangent, np.float64)
+    t = t4[..., :3] - n0 * _dot(n0, t4[..., :3])[..., None]
+    t = _normalize(t, 0.0, FRAME_EPS)
+    b = np.cross(n0, t) * np.where(t4[..., 3:] < 0.0, -1.0, 1.0)
+    s = np.asarray(scale, np.float64)[..., None]
+    m = (2.0 * np.asarray(texel, np.float64) - 1.0) * np.concatenate([s, s, np.ones_like(s)], -1)
+    return _normalize(t * m[..., :1] + b * m[..., 1:2] + n0 * m[..., 2:], n0, FRAME_EPS)
+
+
+def decode_direction(rgb, fallback) -> np.ndarray:
+    """RGBA8 direction texel rgb (..., 3) in [0, 1] -> unit direction; fallback (..., 3) where the
+    (filtered) vector is too short to have one."""
+    v = 2.0 * np.asarray(rgb, np.float64) - 1.0
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    ok = length > DIRECTION_EPS
+    return np.where(ok, v / np.where(ok, length, 1.0), fallback)
+
+
+def encode_direction(d) -> np.ndarray:
+    """Unit directions (..., 3) -> the RGBA8 direction map's RGB bytes (..., 3) uint8."""
+    return np.clip(np.round((np.asarray(d, np.float64) * 0.5 + 0.5) * 255.0), 0, 255).astype(np.uint8)
+
+
+def specular_light(n, light, v, roughness, f0) -> np.ndarray:
+    """spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance from the
+    direction `light` (..., 3)."""
+    r = clamp_roughness(roughness)
+    return brdf.specular(n, light, v, r, f0) * np.maximum(_dot(n, light), 0.0)[..., None]
+
+
+def specular_ambient(n, v, roughness, f0) -> np.ndarray:
+    """S(v): specular directional albedo at n.v clamped to [0, 1], from the LUT (..., 3)."""
+    nv = np.clip(_dot(n, v), 0.0, 1.0)
+    return brdf.specular_albedo(nv, clamp_roughness(roughness), np.asarray(f0, np.float64), spec_lut())
+
+
+# ---------------------------------------------------------------- SH specular
+def phong_exponent(roughness) -> np.ndarray:
+    """The Phong exponent s that matches GGX alpha = roughness^2: s = max(2 / alpha^2 - 2, 0)
+    (Walter et al. 2007's Beckmann-Phong correspondence, used for GGX as is customary)."""
+    a = brdf.alpha(clamp_roughness(roughness))
+    return np.maximum(2.0 / (a * a) - 2.0, 0.0)
+
+
+def phong_sh_bands(roughness) -> np.ndarray:
+    """(...,) -> (..., 3) per-band attenuation h_l = exp(-l^2 / (2 s)) of a normalised Phong lobe of
+    exponent s (Ramamoorthi & Hanrahan 2001, "A signal-processing framework for inverse rendering",
+    the Phong BRDF's SH coefficients ~ exp(-l^2 / 2s)); s = 0 keeps only band 0."""
+    s = phong_exponent(roughness)[..., None]
+    l2 = np.array([0.0, 1.0, 4.0])
+    with np.errstate(divide="ignore"):
+        return np.where(s > 0, np.exp(-l2 / (2.0 * np.where(s > 0, s, 1.0))), (l2 == 0).astype(np.float64))
+
+
+def sh_lobe_radiance(coeffs, r, roughness) -> np.ndarray:
+    """Radiance prefiltered by the Phong lobe around r: max(0, sum_l h_l L_lm Y_lm(r)).
+    coeffs (..., 9, 3), r (..., 3) unit, roughness (...,) -> (..., 3)."""
+    h = phong_sh_bands(roughness)[..., sh.BAND]  # (..., 9)
+    y = sh.basis(np.asarray(r, np.float64)) * h
+    return np.maximum(np.einsum("...k,...kc->...c", y, np.asarray(coeffs, np.float64)), 0.0)
+
+
+def reflect(i, n) -> np.ndarray:
+    """GLSL reflect(i, n) = i - 2 (n.i) n."""
+    return i - 2.0 * _dot(n, i)[..., None] * n
+
+
+# ---------------------------------------------------------------- the modes
+def shade_flat(kd, f0, roughness, n, v, irradiance) -> np.ndarray:
+    e = np.asarray(irradiance, np.float64)
+    return kd / np.pi * e + e / np.pi * specular_ambient(n, v, roughness, f0)
+
+
+def shade_sh(kd, f0, roughness, n, v, coeffs) -> np.ndarray:
+    e = np.maximum(sh.irradiance(np.asarray(coeffs, np.float64), n), 0.0)
+    lobe = sh_lobe_radiance(coeffs, reflect(-v, n), roughness)
+    return kd / np.pi * e + specular_ambient(n, v, roughness, f0) * lobe
+
+
+def shade_dominant(kd, f0, roughness, n, n0, v, irradiance, d) -> np.ndarray:
+    e = np.asarray(irradiance, np.float64)
+    wrap = (0.5 + 0.5 * _dot(n, d)) / np.maximum(0.5 + 0.5 * _dot(n0, d), DOMINANT_MIN_WRAP)
+    spec = e / np.maximum(_dot(n0, d), DOMINANT_MIN_NDOTL)[..., None] * specular_light(n, d, v, roughness, f0)
+    return kd / np.pi * e * wrap[..., None] + spec
+
+
+def shade_ad(kd, f0, roughness, n, v, ambient, directional, d) -> np.ndarray:
+    a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
+    diffuse = kd / np.pi * (np.pi * a + c * np.maximum(_dot(n, d), 0.0)[..., None])
+    return diffuse + c * specular_light(n, d, v, roughness, f0) + a * specular_ambient(n, v, roughness, f0)
+
+
+# ---------------------------------------------------------------- maps for bakes without them
+def derive_maps(sh_map: np.ndarray) -> dict[str, np.ndarray]:
+    """(H, W, 9, 3) SH -> Bake.maps for a bake written before the baker made them (and for the
+    hand-built test bakes). Without the texel normals this can only approximate the baker:
+    d = the band-1 dominant direction (+z where there is none), the coefficient-space fit of
+    the pair (baker.directional.fit_sh), no low-pass filter (filtered = unfiltered), and the
+    "irradiance" map evaluated facing d, not at the geometric normal. Exact for uniform light."""
+    from baker.directional import dominant_direction, fit_sh
+
+    h, w = sh_map.shape[:2]
+    coeffs = np.asarray(sh_map, np.float64).reshape(-1, 9, 3)
+    up = np.tile([0.0, 0.0, 1.0], (len(coeffs), 1))
+    d = dominant_direction(coeffs, up)
+    a, c = fit_sh(coeffs, d)
+    e = np.maximum(sh.irradiance(coeffs, d), 0.0)
+    maps = {"irradiance": e, "ambient": a, "directional": c, "direction": d}
+    maps.update({f"{k}_unfiltered": maps[k] for k in ("ambient", "directional", "direction")})
+    return {k: v.reshape(h, w, 3).astype(np.float32) for k, v in maps.items()}
+
+
+def bake_maps(bake) -> dict[str, np.ndarray]:
+    """The bake's maps, derived from its SH (derive_maps) when it has none."""
+    maps = getattr(bake, "maps", None)
+    return dict(maps) if maps else derive_maps(bake.sh)
