@@ -43,7 +43,7 @@ TOML_KEYS = {
     "": {"geometry", "sun", "sky", "bake", "render", "camera"},
     "sun": {"direction", "irradiance", "angular_diameter_deg"},
     "sky": {"radiance", "zenith", "horizon"},
-    "bake": {"texel_density", "samples", "bounces"},
+    "bake": {"texel_density", "samples", "bounces", "light_samples"},
     "render": {"size", "exposure"},
     "camera": {"name", "position", "target", "fov_y_deg"},
 }
@@ -52,6 +52,10 @@ OPEN_OK = {"cornell": {"floor", "ceiling", "back", "green_wall", "red_wall", "li
 # scenes whose solids may touch (face on face, vertex on face): Mitsuba's cornell_box
 # (its boxes stand on the floor rectangle; its geometry is kept exactly)
 CONTACTS_OK = {"cornell"}
+NORMAL_UNIT_TOL = 0.02  # |2c - 1| of an 8-bit normal map texel within this of 1
+NORMAL_MIN_Z = 0.3  # every texel points out of the surface (no tilt beyond ~72 degrees)
+NORMAL_TILT99 = (8.0, 35.0)  # degrees: the 99th percentile tilt, visible but not violent
+ROUGHNESS_RANGE = (0.2, 1.0)  # effective (factor x texture) perceptual roughness
 PLANE_TOL = 1e-3  # m: faces this close to one plane count as coplanar
 VERTEX_TOL = 1e-4  # m: a vertex this close to another solid's face lies on it
 
@@ -245,8 +249,10 @@ def check_scene(name, rep: Report, verbose=True):
             rep.err(f"{name}/{m.get('name')}: baseColorFactor {bc}")
         if pbr.get("metallicFactor", 1.0) != 0:
             rep.err(f"{name}/{m.get('name')}: metallic != 0")
-        if not 0.3 < pbr.get("roughnessFactor", 1.0) <= 1.0:
-            rep.err(f"{name}/{m.get('name')}: roughness")
+        if not ROUGHNESS_RANGE[0] <= pbr.get("roughnessFactor", 1.0) <= ROUGHNESS_RANGE[1]:
+            rep.err(f"{name}/{m.get('name')}: roughness {pbr.get('roughnessFactor')}")
+        if "normalTexture" in m and not 0.0 < m["normalTexture"].get("scale", 1.0) <= 2.0:
+            rep.err(f"{name}/{m['name']}: normalTexture.scale {m['normalTexture'].get('scale')}")
         if "emissiveFactor" in m:
             e = m["emissiveFactor"]
             s = m.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength")
@@ -262,18 +268,52 @@ def check_scene(name, rep: Report, verbose=True):
     for s in gltf.get("samplers", []):
         if s.get("wrapS", 10497) != 10497 or s.get("wrapT", 10497) != 10497:
             rep.err(f"{name}: sampler not REPEAT")
-    for img in gltf.get("images", []):
+    # which role each image plays, from the materials that use it
+    roles: dict[int, set[str]] = defaultdict(set)
+    for m in mats:
+        pbr = m.get("pbrMetallicRoughness", {})
+        for role, ref in (("albedo", pbr.get("baseColorTexture")), ("normal", m.get("normalTexture")),
+                          ("roughness", pbr.get("metallicRoughnessTexture"))):
+            if ref is not None:
+                roles[gltf["textures"][ref["index"]]["source"]].add(role)
+                if ref.get("texCoord", 0) != 0:
+                    rep.err(f"{name}/{m['name']}: {role} texture not on TEXCOORD_0")
+        if "metallicRoughnessTexture" in pbr and pbr.get("roughnessFactor", 1.0) != 1.0:
+            rep.err(f"{name}/{m['name']}: a roughness texture holds the values: roughnessFactor must be 1")
+    for i, img in enumerate(gltf.get("images", [])):
         v = gltf["bufferViews"][img["bufferView"]]
-        im = np.asarray(Image.open(io.BytesIO(blob[v["byteOffset"] : v["byteOffset"] + v["byteLength"]])))
-        line = f"  image {img['name']}: {im.shape[1]}x{im.shape[0]}, {v['byteLength'] / 1024:.0f} KiB"
-        if "albedo" in img["name"]:
+        pil = Image.open(io.BytesIO(blob[v["byteOffset"] : v["byteOffset"] + v["byteLength"]]))
+        im = np.asarray(pil)
+        line = f"  image {img['name']}: {im.shape[1]}x{im.shape[0]} {pil.mode}, {v['byteLength'] / 1024:.0f} KiB"
+        if len(roles[i]) != 1:
+            rep.err(f"{name}: image {img['name']} used as {sorted(roles[i]) or 'nothing'} (exactly one role)")
+        if pil.mode != "RGB":
+            rep.err(f"{name}: image {img['name']} is {pil.mode}, not 8-bit RGB")
+        if "albedo" in roles[i]:
             mean = srgb_to_linear(im[..., :3] / 255.0).reshape(-1, 3).mean(0)
             line += f", mean linear albedo {np.round(mean, 3).tolist()} (avg {mean.mean():.3f})"
             if not 0.25 <= mean.mean() <= 0.7:
                 rep.err(f"{name}: {img['name']} mean albedo {mean}")
-        else:
-            n = im[..., :3] / 127.5 - 1
-            line += f", mean normal {np.round(n.reshape(-1, 3).mean(0), 3).tolist()}"
+        elif "normal" in roles[i]:
+            n = im[..., :3] / 127.5 - 1  # linear data: no sRGB decoding
+            length = np.linalg.norm(n, axis=-1)
+            tilt = np.degrees(np.arccos(np.clip(n[..., 2] / length, -1.0, 1.0)))
+            t50, t99, tmax = np.percentile(tilt, [50, 99, 100])
+            line += (f", mean normal {np.round(n.reshape(-1, 3).mean(0), 3).tolist()}, tilt median {t50:.1f} "
+                     f"p99 {t99:.1f} max {tmax:.1f} deg")
+            if np.abs(length - 1).max() > NORMAL_UNIT_TOL:
+                rep.err(f"{name}: {img['name']} not unit normals (|n| off by {np.abs(length - 1).max():.3f})")
+            if n[..., 2].min() < NORMAL_MIN_Z:
+                rep.err(f"{name}: {img['name']} has normals with z {n[..., 2].min():.3f} < {NORMAL_MIN_Z}")
+            if not NORMAL_TILT99[0] <= t99 <= NORMAL_TILT99[1]:
+                rep.err(f"{name}: {img['name']} 99th-percentile tilt {t99:.1f} deg outside {NORMAL_TILT99}")
+        elif "roughness" in roles[i]:
+            rough, metal = im[..., 1] / 255.0, im[..., 2] / 255.0  # glTF: G = roughness, B = metallic
+            line += f", roughness {rough.min():.2f}-{rough.max():.2f} (mean {rough.mean():.2f}), metallic max {metal.max():.2f}"
+            if metal.max() != 0:
+                rep.err(f"{name}: {img['name']} has metallic texels (the scenes are dielectric)")
+            if rough.min() < ROUGHNESS_RANGE[0] or rough.max() > ROUGHNESS_RANGE[1] or np.ptp(rough) < 0.1:
+                rep.err(f"{name}: {img['name']} roughness {rough.min():.2f}-{rough.max():.2f} (want varied, in {ROUGHNESS_RANGE})")
         print(line)
     mesh_mat = {}
     for mj in gltf["meshes"]:

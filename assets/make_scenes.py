@@ -26,8 +26,13 @@ Conventions (all of them are relied on by the baker / viewer):
     (no mirrored mappings), bitangent = cross(N, T) * w = image "up" = +Y of
     the normal map (OpenGL / glTF convention).  trimesh ignores TANGENT.
   * Materials: baseColorFactor is the linear albedo; a baseColorTexture, when
-    present, is the albedo (sRGB PNG) and the factor is left at 1.  metallic 0,
-    roughness in (0.3, 1].  Emission: emissiveFactor has max 1 and the real
+    present, is the albedo (sRGB PNG) and the factor is left at 1.  metallic 0
+    (dielectrics), roughness in [0.2, 1]; glossy ones (0.3-0.5) and one
+    metallicRoughnessTexture (G = roughness, varnished floor boards, factor 1).
+  * Normal maps (normalTexture, 8-bit linear PNG, TEXCOORD_0): glTF / OpenGL
+    tangent space, +X = +u, +Y = image up, +Z out, made from smooth reliefs
+    (rounded block edges, pillowed flagstones, eased board edges, plaster bumps)
+    whose slopes reach 10-25 degrees over features several texels wide.  Emission: emissiveFactor has max 1 and the real
     strength is in KHR_materials_emissive_strength (added by patch_glb_json).
   * Samplers: linear / trilinear, REPEAT in both directions.
   * NOTE trimesh quantises baseColorFactor to uint8 on load (and on export,
@@ -186,10 +191,15 @@ def smoothstep(e0, e1, x):
 
 @dataclass
 class TextureSet:
+    """One material's maps. albedo None: a normal map only (the material's baseColorFactor is
+    its colour); roughness not None: a glTF metallicRoughnessTexture (G = roughness, B = metallic
+    = 0, R = 1: no occlusion) whose material sets roughnessFactor 1."""
+
     name: str
-    albedo: np.ndarray  # (H, W, 3) linear
-    height: np.ndarray  # (H, W) metres
+    albedo: np.ndarray | None  # (H, W, 3) linear
+    height: np.ndarray  # (H, W) metres: the relief the normal map is made from
     tile_m: float  # metres per texture repeat
+    roughness: np.ndarray | None = None  # (H, W) perceptual roughness in [0, 1]
 
     def albedo_png(self) -> bytes:
         return png_bytes(np.round(linear_to_srgb(self.albedo) * 255).astype(np.uint8))
@@ -197,8 +207,28 @@ class TextureSet:
     def normal_png(self) -> bytes:
         return png_bytes(height_to_normal(self.height, self.tile_m / self.height.shape[0]))
 
+    def roughness_png(self) -> bytes:
+        g = np.round(np.clip(self.roughness, 0.0, 1.0) * 255).astype(np.uint8)
+        return png_bytes(np.stack([np.full_like(g, 255), g, np.zeros_like(g)], axis=-1))
+
+    def pngs(self) -> dict[str, bytes]:
+        out = {} if self.albedo is None else {"albedo": self.albedo_png()}
+        out["normal"] = self.normal_png()
+        if self.roughness is not None:
+            out["roughness"] = self.roughness_png()
+        return out
+
     def mean_albedo(self):
-        return self.albedo.reshape(-1, 3).mean(axis=0)
+        return None if self.albedo is None else self.albedo.reshape(-1, 3).mean(axis=0)
+
+
+def scale_relief(h, texel_m, tilt99_deg):
+    """Scale a relief (any units) so that 99 % of its texels tilt the normal by at most
+    tilt99_deg (the grooves' and bevels' slopes; the flat tops stay flat)."""
+    gx = (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1)) / (2 * texel_m)
+    gy = (np.roll(h, -1, axis=0) - np.roll(h, 1, axis=0)) / (2 * texel_m)
+    slope = np.percentile(np.hypot(gx, gy), 99)
+    return h * (math.tan(math.radians(tilt99_deg)) / max(slope, 1e-12))
 
 
 def height_to_normal(h, texel_m):
@@ -224,9 +254,14 @@ def _quantise(x, step):
 
 
 def tex_running_bond(
-    name, seed, tile_m, rows, cols, mortar_px, bevel_px, depth_m, base_srgb, mortar_srgb, tint_var, noise_amp
+    name, seed, tile_m, rows, cols, mortar_px, bevel_px, base_srgb, mortar_srgb, tint_var, noise_amp,
+    relief_bevel_px, tilt99_deg,
 ):
-    """Blocks / bricks in running bond (rows x cols per tile, every other row shifted by half)."""
+    """Blocks / bricks in running bond (rows x cols per tile, every other row shifted by half).
+
+    The normal map's relief: block edges rounded over relief_bevel_px (wide enough to read at
+    render resolution), each block's edges +-15 % higher or lower, a gentle undulation; no
+    per-texel noise (it would only alias)."""
     n = TEX_RES
     rng = np.random.default_rng(seed)
     bh, bw = n / rows, n / cols
@@ -251,8 +286,11 @@ def tex_running_bond(
     mortar = srgb8(mortar_srgb)[None, None, :] * (1 + 0.05 * coarse[..., None])
     inside = (edge > mortar_px)[..., None]
     albedo = np.where(inside, base, mortar)
-    height = depth_m * body + 0.0012 * coarse * body + 0.0004 * fine
-    height += depth_m * 0.15 * rng.uniform(-1, 1, size=(rows, cols))[row, col] * body
+    texel_m = tile_m / n
+    rounded = smoothstep(mortar_px, mortar_px + relief_bevel_px, edge)
+    trng = np.random.default_rng(seed + 1000)  # its own stream: the albedo stays as it was
+    rounded *= 1.0 + 0.15 * trng.uniform(-1, 1, size=(rows, cols))[row, col]
+    height = scale_relief(rounded + 0.08 * coarse * rounded, texel_m, tilt99_deg)
     return TextureSet(name, np.clip(albedo, 0.02, 0.95), height, tile_m)
 
 
@@ -265,11 +303,12 @@ def tex_stone_blocks():
         cols=2,
         mortar_px=2.0,
         bevel_px=5.0,
-        depth_m=0.006,
         base_srgb=(196, 182, 158),
         mortar_srgb=(150, 144, 134),
         tint_var=0.12,
         noise_amp=0.10,
+        relief_bevel_px=10.0,  # 4 cm
+        tilt99_deg=25.0,
     )
 
 
@@ -282,11 +321,12 @@ def tex_bricks():
         cols=4,
         mortar_px=1.5,
         bevel_px=2.0,
-        depth_m=0.004,
         base_srgb=(200, 128, 98),
         mortar_srgb=(178, 170, 158),
         tint_var=0.15,
         noise_amp=0.08,
+        relief_bevel_px=3.0,  # 1.2 cm: bricks are small
+        tilt99_deg=20.0,
     )
 
 
@@ -315,7 +355,9 @@ def tex_flagstones():
     dirt = srgb8((110, 100, 82))[None, None, :] * (1 + 0.08 * coarse[..., None])
     albedo = np.where((edge > gap)[..., None], base, dirt)
     dome = np.clip(edge / 20.0, 0, 1)
-    height = 0.008 * body + 0.004 * dome + 0.0015 * coarse * body + 0.0004 * fine
+    # relief: pillowed stones (edges rounded over 8 texels = 6 cm) in sunken joints
+    pillow = smoothstep(gap, gap + 8.0, edge)
+    height = scale_relief(pillow + 0.3 * dome + 0.06 * coarse * pillow, 2.0 / n, 22.0)
     return TextureSet("flagstones", np.clip(albedo, 0.02, 0.95), height, 2.0)
 
 
@@ -345,8 +387,37 @@ def tex_wood_planks():
     base = base * (1 + streak[..., None])
     base *= (0.75 + 0.25 * body)[..., None]
     albedo = np.where((edge > gap)[..., None], base, srgb8((60, 42, 28))[None, None, :])
-    height = 0.003 * body + 0.0002 * grain
+    # relief: boards with edges eased over 4 texels (1.6 cm) and a faint grain along them
+    eased = smoothstep(gap, gap + 4.0, edge)
+    height = scale_relief(eased + 0.02 * grain, 1.0 / n, 14.0)
     return TextureSet("wood_planks", np.clip(albedo, 0.02, 0.95), height, 1.0)
+
+
+def tex_varnished_planks(planks: TextureSet):
+    """The wood planks, varnished: glossy boards (roughness 0.28-0.42 per board) worn rougher in
+    streaks along them, rough joints (0.8): the scenes' metallicRoughnessTexture."""
+    n = TEX_RES
+    rng = np.random.default_rng(505)
+    boards = 8
+    bh = n / boards
+    r = np.arange(n)[:, None] + 0.5
+    row = np.floor(r / bh).astype(int) % boards
+    dy = r - row * bh
+    joints = smoothstep(0.0, 3.0, np.minimum(dy, bh - dy))  # across-board joints only; butt joints stay glossy
+    base = rng.uniform(0.28, 0.42, boards)[row]
+    wear = smoothstep(0.3, 1.5, periodic_noise(rng, n, 40.0, 4.0))  # streaks along u
+    rough = base + 0.2 * wear
+    rough = 0.8 + (rough - 0.8) * joints
+    return TextureSet("varnished_planks", planks.albedo, planks.height, planks.tile_m,
+                      roughness=np.broadcast_to(rough, (n, n)).copy())
+
+
+def tex_plaster_bumps():
+    """Hand-troweled plaster: a normal map only (bumps ~10 cm across, up to ~10 degrees)."""
+    n = TEX_RES
+    rng = np.random.default_rng(606)
+    relief = fbm(rng, n, 10.0, octaves=2, gain=0.4)
+    return TextureSet("plaster_bumps", None, scale_relief(relief, 1.0 / n, 10.0), 1.0)
 
 
 # --------------------------------------------------------------------------
@@ -742,22 +813,25 @@ def build_gltf(scene: SceneData):
         accessors.append(acc)
         return len(accessors) - 1
 
-    # textures (albedo + normal per texture set), only those used
+    # textures (albedo, normal, roughness per texture set), only those used; identical PNGs
+    # (the varnished planks' albedo is the planks') are stored once
     used_tex = [n for n in dict.fromkeys(m.texture for m in scene.materials.values()) if n]
-    images, textures, tex_index = [], [], {}
+    images, textures, tex_index, image_of_png = [], [], {}, {}
     for tname in used_tex:
         ts = scene.textures[tname]
-        for kind, png in (("albedo", ts.albedo_png()), ("normal", ts.normal_png())):
-            view = add_view(png)
-            images.append({"name": f"{tname}_{kind}", "mimeType": "image/png", "bufferView": view})
-            textures.append({"name": f"{tname}_{kind}", "sampler": 0, "source": len(images) - 1})
+        for kind, png in ts.pngs().items():
+            if png not in image_of_png:
+                view = add_view(png)
+                images.append({"name": f"{tname}_{kind}", "mimeType": "image/png", "bufferView": view})
+                image_of_png[png] = len(images) - 1
+            textures.append({"name": f"{tname}_{kind}", "sampler": 0, "source": image_of_png[png]})
             tex_index[(tname, kind)] = len(textures) - 1
 
     mat_list = [m for m in scene.materials.values() if any(x.material == m.name for x in scene.meshes)]
     mat_index = {m.name: i for i, m in enumerate(mat_list)}
     materials = []
     for m in mat_list:
-        assert 0.3 < m.roughness <= 1.0
+        assert 0.2 <= m.roughness <= 1.0
         pbr = {
             "baseColorFactor": _r(list(m.base_color) + [1.0]),
             "metallicFactor": 0.0,
@@ -765,7 +839,11 @@ def build_gltf(scene: SceneData):
         }
         g = {"name": m.name, "pbrMetallicRoughness": pbr, "doubleSided": False}
         if m.texture:
-            pbr["baseColorTexture"] = {"index": tex_index[(m.texture, "albedo")], "texCoord": 0}
+            if (m.texture, "albedo") in tex_index:
+                pbr["baseColorTexture"] = {"index": tex_index[(m.texture, "albedo")], "texCoord": 0}
+            if (m.texture, "roughness") in tex_index:
+                assert m.roughness == 1.0, f"{m.name}: the roughness texture holds the values"
+                pbr["metallicRoughnessTexture"] = {"index": tex_index[(m.texture, "roughness")], "texCoord": 0}
             g["normalTexture"] = {
                 "index": tex_index[(m.texture, "normal")],
                 "texCoord": 0,
@@ -963,10 +1041,11 @@ def _world_boxmap(P, N, tile):
 
 def stone_materials():
     return {
-        "flagstone_ground": Material("flagstone_ground", (1.0, 1.0, 1.0), 0.95, texture="flagstones"),
-        "stone_wall": Material("stone_wall", (1.0, 1.0, 1.0), 0.9, texture="stone_blocks"),
-        "brick": Material("brick", (1.0, 1.0, 1.0), 0.85, texture="bricks"),
-        "wood": Material("wood", (1.0, 1.0, 1.0), 0.7, texture="wood_planks"),
+        "flagstone_ground": Material("flagstone_ground", (1.0, 1.0, 1.0), 0.9, texture="flagstones"),
+        "stone_wall": Material("stone_wall", (1.0, 1.0, 1.0), 0.85, texture="stone_blocks"),
+        "polished_stone": Material("polished_stone", (1.0, 1.0, 1.0), 0.3, texture="stone_blocks"),
+        "brick": Material("brick", (1.0, 1.0, 1.0), 0.8, texture="bricks"),
+        "wood": Material("wood", (1.0, 1.0, 1.0), 0.5, texture="wood_planks"),  # oiled crates
     }
 
 
@@ -1023,7 +1102,7 @@ def scene_courtyard(texsets):
 
     # two free-standing round columns (16-sided), one broken
     for i, (x, z, h) in enumerate(((0.4, 0.8, 3.4), (1.6, -5.2, 1.7))):
-        b = B(f"column_{i}", "stone_wall")
+        b = B(f"column_{i}", "polished_stone")
         b.prism(x, z, 0.3, -ov, h, sides=16)
         sc.add(b.finish())
 
@@ -1078,10 +1157,10 @@ ROOM = dict(x=3.0, z=2.5, h=3.0, t=0.2, floor_t=0.1, win_z=(-0.6, 0.6), win_y=(0
 def scene_room(texsets):
     sc = SceneData("room")
     sc.materials = {
-        "plaster": Material("plaster", (0.72, 0.70, 0.66), 0.9),
-        "wood_floor": Material("wood_floor", (1.0, 1.0, 1.0), 0.6, texture="wood_planks"),
-        "wood_furniture": Material("wood_furniture", (1.0, 1.0, 1.0), 0.7, texture="wood_planks"),
-        "flagstone_ground": Material("flagstone_ground", (1.0, 1.0, 1.0), 0.95, texture="flagstones"),
+        "plaster": Material("plaster", (0.72, 0.70, 0.66), 0.9, texture="plaster_bumps"),
+        "wood_floor": Material("wood_floor", (1.0, 1.0, 1.0), 1.0, texture="varnished_planks"),
+        "wood_furniture": Material("wood_furniture", (1.0, 1.0, 1.0), 0.45, texture="wood_planks"),
+        "flagstone_ground": Material("flagstone_ground", (1.0, 1.0, 1.0), 0.9, texture="flagstones"),
     }
     sc.textures = texsets
     tile = {m.name: texsets[m.texture].tile_m if m.texture else 1.0 for m in sc.materials.values()}
@@ -1227,9 +1306,13 @@ def write_scene(sc: SceneData, cfg: dict, comment: str):
 
 
 def main(argv=None):
-    texsets = {ts.name: ts for ts in (tex_stone_blocks(), tex_bricks(), tex_flagstones(), tex_wood_planks())}
+    planks = tex_wood_planks()
+    sets = (tex_stone_blocks(), tex_bricks(), tex_flagstones(), planks, tex_varnished_planks(planks), tex_plaster_bumps())
+    texsets = {ts.name: ts for ts in sets}
     for ts in texsets.values():
-        print(f"texture {ts.name}: mean linear albedo {np.round(ts.mean_albedo(), 3).tolist()}, tile {ts.tile_m} m")
+        albedo = "none" if ts.albedo is None else np.round(ts.mean_albedo(), 3).tolist()
+        rough = "" if ts.roughness is None else f", roughness {ts.roughness.min():.2f}-{ts.roughness.max():.2f}"
+        print(f"texture {ts.name}: mean linear albedo {albedo}, tile {ts.tile_m} m{rough}")
     sun = room_sun_direction()
     patch = room_sun_patch(sun)
     X, Z = ROOM["x"], ROOM["z"]

@@ -27,16 +27,23 @@ class Material:
     """A glTF metallic-roughness material, colours in linear RGB.
 
     Textures are (H, W, C) float32 arrays with row 0 at v = 0 (OpenGL orientation, as trimesh's
-    V-flipped texture coordinates expect); base colour is already decoded from sRGB.
+    V-flipped texture coordinates expect); base colour is already decoded from sRGB, the normal
+    and metallic-roughness textures are linear data (no sRGB decoding; glTF 2.0 §3.9).
+    The surface model the factors and textures feed is viewer/brdf.py's:
+    roughness = roughness x metallic_roughness_texture[..., 0], metallic = metallic x [..., 1];
+    tangent-space normal n = normalize((2c - 1) * (normal_scale, normal_scale, 1)), +X along +u,
+    +Y along +v of uv0 (v up), Z out of the surface.
     """
 
     name: str
     base_color: np.ndarray  # (3,) linear albedo factor
     emission: np.ndarray  # (3,) radiance, W/(m^2 sr), emissiveFactor x emissive_strength
-    roughness: float = 1.0
-    metallic: float = 0.0
+    roughness: float = 1.0  # glTF roughnessFactor, perceptual roughness in [0, 1]
+    metallic: float = 0.0  # glTF metallicFactor in [0, 1]
     base_color_texture: np.ndarray | None = None  # (H, W, 3) linear
     normal_texture: np.ndarray | None = None  # (H, W, 3) in [0, 1], tangent space
+    normal_scale: float = 1.0  # glTF normalTexture.scale: multiplies the map's X and Y
+    metallic_roughness_texture: np.ndarray | None = None  # (H, W, 2) (roughness, metallic) = (G, B)
 
 
 @dataclass
@@ -294,32 +301,50 @@ def read_gltf_json(path: Path) -> dict:
         raise DirlightError(f"{path}: malformed glTF JSON ({e})") from None
 
 
-def _image_array(img, srgb: bool) -> np.ndarray | None:
+def _image_array(img, srgb: bool, where: str = "texture") -> np.ndarray | None:
+    """PIL image -> (H, W, 3) float32 in [0, 1], row 0 = v = 0 (the image's bottom row)."""
     if img is None:
         return None
-    arr = np.asarray(img.convert("RGB"), dtype=np.float32) / 255.0
+    try:
+        arr = np.asarray(img.convert("RGB"), dtype=np.float32) / 255.0
+    except (OSError, ValueError) as e:  # a truncated or undecodable embedded image
+        raise DirlightError(f"{where}: cannot decode the image ({e})") from None
     arr = np.ascontiguousarray(np.flipud(arr))
     return srgb_to_linear(arr).astype(np.float32) if srgb else arr
 
 
 def _material(pbr, gltf_mats: dict[str, dict]) -> Material:
-    # factors come from the glTF JSON itself: trimesh rounds baseColorFactor to 8 bits
+    # factors come from the glTF JSON itself: trimesh rounds baseColorFactor to 8 bits and drops
+    # normalTexture.scale
     name = getattr(pbr, "name", None) or "unnamed"
+    where = f"material '{name}'"
     gm = gltf_mats.get(name, {})
     mr = gm.get("pbrMetallicRoughness", {})
-    color = np.asarray(mr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), float)
-    emissive = np.asarray(gm.get("emissiveFactor", [0.0, 0.0, 0.0]), float)
-    strength = float(gm.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0))
-    rough = mr.get("roughnessFactor")
-    metal = mr.get("metallicFactor")
+    color = _vec(mr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4, f"{where} baseColorFactor", positive=True)
+    emissive = _vec(gm.get("emissiveFactor", [0.0, 0.0, 0.0]), 3, f"{where} emissiveFactor", positive=True)
+    strength = gm.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
+    strength = _num(strength, f"{where} emissiveStrength", 0.0)
+    rough = _num(mr.get("roughnessFactor", 1.0), f"{where} roughnessFactor", 0.0, 1.0)
+    # glTF's default metallicFactor is 1; an absent factor has always been read as 0 here (the
+    # scenes are dielectric, and exporters write the factor)
+    metal = _num(mr.get("metallicFactor", 0.0), f"{where} metallicFactor", 0.0, 1.0)
+    normal_info = gm.get("normalTexture", {})
+    scale = _num(normal_info.get("scale", 1.0) if isinstance(normal_info, dict) else None,
+                 f"{where} normalTexture.scale", -1e3, 1e3)
+    mr_rgb = _image_array(getattr(pbr, "metallicRoughnessTexture", None), srgb=False,
+                          where=f"{where} metallicRoughnessTexture")
     return Material(
         name=name,
-        base_color=color[:3].astype(np.float64),
-        emission=emissive[:3] * strength,
-        roughness=1.0 if rough is None else float(rough),
-        metallic=0.0 if metal is None else float(metal),
-        base_color_texture=_image_array(getattr(pbr, "baseColorTexture", None), srgb=True),
-        normal_texture=_image_array(getattr(pbr, "normalTexture", None), srgb=False),
+        base_color=color[:3],
+        emission=emissive * strength,
+        roughness=rough,
+        metallic=metal,
+        base_color_texture=_image_array(getattr(pbr, "baseColorTexture", None), srgb=True,
+                                        where=f"{where} baseColorTexture"),
+        normal_texture=_image_array(getattr(pbr, "normalTexture", None), srgb=False, where=f"{where} normalTexture"),
+        normal_scale=scale,
+        # glTF: roughness in G, metallic in B (R is free, often occlusion)
+        metallic_roughness_texture=None if mr_rgb is None else np.ascontiguousarray(mr_rgb[..., 1:3]),
     )
 
 

@@ -1,8 +1,11 @@
-"""The Mitsuba reference's radiometry and orientation contracts (viewer/reference.py).
+"""The Mitsuba reference's radiometry, orientation and material contracts (viewer/reference.py).
 
-Closed forms pin the units: an albedo-1 plane under a uniform sky L shows L; under the sun it
-shows E cos(theta) / pi; under a point light I at height d it shows I / (pi d^2). Orientation
-tests pin which way the camera, the envmap and texture V run.
+Closed forms pin the units: an albedo-1 plane under a uniform sky L shows L (1 + its specular
+albedo); under the sun it shows E cos(theta) (1 / pi + f_spec); under a point light I at height d
+it shows I / d^2 (1 / pi + f_spec). The specular terms are the viewer's GGX (viewer/brdf.py) with
+the exact Fresnel of IOR 1.5 that Mitsuba evaluates in place of Schlick's. Orientation tests pin
+which way the camera, the envmap, texture V and the normal map's axes run; the sphere tests pin
+the material mapping against the viewer's surface model.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import pytest
 pytest.importorskip("mitsuba")
 
 from baker.scene import BakeSettings, Camera, Light, Material, Mesh, Scene, Sky, Sun, load_scene  # noqa: E402
-from viewer import reference  # noqa: E402
+from viewer import brdf, reference  # noqa: E402
 from viewer.reference import (  # noqa: E402
     environment_image,
     envmap_cosine_integral,
@@ -29,7 +32,56 @@ from viewer.reference import (  # noqa: E402
     uv_to_direction,
 )
 
-WHITE = Material("white", np.ones(3), np.zeros(3))
+WHITE = Material("white", np.ones(3), np.zeros(3))  # roughness 1: Lambert + a weak GGX lobe
+
+
+# ---------------------------------------------------------------- the surface model in numpy
+def fresnel_exact(c, eta: float = reference.DIELECTRIC_IOR) -> np.ndarray:
+    """Unpolarised Fresnel reflectance of a dielectric (what Mitsuba's roughconductor with k = 0
+    evaluates), cos c of the angle to the microfacet normal."""
+    c = np.clip(np.asarray(c, np.float64), 1e-9, 1.0)
+    g = np.sqrt(eta * eta - 1.0 + c * c)
+    return 0.5 * ((g - c) / (g + c)) ** 2 * (1.0 + ((c * (g + c) - 1.0) / (c * (g - c) + 1.0)) ** 2)
+
+
+def specular_exact(n, to_light, v, roughness) -> np.ndarray:
+    """viewer.brdf.specular with F0 = 0.04, Schlick's Fresnel swapped for the exact one."""
+    h = np.asarray(to_light, np.float64) + np.asarray(v, np.float64)
+    vh = np.sum(np.asarray(v, np.float64) * h, -1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-12)
+    schlick = brdf.specular(n, to_light, v, roughness, brdf.DIELECTRIC_F0)
+    return schlick * fresnel_exact(vh) / brdf.fresnel_schlick(vh, brdf.DIELECTRIC_F0)
+
+
+def specular_reflected(nv, roughness, fresnel=fresnel_exact, radiance=None, n: int = 64) -> np.ndarray:
+    """int L(l) f_spec(l, v) (n.l) dl over the hemisphere around n = +z, v = (sin, 0, nv): the
+    quadrature of viewer.brdf.specular_albedo_scale_bias (half vectors through the GGX CDF) with
+    any Fresnel and any radiance(wl (..., 3) local) (default 1). nv (k,) -> (k,)."""
+    nv = np.clip(np.atleast_1d(np.asarray(nv, np.float64)), 1e-4, 1.0)
+    a = float(brdf.alpha(roughness))
+    x, wx = np.polynomial.legendre.leggauss(n)
+    x, wx = (x + 1) / 2, wx / 2
+    p, wp = np.polynomial.legendre.leggauss(2 * n)
+    p, wp = (p + 1) * np.pi, wp * np.pi
+    ct = np.sqrt((1 - x) / (1 + (a * a - 1) * x))
+    st = np.sqrt(np.maximum(1 - ct * ct, 0))
+    h = np.stack([st[:, None] * np.cos(p), st[:, None] * np.sin(p), np.broadcast_to(ct[:, None], (n, 2 * n))], -1)
+    out = np.zeros(nv.shape)
+    for i, c in enumerate(nv):
+        v = np.array([math.sqrt(1 - c * c), 0.0, c])
+        vh = h @ v
+        wl = 2 * vh[..., None] * h - v
+        ok = (wl[..., 2] > 0) & (vh > 0)
+        val = brdf.smith_g1(wl[..., 2], a) * brdf.smith_g1(c, a) * vh / (c * ct[:, None]) / (2 * np.pi)
+        val = np.where(ok, val * fresnel(np.clip(vh, 0, 1)), 0.0)
+        if radiance is not None:
+            val = val * radiance(wl)
+        out[i] = np.sum(wx[:, None] * wp[None, :] * val)
+    return out
+
+
+def view_dir(cam: Camera, point) -> np.ndarray:
+    v = np.asarray(cam.position, np.float64) - np.asarray(point, np.float64)
+    return v / np.linalg.norm(v)
 
 
 def quad(center, ex, ey, material: int = 0, uv: bool = True) -> Mesh:
@@ -136,25 +188,35 @@ def test_uniform_sky_map_is_uniform_and_integrates_to_pi_l():
 def test_uniform_sky_lit_plane_shows_sky_radiance(tmp_path):
     sky_l = np.array([0.5, 1.0, 2.0])
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sky=Sky(sky_l, sky_l.copy()))
-    img = render(scene, facing_camera([0, 0, 0], [0, 1, 0]))
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), sky_l, rtol=0.01)
+    cam = facing_camera([0, 0, 0], [0, 1, 0])
+    spec = specular_reflected(view_dir(cam, [0, 0, 0])[1], 1.0)[0]  # ~0.04
+    img = render(scene, cam)
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), sky_l * (1.0 + spec), rtol=0.005)
 
 
 def test_gradient_sky_lit_plane(tmp_path):
     """Upward plane under L = h + (z - h) cos(theta): E = pi h + (2 pi / 3)(z - h), so the albedo-1
-    plane shows h + 2 (z - h) / 3 (only the upper hemisphere is seen)."""
+    plane shows h + 2 (z - h) / 3 (only the upper hemisphere is seen), plus the specular lobe's
+    share of the sky (by quadrature)."""
     zenith, horizon = np.array([0.2, 0.4, 1.0]), np.array([1.0, 0.8, 0.6])
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sky=Sky(zenith, horizon))
-    img = render(scene, facing_camera([0, 0, 0], [0, 1, 0]))
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), horizon + 2 * (zenith - horizon) / 3, rtol=0.01)
+    cam = facing_camera([0, 0, 0], [0, 1, 0])
+    nv = view_dir(cam, [0, 0, 0])[1]
+    spec_h = specular_reflected(nv, 1.0)[0]
+    spec_z = specular_reflected(nv, 1.0, radiance=lambda wl: np.maximum(wl[..., 2], 0.0))[0]  # local z = world y
+    img = render(scene, cam)
+    expect = horizon + 2 * (zenith - horizon) / 3 + horizon * spec_h + (zenith - horizon) * spec_z
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), expect, rtol=0.005)
 
 
 def test_sun_lit_plane_closed_form(tmp_path):
     elevation = math.radians(50.0)
     sun = Sun(np.array([0.0, math.sin(elevation), math.cos(elevation)]), np.array([3.0, 2.0, 1.0]), 0.53)
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sun=sun)
-    img = render(scene, facing_camera([0, 0, 0], [0, 1, 0]))
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), sun.irradiance * math.sin(elevation) / math.pi, rtol=0.01)
+    cam = facing_camera([0, 0, 0], [0, 1, 0])
+    f = 1.0 / math.pi + specular_exact([0, 1, 0], sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
+    img = render(scene, cam)
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), sun.irradiance * math.sin(elevation) * f, rtol=0.01)
 
 
 @pytest.mark.parametrize("mirror", [None, 0, 2])
@@ -167,8 +229,10 @@ def test_sun_direction_on_tilted_planes(tmp_path, mirror):
         n[mirror] *= -1
     sun = Sun(s, np.array([1.0, 1.0, 1.0]), 1.0)
     scene = make_scene(tmp_path, [plane(n)], [WHITE], sun=sun)
-    img = render(scene, facing_camera([0, 0, 0], n), size=(16, 16), spp=32)
-    assert img[..., 0].mean() == pytest.approx(float(n @ s) / math.pi, rel=0.01)
+    cam = facing_camera([0, 0, 0], n)
+    img = render(scene, cam, size=(16, 16), spp=32)
+    f = 1.0 / math.pi + specular_exact(n, s, view_dir(cam, [0, 0, 0]), 1.0)
+    assert img[..., 0].mean() == pytest.approx(float(n @ s) * f, rel=0.01)
 
 
 @pytest.mark.parametrize("kind", ["point", "spot"])
@@ -177,9 +241,11 @@ def test_point_and_spot_light_closed_form(tmp_path, kind):
     light = Light(kind, np.array([0.0, d, 0.0]), np.array([0.0, -1.0, 0.0]), intensity,
                   inner_cone=math.radians(10.0), outer_cone=math.radians(20.0))
     scene = make_scene(tmp_path, [plane([0, 1, 0], half=5.0)], [WHITE], lights=[light])
-    img = render(scene, facing_camera([0, 0, 0], [0, 1, 0], dist=0.2, fov=2.0), size=(8, 8), spp=32)
+    cam = facing_camera([0, 0, 0], [0, 1, 0], dist=0.2, fov=2.0)
+    img = render(scene, cam, size=(8, 8), spp=32)
     # the view covers ~7 mm around the foot of the light: cos^3 falloff < 1e-5
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), intensity / (math.pi * d * d), rtol=0.01)
+    f = 1.0 / math.pi + specular_exact([0, 1, 0], [0, 1, 0], view_dir(cam, [0, 0, 0]), 1.0)
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), intensity * f / (d * d), rtol=0.01)
 
 
 # ---------------------------------------------------------------- orientation
@@ -354,3 +420,231 @@ def test_empty_scene_and_degenerate_normals(tmp_path):
     scene = make_scene(tmp_path, [broken], [WHITE], sky=Sky(one, one.copy()))
     img = render(scene, facing_camera([0, 0, 0], [0, 1, 0]), size=(8, 8), spp=16)
     assert np.all(np.isfinite(img)) and img.mean() == pytest.approx(1.0, rel=0.05)
+
+
+# ---------------------------------------------------------------- the material mapping
+def test_dielectric_ior_gives_the_viewers_f0():
+    assert fresnel_exact(1.0) == pytest.approx(brdf.DIELECTRIC_F0, rel=1e-9)
+    assert ((reference.DIELECTRIC_IOR - 1) / (reference.DIELECTRIC_IOR + 1)) ** 2 == pytest.approx(brdf.DIELECTRIC_F0)
+
+
+SPHERE_SIZE, SPHERE_SUB = 48, 4  # image pixels per side; sub-pixel rays per axis for the expectation
+SPHERE_CAM = Camera("c", np.array([0.0, 0.3, 4.0]), np.zeros(3), 32.0)  # unit sphere at the origin
+
+
+def sphere_pixels(sun_dir=None) -> dict:
+    """Per pixel of SPHERE_CAM's image, SPHERE_SUB^2 rays through its box footprint hit the unit
+    sphere: n.v (h, w, k), the normals and view vectors, and the pixels wholly on the sphere."""
+    cam, m = SPHERE_CAM, SPHERE_SIZE * SPHERE_SUB
+    fwd = (cam.target - cam.position) / np.linalg.norm(cam.target - cam.position)
+    right = np.cross(fwd, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    t = math.tan(math.radians(cam.fov_y_deg) / 2)
+    o = (np.arange(m) + 0.5) / m
+    x, y = np.meshgrid((2 * o - 1) * t, (1 - 2 * o) * t)  # row 0 = top
+    d = fwd + x[..., None] * right + y[..., None] * up
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    b = d @ cam.position
+    disc = b * b - (cam.position @ cam.position - 1.0)
+    hit = disc > 0
+    p = cam.position + (-b - np.sqrt(np.maximum(disc, 0)))[..., None] * d
+    n = np.where(hit[..., None], p, [0.0, 0.0, 1.0])
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+
+    def per_pixel(a):
+        k = SPHERE_SUB
+        return a.reshape(SPHERE_SIZE, k, SPHERE_SIZE, k, *a.shape[2:]).swapaxes(1, 2).reshape(
+            SPHERE_SIZE, SPHERE_SIZE, k * k, *a.shape[2:])
+
+    inside = per_pixel(hit).all(axis=-1)
+    return {"n": per_pixel(n), "v": per_pixel(-d), "nv": per_pixel(np.sum(n * -d, -1)), "inside": inside}
+
+
+def render_sphere(tmp_path, bsdf, sky=None, sun=None, spp=256, seed=0) -> np.ndarray:
+    """Mitsuba's analytic unit sphere with `bsdf`, in reference.mitsuba_scene_dict's world (same
+    camera, envmap) -> (h, w) mean over RGB."""
+    mi = reference._mitsuba()
+    scene = make_scene(tmp_path, [], [], sun=sun, sky=sky)
+    d = reference.mitsuba_scene_dict(scene, SPHERE_CAM, (SPHERE_SIZE, SPHERE_SIZE), spp, seed)
+    d["sphere"] = {"type": "sphere", "radius": 1.0, "bsdf": bsdf}
+    return np.asarray(mi.render(mi.load_dict(d), spp=spp, seed=seed), np.float32)[..., :3].mean(axis=-1)
+
+
+NV_BINS = (0.15, 0.4, 0.6, 0.8, 0.9, 1.0)  # rings of the sphere by n.v; averaging a ring beats the noise
+
+
+def ring_errors(img, expect, px) -> list[tuple[float, float, float]]:
+    """(lo, hi, mean relative error) per NV_BINS ring of the pixels wholly on the sphere."""
+    nv = px["nv"].mean(axis=-1)
+    out = []
+    for lo, hi in zip(NV_BINS[:-1], NV_BINS[1:], strict=True):
+        m = px["inside"] & (nv >= lo) & (nv < hi)
+        if m.sum() >= 20:
+            out.append((lo, hi, float(np.mean(img[m] / expect[m] - 1.0))))
+    return out
+
+
+@pytest.mark.parametrize("roughness", [0.2, 0.6])
+def test_sphere_under_white_sky_matches_the_viewers_surface_model(tmp_path, roughness):
+    """Albedo 0.5 under a uniform sky of radiance 1 reflects 0.5 + the specular albedo at n.v.
+
+    Measured (256 spp; per ring of n.v): our mapping agrees with the viewer's model with Mitsuba's
+    exact Fresnel to 0.2 %; against the viewer's own Schlick Fresnel it reads up to 3.2 % brighter
+    at n.v 0.4-0.6 (roughness 0.2; 1.4 % on average), as exact Fresnel for IOR 1.5 lies above
+    Schlick's at mid angles (0.089 vs 0.070 at 60 degrees). The naive choices printed below are off
+    by far more: roughplastic 8 % (roughness 0.2) to 38 % (0.6) darker on average, principled
+    up to ~9 % in a ring."""
+    mi = reference._mitsuba()
+    one = np.ones(3)
+    sky = Sky(one, one.copy())
+    px = sphere_pixels()
+    grid = np.linspace(0.0, 1.0, 201)[1:]
+    exact = 0.5 + np.interp(px["nv"], grid, specular_reflected(grid, roughness)).mean(axis=-1)
+    lut = brdf.specular_lut(64)  # the viewer's table, finer than its default for a fair comparison
+    schlick = 0.5 + brdf.specular_albedo(np.clip(px["nv"], 0, 1), roughness, brdf.DIELECTRIC_F0, lut).mean(axis=-1)
+
+    mat = Material("m", np.full(3, 0.5), np.zeros(3), roughness=roughness)
+    img = render_sphere(tmp_path, reference._bsdf(mi, mat, True), sky=sky)
+    rings_exact, rings_schlick = ring_errors(img, exact, px), ring_errors(img, schlick, px)
+    print(f"\nroughness {roughness}: ours vs exact-Fresnel model per n.v ring "
+          f"{[(lo, round(e, 4)) for lo, _, e in rings_exact]}; vs the viewer (Schlick) "
+          f"{[(lo, round(e, 4)) for lo, _, e in rings_schlick]}")
+    assert len(rings_exact) >= 4
+    for lo, hi, err in rings_exact:
+        assert abs(err) < 0.01, f"n.v in [{lo}, {hi}): {err:+.4f} against the exact-Fresnel model"
+    for lo, hi, err in rings_schlick:
+        assert abs(err) < 0.045, f"n.v in [{lo}, {hi}): {err:+.4f} against the viewer's Schlick model"
+    inside = px["inside"]
+    rel = img[inside] / schlick[inside] - 1.0
+    assert abs(float(rel.mean())) < 0.02 and float(np.abs(rel).max()) < 0.12  # per pixel: 256 spp noise
+
+    naive = {
+        "principled": {"type": "principled", "base_color": {"type": "rgb", "value": [0.5] * 3},
+                       "roughness": roughness, "metallic": 0.0},
+        "roughplastic": {"type": "roughplastic", "distribution": "ggx", "alpha": roughness**2, "int_ior": 1.5,
+                         "diffuse_reflectance": {"type": "rgb", "value": [0.5] * 3}},
+    }
+    for name, d in naive.items():  # measured, not asserted
+        other = render_sphere(tmp_path, mi.load_dict(d), sky=sky, spp=64)
+        r = other[inside] / schlick[inside] - 1.0
+        rings = [(lo, round(e, 3)) for lo, _, e in ring_errors(other, schlick, px)]
+        print(f"roughness {roughness}: {name} vs the viewer's model: mean {r.mean():+.3f}, rings {rings}")
+
+
+@pytest.mark.parametrize("roughness, textured", [(0.3, False), (0.5, True)])
+def test_sphere_highlight_under_the_sun(tmp_path, roughness, textured):
+    """A black sphere (albedo 0: specular only) under a sun shows E (n.l) f_spec(n, l, v): the
+    lobe's shape pins alpha = roughness^2 and the separable Smith G, and `textured` the roughness
+    read from a metallic-roughness texture's G channel (factor 1 x texel)."""
+    mi = reference._mitsuba()
+    s = np.array([0.6, 0.5, 0.8]) / np.linalg.norm([0.6, 0.5, 0.8])
+    sun = Sun(s, np.full(3, 2.0), 0.53)
+    if textured:
+        mr = np.tile(np.array([roughness, 0.0], np.float32), (4, 4, 1))
+        mat = Material("m", np.zeros(3), np.zeros(3), roughness=1.0, metallic_roughness_texture=mr)
+    else:
+        mat = Material("m", np.zeros(3), np.zeros(3), roughness=roughness)
+    px = sphere_pixels()
+    wl = np.broadcast_to(s, px["n"].shape)
+    nl = np.maximum(np.sum(px["n"] * wl, -1), 0.0)
+    expect = (2.0 * nl * specular_exact(px["n"], wl, px["v"], roughness)).mean(axis=-1)
+    img = render_sphere(tmp_path, reference._bsdf(mi, mat, True), sun=sun, spp=64)
+    lit = px["inside"] & (expect > 0.1 * expect.max())  # the highlight
+    assert lit.sum() > 30
+    rel = img[lit] / expect[lit] - 1.0
+    print(f"\nroughness {roughness} (textured {textured}): highlight energy {img[lit].sum() / expect[lit].sum():.4f}, "
+          f"worst pixel {np.abs(rel).max():.3f}, mean |error| {np.abs(rel).mean():.4f}")
+    # sum over the highlight: the lobe's energy; per pixel: its shape (64 spp, sun importance-sampled).
+    # Measured: energy within 0.03 %, worst pixel 0.8 % (roughness 0.3) and 0.1 % (0.5, textured).
+    assert img[lit].sum() / expect[lit].sum() == pytest.approx(1.0, abs=0.005)
+    assert float(np.abs(rel).max()) < 0.03, f"worst pixel {np.abs(rel).max():.3f}"
+    dark = px["inside"] & (expect == 0)  # facing away from the sun (only the disk's bilinear rim)
+    assert dark.sum() > 30 and img[dark].max() < 1e-3 * img.max()
+
+
+# ---------------------------------------------------------------- normal maps
+def constant_normal_map(n) -> np.ndarray:
+    n = np.asarray(n, np.float64) / np.linalg.norm(n)
+    return np.tile(((n + 1) / 2).astype(np.float32), (4, 4, 1))
+
+
+@pytest.mark.parametrize("axis, scale", [("u", 1.0), ("v", 1.0), ("u", 0.5)])
+def test_normal_map_orientation_in_mitsuba(tmp_path, axis, scale):
+    """A floor whose normal map tilts by 25 degrees towards +u (or +v), under a sun from that side
+    at 35 degrees elevation, is lit by sin(35 + 25) / pi, and with the mirrored map by
+    sin(35 - 25) / pi (both plus the weak roughness-1 lobe): the map's +X is +u and +Y is +v of our
+    (v up) uv0, in Mitsuba's frame (dp/du, n x dp/du) as in MikkTSpace with w = +1. glTF's scale
+    multiplies X and Y before normalising."""
+    tilt, elevation = math.radians(25.0), math.radians(35.0)
+    # floor facing +Y: u along +x, v along -z (quad(): u along ex, v along ey, normal ex x ey)
+    floor = quad([0, 0, 0], [5.0, 0, 0], [0, 0, -5.0])
+    side = np.array([1.0, 0.0, 0.0]) if axis == "u" else np.array([0.0, 0.0, -1.0])
+    sun = Sun(np.cos(elevation) * side + np.sin(elevation) * np.array([0.0, 1.0, 0.0]), np.ones(3), 0.53)
+    cam = facing_camera([0, 0, 0], [0, 1, 0])
+    values = {}
+    for sign in (1, -1):
+        t = np.array([sign * math.sin(tilt), 0, math.cos(tilt)]) if axis == "u" else \
+            np.array([0, sign * math.sin(tilt), math.cos(tilt)])
+        mat = Material("bumpy", np.ones(3), np.zeros(3), normal_texture=constant_normal_map(t), normal_scale=scale)
+        scene = make_scene(tmp_path, [floor], [mat], sun=sun)
+        img = render(scene, cam, size=(8, 8), spp=32)
+        # the expected shading normal, in world space: tangent-space (x, y, z) -> x side + z up
+        ts = t * [scale, scale, 1.0]
+        ts /= np.linalg.norm(ts)
+        n_world = (ts[0] if axis == "u" else ts[1]) * side + ts[2] * np.array([0.0, 1.0, 0.0])
+        f = 1.0 / math.pi + specular_exact(n_world, sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
+        values[sign] = (float(img[..., 0].mean()), float(n_world @ sun.direction) * f)
+    for sign, (got, expect) in values.items():
+        assert got == pytest.approx(expect, rel=0.01), f"tilt {'+-'[sign < 0]}{axis}"
+    assert values[1][0] / values[-1][0] == pytest.approx(values[1][1] / values[-1][1], rel=0.015)
+    if scale == 1.0:
+        assert values[1][0] / values[-1][0] > 4.0  # sin 60 / sin 10: unmistakable
+
+
+def test_normal_map_without_uv_is_ignored(tmp_path):
+    one = np.ones(3)
+    tilted = Material("bumpy", np.ones(3), np.zeros(3), normal_texture=constant_normal_map([0.5, 0, 1]))
+    floor = quad([0, 0, 0], [50, 0, 0], [0, 0, -50], uv=False)
+    flat = make_scene(tmp_path, [floor], [WHITE], sky=Sky(one, one.copy()))
+    bumpy = make_scene(tmp_path, [floor], [tilted], sky=Sky(one, one.copy()))
+    cam = facing_camera([0, 0, 0], [0, 1, 0])
+    np.testing.assert_allclose(render(bumpy, cam, (8, 8), 16), render(flat, cam, (8, 8), 16), rtol=1e-5)
+
+
+def test_material_maps_combine_factors_and_textures():
+    mr = np.zeros((2, 4, 2), np.float32)
+    mr[..., 0], mr[..., 1] = 0.5, 0.25
+    nt = constant_normal_map([0.3, -0.2, 1.0])
+    mat = Material("m", np.array([0.5, 0.4, 0.3]), np.zeros(3), roughness=0.8, metallic=0.4,
+                   base_color_texture=np.full((2, 2, 3), 0.5, np.float32), normal_texture=nt, normal_scale=2.0,
+                   metallic_roughness_texture=mr)
+    maps = reference.material_maps(mat, True)
+    np.testing.assert_allclose(maps["albedo"], np.broadcast_to([0.25, 0.2, 0.15], (2, 2, 3)))
+    np.testing.assert_allclose(maps["roughness"], np.full((2, 4), 0.4))
+    np.testing.assert_allclose(maps["metallic"], np.full((2, 4), 0.1))
+    n = 2.0 * nt.astype(np.float64) - 1.0
+    np.testing.assert_allclose(maps["normal"], n * [2.0, 2.0, 1.0], atol=1e-6)
+    flat = reference.material_maps(mat, False)  # no uv0: means, no normal map
+    assert flat["normal"] is None and np.shape(flat["albedo"]) == (3,) and np.ndim(flat["roughness"]) == 0
+    mi = reference._mitsuba()
+    assert "NormalMap" in str(reference._bsdf(mi, mat, True))  # metallic > 0 and a map: it loads
+    assert "NormalMap" not in str(reference._bsdf(mi, mat, False))
+
+
+def test_cache_key_sees_every_material_input(tmp_path):
+    import dataclasses
+
+    base = Material("m", np.full(3, 0.5), np.zeros(3), roughness=0.5, normal_texture=constant_normal_map([0, 0, 1]),
+                    metallic_roughness_texture=np.full((2, 2, 2), 0.5, np.float32))
+    cam = facing_camera([0, 0, 0], [0, 1, 0])
+
+    def key(mat):
+        return reference.cache_key(make_scene(tmp_path, [plane([0, 1, 0])], [mat]), cam, (8, 8), 4, 0)
+
+    edits = {"roughness": 0.6, "metallic": 0.1, "normal_scale": 0.5,
+             "normal_texture": constant_normal_map([0.1, 0, 1]), "metallic_roughness_texture": None,
+             "base_color_texture": np.full((2, 2, 3), 0.5, np.float32)}
+    keys = {key(base)} | {key(dataclasses.replace(base, **{k: v})) for k, v in edits.items()}
+    keys.add(key(dataclasses.replace(base, normal_texture=None)))
+    assert len(keys) == len(edits) + 2

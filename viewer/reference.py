@@ -18,8 +18,26 @@ Conventions, each pinned by a test in tests/test_reference.py:
   (periodic), row y sits at v = y / (H - 1) (row 0 = +Y, the last row = -Y); the map is
   interpolated bilinearly. `envmap_eval` is a numpy twin of that lookup, which lets us scale the
   sun disk so that the irradiance on a surface facing the sun equals `Sun.irradiance` exactly.
-- Materials are plain (one-sided) Lambertian `diffuse` with the base colour (factor x texture);
-  roughness, metallic and normal maps are ignored, as the baker's lightmaps are diffuse.
+- Materials: the viewer's surface model (viewer/brdf.py), one-sided as every Mitsuba BSDF is:
+  f = (1 - metallic) albedo / pi + GGX specular (alpha = max(roughness, MIN_ROUGHNESS)^2,
+  separable Smith G1 G1, F0 = 0.04), rendered as `blendbsdf` (weight 0.5) of `diffuse` with
+  reflectance 2 (1 - metallic) albedo and `roughconductor` (ggx, eta 1.5, k 0, specular_reflectance
+  2): the factors 2 undo the blend's halves, so f is the sum. Colours above 1 are only accepted from
+  `raw` bitmaps, so every reflectance is one (1 x 1 for a constant). Mitsuba's Fresnel is the exact
+  one for IOR 1.5 where the viewer has Schlick's: the two agree at normal incidence (0.04) and
+  differ at grazing angles (tests/test_reference.py measures the effect). A textured roughness
+  becomes a bitmap of alpha, which Mitsuba filters as alpha and the viewer as roughness (equal at
+  texel centres). metallic > 0 is approximate: its specular is (1 - m) x the dielectric lobe +
+  m x albedo x a lobe with F = 1 (Schlick's grazing rise for F0 = albedo is dropped).
+- Normal maps: a `normalmap` BSDF around the above, given c' = ((2c - 1) (s, s, 1) + 1) / 2 (s the
+  glTF normal scale) as a raw bitmap, which Mitsuba filters, maps to 2c' - 1 and normalises: the
+  viewer's normalize((2c - 1) (s, s, 1)) exactly. Mitsuba reads the map in `si.sh_frame`: X along
+  dp/du (Gram-Schmidt against the shading normal), Y = n x X, i.e. +v of our v-up uv0, which is
+  MikkTSpace's frame for non-mirrored uvs (tangent w = +1); pinned by a test. Its terminator
+  shadowing term (Estevez et al. 2019) is switched off, as the viewer has none; its flip of
+  normals that face away from the viewer (Schuessler et al. 2017) is kept: without it such texels
+  are black, while the viewer shades them with the unflipped normal. A mesh without uv0 ignores
+  its normal map, and uses the textures' means for colour and roughness.
 """
 
 from __future__ import annotations
@@ -36,9 +54,10 @@ from typing import Any
 import numpy as np
 
 from baker.scene import Camera, Light, Material, Mesh, Scene, Sky, Sun
+from viewer.brdf import MIN_ROUGHNESS
 from viewer.imageio import read_exr, write_exr
 
-REFERENCE_VERSION = 1  # bump when the rendered image for the same inputs changes
+REFERENCE_VERSION = 2  # bump when the rendered image for the same inputs changes
 MAX_DEPTH = 64  # path length limit; ground truth is full global illumination
 SAMPLER = "multijitter"  # stratified per dimension: ~1.7x lower rel_mae than "independent" at equal spp
 ENV_WIDTH_SKY = 256  # lat-long width (pixels) when there is no sun: the sky is smooth
@@ -48,6 +67,7 @@ SUN_DIAMETER_TEXELS = 6.0  # at least this many envmap texels across the sun's d
 SUN_COVERAGE_SAMPLES = 4  # per axis, sub-samples that anti-alias the sun disk per texel
 SUN_QUADRATURE = 8  # per axis, midpoint sub-samples per envmap cell for the sun's irradiance
 ENV_ROW_BLOCK = 256  # envmap rows evaluated at once (bounds memory for 8k maps)
+DIELECTRIC_IOR = 1.5  # Fresnel reflectance ((n - 1) / (n + 1))^2 = DIELECTRIC_F0 at normal incidence
 
 
 def _mitsuba():
@@ -205,19 +225,74 @@ def _look_at(mi, origin, target, up=(0.0, 1.0, 0.0)):
         origin=[float(c) for c in origin], target=[float(c) for c in target], up=list(up))
 
 
-def _bsdf(mi, material: Material, has_uv: bool):
-    factor = np.asarray(material.base_color, np.float64)[:3]
+def _bitmap(mi, data: np.ndarray) -> dict:
+    """A raw (linear, unclamped), bilinear, repeating bitmap texture. Row 0 = v = 0 in both our
+    arrays and Mitsuba's lookup (see the module docstring)."""
+    data = np.ascontiguousarray(data, dtype=np.float32)
+    return {"type": "bitmap", "bitmap": mi.Bitmap(data), "raw": True, "filter_type": "bilinear",
+            "wrap_mode": "repeat"}
+
+
+def _resample_nearest(tex: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W, C) -> (h, w, C): the texel under each target texel's centre (same uv square)."""
+    rows = np.minimum(((np.arange(shape[0]) + 0.5) * tex.shape[0] / shape[0]).astype(int), tex.shape[0] - 1)
+    cols = np.minimum(((np.arange(shape[1]) + 0.5) * tex.shape[1] / shape[1]).astype(int), tex.shape[1] - 1)
+    return tex[rows][:, cols]
+
+
+def material_maps(material: Material, has_uv: bool) -> dict[str, np.ndarray | float]:
+    """The viewer's surface model of `material` as arrays: "albedo" (H, W, 3) or (3,) linear
+    base colour, "roughness" and "metallic" (H, W) or float (factor x texture), "normal" (H, W, 3)
+    tangent-space normals (unnormalised, (2c - 1) (s, s, 1)) or None. Without uv0 every texture
+    is replaced by its mean and the normal map is dropped."""
+    albedo: np.ndarray = np.asarray(material.base_color, np.float64)[:3]
     tex = material.base_color_texture
-    if tex is None:
-        reflectance: dict = _rgb(factor)
-    elif not has_uv:  # nothing to look the texture up with: its mean is the best constant
-        reflectance = _rgb(factor * tex.reshape(-1, tex.shape[-1])[:, :3].mean(axis=0))
+    if tex is not None:
+        tex = np.asarray(tex, np.float64)[..., :3]
+        albedo = albedo * (tex if has_uv else tex.reshape(-1, 3).mean(axis=0))
+    rough: np.ndarray | float = float(material.roughness)
+    metal: np.ndarray | float = float(material.metallic)
+    mr = material.metallic_roughness_texture
+    if mr is not None:
+        mr = np.asarray(mr, np.float64)
+        if not has_uv:
+            mr = mr.reshape(-1, mr.shape[-1]).mean(axis=0)
+        rough, metal = rough * mr[..., 0], metal * mr[..., 1]
+    normal = None
+    if material.normal_texture is not None and has_uv:
+        s = float(material.normal_scale)
+        normal = (2.0 * np.asarray(material.normal_texture, np.float64)[..., :3] - 1.0) * np.array([s, s, 1.0])
+    return {"albedo": albedo, "roughness": rough, "metallic": metal, "normal": normal}
+
+
+def _bsdf(mi, material: Material, has_uv: bool):
+    """Mitsuba BSDF of the viewer's surface model (module docstring, "Materials")."""
+    maps = material_maps(material, has_uv)
+    albedo = np.asarray(maps["albedo"], np.float64)
+    albedo = albedo if albedo.ndim == 3 else albedo[None, None, :]
+    metal = np.asarray(maps["metallic"], np.float64)
+    metal_varies = metal.ndim == 2 and float(np.ptp(metal)) > 0.0
+    if metal_varies:  # on the albedo's grid, or the metallic map's if the albedo is constant
+        grid = albedo.shape[:2] if albedo.shape[:2] != (1, 1) else metal.shape
+        one_minus_m = 1.0 - _resample_nearest(metal[..., None], grid)
     else:
-        # row 0 = v = 0 in both our array and Mitsuba's lookup (see the module docstring)
-        data = np.ascontiguousarray(tex[..., :3] * factor[None, None, :], dtype=np.float32)
-        reflectance = {"type": "bitmap", "bitmap": mi.Bitmap(data), "raw": True,
-                       "filter_type": "bilinear", "wrap_mode": "repeat"}
-    return mi.load_dict({"type": "diffuse", "reflectance": reflectance})
+        one_minus_m = 1.0 - float(np.mean(metal))
+    alpha = np.maximum(maps["roughness"], MIN_ROUGHNESS) ** 2
+    alpha_tex: dict | float = float(alpha) if np.ndim(alpha) == 0 else _bitmap(mi, alpha[..., None])
+    specular: dict = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex,
+                      "eta": DIELECTRIC_IOR, "k": 0.0, "specular_reflectance": 2.0}
+    if metal_varies or float(np.mean(metal)) > 0.0:  # approximate (module docstring)
+        metal_lobe = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex, "material": "none",
+                      "specular_reflectance": _bitmap(mi, 2.0 * albedo)}
+        specular = {"type": "blendbsdf", "weight": _bitmap(mi, metal[..., None]) if metal_varies else float(np.mean(metal)),
+                    "dielectric": specular, "metal": metal_lobe}
+    bsdf: dict = {"type": "blendbsdf", "weight": 0.5,
+                  "diffuse": {"type": "diffuse", "reflectance": _bitmap(mi, 2.0 * albedo * one_minus_m)},
+                  "specular": specular}
+    if maps["normal"] is not None:
+        bsdf = {"type": "normalmap", "normalmap": _bitmap(mi, (maps["normal"] + 1.0) / 2.0),
+                "use_shadowing_function": False, "flip_invalid_normals": True, "bsdf": bsdf}
+    return mi.load_dict(bsdf)
 
 
 def _safe_normals(mesh: Mesh) -> np.ndarray:
@@ -338,9 +413,10 @@ def _scene_digest(scene: Scene) -> str:
                 h.update(np.ascontiguousarray(a).tobytes())
         h.update(str(m.material).encode())
     for mat in scene.materials:
-        for a in (mat.base_color, mat.emission, mat.base_color_texture):
-            if a is not None:
-                h.update(np.ascontiguousarray(a, np.float32).tobytes())
+        h.update(repr((float(mat.roughness), float(mat.metallic), float(mat.normal_scale))).encode())
+        for a in (mat.base_color, mat.emission, mat.base_color_texture, mat.normal_texture,
+                  mat.metallic_roughness_texture):
+            h.update(b"-" if a is None else np.ascontiguousarray(a, np.float32).tobytes())
     for li in scene.lights:
         h.update(repr((li.kind, li.position.tolist(), li.direction.tolist(), li.intensity.tolist(),
                        li.inner_cone, li.outer_cone)).encode())
