@@ -121,6 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shading modes to compare (comma-separated): a table of mode x (bytes per texel, FLIP, "
                         "rel. MAE) per camera")
 
+    p = sub.add_parser("dirstudy", help="direction filter radius and fit measure, refitted from SCENE's bake")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
+    p.add_argument("--ssaa", type=int, default=8)
+    p.add_argument("--sigmas", default="0,0.5,1,1.5,2,3", help="direction filter radii, texels (comma-separated)")
+    p.add_argument("--json", action="store_true")
+    _add_bake_args(p, out=False)
+
     p = sub.add_parser("chart", help="speed-versus-accuracy chart over bake settings")
     p.add_argument("scene", type=Path)
     p.add_argument("--camera", help="default: the scene's first camera")
@@ -262,6 +270,21 @@ def cmd_raybench(args) -> int:
     return 0
 
 
+def cmd_dirstudy(args) -> int:
+    import json
+
+    from dirlight.dirstudy import study, study_markdown
+
+    scene, bake = _scene_and_bake(args)
+    try:
+        sigmas = tuple(float(v) for v in args.sigmas.split(","))
+    except ValueError:
+        raise DirlightError(f"--sigmas must be comma-separated numbers, got {args.sigmas!r}") from None
+    rows = study(scene, bake, sigmas=sigmas, spp=args.spp, ssaa=args.ssaa, log=lambda m: print(m, file=sys.stderr))
+    print(json.dumps(rows, indent=2) if args.json else study_markdown(rows))
+    return 0
+
+
 def cmd_accuracy(args) -> int:
     import json
 
@@ -299,7 +322,8 @@ def cmd_chart(args) -> int:
     return 0
 
 
-COMMANDS = {"accuracy": cmd_accuracy, "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
+COMMANDS = {"accuracy": cmd_accuracy, "dirstudy": cmd_dirstudy,
+            "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
             "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench}
 
 

@@ -64,3 +64,80 @@ def direction_steps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray
         return {"mean": 0.0, "p99": 0.0, "max": 0.0}
     return {"mean": round(float(s.mean()), 3), "p99": round(float(np.percentile(s, 99)), 3),
             "max": round(float(s.max()), 3)}
+
+
+SIGMAS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)  # texels: the direction filter radii the study sweeps
+
+
+def direction_jumps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray, limit_deg: float = 10.0) -> float:
+    """Share of adjacent valid texel pairs within a chart whose directions differ by > limit_deg."""
+    n = hits = 0
+    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+        pair = valid[a] & valid[b] & (labels[a] == labels[b])
+        cos = np.sum(direction[a][pair] * direction[b][pair], -1)
+        n += int(pair.sum())
+        hits += int(np.sum(cos < np.cos(np.radians(limit_deg))))
+    return hits / max(n, 1)
+
+
+def study(scene: Scene, bake: Bake, sigmas=SIGMAS, fits=("irradiance", "sh"), spp: int = 1024, ssaa: int = 8,
+          mode: str = "ad", log=print) -> list[dict]:
+    """One row per (fit, sigma): the fit's hemisphere error, the direction field's steps and, per
+    camera, the image error of `mode` against the Mitsuba reference (cached by compare)."""
+    from viewer.compare import compare
+
+    prepared = bake_texels(scene, bake)
+    _, valid, labels, _ = prepared
+    settings = [(fits[0], s) for s in sigmas] + [(f, bake.manifest["settings"]["direction_sigma"]) for f in fits[1:]]
+    rows = []
+    for fit, sigma in settings:
+        refitted, stats = refit(scene, bake, sigma, fit, prepared)
+        row = {"fit": fit, "direction_sigma": sigma, "hemisphere_rms": stats["hemisphere_rms"],
+               "step": stats["direction_step"],
+               "jumps": direction_jumps(refitted.maps["direction"], valid, labels), "cameras": {}}
+        for cam in scene.cameras:
+            r = compare(scene, refitted, cam.name, spp=spp, ssaa=ssaa, mode=mode, log=log)
+            row["cameras"][cam.name] = {"flip": r["flip_mean"], "rel_mae": r["rel_mae"]}
+        log(f"dirstudy: fit {fit}, sigma {sigma}: hemisphere RMS {row['hemisphere_rms']:.4f}, "
+            f"jumps > 10 deg {row['jumps']:.4%}")
+        rows.append(row)
+    return rows
+
+
+def study_markdown(rows: list[dict]) -> str:
+    cams = list(rows[0]["cameras"]) if rows else []
+    head = ("| fit | direction sigma (texels) | hemisphere RMS | direction step mean / p99 / max (deg) | "
+            "steps > 10 deg | " + " | ".join(f"{c}: FLIP / rel. MAE" for c in cams) + " |\n"
+            + "|---" * (5 + len(cams)) + "|\n")
+    lines = []
+    for r in rows:
+        s = r["step"]
+        per = " | ".join(f"{r['cameras'][c]['flip']:.4f} / {r['cameras'][c]['rel_mae']:.4f}" for c in cams)
+        lines.append(f"| {r['fit']} | {r['direction_sigma']:g} | {r['hemisphere_rms']:.4f} | "
+                     f"{s['mean']:.2f} / {s['p99']:.2f} / {s['max']:.1f} | {r['jumps']:.3%} | {per} |")
+    return head + "\n".join(lines)
+
+
+def side_by_side(scene: Scene, bake: Bake, camera: str, sigmas: tuple[float, float], crop: tuple[int, int, int, int],
+                 path, size: tuple[int, int] | None = None, zoom: int = 3, mode: str = "ad") -> None:
+    """A PNG of `camera`'s crop (x, y, w, h in pixels of `size`) for two filter radii and the
+    Mitsuba reference, each magnified `zoom` x with nearest-neighbour pixels."""
+    from viewer.imageio import write_png
+    from viewer.reference import render_reference_timed
+    from viewer.shot import render_linear
+    from viewer.tonemap import tonemap
+
+    cam = scene.camera(camera)
+    size = tuple(size) if size else tuple(scene.render_size)
+    prepared = bake_texels(scene, bake)
+    x, y, w, h = crop
+    tiles = []
+    for s in sigmas:
+        b, _ = refit(scene, bake, s, bake.manifest["settings"]["fit"], prepared)
+        tiles.append(render_linear(scene, b, cam, size=size, ssaa=4, mode=mode)[y:y + h, x:x + w])
+    tiles.append(render_reference_timed(scene, cam, size=size, spp=1024, seed=0).image[y:y + h, x:x + w])
+    gap = np.ones((h, 2, 3), np.float32) * 0.0
+    row = np.concatenate(sum(([t, gap] for t in tiles), [])[:-1], 1)
+    img = tonemap(row, scene.exposure)
+    write_png(path, np.repeat(np.repeat(img, zoom, 0), zoom, 1))
