@@ -27,7 +27,7 @@ from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
-BAKER_VERSION = 4  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 5  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -50,7 +50,7 @@ class BakeConfig:
     exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
     filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
     direction_sigma: float = 1.0  # texels; within-chart Gaussian on the band-1 vectors before the fit, 0 = off
-    fit: str = "irradiance"  # ambient + directional least-squares measure: "irradiance" or "sh"
+    fit: str = "irradiance"  # ambient + directional measure: baker.directional.FITS
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -302,7 +302,7 @@ def directional_maps(coeffs: np.ndarray, irradiance: np.ndarray, texels, size: t
     """Per-texel SH (n, 9, 3) and irradiance at the normal (n, 3) -> the bake folder's (H, W, 3)
     maps (bakefolder.MAPS), dilated past chart borders like the SH, and the stage's stats."""
     per_texel, stats = directional.directional_texels(coeffs, texels.normal, texels.index, size, valid_map,
-                                                      labels, normal_map, cfg.direction_sigma, cfg.fit)
+                                                      labels, normal_map, cfg.direction_sigma, cfg.fit, irradiance)
     per_texel["irradiance"] = irradiance
     maps = {}
     for name, values in per_texel.items():

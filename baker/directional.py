@@ -16,6 +16,11 @@ Per texel, with L (9, 3) the SH radiance coefficients and n0 the surface normal:
                   which is what normal-mapped shading reads back.
   Both are 2 x 2 normal equations; the non-negative optimum is the unconstrained one when it is
   feasible, else the better of the two one-variable optima on the boundary (convexity).
+    "irradiance" (the default) is "irradiance-lsq" under one equality constraint: the pair
+                  reproduces the bake's exact irradiance at the surface normal,
+                  pi a + c max(0, n0.d) = E(n0) (Silvennoinen & Sloan 2018 "preserve irradiance";
+                  Roughton et al. 2024 "exact irradiance along the normal"), so an unperturbed
+                  normal reads what a flat lightmap reads and the least squares shape the rest.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from baker import sh
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 weights for the band-1 direction
 BAND1_EPS = 1e-6  # |band 1| below this x |L00| (luminance) means "no direction": fall back to n0
-FITS = ("irradiance", "sh")
+FITS = ("irradiance", "irradiance-lsq", "sh")  # the first is the default (README: measured)
 HEMI_THETA, HEMI_PHI = 16, 32  # Gauss-Legendre points of the hemisphere quadrature (theta, phi)
 CHUNK = 4096  # texels per quadrature block (memory ~ CHUNK x 512 x 9 floats)
 SQRT_4PI = 2.0 * np.sqrt(np.pi)  # L00 of a constant radiance 1
@@ -175,11 +180,40 @@ def fit_irradiance(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray) -> tu
     return x[..., 0], x[..., 1]
 
 
-def fit(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray, measure: str = "irradiance") -> tuple[np.ndarray, np.ndarray]:
+def fit_irradiance_exact(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray,
+                         e0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hemisphere fit with pi a + c k = e0 at the normal (k = max(0, n0.d)); e0 (n, 3).
+
+    With a = (e0 - c k) / pi the objective is a convex quadratic in c alone; its minimiser
+    c* = (alpha (beta M00 - M01) - beta b0 + b1) / (beta^2 M00 - 2 beta M01 + M11), alpha = e0/pi,
+    beta = k/pi, clamped to [0, e0 / k] keeps both a and c non-negative."""
+    g, e = _moments(coeffs, d, normals)
+    k = np.maximum(np.sum(normals * d, axis=1), 0.0)[:, None]  # (n, 1)
+    m00, m01, m11 = 2 * np.pi ** 3, np.pi * g[:, :1], g[:, 1:]
+    b0, b1 = np.pi * e[:, 0], e[:, 1]
+    e0 = np.maximum(np.asarray(e0, np.float64), 0.0)
+    alpha, beta = e0 / np.pi, k / np.pi
+    den = beta * beta * m00 - 2 * beta * m01 + m11
+    ok = den > 1e-12 * m00
+    c = np.where(ok, (alpha * (beta * m00 - m01) - beta * b0 + b1) / np.where(ok, den, 1.0), 0.0)
+    c = np.maximum(c, 0.0)
+    c = np.where(k > 1e-9, np.minimum(c, e0 / np.maximum(k, 1e-9)), c)
+    a = np.maximum((e0 - c * k) / np.pi, 0.0)
+    return a, c
+
+
+def fit(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray, measure: str = "irradiance",
+        e0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The pair for one measure (FITS); "irradiance" needs e0 (n, 3), the irradiance at the normal
+    (default: max(0, E_SH(n0)))."""
     if measure == "sh":
         return fit_sh(coeffs, d)
-    if measure == "irradiance":
+    if measure == "irradiance-lsq":
         return fit_irradiance(coeffs, d, normals)
+    if measure == "irradiance":
+        if e0 is None:
+            e0 = np.maximum(sh.irradiance(coeffs, normals), 0.0)
+        return fit_irradiance_exact(coeffs, d, normals, e0)
     raise ValueError(f"fit measure must be one of {FITS}, got {measure!r}")
 
 
@@ -207,7 +241,8 @@ def _to_map(values: np.ndarray, index: np.ndarray, size: tuple[int, int]) -> np.
 
 def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarray, size: tuple[int, int],
                        valid_map: np.ndarray, labels: np.ndarray, normal_map: np.ndarray,
-                       sigma: float, measure: str = "irradiance") -> tuple[dict[str, np.ndarray], dict]:
+                       sigma: float, measure: str = "irradiance",
+                       irradiance: np.ndarray | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """The directional stage for n texels.
 
     coeffs (n, 9, 3) SH, normals (n, 3), index (n,) flat texel index into the (W, H) = size map;
@@ -215,6 +250,7 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     for the within-chart filter (baker/post.py chart_filter), sigma in texels (0 = no filter).
     -> per-texel (n, 3) arrays "direction", "ambient", "directional" (filtered direction) and the
     same three with "_unfiltered", plus stats (hemisphere RMS error of each fit, fallbacks).
+    irradiance (n, 3): the exact irradiance at the normal that the "irradiance" fit preserves.
     """
     from baker.post import chart_filter
 
@@ -231,7 +267,7 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     stats: dict = {"fit": measure, "direction_sigma": float(sigma),
                    "fallback_texels": int(np.sum(~(np.linalg.norm(b, axis=1) > BAND1_EPS * np.abs(l00))))}
     for suffix, d in (("", filtered), ("_unfiltered", raw)):
-        a, c = fit(coeffs, d, normals, measure)
+        a, c = fit(coeffs, d, normals, measure, irradiance)
         out["direction" + suffix], out["ambient" + suffix], out["directional" + suffix] = d, a, c
         stats["hemisphere_rms" + suffix] = round(hemisphere_error(coeffs, normals, a, c, d), 5)
     return out, stats

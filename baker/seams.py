@@ -195,3 +195,57 @@ def stitch_maps(maps: dict[str, np.ndarray], system: StitchSystem) -> dict[str, 
         new[system.texels] = system.solve(x0).reshape(flat[system.texels].shape).astype(img.dtype)
         out[name] = new.reshape(img.shape)
     return out
+
+
+def _luminance(x: np.ndarray) -> np.ndarray:
+    """(k, 3) or (k, 9, 3) -> (k,) or (k, 9) Rec. 709 luminance."""
+    return x @ np.array([0.2126, 0.7152, 0.0722])
+
+
+def seam_metrics(system: StitchSystem, before: np.ndarray, after: np.ndarray) -> dict:
+    """|A - B| of the luminance at the stitch points, before and after, and the mean relative
+    change of the seam texels; before/after (k, 3) values of the system's texels."""
+    if system.points == 0:
+        return {"points": 0, "texels": 0, "mean_before": 0.0, "mean_after": 0.0, "p95_before": 0.0,
+                "p95_after": 0.0, "texel_change": 0.0}
+    r0 = system.seam_residual(_luminance(before))[:, 0]
+    r1 = system.seam_residual(_luminance(after))[:, 0]
+    scale = max(float(np.abs(_luminance(before)).mean()), 1e-30)
+    return {"points": int(system.points), "texels": int(len(system.texels)),
+            "mean_before": float(r0.mean()), "mean_after": float(r1.mean()),
+            "p95_before": float(np.percentile(r0, 95)), "p95_after": float(np.percentile(r1, 95)),
+            "texel_change": float(np.abs(_luminance(after) - _luminance(before)).mean() / scale)}
+
+
+def stitch_bake(tris: Triangles, size: tuple[int, int], sh_map: np.ndarray, maps: dict[str, np.ndarray],
+                lam: float = DEFAULT_LAMBDA, density: float = DEFAULT_DENSITY) -> tuple[np.ndarray, dict, dict]:
+    """Stitch the maps the viewer samples: the SH (H, W, 9, 3) and every (H, W, 3) map of `maps`;
+    direction maps are stitched as vectors and renormalised. -> (sh, maps, stats)."""
+    import time
+
+    t0 = time.perf_counter()
+    seams = find_seams(tris, size)
+    pa, pb = stitch_points(seams, density)
+    system = build_system(pa, pb, size, lam)
+    t_build = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    h, w = size[1], size[0]
+    packed = {"sh": sh_map.reshape(h, w, 27)} | maps
+    out = stitch_maps(packed, system)
+    t_solve = time.perf_counter() - t1
+    new_maps = {k: v for k, v in out.items() if k != "sh"}
+    for name in new_maps:
+        if name.startswith("direction") and not name.startswith("directional"):
+            v = new_maps[name]
+            length = np.linalg.norm(v, axis=-1, keepdims=True)
+            new_maps[name] = np.where(length > 1e-12, v / np.maximum(length, 1e-30), maps[name]).astype(v.dtype)
+    stats = {"seam_edges": int(len(seams)), "creases": int(seams.crease.sum()), "lambda": float(lam),
+             "density": float(density), "build_seconds": round(t_build, 4), "solve_seconds": round(t_solve, 4)}
+    for name in ("irradiance", "ambient", "directional"):
+        if name in maps:
+            flat0, flat1 = maps[name].reshape(-1, 3), new_maps[name].reshape(-1, 3)
+            stats[name] = seam_metrics(system, flat0[system.texels], flat1[system.texels])
+    sh0 = sh_map.reshape(-1, 9, 3)[system.texels][:, 0]
+    sh1 = out["sh"].reshape(-1, 9, 3)[system.texels][:, 0]
+    stats["sh_l00"] = seam_metrics(system, sh0, sh1)
+    return out["sh"].reshape(sh_map.shape), new_maps, stats

@@ -30,8 +30,9 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
                    help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
     p.add_argument("--direction-filter", type=float, dest="direction_sigma",
                    help="low-pass of the dominant direction within charts, sigma in texels (default 1.0; 0 = off)")
-    p.add_argument("--fit", choices=["irradiance", "sh"],
-                   help="least-squares measure of the ambient + directional fit (default irradiance)")
+    p.add_argument("--fit", choices=["irradiance", "irradiance-lsq", "sh"],
+                   help="measure of the ambient + directional fit: hemisphere irradiance exact at the normal "
+                        "(default), the same unconstrained, or SH coefficients")
     p.add_argument("--bake-dir" if not out else "--out", dest="out", type=Path,
                    help="bake folder (default: NAME.bake beside the scene)")
 

@@ -81,7 +81,7 @@ def direction_jumps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray
     return hits / max(n, 1)
 
 
-def study(scene: Scene, bake: Bake, sigmas=SIGMAS, fits=("irradiance", "sh"), spp: int = 1024, ssaa: int = 8,
+def study(scene: Scene, bake: Bake, sigmas=SIGMAS, fits=("irradiance", "irradiance-lsq", "sh"), spp: int = 1024, ssaa: int = 8,
           mode: str = "ad", log=print) -> list[dict]:
     """One row per (fit, sigma): the fit's hemisphere error, the direction field's steps and, per
     camera, the image error of `mode` against the Mitsuba reference (cached by compare)."""

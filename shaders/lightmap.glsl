@@ -55,7 +55,7 @@ uniform float u_normal_scale;            // glTF normalTexture.scale
 #if defined MODE_FLAT
 uniform sampler2D u_irradiance;
 #elif defined MODE_SH
-uniform sampler2DArray u_lightmap;
+uniform sampler2DArray u_lightmap;  // the SH packed into 7 RGBA layers (include/sh.glsl)
 #elif defined MODE_DOMINANT
 uniform sampler2D u_irradiance;
 uniform sampler2D u_direction;

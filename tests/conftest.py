@@ -1,5 +1,8 @@
 """Shared fixtures: ONE headless GL context for the session, a GL error check around every test
-that uses it, and hand-built scenes + bakes (no baker run needed) for the viewer tests."""
+that uses it, and hand-built scenes + bakes (no baker run needed) for the viewer tests.
+
+Hand-built bakes carry every map a real one does (baker.bakefolder.MAPS), made from their SH by
+the baker's own directional functions (sh_maps), so the viewer sees them as it sees real bakes."""
 
 from __future__ import annotations
 
@@ -10,10 +13,13 @@ import numpy as np
 import pytest
 
 from baker import sh
-from baker.bakefolder import AtlasMesh, Bake
+from baker.bakefolder import MAPS, AtlasMesh, Bake
+from baker.directional import dominant_direction, fit_irradiance
 from baker.scene import BakeSettings, Camera, Material, Mesh, Scene, Sky
 
 SKY_SAMPLES = 4096  # Fibonacci-sphere points for projecting a synthetic sky onto SH
+UP = (0.0, 1.0, 0.0)  # the hand-built scenes' up: the normal where a mesh has no mean normal
+MEAN_NORMAL_EPS = 1e-3  # a mean normal shorter than this (a closed box) is no normal
 
 
 @pytest.fixture(scope="session")
@@ -98,19 +104,54 @@ def sky_sh(sky: Sky, sun_dir=None, sun_irradiance=None) -> np.ndarray:
     return out.astype(np.float32)
 
 
+def sh_maps(sh_map: np.ndarray, normals) -> dict[str, np.ndarray]:
+    """(H, W, 9, 3) SH and texel normals (H, W, 3), or one (3,) for all -> Bake.maps (every MAPS
+    name, (H, W, 3) float32) as the baker makes them per texel (baker/bake.py directional_maps):
+    d = baker.directional.dominant_direction (falling back to the normal), the pair by
+    fit_irradiance over the hemisphere around the normal, irradiance = max(0, E_SH(normal)).
+    No low-pass filter: filtered = unfiltered, which is what the baker's filter gives on tiles
+    of constant SH (make_bake's)."""
+    h, w = sh_map.shape[:2]
+    coeffs = np.asarray(sh_map, np.float64).reshape(-1, 9, 3)
+    n = np.broadcast_to(np.asarray(normals, np.float64), (h, w, 3)).reshape(-1, 3)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    d = dominant_direction(coeffs, n)
+    a, c = fit_irradiance(coeffs, d, n)
+    e = np.maximum(sh.irradiance(coeffs, n), 0.0)
+    maps = {"irradiance": e, "ambient": a, "directional": c, "direction": d}
+    maps.update({f"{k}_unfiltered": maps[k] for k in ("ambient", "directional", "direction")})
+    assert set(maps) == set(MAPS)
+    return {k: v.reshape(h, w, 3).astype(np.float32) for k, v in maps.items()}
+
+
+def mean_normal(mesh: Mesh, coeffs: np.ndarray) -> np.ndarray:
+    """(3,) the mesh's area-weighted mean normal; where that vanishes (a closed box), the SH's
+    dominant direction (UP where it has none), so the fit looks at the lit side."""
+    tri = mesh.positions[mesh.indices].astype(np.float64)
+    area_normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # 2 x area, outward
+    total = area_normals.sum(0)
+    area = np.linalg.norm(area_normals, axis=1).sum()
+    if np.linalg.norm(total) > MEAN_NORMAL_EPS * max(area, 1e-30):
+        return total / np.linalg.norm(total)
+    return dominant_direction(np.asarray(coeffs, np.float64)[None], np.array([UP]))[0]
+
+
 def make_bake(scene: Scene, per_mesh_sh: list[np.ndarray], block: int = 4) -> Bake:
     """A lightmap with one block x block tile of constant SH per mesh; each mesh's uv1 points at
-    the centre of its tile, so bilinear filtering returns the tile value exactly."""
+    the centre of its tile, so bilinear filtering returns the tile value exactly. The maps come
+    from each tile's SH at the mesh's mean normal (sh_maps, mean_normal)."""
     n = len(scene.meshes)
     w, h = block * n, block
     lm = np.zeros((h, w, 9, 3), np.float32)
+    normals = np.zeros((h, w, 3))
     atlas = []
     for i, (mesh, coeffs) in enumerate(zip(scene.meshes, per_mesh_sh, strict=True)):
         lm[:, i * block : (i + 1) * block] = coeffs
+        normals[:, i * block : (i + 1) * block] = mean_normal(mesh, coeffs)
         k = len(mesh.positions)
         uv1 = np.tile([(i * block + block / 2) / w, 0.5], (k, 1)).astype(np.float32)
         atlas.append(AtlasMesh(np.arange(k, dtype=np.int32), mesh.indices.copy(), uv1))
-    return Bake(folder=Path("/synthetic/scene.bake"), manifest={}, sh=lm, atlas=atlas)
+    return Bake(folder=Path("/synthetic/scene.bake"), manifest={}, sh=lm, atlas=atlas, maps=sh_maps(lm, normals))
 
 
 def demo_scene() -> tuple[Scene, Bake]:

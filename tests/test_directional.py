@@ -81,6 +81,29 @@ def test_irradiance_fit_matches_monte_carlo_nnls():
             assert abs(c[i, ch] - x[1]) < 0.005 * scale * np.pi
 
 
+def test_exact_irradiance_fit_preserves_the_normal_and_matches_a_brute_force_search():
+    """The constrained fit: pi a + c max(0, n0.d) = E(n0) exactly; its c is the best c on that line
+    (a dense grid search over the Monte Carlo objective agrees)."""
+    rng = np.random.default_rng(9)
+    coeffs = rng.normal(0, 1, (5, 9, 3))
+    coeffs[:, 0] += 5
+    normals = _unit(rng.normal(size=(5, 3)))
+    d = D.dominant_direction(coeffs, normals)
+    e0 = np.maximum(sh.irradiance(coeffs, normals), 0) * rng.uniform(0.9, 1.1, (5, 3))
+    a, c = D.fit_irradiance_exact(coeffs, d, normals, e0)
+    k = np.maximum(np.sum(normals * d, 1), 0)[:, None]
+    assert np.allclose(np.pi * a + c * k, e0, rtol=1e-9) and (a >= 0).all() and (c >= 0).all()
+    for i in range(len(d)):
+        v = _unit(rng.normal(size=(100_000, 3)))
+        v[v @ normals[i] < 0] *= -1
+        target = np.maximum(sh.irradiance(coeffs[i], v), 0)[:, 0]
+        cos = np.maximum(v @ d[i], 0)
+        grid = np.linspace(0, e0[i, 0] / max(k[i, 0], 1e-9), 401)
+        cost = [np.mean(((e0[i, 0] - g * k[i, 0]) + g * cos - target) ** 2) for g in grid]
+        best = grid[int(np.argmin(cost))]
+        assert abs(c[i, 0] - best) < 0.01 * grid[-1] + 2 * (grid[1] - grid[0])
+
+
 def test_hemisphere_error_matches_monte_carlo():
     rng = np.random.default_rng(4)
     coeffs = rng.normal(0, 1, (1, 9, 3))
@@ -253,7 +276,7 @@ def test_bake_writes_the_maps_and_a_sunlit_plane_gets_the_sun(tmp_path):
     d = _unit(b.maps["direction"][inside])
     flat = np.pi * b.maps["ambient"][inside] + b.maps["directional"][inside] * (d @ np.array([0, 1.0, 0]))[:, None]
     e = b.maps["irradiance"][inside]
-    assert np.abs(flat / e - 1).max() < 0.03  # the fit is least squares over the hemisphere, not exact at n0
+    assert np.abs(flat / e - 1).max() < 2e-3  # the default fit preserves the irradiance at the normal (half floats)
     assert np.allclose(e, np.array([3.0, 2.8, 2.5]) * math.cos(th) + np.pi * np.array([0.05, 0.06, 0.08]), rtol=0.02)
     stats = b.manifest["stats"]["directional"]
     assert stats["fit"] == "irradiance" and 0 <= stats["hemisphere_rms"] < 0.2

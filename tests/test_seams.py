@@ -53,6 +53,8 @@ def test_footprint_matches_gl_linear_sampling(ctx):
     """The same weights as the GPU: sample a random texture at random uvs both ways."""
     import moderngl
 
+    from viewer.context import release_framebuffer
+
     rng = np.random.default_rng(0)
     img = rng.random((16, 16)).astype(np.float32)
     uv = rng.uniform(-0.05, 1.05, (64, 2))
@@ -76,7 +78,8 @@ def test_footprint_matches_gl_linear_sampling(ctx):
     tex.use(0)
     vao.render(moderngl.POINTS)
     got = np.frombuffer(target.read(), np.float32).reshape(len(uv), 4)[:, 0]
-    for o in (vao, vbo, fbo, target, tex, prog):
+    release_framebuffer(fbo)
+    for o in (vao, vbo, target, tex, prog):
         o.release()
     assert np.abs(got - expected).max() < 2e-3  # GL's 8-bit subtexel weights
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import sh_maps
 
 from baker import sh
+from baker.bakefolder import MAPS
 from viewer import brdf, shading
 from viewer.context import release_framebuffer
 from viewer.shaders import load_program, set_uniforms
@@ -287,9 +289,10 @@ def test_uniform_light_flat_sh_ad_agree():
     r = rng.uniform(0, 1, k)
     flat = shading.shade_flat(kd, f0, r, n, v, np.pi * np.broadcast_to(L, (k, 3)))
     shm = shading.shade_sh(kd, f0, r, n, v, coeffs)
-    maps = shading.derive_maps(coeffs.reshape(1, k, 9, 3))
+    maps = sh_maps(coeffs.reshape(1, k, 9, 3), n.reshape(1, k, 3))  # as the baker fits them
     np.testing.assert_allclose(maps["ambient"][0], np.broadcast_to(L, (k, 3)), rtol=1e-5)
     np.testing.assert_allclose(maps["directional"][0], 0.0, atol=1e-5)  # Y00 = 0.282095 is rounded
+    np.testing.assert_allclose(maps["irradiance"][0], np.pi * np.broadcast_to(L, (k, 3)), rtol=1e-5)
     ad = shading.shade_ad(kd, f0, r, n, v, maps["ambient"][0], maps["directional"][0], maps["direction"][0])
     np.testing.assert_allclose(shm, flat, rtol=1e-5)
     np.testing.assert_allclose(ad, flat, rtol=1e-5)
@@ -310,19 +313,23 @@ def test_storage_claims():
     assert {m: shading.storage_bytes(m) for m in shading.MODES} == {
         "flat": 6, "sh": 54, "dominant": 9, "ad": 15, "ad-unfiltered": 15}
     assert {m: shading.gpu_bytes(m) for m in shading.MODES} == {
-        "flat": 8, "sh": 72, "dominant": 12, "ad": 20, "ad-unfiltered": 20}
-    assert shading.gpu_bytes("sh", "f4") == 108
+        "flat": 8, "sh": 56, "dominant": 12, "ad": 20, "ad-unfiltered": 20}  # SH: 7 packed RGBA16F layers
+    assert shading.gpu_bytes("sh", "f4") == 112
     with pytest.raises(ValueError, match="unknown shading mode"):
         shading.storage_bytes("phong")
 
 
-def test_derive_maps_light_from_plus_x():
-    # A delta light from +x: direction +x, no ambient, the irradiance along it is the L2 value 1.0625
+def test_fixture_maps_light_from_plus_x():
+    # tests/conftest.py sh_maps, the hand-built bakes' maps: a delta light from +x seen by a +x
+    # normal gives direction +x, the L2 irradiance 1.0625 along it, and a pair that is almost all
+    # directional; no light at all gives finite maps with the normal as the direction.
     coeffs = sh.project_delta(np.array([1.0, 0, 0]), np.ones(3)).reshape(1, 1, 9, 3)
-    m = shading.derive_maps(coeffs)
+    m = sh_maps(coeffs, [1.0, 0, 0])
+    assert set(m) == set(MAPS)
     np.testing.assert_allclose(m["direction"][0, 0], [1, 0, 0], atol=1e-6)
-    np.testing.assert_allclose(m["directional"][0, 0], 1.0, rtol=1e-5)
-    np.testing.assert_allclose(m["ambient"][0, 0], 0.0, atol=1e-6)
-    dark = shading.derive_maps(np.zeros((2, 2, 9, 3)))
+    np.testing.assert_allclose(m["irradiance"][0, 0], 1.0625, rtol=1e-5)
+    assert np.all(m["directional"][0, 0] > 0.9) and np.all(m["ambient"][0, 0] < 0.01)
+    np.testing.assert_array_equal(m["ambient_unfiltered"], m["ambient"])
+    dark = sh_maps(np.zeros((2, 2, 9, 3)), [0, 1.0, 0])
     assert all(np.isfinite(v).all() for v in dark.values())
-    np.testing.assert_allclose(dark["direction"], np.broadcast_to([0, 0, 1.0], (2, 2, 3)))
+    np.testing.assert_allclose(dark["direction"], np.broadcast_to([0, 1.0, 0], (2, 2, 3)))

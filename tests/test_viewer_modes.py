@@ -111,7 +111,7 @@ def test_normal_map_changes_the_picture_except_in_flat(ctx):
 
 @pytest.mark.parametrize("mode", MODES)
 def test_every_mode_renders_finite_non_negative_images(ctx, mode):
-    scene, bake = demo_scene()  # no maps: the renderer derives them from the SH
+    scene, bake = demo_scene()  # maps fitted from the SH like the baker's (conftest.sh_maps)
     scene.materials[0].roughness, scene.materials[2].metallic = 0.05, 1.0  # sharp lobe, pure metal
     img = render_linear(scene, bake, scene.cameras[0], size=(48, 36), ssaa=1, ctx=ctx, mode=mode)
     assert np.isfinite(img).all() and img.min() >= 0 and img.max() > 0.05
@@ -148,5 +148,10 @@ def test_missing_map_is_a_clear_error(ctx):
     scene, bake = mapped_quad_scene(np.random.default_rng(25))
     del bake.maps["direction"]
     Renderer(ctx, scene, bake, mode="flat").release()  # flat does not read it
-    with pytest.raises(DirlightError, match="no 'direction' map"):
+    with pytest.raises(DirlightError, match="has no 'direction' map; rebake"):
         Renderer(ctx, scene, bake, mode="ad")
+    bake.maps = {}  # the viewer never derives maps from the SH: a bake without them is rejected
+    Renderer(ctx, scene, bake, mode="sh").release()
+    for mode in ("flat", "dominant", "ad", "ad-unfiltered"):
+        with pytest.raises(DirlightError, match=f"has no '{shading.MODE_MAPS[mode][0]}' map; rebake"):
+            Renderer(ctx, scene, bake, mode=mode)

@@ -1,4 +1,5 @@
-"""The frame-time overlay: bitmap font, layout, and the pass drawing glyphs where they belong."""
+"""The on-screen readout: bitmap font (mode names and frame time), layout, and the pass drawing
+glyphs where they belong."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from viewer.camera import View
 from viewer.passes import TextOverlayPass
 from viewer.passes.overlay import MARGIN
 from viewer.renderer import Renderer
+from viewer.shading import MODES
 from viewer.walk import FrameClock
 
 
@@ -54,3 +56,40 @@ def test_overlay_draws_text_in_the_top_left(ctx):
     assert cols.min() == MARGIN and cols.max() == MARGIN + 8 * font.CELL_W * 2 - 1
     ink = (shown[..., 0] > 240) & (shown[..., 2] < 170) & (shown[..., 2] > 140)
     assert ink.sum() > 100
+
+
+def test_font_has_distinct_glyphs_for_lowercase_and_dash():
+    atlas = font.atlas()
+    cells = {ch: atlas[:, i * font.CELL_W : (i + 1) * font.CELL_W] for i, ch in enumerate(font.CHARS)}
+    needed = "abcdefghijklmnopqrstuvwxyz-"
+    assert set(needed) <= set(font.CHARS)
+    for ch in needed:
+        assert cells[ch].max() == 255, f"glyph {ch!r} is empty"
+        assert cells[ch][0].max() == 0 and cells[ch][-1].max() == 0 and cells[ch][:, -1].max() == 0  # spacing
+    inked = [ch for ch in font.CHARS if ch != " "]
+    bitmaps = {cells[ch].tobytes() for ch in inked}
+    assert len(bitmaps) == len(inked), "two characters share a glyph"
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_overlay_draws_every_mode_name(ctx, mode):
+    scene, bake = demo_scene()
+    r = Renderer(ctx, scene, bake)
+    overlay = TextOverlayPass(ctx, scale=1)
+    r.display_passes.append(overlay)
+    frame = r.frame(View.from_camera(scene.cameras[0]), (160, 40))
+    try:
+        overlay.text = " " * len(mode)  # the background box alone
+        r.render(frame)
+        box = r.read_output(frame).astype(int)
+        overlay.text = mode
+        r.render(frame)
+        shown = r.read_output(frame).astype(int)
+    finally:
+        r.release()
+    ink = np.abs(shown - box).sum(-1) > 0  # glyph texels differ from the bare box
+    for i, ch in enumerate(mode):
+        cell = ink[MARGIN : MARGIN + font.CELL_H, MARGIN + i * font.CELL_W : MARGIN + (i + 1) * font.CELL_W]
+        want = font.atlas()[:, font.CHARS.index(ch) * font.CELL_W :][:, : font.CELL_W] > 0
+        np.testing.assert_array_equal(cell, want, err_msg=f"{mode!r}: character {i} ({ch!r})")
+    assert not ink[:, MARGIN + len(mode) * font.CELL_W :].any()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import constant_sh, demo_scene, make_bake, make_scene, material, quad
+from conftest import constant_sh, demo_scene, make_bake, make_scene, material, quad, sh_maps
 
 from baker import sh
 from baker.bakefolder import AtlasMesh, Bake
@@ -17,7 +17,7 @@ from baker.scene import Camera, Sky
 from viewer import brdf
 from viewer.camera import View, perspective, pixel_rays
 from viewer.renderer import Renderer
-from viewer.resources import lightmap_layers
+from viewer.resources import LIGHTMAP_LAYERS, lightmap_layers, unpack_sh
 from viewer.shading import spec_lut
 from viewer.shot import box_downsample, render_linear
 
@@ -71,17 +71,20 @@ def test_texture_times_factor_and_texture_rows(ctx):
     np.testing.assert_allclose(img, factor * tex[::-1] + uniform_specular(FACING, (2, 2), 1), rtol=2e-3)
 
 
-def test_lightmap_texel_centres_and_rows(ctx):
+@pytest.mark.parametrize("mode", ["ad", "sh", "flat"])
+def test_lightmap_texel_centres_and_rows(ctx, mode):
     # A 4 x 2 lightmap with a distinct L00 per texel, rendered at 4 x 2 pixels so every pixel
     # centre lands on texel ((i + .5) / W, (j + .5) / H); image row 0 (top) is lightmap row H - 1.
+    # "sh" reads the packed SH array (L00 in layer 0), the others the maps fitted from it.
     w, h = 4, 2
     lm = np.zeros((h, w, 9, 3), np.float32)
     lm[..., 0, :] = (np.arange(w * h, dtype=np.float32).reshape(h, w, 1) + 1) * 0.1 / 0.282095  # E = pi * value
     scene = screen_quad_scene(w / h, [material((1, 1, 1))])
     uv1 = scene.meshes[0].uv0.copy()  # the quad's corners at the lightmap's corners
     bake = Bake(folder=None, manifest={}, sh=lm, atlas=[AtlasMesh(np.arange(4, dtype=np.int32),
-                                                                  scene.meshes[0].indices, uv1)])
-    img = render_linear(scene, bake, FACING, size=(w, h), ssaa=1, ctx=ctx)
+                                                                  scene.meshes[0].indices, uv1)],
+                maps=sh_maps(lm, scene.meshes[0].normals[0]))
+    img = render_linear(scene, bake, FACING, size=(w, h), ssaa=1, ctx=ctx, mode=mode)
     want = (np.arange(w * h).reshape(h, w) + 1) * 0.1  # = radiance: albedo 1
     want = want * (1 + uniform_specular(FACING, (w, h), 1)[::-1, :, 0])
     np.testing.assert_allclose(img[::-1, :, 0], want, rtol=LUT_RTOL)
@@ -157,10 +160,11 @@ def test_bake_that_does_not_match_the_scene_is_rejected(ctx):
 def test_lightmap_upload_is_lossless():
     halfs = np.float16(np.linspace(-3, 3, 9 * 3 * 4)).astype(np.float32).reshape(2, 2, 9, 3)
     layers, dtype = lightmap_layers(halfs)
-    assert dtype == "f2" and layers.shape == (9, 2, 2, 4)
-    assert np.array_equal(layers[..., :3].astype(np.float32), np.transpose(halfs, (2, 0, 1, 3)))
+    assert dtype == "f2" and layers.shape == (LIGHTMAP_LAYERS, 2, 2, 4) == (7, 2, 2, 4)
+    assert np.array_equal(unpack_sh(np.moveaxis(layers, 0, 2)).astype(np.float32), halfs)
     layers, dtype = lightmap_layers(halfs + 1e-4)
-    assert dtype == "f4" and layers.shape == (9, 2, 2, 3)
+    assert dtype == "f4" and layers.shape == (7, 2, 2, 4)
+    assert np.array_equal(unpack_sh(np.moveaxis(layers, 0, 2)), halfs + 1e-4)
     with pytest.raises(ValueError):
         lightmap_layers(halfs, "f8")
 

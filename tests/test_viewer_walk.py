@@ -93,8 +93,8 @@ def test_mode_key_cycles_every_mode_and_the_readout_names_it():
     assert seen == list(MODES) and m == MODES[0]
     for mode in MODES:
         text = overlay_text(mode, "12.34 ms  81 fps")
-        assert text.endswith("12.34 ms  81 fps")
-        font.layout(text, 0, 0, 1)  # every character is drawable
-        if all(ch in font.CHARS for ch in mode):
-            assert text.startswith(mode)
-    assert overlay_text("sh", "") == ("sh" if "h" in font.CHARS else "")
+        assert text == f"{mode}  12.34 ms  81 fps"
+        assert len(font.layout(text, 0, 0, 1)) == 6 * len(text)  # every character is drawable
+    assert overlay_text("sh", "") == "sh"
+    with pytest.raises(ValueError, match="unknown shading mode"):
+        overlay_text("phong", "")

@@ -6,7 +6,9 @@ locations), through `vertex_array`, which pads the attributes a program does not
 
 Lightmaps are uploaded on first use (`lightmap_texture(name)`), so a frame that shades with one
 mode holds only that mode's maps: colour maps as RGBA16F, the unit direction as RGBA8
-(d * 0.5 + 0.5, part of the storage a mode is charged for), the SH as a 9-layer array.
+(d * 0.5 + 0.5, part of the storage a mode is charged for), the SH packed into a 7-layer RGBA
+array (`pack_sh`: 27 coefficients in 28 slots, two fewer filtered fetches per pixel than one
+layer per coefficient; unpacked by sh_lightmap_coeffs in shaders/include/sh.glsl).
 """
 
 from __future__ import annotations
@@ -20,14 +22,15 @@ import numpy as np
 from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Material, Scene
-from viewer.shading import MODE_MAPS, bake_maps, check_mode, encode_direction, spec_lut
+from viewer.shading import MODE_MAPS, check_mode, encode_direction, spec_lut
 from viewer.tangents import mesh_tangents
 
 # Interleaved vertex layout, attribute names after glTF: (name, float count).
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_tangent", 4), ("in_texcoord_0", 2),
                  ("in_texcoord_1", 2))
 VERTEX_FLOATS = sum(n for _, n in VERTEX_LAYOUT)
-LIGHTMAP_LAYERS = 9  # SH L2 coefficients, one texture layer each
+SH_COEFFS = 9  # SH L2 coefficients per texel, RGB each
+LIGHTMAP_LAYERS = 7  # RGBA layers of the packed SH array: 28 slots for the 27 values (pack_sh)
 FLAT_NORMAL = (0.5, 0.5, 1.0)  # the tangent-space texel of an unperturbed normal
 
 
@@ -69,23 +72,43 @@ def check_bake(scene: Scene, bake: Bake) -> None:
             raise DirlightError(f"bake atlas mesh {i} refers to vertices outside mesh '{m.name}'; rebake")
         if a.uv1.shape != (len(a.vmap), 2) or (a.indices.size and a.indices.max() >= len(a.vmap)):
             raise DirlightError(f"bake atlas mesh {i} is inconsistent (uv1 {a.uv1.shape}, {len(a.vmap)} vertices)")
-    if bake.sh.ndim != 4 or bake.sh.shape[2:] != (LIGHTMAP_LAYERS, 3):
+    if bake.sh.ndim != 4 or bake.sh.shape[2:] != (SH_COEFFS, 3):
         raise DirlightError(f"bake SH lightmap has shape {bake.sh.shape}, expected (H, W, 9, 3)")
 
 
+def pack_sh(sh: np.ndarray) -> np.ndarray:
+    """(..., 9, 3) SH -> (..., 7, 4): the 27 values coefficient-major (slot 3 k + c, k the
+    coefficient, c the channel) in the 28 slots of 7 RGBA texels, the last slot 0. Four
+    coefficients fill three texels; GLSL twin: sh_unpack in shaders/include/sh.glsl."""
+    sh = np.asarray(sh)
+    if sh.shape[-2:] != (SH_COEFFS, 3):
+        raise ValueError(f"SH must have shape (..., {SH_COEFFS}, 3), got {sh.shape}")
+    flat = sh.reshape(sh.shape[:-2] + (SH_COEFFS * 3,))
+    pad = np.zeros(sh.shape[:-2] + (LIGHTMAP_LAYERS * 4 - SH_COEFFS * 3,), sh.dtype)
+    return np.concatenate([flat, pad], -1).reshape(sh.shape[:-2] + (LIGHTMAP_LAYERS, 4))
+
+
+def unpack_sh(packed: np.ndarray) -> np.ndarray:
+    """(..., 7, 4) packed SH (pack_sh) -> (..., 9, 3)."""
+    packed = np.asarray(packed)
+    if packed.shape[-2:] != (LIGHTMAP_LAYERS, 4):
+        raise ValueError(f"packed SH must have shape (..., {LIGHTMAP_LAYERS}, 4), got {packed.shape}")
+    flat = packed.reshape(packed.shape[:-2] + (LIGHTMAP_LAYERS * 4,))
+    return flat[..., : SH_COEFFS * 3].reshape(packed.shape[:-2] + (SH_COEFFS, 3))
+
+
 def lightmap_layers(sh: np.ndarray, precision: str = "auto") -> tuple[np.ndarray, str]:
-    """(H, W, 9, 3) SH -> ((9, H, W, C) upload array, dtype "f2" or "f4").
+    """(H, W, 9, 3) SH -> ((7, H, W, 4) packed upload array (pack_sh), dtype "f2" or "f4").
 
     "auto" keeps the upload lossless: half floats (RGBA16F, half the bandwidth) when every value
-    is exactly a half (true for bakes read from their half-float EXR), else RGB32F.
+    is exactly a half (true for bakes read from their half-float EXR), else RGBA32F.
     """
-    layers = np.ascontiguousarray(np.transpose(sh, (2, 0, 1, 3)), dtype=np.float32)
+    layers = np.ascontiguousarray(np.moveaxis(pack_sh(np.asarray(sh, np.float32)), 2, 0))
     if precision == "auto":
         with np.errstate(over="ignore"):
             precision = "f2" if np.array_equal(layers.astype(np.float16).astype(np.float32), layers) else "f4"
     if precision == "f2":
-        pad = np.zeros(layers.shape[:3] + (1,), np.float32)  # RGBA: RGB16F rows are badly aligned
-        return np.concatenate([layers, pad], -1).astype(np.float16), "f2"
+        return layers.astype(np.float16), "f2"
     if precision == "f4":
         return layers, "f4"
     raise ValueError(f"lightmap precision must be auto, f2 or f4, got {precision!r}")
@@ -173,16 +196,8 @@ class SceneResources:
         self.spec_lut = ctx.texture(spec_lut().shape[1::-1], 2, _spec_lut_bytes(), dtype="f4")
         self.spec_lut.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.spec_lut.repeat_x = self.spec_lut.repeat_y = False  # CLAMP_TO_EDGE
-        self._maps: dict[str, np.ndarray] | None = None
         self._lightmaps: dict[str, moderngl.Texture] = {}
         self.lightmap_dtype: str | None = None  # the SH array's, once uploaded
-
-    @property
-    def maps(self) -> dict[str, np.ndarray]:
-        """The bake's maps (derived from its SH when the bake has none: viewer.shading.bake_maps)."""
-        if self._maps is None:
-            self._maps = bake_maps(self.bake)
-        return self._maps
 
     @property
     def lightmap(self) -> moderngl.Texture:
@@ -200,9 +215,10 @@ class SceneResources:
             tex = self.ctx.texture_array((w, h, LIGHTMAP_LAYERS), layers.shape[-1], layers.tobytes(), dtype=dtype)
             self.lightmap_dtype = dtype
         else:
-            img = self.maps.get(name)
-            if img is None:
-                raise DirlightError(f"the bake has no '{name}' map (it has {', '.join(sorted(self.maps)) or 'none'}); rebake")
+            img = (self.bake.maps or {}).get(name)
+            if img is None:  # every bake of format 2 carries them all (baker/bakefolder.py MAPS)
+                where = self.bake.folder or "in memory"
+                raise DirlightError(f"bake {where} has no '{name}' map; rebake")
             if img.shape != self.bake.sh.shape[:2] + (3,):
                 raise DirlightError(f"bake map '{name}' has shape {img.shape}, expected {self.bake.sh.shape[:2] + (3,)}")
             data, comps, dtype = lightmap_upload(name, img)

@@ -39,8 +39,10 @@ MODE_MAPS = {
 }
 # bytes per texel of each map: packed storage (RGB16F colour, RGB8 direction, 27 halves of SH) ...
 MAP_STORAGE_BYTES = {"irradiance": 6, "ambient": 6, "directional": 6, "direction": 3, "sh": 54}
-# ... and as uploaded to the GPU (RGBA16F colour, RGBA8 direction, 9 RGBA16F layers of SH)
-MAP_GPU_BYTES = {"irradiance": 8, "ambient": 8, "directional": 8, "direction": 4, "sh": 72}
+# ... and as uploaded to the GPU (RGBA16F colour, RGBA8 direction, the SH's 27 halves packed into
+# 7 RGBA16F layers: viewer.resources.pack_sh)
+MAP_GPU_BYTES = {"irradiance": 8, "ambient": 8, "directional": 8, "direction": 4, "sh": 56}
+SH_F4_GPU_BYTES = 7 * 16  # the packed SH as RGBA32F, when its values are not exactly halves
 DIRECTION_EPS = 1e-3  # a decoded (interpolated) direction shorter than this falls back to n0
 DOMINANT_MIN_NDOTL = 0.1  # the dominant mode's max(n0.d, 0.1) divisor
 DOMINANT_MIN_WRAP = 1e-4  # and its max(0.5 + 0.5 n0.d, 1e-4)
@@ -58,8 +60,8 @@ def storage_bytes(mode: str) -> int:
 
 
 def gpu_bytes(mode: str, sh_dtype: str = "f2") -> int:
-    """Bytes per texel as uploaded (RGBA padding; SH as RGB32F when it is not exactly half)."""
-    per = {**MAP_GPU_BYTES, "sh": 72 if sh_dtype == "f2" else 9 * 12}
+    """Bytes per texel as uploaded (RGBA padding; SH as RGBA32F when it is not exactly half)."""
+    per = {**MAP_GPU_BYTES, "sh": MAP_GPU_BYTES["sh"] if sh_dtype == "f2" else SH_F4_GPU_BYTES}
     return sum(per[map_base(m)] for m in MODE_MAPS[check_mode(mode)])
 
 
@@ -194,29 +196,3 @@ def shade_ad(kd, f0, roughness, n, v, ambient, directional, d) -> np.ndarray:
     a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
     diffuse = kd / np.pi * (np.pi * a + c * np.maximum(_dot(n, d), 0.0)[..., None])
     return diffuse + c * specular_light(n, d, v, roughness, f0) + a * specular_ambient(n, v, roughness, f0)
-
-
-# ---------------------------------------------------------------- maps for bakes without them
-def derive_maps(sh_map: np.ndarray) -> dict[str, np.ndarray]:
-    """(H, W, 9, 3) SH -> Bake.maps for a bake written before the baker made them (and for the
-    hand-built test bakes). Without the texel normals this can only approximate the baker:
-    d = the band-1 dominant direction (+z where there is none), the coefficient-space fit of
-    the pair (baker.directional.fit_sh), no low-pass filter (filtered = unfiltered), and the
-    "irradiance" map evaluated facing d, not at the geometric normal. Exact for uniform light."""
-    from baker.directional import dominant_direction, fit_sh
-
-    h, w = sh_map.shape[:2]
-    coeffs = np.asarray(sh_map, np.float64).reshape(-1, 9, 3)
-    up = np.tile([0.0, 0.0, 1.0], (len(coeffs), 1))
-    d = dominant_direction(coeffs, up)
-    a, c = fit_sh(coeffs, d)
-    e = np.maximum(sh.irradiance(coeffs, d), 0.0)
-    maps = {"irradiance": e, "ambient": a, "directional": c, "direction": d}
-    maps.update({f"{k}_unfiltered": maps[k] for k in ("ambient", "directional", "direction")})
-    return {k: v.reshape(h, w, 3).astype(np.float32) for k, v in maps.items()}
-
-
-def bake_maps(bake) -> dict[str, np.ndarray]:
-    """The bake's maps, derived from its SH (derive_maps) when it has none."""
-    maps = getattr(bake, "maps", None)
-    return dict(maps) if maps else derive_maps(bake.sh)

@@ -16,7 +16,6 @@ import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
-from viewer import font
 from viewer.camera import FlyCamera, start_view
 from viewer.context import create_window
 from viewer.passes import TextOverlayPass
@@ -64,10 +63,8 @@ def next_mode(mode: str) -> str:
 
 
 def overlay_text(mode: str, timing: str) -> str:
-    """On-screen readout: the mode name, then the frame time. Letters the overlay font lacks
-    (viewer/font.py has only the readout's characters) are left to the window title."""
-    name = mode if all(ch in font.CHARS for ch in mode) else ""
-    return "  ".join(t for t in (name, timing) if t)
+    """On-screen readout: the mode name, then the frame time (viewer/font.py draws both)."""
+    return "  ".join(t for t in (check_mode(mode), timing) if t)
 
 
 def _movement(window) -> tuple[float, float, float, bool]:

@@ -72,23 +72,20 @@ vec3 specular_ambient(Surface s, sampler2D lut)
 
 // Phong exponent matching GGX alpha: s = max(2 / alpha^2 - 2, 0); per-band SH attenuation of the
 // normalised Phong lobe h_l = exp(-l^2 / (2 s)) (Ramamoorthi & Hanrahan 2001); s = 0: band 0 only.
+// h_2 = exp(-4 / 2s) = h_1^4: one exp, not two.
 vec3 phong_sh_bands(float roughness)
 {
     float a = ggx_alpha(roughness);
     float s = max(2.0 / (a * a) - 2.0, 0.0);
-    return s > 0.0 ? exp(-vec3(0.0, 1.0, 4.0) / (2.0 * s)) : vec3(1.0, 0.0, 0.0);
+    float h1 = s > 0.0 ? exp(-0.5 / s) : 0.0;
+    float h1_2 = h1 * h1;
+    return vec3(1.0, h1, h1_2 * h1_2);
 }
 
 // Radiance prefiltered by that lobe around r: max(0, sum_l h_l L_lm Y_lm(r)).
 vec3 sh_lobe_radiance(vec3 L[9], vec3 r, float roughness)
 {
-    vec3 h = phong_sh_bands(roughness);
-    float y[9];
-    sh_basis(r, y);
-    vec3 sum = h.x * L[0] * y[0]
-             + h.y * (L[1] * y[1] + L[2] * y[2] + L[3] * y[3])
-             + h.z * (L[4] * y[4] + L[5] * y[5] + L[6] * y[6] + L[7] * y[7] + L[8] * y[8]);
-    return max(sum, vec3(0.0));
+    return max(sh_eval(L, r, phong_sh_bands(roughness)), vec3(0.0));
 }
 
 vec3 shade_flat(Surface s, vec3 irradiance, sampler2D lut)
@@ -96,11 +93,12 @@ vec3 shade_flat(Surface s, vec3 irradiance, sampler2D lut)
     return s.kd / PI * irradiance + irradiance / PI * specular_ambient(s, lut);
 }
 
+// Diffuse irradiance at n and the specular lobe around r = reflect(-v, n) in one pass (sh_eval2).
 vec3 shade_sh(Surface s, vec3 L[9], sampler2D lut)
 {
-    vec3 e = max(sh_irradiance(L, s.n), vec3(0.0));
-    vec3 lobe = sh_lobe_radiance(L, reflect(-s.v, s.n), s.roughness);
-    return s.kd / PI * e + specular_ambient(s, lut) * lobe;
+    vec3 e, lobe;
+    sh_eval2(L, s.n, SH_A_HAT, reflect(-s.v, s.n), phong_sh_bands(s.roughness), e, lobe);
+    return s.kd / PI * max(e, vec3(0.0)) + specular_ambient(s, lut) * max(lobe, vec3(0.0));
 }
 
 vec3 shade_dominant(Surface s, vec3 irradiance, vec3 d)
