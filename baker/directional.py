@@ -269,5 +269,6 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     for suffix, d in (("", filtered), ("_unfiltered", raw)):
         a, c = fit(coeffs, d, normals, measure, irradiance)
         out["direction" + suffix], out["ambient" + suffix], out["directional" + suffix] = d, a, c
-        stats["hemisphere_rms" + suffix] = round(hemisphere_error(coeffs, normals, a, c, d), 5)
+        ok = valid_map.ravel()[index]  # rejected texels are refilled later: keep them out of the error
+        stats["hemisphere_rms" + suffix] = round(hemisphere_error(coeffs[ok], normals[ok], a[ok], c[ok], d[ok]), 5)
     return out, stats

@@ -29,7 +29,7 @@ class Material:
     Textures are (H, W, C) float32 arrays with row 0 at v = 0 (OpenGL orientation, as trimesh's
     V-flipped texture coordinates expect); base colour is already decoded from sRGB, the normal
     and metallic-roughness textures are linear data (no sRGB decoding; glTF 2.0 §3.9).
-    The surface model the factors and textures feed is viewer/brdf.py's:
+    The surface model the factors and textures feed is baker/brdf.py's:
     roughness = roughness x metallic_roughness_texture[..., 0], metallic = metallic x [..., 1];
     tangent-space normal n = normalize((2c - 1) * (normal_scale, normal_scale, 1)), +X along +u,
     +Y along +v of uv0 (v up), Z out of the surface.

@@ -2,7 +2,7 @@
 
 Closed forms pin the units: an albedo-1 plane under a uniform sky L shows L (1 + its specular
 albedo); under the sun it shows E cos(theta) (1 / pi + f_spec); under a point light I at height d
-it shows I / d^2 (1 / pi + f_spec). The specular terms are the viewer's GGX (viewer/brdf.py) with
+it shows I / d^2 (1 / pi + f_spec). The specular terms are the viewer's GGX (baker/brdf.py) with
 the exact Fresnel of IOR 1.5 that Mitsuba evaluates in place of Schlick's. Orientation tests pin
 which way the camera, the envmap, texture V and the normal map's axes run; the sphere tests pin
 the material mapping against the viewer's surface model.
@@ -21,8 +21,9 @@ import pytest
 
 pytest.importorskip("mitsuba")
 
+from baker import brdf  # noqa: E402
 from baker.scene import BakeSettings, Camera, Light, Material, Mesh, Scene, Sky, Sun, load_scene  # noqa: E402
-from viewer import brdf, reference  # noqa: E402
+from viewer import reference  # noqa: E402
 from viewer.reference import (  # noqa: E402
     environment_image,
     envmap_cosine_integral,
@@ -45,7 +46,7 @@ def fresnel_exact(c, eta: float = reference.DIELECTRIC_IOR) -> np.ndarray:
 
 
 def specular_exact(n, to_light, v, roughness) -> np.ndarray:
-    """viewer.brdf.specular with F0 = 0.04, Schlick's Fresnel swapped for the exact one."""
+    """baker.brdf.specular with F0 = 0.04, Schlick's Fresnel swapped for the exact one."""
     h = np.asarray(to_light, np.float64) + np.asarray(v, np.float64)
     vh = np.sum(np.asarray(v, np.float64) * h, -1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-12)
     schlick = brdf.specular(n, to_light, v, roughness, brdf.DIELECTRIC_F0)
@@ -54,7 +55,7 @@ def specular_exact(n, to_light, v, roughness) -> np.ndarray:
 
 def specular_reflected(nv, roughness, fresnel=fresnel_exact, radiance=None, n: int = 64) -> np.ndarray:
     """int L(l) f_spec(l, v) (n.l) dl over the hemisphere around n = +z, v = (sin, 0, nv): the
-    quadrature of viewer.brdf.specular_albedo_scale_bias (half vectors through the GGX CDF) with
+    quadrature of baker.brdf.specular_albedo_scale_bias (half vectors through the GGX CDF) with
     any Fresnel and any radiance(wl (..., 3) local) (default 1). nv (k,) -> (k,)."""
     nv = np.clip(np.atleast_1d(np.asarray(nv, np.float64)), 1e-4, 1.0)
     a = float(brdf.alpha(roughness))

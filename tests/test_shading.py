@@ -1,4 +1,4 @@
-"""GLSL shading (shaders/include/brdf.glsl, shading.glsl) against the numpy twins viewer/brdf.py and
+"""GLSL shading (shaders/include/brdf.glsl, shading.glsl) against the numpy twins baker/brdf.py and
 viewer/shading.py, plus the twins' own invariants.
 
 A micro-render like tests/test_shaders_sh.py: every pixel of a 32 x 32 float target is one sample;
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from conftest import sh_maps
 
-from baker import sh
+from baker import brdf, sh
 from baker.bakefolder import MAPS
-from viewer import brdf, shading
+from viewer import shading
 from viewer.context import release_framebuffer
 from viewer.shaders import load_program, set_uniforms
 

@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 from conftest import constant_sh, demo_scene, make_bake, make_scene, material, quad, sh_maps
 
-from baker import sh
+from baker import brdf, sh
 from baker.bakefolder import AtlasMesh, Bake
 from baker.errors import DirlightError
 from baker.scene import Camera, Sky
-from viewer import brdf
 from viewer.camera import View, perspective, pixel_rays
 from viewer.renderer import Renderer
 from viewer.resources import LIGHTMAP_LAYERS, lightmap_layers, unpack_sh

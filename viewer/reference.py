@@ -18,7 +18,7 @@ Conventions, each pinned by a test in tests/test_reference.py:
   (periodic), row y sits at v = y / (H - 1) (row 0 = +Y, the last row = -Y); the map is
   interpolated bilinearly. `envmap_eval` is a numpy twin of that lookup, which lets us scale the
   sun disk so that the irradiance on a surface facing the sun equals `Sun.irradiance` exactly.
-- Materials: the viewer's surface model (viewer/brdf.py), one-sided as every Mitsuba BSDF is:
+- Materials: the viewer's surface model (baker/brdf.py), one-sided as every Mitsuba BSDF is:
   f = (1 - metallic) albedo / pi + GGX specular (alpha = max(roughness, MIN_ROUGHNESS)^2,
   separable Smith G1 G1, F0 = 0.04), rendered as `blendbsdf` (weight 0.5) of `diffuse` with
   reflectance 2 (1 - metallic) albedo and `roughconductor` (ggx, eta 1.5, k 0, specular_reflectance
@@ -53,8 +53,8 @@ from typing import Any
 
 import numpy as np
 
+from baker.brdf import MIN_ROUGHNESS
 from baker.scene import Camera, Light, Material, Mesh, Scene, Sky, Sun
-from viewer.brdf import MIN_ROUGHNESS
 from viewer.imageio import read_exr, write_exr
 
 REFERENCE_VERSION = 2  # bump when the rendered image for the same inputs changes

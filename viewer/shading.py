@@ -3,7 +3,7 @@
 Every mode writes linear radiance = diffuse + specular (+ emission, added by the caller):
 
   kd = (1 - metallic) albedo, f0 = mix(0.04, albedo, metallic), spec(l) = f_spec(n, l, v) max(0, n.l)
-  (viewer/brdf.py), S(v) = the specular directional albedo from the (n.v, roughness) LUT.
+  (baker/brdf.py), S(v) = the specular directional albedo from the (n.v, roughness) LUT.
 
   flat           E = irradiance map (at the geometric normal: no normal mapping, n = n0)
                  diffuse = kd / pi E, specular = E / pi S(v) (E taken as uniform ambient radiance)
@@ -24,8 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from baker import sh
-from viewer import brdf
+from baker import brdf, sh
 
 MODES = ("flat", "sh", "dominant", "ad", "ad-unfiltered")
 DEFAULT_MODE = "ad"
@@ -73,7 +72,7 @@ def check_mode(mode: str) -> str:
 
 @lru_cache(maxsize=1)
 def spec_lut() -> np.ndarray:
-    """viewer.brdf.specular_lut(), computed once per process (about 1.5 s); read-only."""
+    """baker.brdf.specular_lut(), computed once per process (about 1.5 s); read-only."""
     lut = brdf.specular_lut()
     lut.setflags(write=False)
     return lut

@@ -1,4 +1,4 @@
-// The viewer's surface model: Lambert diffuse + GGX specular. The numpy twin is viewer/brdf.py
+// The viewer's surface model: Lambert diffuse + GGX specular. The numpy twin is baker/brdf.py
 // (same formulas, sources there: GGX D with alpha = roughness^2, separable Smith G1, Schlick F);
 // tests/test_shading.py renders these against it.
 #ifndef BRDF_GLSL
@@ -6,7 +6,7 @@
 
 #include "common.glsl"
 
-const float MIN_ROUGHNESS = 0.045;  // viewer.brdf.MIN_ROUGHNESS
+const float MIN_ROUGHNESS = 0.045;  // baker.brdf.MIN_ROUGHNESS
 const float DIELECTRIC_F0 = 0.04;   // glTF's IOR 1.5
 
 float ggx_alpha(float roughness)
@@ -55,7 +55,7 @@ vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, vec3 f0)
     return ggx_d(n, h, a) * g / (4.0 * nl * nv) * fresnel_schlick(dot(v, h), f0);
 }
 
-// Directional albedo of the specular lobe, f0 A + B, from viewer.brdf.specular_lut() uploaded as
+// Directional albedo of the specular lobe, f0 A + B, from baker.brdf.specular_lut() uploaded as
 // RG32F (x = n.v, y = roughness, texel centres at (i + 0.5) / size, LINEAR + CLAMP_TO_EDGE).
 vec3 specular_albedo(sampler2D lut, float nv, float roughness, vec3 f0)
 {
