@@ -1,4 +1,6 @@
-"""The viewer's surface model: Lambert diffuse + GGX specular (numpy twin of shaders/include/brdf.glsl; in the baker so the bake can bounce specular energy too).
+"""The surface model: Lambert diffuse + GGX specular (numpy twin of shaders/include/brdf.glsl).
+
+It lives in the baker so the bake can bounce specular energy too; the viewer imports it.
 
     f(n, l, v) = (1 - metallic) albedo / pi + D(h) G(l) G(v) F(v.h) / (4 (n.l)(n.v))
 

@@ -16,6 +16,41 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "images"
 SHOTS = [("courtyard", "entrance"), ("courtyard", "arch"), ("room", "inside"), ("cornell", "front")]
 STRIP = [("cornell", "front"), ("courtyard", "arch"), ("room", "inside")]
+MODES = ("flat", "dominant", "ad", "sh")  # the modes strip: each mode beside the reference
+MODE_CROPS = [("courtyard", "entrance", (0, 120, 200, 120)), ("room", "inside", (60, 110, 200, 120))]  # x, y, w, h
+ACC_DIR = ROOT / "out" / "acc3"  # where `dirlight accuracy ... --modes ... --outdir out/acc3` wrote its images
+
+
+def modes_strip() -> None:
+    """Crops of each mode's image and the reference (from the accuracy run), magnified 2x."""
+    rows = []
+    for scene, cam, (x, y, w, h) in MODE_CROPS:
+        names = [f"{scene}_{cam}_{m}.ours.png" for m in MODES] + [f"{scene}_{cam}_ad.ref.png"]
+        ims = [Image.open(ACC_DIR / n).convert("RGB").crop((x, y, x + w, y + h)).resize((2 * w, 2 * h), Image.NEAREST)
+               for n in names]
+        row = Image.new("RGB", (sum(im.width for im in ims) + 6 * (len(ims) - 1), 2 * h), "white")
+        for i, im in enumerate(ims):
+            row.paste(im, (i * (2 * w + 6), 0))
+        rows.append(row)
+    out = Image.new("RGB", (max(r.width for r in rows), sum(r.height for r in rows) + 6 * (len(rows) - 1)), "white")
+    for i, r in enumerate(rows):
+        out.paste(r, (0, i * (r.height + 6)))
+    out.save(OUT / "modes.png", optimize=True)
+
+
+def filter_strip() -> None:
+    """The room's sun-patch edge in mode ad: direction filter off, the default radius, the reference."""
+    from baker.bakefolder import read_bake
+    from baker.scene import load_scene
+    from dirlight.dirstudy import side_by_side
+
+    scene = load_scene(ROOT / "assets/scenes/room/scene.toml")
+    bake = read_bake(ROOT / "assets/scenes/room/room.bake")
+    side_by_side(scene, bake, "inside", (0.0, bake.manifest["settings"]["direction_sigma"]), FILTER_CROP,
+                 OUT / "filter_room.png", zoom=3)
+
+
+FILTER_CROP = (100, 120, 120, 80)  # room `inside`: the floor where the sun patch ends
 
 
 def main() -> int:
@@ -42,6 +77,8 @@ def main() -> int:
         strip.paste(r, (0, y))
         y += r.height + 8
     strip.save(OUT / "compare.png", optimize=True)
+    modes_strip()
+    filter_strip()
     print(f"wrote {OUT}")
     return 0
 
