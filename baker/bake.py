@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, sh
+from baker import directional, integrate, seams, sh
 from baker.atlas import build_atlas
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -27,7 +27,7 @@ from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
-BAKER_VERSION = 5  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 6  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -51,6 +51,9 @@ class BakeConfig:
     filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
     direction_sigma: float = 1.0  # texels; within-chart Gaussian on the band-1 vectors before the fit, 0 = off
     fit: str = "irradiance"  # ambient + directional measure: baker.directional.FITS
+    stitch: bool = True  # least-squares seam stitching of the maps the viewer samples (baker/seams.py)
+    stitch_lambda: float = 0.1  # its data weight (scene [bake] stitch_lambda); smaller = closer seams, more change
+    stitch_density: float = 4.0  # stitch points per texel of seam length
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -63,7 +66,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                    bounces: int | None = None, texel_density: float | None = None,
                    seed: int = 0, workers: int | None = None, exact_normal: bool = True,
                    filter_sigma: float | None = None, direction_sigma: float | None = None,
-                   fit: str | None = None) -> BakeConfig:
+                   fit: str | None = None, stitch: bool = True, stitch_lambda: float | None = None,
+                   stitch_density: float | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -78,12 +82,18 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         filter_sigma=BakeConfig.filter_sigma if filter_sigma is None else float(filter_sigma),
         direction_sigma=BakeConfig.direction_sigma if direction_sigma is None else float(direction_sigma),
         fit=BakeConfig.fit if fit is None else str(fit),
+        stitch=bool(stitch),
+        stitch_lambda=float(b.stitch_lambda if stitch_lambda is None else stitch_lambda),
+        stitch_density=BakeConfig.stitch_density if stitch_density is None else float(stitch_density),
         workers=int(workers or min(2, os.cpu_count() or 1)),
     )
     if cfg.fit not in directional.FITS:
         raise DirlightError(f"unknown fit '{cfg.fit}' ({', '.join(directional.FITS)})")
     if not (0 <= cfg.direction_sigma <= 16) or not (0 <= cfg.filter_sigma <= 16):
         raise DirlightError(f"filter sigmas must be in [0, 16] texels, got {cfg.filter_sigma}, {cfg.direction_sigma}")
+    if not (1e-6 <= cfg.stitch_lambda <= 1e6) or not (0.1 <= cfg.stitch_density <= 64):
+        raise DirlightError(f"stitch lambda must be in [1e-6, 1e6] and density in [0.1, 64], "
+                            f"got {cfg.stitch_lambda}, {cfg.stitch_density}")
     if cfg.samples < 1 or cfg.bounces < 0 or cfg.texel_density <= 0 or cfg.workers < 1:
         raise DirlightError(f"invalid bake settings: {cfg}")
     return cfg
@@ -233,7 +243,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     atlas, size, work = prepare(scene, cfg)
     tris, texels = work.tris, work.texels
     t_setup = time.perf_counter() - t0
-    albedo = integrate.triangle_albedo(tris, scene.materials, seed=cfg.seed)
+    albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
     labels = chart_labels(_to_map(np.ones(len(texels), bool), texels.index, size).astype(bool))
     normal_map = _to_map(texels.normal, texels.index, size)
     n = len(texels)
@@ -277,12 +287,16 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     t = time.perf_counter()
     maps, dir_stats = directional_maps(coeffs, state["e"], texels, size, valid_map, labels, normal_map, cfg)
     dir_stats["seconds"] = round(time.perf_counter() - t, 3)
+    seam_stats = {"enabled": False}
+    if cfg.stitch:
+        sh_map, maps, seam_stats = seams.stitch_bake(tris, size, sh_map, maps, cfg.stitch_lambda, cfg.stitch_density)
+        seam_stats["enabled"] = True
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
-        "seconds": round(elapsed, 3), "directional": dir_stats,
+        "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats,
     }
     manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
@@ -293,6 +307,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected; "
             f"ambient+directional ({cfg.fit} fit) hemisphere RMS error {dir_stats['hemisphere_rms']:.1%} "
             f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
+        log(seams.summary(seam_stats))
     return folder
 
 

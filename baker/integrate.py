@@ -144,29 +144,66 @@ def _punctual_falloff(light: Light, dirs: np.ndarray, dist: np.ndarray) -> np.nd
 ALBEDO_TAP_BUDGET = 4_000_000  # texture lookups for all triangles' mean albedo together
 
 
-def triangle_albedo(tris: Triangles, materials: list[Material], taps: int | None = None, seed: int = 0) -> np.ndarray:
-    """Mean linear albedo (T, 3) of every triangle: base colour x its texture averaged over
-    `taps` points of the triangle. Bounced light needs only this mean (tiled detail averages out);
-    a big floor is 2 triangles over many tiles, and 16 taps read its wood 5% too dark, so the
-    default spends ALBEDO_TAP_BUDGET lookups (16 to 4096 a triangle)."""
+def _triangle_texture_mean(tris: Triangles, sel: np.ndarray, tex: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """Mean of `tex` (H, W, C) over the triangles `sel` at the barycentric taps (p, 3) -> (t, C)."""
+    st = np.einsum("pk,tkc->tpc", bary, tris.uv0[sel])  # (t, taps, 2)
+    th, tw = tex.shape[:2]
+    x = np.floor(st[..., 0] * tw).astype(np.int64) % tw
+    y = np.floor(st[..., 1] * th).astype(np.int64) % th
+    return tex[y, x].mean(1)
+
+
+def triangle_materials(tris: Triangles, materials: list[Material], taps: int | None = None,
+                       seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean linear albedo (T, 3), roughness (T,) and metallic (T,) of every triangle: factors x
+    their textures averaged over `taps` points of the triangle. Bounced light needs only these
+    means (tiled detail averages out); a big floor is 2 triangles over many tiles, and 16 taps read
+    its wood 5% too dark, so the default spends ALBEDO_TAP_BUDGET lookups (16 to 4096 a triangle)."""
     if taps is None:
         taps = int(np.clip(ALBEDO_TAP_BUDGET // max(len(tris), 1), 16, 4096))
     rng = np.random.default_rng(seed)
     r1, r2 = rng.random((2, taps))
     s = np.sqrt(r1)
     bary = np.stack([1 - s, s * (1 - r2), s * r2], 1)  # uniform points in a triangle
-    out = np.zeros((len(tris), 3), np.float32)
+    albedo = np.zeros((len(tris), 3), np.float32)
+    rough = np.ones(len(tris), np.float32)
+    metal = np.zeros(len(tris), np.float32)
     for mi, m in enumerate(materials):
         sel = tris.material == mi
-        out[sel] = m.base_color
-        tex = m.base_color_texture
-        if tex is not None and sel.any():
-            st = np.einsum("pk,tkc->tpc", bary, tris.uv0[sel])  # (t, taps, 2)
-            th, tw = tex.shape[:2]
-            x = np.floor(st[..., 0] * tw).astype(np.int64) % tw
-            y = np.floor(st[..., 1] * th).astype(np.int64) % th
-            out[sel] *= tex[y, x].mean(1)
-    return out
+        if not sel.any():
+            continue
+        albedo[sel] = m.base_color
+        rough[sel] = m.roughness
+        metal[sel] = m.metallic
+        if m.base_color_texture is not None:
+            albedo[sel] *= _triangle_texture_mean(tris, sel, m.base_color_texture, bary)
+        mr = getattr(m, "metallic_roughness_texture", None)
+        if mr is not None:
+            mean = _triangle_texture_mean(tris, sel, mr, bary)
+            rough[sel] *= mean[:, 0]
+            metal[sel] *= mean[:, 1]
+    return albedo, rough, metal
+
+
+def triangle_albedo(tris: Triangles, materials: list[Material], taps: int | None = None, seed: int = 0) -> np.ndarray:
+    """Mean linear base colour (T, 3) of every triangle (triangle_materials' first part)."""
+    return triangle_materials(tris, materials, taps, seed)[0]
+
+
+def bounce_albedo(tris: Triangles, materials: list[Material], seed: int = 0) -> np.ndarray:
+    """(T, 3) fraction of irradiance a triangle sends on as (diffusely redistributed) radiance x pi:
+    the Lambert part (1 - metallic) albedo plus the specular lobe's hemispherical albedo (baker/brdf.py).
+
+    The bake's bounces are diffuse: the glossy part is bounced as if it were diffuse. That keeps
+    its energy (a varnished floor sends ~5% more light on than its base colour says, which the
+    path-traced reference sees) but not its direction."""
+    from baker import brdf
+
+    albedo, rough, metal = triangle_materials(tris, materials, seed=seed)
+    spec = np.asarray(brdf.hemispherical_albedo(rough, metal, albedo), np.float64)
+    if spec.ndim == 1:
+        spec = spec[:, None]
+    return ((1 - metal)[:, None] * albedo + spec).astype(np.float32)
 
 
 def bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:

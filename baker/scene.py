@@ -112,6 +112,7 @@ class BakeSettings:
     samples: int = 256  # hemisphere rays per texel; typical 64-1024
     bounces: int = 3  # diffuse bounces after the direct light; >= 0
     light_samples: int = 32  # shadow rays per texel to the sun cone and to emissive surfaces
+    stitch_lambda: float = 0.1  # seam stitching: weight of "keep the baked value" (0 < lambda; smaller = closer seams)
 
 
 @dataclass
@@ -158,7 +159,7 @@ class Scene:
 _TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder"}
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
-_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples"}
+_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "stitch_lambda"}
 _RENDER_KEYS = {"size", "exposure"}
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
 _OCCLUDER_KINDS = {"character", "sphere", "capsule", "prop"}
@@ -236,6 +237,7 @@ def _parse_bake(t: dict) -> BakeSettings:
         samples=_int(t.get("samples", d.samples), "bake.samples", 1, 1 << 16),
         bounces=_int(t.get("bounces", d.bounces), "bake.bounces", 0, 64),
         light_samples=_int(t.get("light_samples", d.light_samples), "bake.light_samples", 1, 4096),
+        stitch_lambda=_num(t.get("stitch_lambda", d.stitch_lambda), "bake.stitch_lambda", 1e-6, 1e6),
     )
 
 

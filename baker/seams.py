@@ -249,3 +249,17 @@ def stitch_bake(tris: Triangles, size: tuple[int, int], sh_map: np.ndarray, maps
     sh1 = out["sh"].reshape(-1, 9, 3)[system.texels][:, 0]
     stats["sh_l00"] = seam_metrics(system, sh0, sh1)
     return out["sh"].reshape(sh_map.shape), new_maps, stats
+
+
+def summary(stats: dict) -> str:
+    """One line for the bake log."""
+    if not stats.get("enabled"):
+        return "seams: not stitched (--no-stitch)"
+    m = stats.get("ambient") or stats.get("irradiance") or {}
+    if not m or m.get("points", 0) == 0:
+        return f"seams: {stats['seam_edges']} seam edges, all creases (not stitched)"
+    ratio = m["mean_before"] / max(m["mean_after"], 1e-30)
+    return (f"seams: {stats['seam_edges'] - stats['creases']} stitched edges ({stats['creases']} creases left), "
+            f"{m['points']} points, {m['texels']} texels; ambient seam error mean {m['mean_before']:.2e} -> "
+            f"{m['mean_after']:.2e} ({ratio:.0f}x), p95 {m['p95_before']:.2e} -> {m['p95_after']:.2e}, "
+            f"seam texels changed {m['texel_change']:.2%}; solve {stats['solve_seconds'] * 1e3:.0f} ms")

@@ -30,6 +30,9 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
                    help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
     p.add_argument("--direction-filter", type=float, dest="direction_sigma",
                    help="low-pass of the dominant direction within charts, sigma in texels (default 1.0; 0 = off)")
+    p.add_argument("--no-stitch", action="store_true", help="leave lightmap UV seams unstitched")
+    p.add_argument("--stitch-lambda", type=float,
+                   help="seam stitching weight of the baked values (default: the scene's, 0.1)")
     p.add_argument("--fit", choices=["irradiance", "irradiance-lsq", "sh"],
                    help="measure of the ambient + directional fit: hemisphere irradiance exact at the normal "
                         "(default), the same unconstrained, or SH coefficients")
@@ -157,7 +160,8 @@ def ensure_bake(scene, args) -> Path:
 
     cfg = resolve_config(scene, args.quality, args.samples, args.bounces, args.texel_density,
                          args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False),
-                         filter_sigma=args.filter_sigma, direction_sigma=args.direction_sigma, fit=args.fit)
+                         filter_sigma=args.filter_sigma, direction_sigma=args.direction_sigma, fit=args.fit,
+                         stitch=not args.no_stitch, stitch_lambda=args.stitch_lambda)
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
                 log=lambda m: print(m, file=sys.stderr))
 

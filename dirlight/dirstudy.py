@@ -45,6 +45,12 @@ def refit(scene: Scene, bake: Bake, direction_sigma: float, fit: str, prepared=N
     irradiance = bake.maps["irradiance"].reshape(-1, 3)[texels.index]
     cfg = replace(BakeConfig(), direction_sigma=float(direction_sigma), fit=fit)
     maps, stats = directional_maps(coeffs, irradiance, texels, bake.size, valid, labels, normal_map, cfg)
+    settings = bake.manifest.get("settings", {})
+    if settings.get("stitch"):  # as the bake did: stitch the refitted maps (the SH is already stitched)
+        from baker import seams
+
+        _, maps, _ = seams.stitch_bake(flatten(scene, bake.atlas), bake.size, bake.sh, maps,
+                                       settings["stitch_lambda"], settings["stitch_density"])
     stats["direction_step"] = direction_steps(maps["direction"], valid, labels)
     stats["direction_step_unfiltered"] = direction_steps(maps["direction_unfiltered"], valid, labels)
     return replace(bake, maps=maps), stats

@@ -46,7 +46,7 @@ uniform vec3 u_emission;                 // radiance
 uniform sampler2D u_metallic_roughness;  // (roughness, metallic) in RG; 1x1 white when none
 uniform float u_roughness;               // glTF roughnessFactor
 uniform float u_metallic;                // glTF metallicFactor
-uniform sampler2D u_spec_lut;            // baker.brdf.specular_lut()
+uniform sampler2D u_spec_lut;            // baker.brdf.specular_lut(): RGB32F (A, B, D)
 #if !defined MODE_FLAT
 uniform sampler2D u_normal_texture;      // tangent space in [0, 1]; 1x1 (0.5, 0.5, 1) when none
 uniform float u_normal_scale;            // glTF normalTexture.scale

@@ -118,3 +118,14 @@ def add_point_light(glb_path: Path, position, intensity, color=(1.0, 1.0, 1.0)) 
     doc["scenes"][doc.get("scene", 0)]["nodes"].append(len(doc["nodes"]) - 1)
     doc.setdefault("extensionsUsed", []).append("KHR_lights_punctual")
     glb_path.write_bytes(_join_glb(doc, rest))
+
+
+def sphere(center, radius: float, name: str, color=(0.5, 0.5, 0.5), subdivisions: int = 3):
+    """A smooth-shaded icosphere (shared vertices: smooth normals), so xatlas must cut it into
+    charts whose seams cross continuous shading."""
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    m.apply_translation(np.asarray(center, float))
+    m.visual = trimesh.visual.TextureVisuals(material=_material(name, color))
+    return m

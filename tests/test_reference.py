@@ -2,8 +2,8 @@
 
 Closed forms pin the units: an albedo-1 plane under a uniform sky L shows L (1 + its specular
 albedo); under the sun it shows E cos(theta) (1 / pi + f_spec); under a point light I at height d
-it shows I / d^2 (1 / pi + f_spec). The specular terms are the viewer's GGX (baker/brdf.py) with
-the exact Fresnel of IOR 1.5 that Mitsuba evaluates in place of Schlick's. Orientation tests pin
+it shows I / d^2 (1 / pi + f_spec). The specular terms are the viewer's GGX (baker/brdf.py), whose
+dielectric Fresnel is the exact one of IOR 1.5 that Mitsuba evaluates. Orientation tests pin
 which way the camera, the envmap, texture V and the normal map's axes run; the sphere tests pin
 the material mapping against the viewer's surface model.
 """
@@ -37,26 +37,11 @@ WHITE = Material("white", np.ones(3), np.zeros(3))  # roughness 1: Lambert + a w
 
 
 # ---------------------------------------------------------------- the surface model in numpy
-def fresnel_exact(c, eta: float = reference.DIELECTRIC_IOR) -> np.ndarray:
-    """Unpolarised Fresnel reflectance of a dielectric (what Mitsuba's roughconductor with k = 0
-    evaluates), cos c of the angle to the microfacet normal."""
-    c = np.clip(np.asarray(c, np.float64), 1e-9, 1.0)
-    g = np.sqrt(eta * eta - 1.0 + c * c)
-    return 0.5 * ((g - c) / (g + c)) ** 2 * (1.0 + ((c * (g + c) - 1.0) / (c * (g - c) + 1.0)) ** 2)
-
-
-def specular_exact(n, to_light, v, roughness) -> np.ndarray:
-    """baker.brdf.specular with F0 = 0.04, Schlick's Fresnel swapped for the exact one."""
-    h = np.asarray(to_light, np.float64) + np.asarray(v, np.float64)
-    vh = np.sum(np.asarray(v, np.float64) * h, -1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-12)
-    schlick = brdf.specular(n, to_light, v, roughness, brdf.DIELECTRIC_F0)
-    return schlick * fresnel_exact(vh) / brdf.fresnel_schlick(vh, brdf.DIELECTRIC_F0)
-
-
-def specular_reflected(nv, roughness, fresnel=fresnel_exact, radiance=None, n: int = 64) -> np.ndarray:
-    """int L(l) f_spec(l, v) (n.l) dl over the hemisphere around n = +z, v = (sin, 0, nv): the
-    quadrature of baker.brdf.specular_albedo_scale_bias (half vectors through the GGX CDF) with
-    any Fresnel and any radiance(wl (..., 3) local) (default 1). nv (k,) -> (k,)."""
+def specular_reflected(nv, roughness, radiance=None, n: int = 64) -> np.ndarray:
+    """int L(l) f_spec(l, v) (n.l) dl over the hemisphere around n = +z, v = (sin, 0, nv), for the
+    dielectric lobe of baker.brdf: the quadrature of baker.brdf.specular_albedo_terms (half
+    vectors through the GGX CDF) with any radiance(wl (..., 3) local) (default 1: the D channel).
+    nv (k,) -> (k,)."""
     nv = np.clip(np.atleast_1d(np.asarray(nv, np.float64)), 1e-4, 1.0)
     a = float(brdf.alpha(roughness))
     x, wx = np.polynomial.legendre.leggauss(n)
@@ -73,7 +58,7 @@ def specular_reflected(nv, roughness, fresnel=fresnel_exact, radiance=None, n: i
         wl = 2 * vh[..., None] * h - v
         ok = (wl[..., 2] > 0) & (vh > 0)
         val = brdf.smith_g1(wl[..., 2], a) * brdf.smith_g1(c, a) * vh / (c * ct[:, None]) / (2 * np.pi)
-        val = np.where(ok, val * fresnel(np.clip(vh, 0, 1)), 0.0)
+        val = np.where(ok, val * brdf.fresnel_dielectric(vh), 0.0)
         if radiance is not None:
             val = val * radiance(wl)
         out[i] = np.sum(wx[:, None] * wp[None, :] * val)
@@ -215,7 +200,7 @@ def test_sun_lit_plane_closed_form(tmp_path):
     sun = Sun(np.array([0.0, math.sin(elevation), math.cos(elevation)]), np.array([3.0, 2.0, 1.0]), 0.53)
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sun=sun)
     cam = facing_camera([0, 0, 0], [0, 1, 0])
-    f = 1.0 / math.pi + specular_exact([0, 1, 0], sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
+    f = 1.0 / math.pi + brdf.specular([0, 1, 0], sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
     img = render(scene, cam)
     np.testing.assert_allclose(img.mean(axis=(0, 1)), sun.irradiance * math.sin(elevation) * f, rtol=0.01)
 
@@ -232,7 +217,7 @@ def test_sun_direction_on_tilted_planes(tmp_path, mirror):
     scene = make_scene(tmp_path, [plane(n)], [WHITE], sun=sun)
     cam = facing_camera([0, 0, 0], n)
     img = render(scene, cam, size=(16, 16), spp=32)
-    f = 1.0 / math.pi + specular_exact(n, s, view_dir(cam, [0, 0, 0]), 1.0)
+    f = 1.0 / math.pi + brdf.specular(n, s, view_dir(cam, [0, 0, 0]), 1.0)
     assert img[..., 0].mean() == pytest.approx(float(n @ s) * f, rel=0.01)
 
 
@@ -245,7 +230,7 @@ def test_point_and_spot_light_closed_form(tmp_path, kind):
     cam = facing_camera([0, 0, 0], [0, 1, 0], dist=0.2, fov=2.0)
     img = render(scene, cam, size=(8, 8), spp=32)
     # the view covers ~7 mm around the foot of the light: cos^3 falloff < 1e-5
-    f = 1.0 / math.pi + specular_exact([0, 1, 0], [0, 1, 0], view_dir(cam, [0, 0, 0]), 1.0)
+    f = 1.0 / math.pi + brdf.specular([0, 1, 0], [0, 1, 0], view_dir(cam, [0, 0, 0]), 1.0)
     np.testing.assert_allclose(img.mean(axis=(0, 1)), intensity * f / (d * d), rtol=0.01)
 
 
@@ -425,8 +410,11 @@ def test_empty_scene_and_degenerate_normals(tmp_path):
 
 # ---------------------------------------------------------------- the material mapping
 def test_dielectric_ior_gives_the_viewers_f0():
-    assert fresnel_exact(1.0) == pytest.approx(brdf.DIELECTRIC_F0, rel=1e-9)
-    assert ((reference.DIELECTRIC_IOR - 1) / (reference.DIELECTRIC_IOR + 1)) ** 2 == pytest.approx(brdf.DIELECTRIC_F0)
+    assert reference.DIELECTRIC_IOR == brdf.DIELECTRIC_IOR  # the roughconductor's eta is the model's
+    assert brdf.fresnel_dielectric(1.0, reference.DIELECTRIC_IOR) == pytest.approx(brdf.DIELECTRIC_F0, rel=1e-9)
+    assert ((reference.DIELECTRIC_IOR - 1) / (reference.DIELECTRIC_IOR + 1)) ** 2 == pytest.approx(0.04)
+    np.testing.assert_allclose(specular_reflected([0.3, 0.7], 0.5),
+                               brdf.specular_albedo_terms([0.3, 0.7], [0.5, 0.5])[:, 2], rtol=1e-12)
 
 
 SPHERE_SIZE, SPHERE_SUB = 48, 4  # image pixels per side; sub-pixel rays per axis for the expectation
@@ -490,35 +478,37 @@ def ring_errors(img, expect, px) -> list[tuple[float, float, float]]:
 def test_sphere_under_white_sky_matches_the_viewers_surface_model(tmp_path, roughness):
     """Albedo 0.5 under a uniform sky of radiance 1 reflects 0.5 + the specular albedo at n.v.
 
-    Measured (256 spp; per ring of n.v): our mapping agrees with the viewer's model with Mitsuba's
-    exact Fresnel to 0.2 %; against the viewer's own Schlick Fresnel it reads up to 3.2 % brighter
-    at n.v 0.4-0.6 (roughness 0.2; 1.4 % on average), as exact Fresnel for IOR 1.5 lies above
-    Schlick's at mid angles (0.089 vs 0.070 at 60 degrees). The naive choices printed below are off
-    by far more: roughplastic 8 % (roughness 0.2) to 38 % (0.6) darker on average, principled
-    up to ~9 % in a ring."""
+    The expectation is baker.brdf itself (its directional albedo D, by quadrature; and the
+    viewer's own 32 x 32 table). Measured (256 spp): per ring of n.v our mapping agrees with the
+    model to 0.15 % (roughness 0.2) and 0.08 % (0.6), per pixel on average to 0.08 % and 0.03 %
+    (worst pixel 6 %: 256 spp noise); the viewer's table moves a ring by under 0.02 %. Before the
+    model took the exact dielectric Fresnel (Schlick, printed below for the record) the rings read
+    up to 3.2 % brighter at n.v 0.4-0.6 (roughness 0.2; 1.4 % on average per pixel). The naive
+    choices printed below are off by far more: roughplastic 9 % (roughness 0.2) to 39 % (0.6)
+    darker on average, principled up to ~4 % in a ring."""
     mi = reference._mitsuba()
     one = np.ones(3)
     sky = Sky(one, one.copy())
     px = sphere_pixels()
     grid = np.linspace(0.0, 1.0, 201)[1:]
-    exact = 0.5 + np.interp(px["nv"], grid, specular_reflected(grid, roughness)).mean(axis=-1)
-    lut = brdf.specular_lut(64)  # the viewer's table, finer than its default for a fair comparison
-    schlick = 0.5 + brdf.specular_albedo(np.clip(px["nv"], 0, 1), roughness, brdf.DIELECTRIC_F0, lut).mean(axis=-1)
+    model = 0.5 + np.interp(px["nv"], grid, brdf.specular_albedo_terms(grid, np.full(200, roughness))[:, 2]).mean(axis=-1)
+    nv = np.clip(px["nv"], 0, 1)
+    viewer = 0.5 + brdf.specular_albedo(nv, roughness, lut=brdf.specular_lut()).mean(axis=-1)
+    ab = brdf.lut_lookup(brdf.specular_lut(64), nv, roughness)  # the old Schlick model, F0 A + B
+    schlick = 0.5 + (brdf.DIELECTRIC_F0 * ab[..., 0] + ab[..., 1]).mean(axis=-1)
 
     mat = Material("m", np.full(3, 0.5), np.zeros(3), roughness=roughness)
     img = render_sphere(tmp_path, reference._bsdf(mi, mat, True), sky=sky)
-    rings_exact, rings_schlick = ring_errors(img, exact, px), ring_errors(img, schlick, px)
-    print(f"\nroughness {roughness}: ours vs exact-Fresnel model per n.v ring "
-          f"{[(lo, round(e, 4)) for lo, _, e in rings_exact]}; vs the viewer (Schlick) "
-          f"{[(lo, round(e, 4)) for lo, _, e in rings_schlick]}")
-    assert len(rings_exact) >= 4
-    for lo, hi, err in rings_exact:
-        assert abs(err) < 0.01, f"n.v in [{lo}, {hi}): {err:+.4f} against the exact-Fresnel model"
-    for lo, hi, err in rings_schlick:
-        assert abs(err) < 0.045, f"n.v in [{lo}, {hi}): {err:+.4f} against the viewer's Schlick model"
     inside = px["inside"]
-    rel = img[inside] / schlick[inside] - 1.0
-    assert abs(float(rel.mean())) < 0.02 and float(np.abs(rel).max()) < 0.12  # per pixel: 256 spp noise
+    rel = img[inside] / model[inside] - 1.0
+    rings = {name: ring_errors(img, e, px) for name, e in (("model", model), ("viewer", viewer), ("schlick", schlick))}
+    print(f"\nroughness {roughness}: ours vs baker.brdf per pixel mean {rel.mean():+.4f}, worst {np.abs(rel).max():.4f}; "
+          + "; ".join(f"per n.v ring vs {k} {[(lo, round(e, 4)) for lo, _, e in r]}" for k, r in rings.items()))
+    assert len(rings["model"]) >= 4
+    for name in ("model", "viewer"):
+        for lo, hi, err in rings[name]:
+            assert abs(err) < 0.01, f"n.v in [{lo}, {hi}): {err:+.4f} against the {name}"
+    assert abs(float(rel.mean())) < 0.005 and float(np.abs(rel).max()) < 0.1  # per pixel: 256 spp noise
 
     naive = {
         "principled": {"type": "principled", "base_color": {"type": "rgb", "value": [0.5] * 3},
@@ -528,8 +518,8 @@ def test_sphere_under_white_sky_matches_the_viewers_surface_model(tmp_path, roug
     }
     for name, d in naive.items():  # measured, not asserted
         other = render_sphere(tmp_path, mi.load_dict(d), sky=sky, spp=64)
-        r = other[inside] / schlick[inside] - 1.0
-        rings = [(lo, round(e, 3)) for lo, _, e in ring_errors(other, schlick, px)]
+        r = other[inside] / model[inside] - 1.0
+        rings = [(lo, round(e, 3)) for lo, _, e in ring_errors(other, model, px)]
         print(f"roughness {roughness}: {name} vs the viewer's model: mean {r.mean():+.3f}, rings {rings}")
 
 
@@ -549,7 +539,7 @@ def test_sphere_highlight_under_the_sun(tmp_path, roughness, textured):
     px = sphere_pixels()
     wl = np.broadcast_to(s, px["n"].shape)
     nl = np.maximum(np.sum(px["n"] * wl, -1), 0.0)
-    expect = (2.0 * nl * specular_exact(px["n"], wl, px["v"], roughness)).mean(axis=-1)
+    expect = (2.0 * nl * brdf.specular(px["n"], wl, px["v"], roughness)).mean(axis=-1)
     img = render_sphere(tmp_path, reference._bsdf(mi, mat, True), sun=sun, spp=64)
     lit = px["inside"] & (expect > 0.1 * expect.max())  # the highlight
     assert lit.sum() > 30
@@ -594,7 +584,7 @@ def test_normal_map_orientation_in_mitsuba(tmp_path, axis, scale):
         ts = t * [scale, scale, 1.0]
         ts /= np.linalg.norm(ts)
         n_world = (ts[0] if axis == "u" else ts[1]) * side + ts[2] * np.array([0.0, 1.0, 0.0])
-        f = 1.0 / math.pi + specular_exact(n_world, sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
+        f = 1.0 / math.pi + brdf.specular(n_world, sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
         values[sign] = (float(img[..., 0].mean()), float(n_world @ sun.direction) * f)
     for sign, (got, expect) in values.items():
         assert got == pytest.approx(expect, rel=0.01), f"tilt {'+-'[sign < 0]}{axis}"

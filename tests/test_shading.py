@@ -47,9 +47,11 @@ void main()
     Surface s = make_surface(i0.xyz, i1.xyz, i2.xyz, i3.rgb, i0.w, i1.w);
     vec3 r;
 #if defined PROBE_SPECULAR
-    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i3.rgb);
+    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i1.w, i3.rgb);
+#elif defined PROBE_FRESNEL
+    r = vec3(fresnel_dielectric(i2.x, DIELECTRIC_IOR), fresnel(i2.x, i1.w, i3.rgb).gb);
 #elif defined PROBE_SPEC_ALBEDO
-    r = specular_albedo(u_spec_lut, i2.x, i0.w, i3.rgb);
+    r = specular_albedo(u_spec_lut, i2.x, i0.w, i1.w, i3.rgb);
 #elif defined PROBE_PERTURB
     r = perturb_normal(i0.xyz, i5, i4.rgb, i6.w);
 #elif defined PROBE_DECODE
@@ -78,7 +80,8 @@ def probe(ctx, tmp_path):
     made = []
     target = ctx.texture((SIZE, SIZE), 4, dtype="f4")
     fbo = ctx.framebuffer([target])
-    lut = ctx.texture((brdf.SPEC_LUT_SIZE,) * 2, 2, shading.spec_lut().astype(np.float32).tobytes(), dtype="f4")
+    lut = ctx.texture((brdf.SPEC_LUT_SIZE,) * 2, brdf.LUT_CHANNELS, shading.spec_lut().astype(np.float32).tobytes(),
+                      dtype="f4")
     lut.repeat_x = lut.repeat_y = False
     programs = {}
 
@@ -155,13 +158,24 @@ def assert_close(gl, want, rel=2e-4, what="") -> None:
 def test_glsl_ggx_specular_matches_viewer_brdf(probe):
     s = samples(1)
     s["roughness"][:64] = np.linspace(0.045, 0.15, 64)  # sharp lobes too: the float32 D path
-    f0 = s["albedo"]
+    s["metallic"][64:128] = 0.0  # pure dielectrics and pure metals too
+    s["metallic"][128:192] = 1.0
     gl = probe("SPECULAR", surface_inputs(s))
-    want = brdf.specular(s["n"], s["d"], s["v"], s["roughness"], f0)
+    want = brdf.specular(s["n"], s["d"], s["v"], s["roughness"], s["metallic"], s["albedo"])
     assert (want == 0).any() and (want > 0).mean() > 0.3  # both branches sampled
     # per-sample relative error: the sharp lobes reach 1e4 and must not hide the rest
     rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-3)
     assert rel.max() < 2e-3, f"max relative error {rel.max():.2e}"
+
+
+def test_glsl_fresnel_matches_twin(probe):
+    rng = np.random.default_rng(13)
+    s = samples(13)
+    c = f32(np.r_[0.0, 1.0, np.linspace(0, 1, 62), rng.uniform(-0.2, 1.2, N - 64)])  # clamped outside [0, 1]
+    s["v"][:, 0] = c
+    gl = probe("FRESNEL", surface_inputs(s))
+    assert_close(gl[:, 0], brdf.fresnel_dielectric(c), rel=1e-5, what="F_dielectric")
+    assert_close(gl[:, 1:], brdf.fresnel(c, s["metallic"], s["albedo"])[:, 1:], rel=1e-5, what="F")
 
 
 def test_glsl_specular_albedo_lut_lookup(probe):
@@ -169,10 +183,12 @@ def test_glsl_specular_albedo_lut_lookup(probe):
     s = samples(2)
     nv = f32(rng.uniform(-0.1, 1.1, N))  # outside [0, 1] too: clamp-to-edge like lut_lookup
     s["v"][:, 0] = nv
+    s["metallic"][:256] = 0.0  # the D channel alone
     gl = probe("SPEC_ALBEDO", surface_inputs(s))
-    want = brdf.specular_albedo(nv, s["roughness"], s["albedo"], shading.spec_lut())
+    want = brdf.specular_albedo(nv, s["roughness"], s["metallic"], s["albedo"], shading.spec_lut())
     # GL_LINEAR weights are fixed point on llvmpipe (8 bits): ~1/256 of a texel step
     assert_close(gl, want, rel=3e-3, what="S(v)")
+    assert_close(gl[:256], want[:256], rel=3e-3, what="S(v), dielectric")
 
 
 def test_glsl_perturb_normal_and_decode_direction(probe):
@@ -235,15 +251,14 @@ def test_sh_lobe_bands_limits():
 
 # ---------------------------------------------------------------- the modes
 def _material(s):
-    kd, f0 = shading.material_terms(s["albedo"], s["metallic"])
-    return kd, f0, s["roughness"]
+    return s["albedo"], s["metallic"], s["roughness"]
 
 
 def test_glsl_shade_flat(probe):
     s = samples(7)
-    kd, f0, r = _material(s)
+    albedo, metallic, r = _material(s)
     gl = probe("FLAT", surface_inputs(s))
-    assert_close(gl, shading.shade_flat(kd, f0, r, s["n"], s["v"], s["e"]), rel=3e-3, what="flat")
+    assert_close(gl, shading.shade_flat(albedo, metallic, r, s["n"], s["v"], s["e"]), rel=3e-3, what="flat")
 
 
 def test_glsl_shade_sh(probe):
@@ -251,26 +266,26 @@ def test_glsl_shade_sh(probe):
     coeffs = f32(sh.project_delta(np.array([0.3, 0.8, 0.5]) / np.linalg.norm([0.3, 0.8, 0.5]), np.array([2.0, 1.8, 1.5]))
                  + rng.uniform(0, 0.3, (9, 3)) * [[3.5]] + [[0.0]] * 9)
     s = samples(8)
-    kd, f0, r = _material(s)
+    albedo, metallic, r = _material(s)
     gl = probe("SH", surface_inputs(s), coeffs)
-    want = shading.shade_sh(kd, f0, r, s["n"], s["v"], np.broadcast_to(coeffs, (N, 9, 3)))
+    want = shading.shade_sh(albedo, metallic, r, s["n"], s["v"], np.broadcast_to(coeffs, (N, 9, 3)))
     assert_close(gl, want, rel=3e-3, what="sh")
 
 
 def test_glsl_shade_dominant(probe):
     s = samples(9)
-    kd, f0, r = _material(s)
+    albedo, metallic, r = _material(s)
     gl = probe("DOMINANT", surface_inputs(s))
-    want = shading.shade_dominant(kd, f0, r, s["n"], s["n0"], s["v"], s["e"], s["d"])
+    want = shading.shade_dominant(albedo, metallic, r, s["n"], s["n0"], s["v"], s["e"], s["d"])
     rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
     assert np.isfinite(gl).all() and rel.max() < 2e-3, f"max relative error {rel.max():.2e}"
 
 
 def test_glsl_shade_ad(probe):
     s = samples(10)
-    kd, f0, r = _material(s)
+    albedo, metallic, r = _material(s)
     gl = probe("AD", surface_inputs(s))
-    want = shading.shade_ad(kd, f0, r, s["n"], s["v"], s["e"], s["c"], s["d"])
+    want = shading.shade_ad(albedo, metallic, r, s["n"], s["v"], s["e"], s["c"], s["d"])
     rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
     assert np.isfinite(gl).all() and rel.max() < 3e-3, f"max relative error {rel.max():.2e}"
 
@@ -285,15 +300,15 @@ def test_uniform_light_flat_sh_ad_agree():
     coeffs[:, 0] = L * 4 * np.pi * 0.282095
     n = unit(rng, k)
     v = toward(rng, n, 0.7)
-    kd, f0 = shading.material_terms(rng.uniform(0, 1, (k, 3)), rng.uniform(0, 1, k))
+    albedo, metallic = rng.uniform(0, 1, (k, 3)), rng.uniform(0, 1, k)
     r = rng.uniform(0, 1, k)
-    flat = shading.shade_flat(kd, f0, r, n, v, np.pi * np.broadcast_to(L, (k, 3)))
-    shm = shading.shade_sh(kd, f0, r, n, v, coeffs)
+    flat = shading.shade_flat(albedo, metallic, r, n, v, np.pi * np.broadcast_to(L, (k, 3)))
+    shm = shading.shade_sh(albedo, metallic, r, n, v, coeffs)
     maps = sh_maps(coeffs.reshape(1, k, 9, 3), n.reshape(1, k, 3))  # as the baker fits them
     np.testing.assert_allclose(maps["ambient"][0], np.broadcast_to(L, (k, 3)), rtol=1e-5)
     np.testing.assert_allclose(maps["directional"][0], 0.0, atol=1e-5)  # Y00 = 0.282095 is rounded
     np.testing.assert_allclose(maps["irradiance"][0], np.pi * np.broadcast_to(L, (k, 3)), rtol=1e-5)
-    ad = shading.shade_ad(kd, f0, r, n, v, maps["ambient"][0], maps["directional"][0], maps["direction"][0])
+    ad = shading.shade_ad(albedo, metallic, r, n, v, maps["ambient"][0], maps["directional"][0], maps["direction"][0])
     np.testing.assert_allclose(shm, flat, rtol=1e-5)
     np.testing.assert_allclose(ad, flat, rtol=1e-5)
 
@@ -304,9 +319,9 @@ def test_dominant_without_normal_map_is_the_flat_diffuse():
     n = unit(rng, 100)
     d = unit(rng, 100)
     e = rng.uniform(0, 2, (100, 3))
-    kd, f0 = shading.material_terms(rng.uniform(0, 1, (100, 3)), np.zeros(100))
-    got = shading.shade_dominant(kd, np.zeros((100, 3)), np.ones(100), n, n, -n, e, d)  # v below: no specular
-    np.testing.assert_allclose(got, kd / np.pi * e, rtol=1e-12)
+    albedo = rng.uniform(0, 1, (100, 3))
+    got = shading.shade_dominant(albedo, np.zeros(100), np.ones(100), n, n, -n, e, d)  # v below: no specular
+    np.testing.assert_allclose(got, albedo / np.pi * e, rtol=1e-12)
 
 
 def test_storage_claims():

@@ -64,20 +64,20 @@ def twin_image(scene, bake, mode: str) -> np.ndarray:
     t4 = np.broadcast_to(compute_tangents(mesh.positions, mesh.normals, mesh.uv0, mesh.indices)[0], (H, W, 4))
     n = n0 if mode == "flat" else shading.perturb_normal(n0, t4, mat.normal_texture, np.full((H, W), mat.normal_scale))
     albedo = np.broadcast_to(mat.base_color, (H, W, 3))
-    kd, f0 = shading.material_terms(albedo, np.full((H, W), mat.metallic))
+    metallic = np.full((H, W), mat.metallic)
     r = np.full((H, W), mat.roughness)
     m = {k: halfs(x) for k, x in bake.maps.items()}
     suffix = "_unfiltered" if mode == "ad-unfiltered" else ""
     d = shading.decode_direction(shading.encode_direction(bake.maps["direction" + suffix]) / 255.0, n0)
     assert np.allclose(p[..., 2], 0)
     if mode == "flat":
-        out = shading.shade_flat(kd, f0, r, n, v, m["irradiance"])
+        out = shading.shade_flat(albedo, metallic, r, n, v, m["irradiance"])
     elif mode == "sh":
-        out = shading.shade_sh(kd, f0, r, n, v, bake.sh.astype(np.float64))
+        out = shading.shade_sh(albedo, metallic, r, n, v, bake.sh.astype(np.float64))
     elif mode == "dominant":
-        out = shading.shade_dominant(kd, f0, r, n, n0, v, m["irradiance"], d)
+        out = shading.shade_dominant(albedo, metallic, r, n, n0, v, m["irradiance"], d)
     else:
-        out = shading.shade_ad(kd, f0, r, n, v, m["ambient" + suffix], m["directional" + suffix], d)
+        out = shading.shade_ad(albedo, metallic, r, n, v, m["ambient" + suffix], m["directional" + suffix], d)
     return out[::-1] + mat.emission
 
 

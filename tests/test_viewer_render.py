@@ -30,12 +30,12 @@ def screen_quad_scene(aspect: float, mats, sky=None):
     return make_scene([q], mats, [FACING], sky=sky)
 
 
-def uniform_specular(cam: Camera, size, ssaa: int, normal=(0.0, 0.0, 1.0), roughness=1.0, f0=0.04) -> np.ndarray:
-    """(h, w, 1) S(v) of a plane with `normal` filling the view, box-filtered like render_linear."""
+def uniform_specular(cam: Camera, size, ssaa: int, normal=(0.0, 0.0, 1.0), roughness=1.0) -> np.ndarray:
+    """(h, w, 1) S(v) of a dielectric plane with `normal` filling the view, box-filtered like render_linear."""
     w, h = size
     rays = pixel_rays(View.from_camera(cam), (w * ssaa, h * ssaa))
     nv = np.clip(-rays @ np.asarray(normal, np.float64), 0.0, 1.0)
-    s = brdf.specular_albedo(nv, np.full(nv.shape, roughness), f0, spec_lut())[..., None]
+    s = brdf.specular_albedo(nv, np.full(nv.shape, roughness), lut=spec_lut())[..., None]
     return box_downsample(s.astype(np.float32), ssaa) if ssaa > 1 else s
 
 

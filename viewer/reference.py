@@ -20,15 +20,17 @@ Conventions, each pinned by a test in tests/test_reference.py:
   sun disk so that the irradiance on a surface facing the sun equals `Sun.irradiance` exactly.
 - Materials: the viewer's surface model (baker/brdf.py), one-sided as every Mitsuba BSDF is:
   f = (1 - metallic) albedo / pi + GGX specular (alpha = max(roughness, MIN_ROUGHNESS)^2,
-  separable Smith G1 G1, F0 = 0.04), rendered as `blendbsdf` (weight 0.5) of `diffuse` with
-  reflectance 2 (1 - metallic) albedo and `roughconductor` (ggx, eta 1.5, k 0, specular_reflectance
-  2): the factors 2 undo the blend's halves, so f is the sum. Colours above 1 are only accepted from
-  `raw` bitmaps, so every reflectance is one (1 x 1 for a constant). Mitsuba's Fresnel is the exact
-  one for IOR 1.5 where the viewer has Schlick's: the two agree at normal incidence (0.04) and
-  differ at grazing angles (tests/test_reference.py measures the effect). A textured roughness
+  separable Smith G1 G1, exact unpolarised Fresnel of IOR 1.5 for dielectrics), rendered as
+  `blendbsdf` (weight 0.5) of `diffuse` with reflectance 2 (1 - metallic) albedo and
+  `roughconductor` (ggx, eta = baker.brdf.DIELECTRIC_IOR, k 0, specular_reflectance 2): the factors 2
+  undo the blend's halves, so f is the sum. Colours above 1 are only accepted from `raw` bitmaps,
+  so every reflectance is one (1 x 1 for a constant). A conductor with k = 0 evaluates exactly the
+  dielectric Fresnel the model uses, so for metallic = 0 the two are one lobe (tests/test_reference.py
+  measures a lone sphere within 0.15 %). A textured roughness
   becomes a bitmap of alpha, which Mitsuba filters as alpha and the viewer as roughness (equal at
   texel centres). metallic > 0 is approximate: its specular is (1 - m) x the dielectric lobe +
-  m x albedo x a lobe with F = 1 (Schlick's grazing rise for F0 = albedo is dropped).
+  m x albedo x a lobe with F = 1, where the model's metal part has Schlick's F toward the albedo
+  (albedo + (1 - albedo) (1 - v.h)^5: the grazing rise is dropped here).
 - Normal maps: a `normalmap` BSDF around the above, given c' = ((2c - 1) (s, s, 1) + 1) / 2 (s the
   glTF normal scale) as a raw bitmap, which Mitsuba filters, maps to 2c' - 1 and normalises: the
   viewer's normalize((2c - 1) (s, s, 1)) exactly. Mitsuba reads the map in `si.sh_frame`: X along
@@ -53,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from baker.brdf import MIN_ROUGHNESS
+from baker.brdf import DIELECTRIC_IOR, MIN_ROUGHNESS
 from baker.scene import Camera, Light, Material, Mesh, Scene, Sky, Sun
 from viewer.imageio import read_exr, write_exr
 
@@ -67,7 +69,6 @@ SUN_DIAMETER_TEXELS = 6.0  # at least this many envmap texels across the sun's d
 SUN_COVERAGE_SAMPLES = 4  # per axis, sub-samples that anti-alias the sun disk per texel
 SUN_QUADRATURE = 8  # per axis, midpoint sub-samples per envmap cell for the sun's irradiance
 ENV_ROW_BLOCK = 256  # envmap rows evaluated at once (bounds memory for 8k maps)
-DIELECTRIC_IOR = 1.5  # Fresnel reflectance ((n - 1) / (n + 1))^2 = DIELECTRIC_F0 at normal incidence
 
 
 def _mitsuba():

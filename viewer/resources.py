@@ -193,7 +193,8 @@ class SceneResources:
                 material=scene.meshes[i].material,
                 triangles=len(atlas.indices),
             ))
-        self.spec_lut = ctx.texture(spec_lut().shape[1::-1], 2, _spec_lut_bytes(), dtype="f4")
+        # RGB32F (A, B, D): include/brdf.glsl's specular_albedo
+        self.spec_lut = ctx.texture(spec_lut().shape[1::-1], spec_lut().shape[2], _spec_lut_bytes(), dtype="f4")
         self.spec_lut.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.spec_lut.repeat_x = self.spec_lut.repeat_y = False  # CLAMP_TO_EDGE
         self._lightmaps: dict[str, moderngl.Texture] = {}

@@ -2,8 +2,10 @@
 
 Every mode writes linear radiance = diffuse + specular (+ emission, added by the caller):
 
-  kd = (1 - metallic) albedo, f0 = mix(0.04, albedo, metallic), spec(l) = f_spec(n, l, v) max(0, n.l)
-  (baker/brdf.py), S(v) = the specular directional albedo from the (n.v, roughness) LUT.
+  kd = (1 - metallic) albedo, spec(l) = f_spec(n, l, v) max(0, n.l) (baker/brdf.py: exact dielectric
+  Fresnel, Schlick toward the albedo for metals), S(v) = the specular directional albedo
+  (1 - metallic) D + metallic (albedo A + B) from the (n.v, roughness) -> (A, B, D) LUT.
+  Every mode takes the material as (albedo, metallic, roughness), like make_surface in the GLSL.
 
   flat           E = irradiance map (at the geometric normal: no normal mapping, n = n0)
                  diffuse = kd / pi E, specular = E / pi S(v) (E taken as uniform ambient radiance)
@@ -72,7 +74,7 @@ def check_mode(mode: str) -> str:
 
 @lru_cache(maxsize=1)
 def spec_lut() -> np.ndarray:
-    """baker.brdf.specular_lut(), computed once per process (about 1.5 s); read-only."""
+    """baker.brdf.specular_lut() (A, B, D), computed once per process (about 0.5 s); read-only."""
     lut = brdf.specular_lut()
     lut.setflags(write=False)
     return lut
@@ -89,11 +91,9 @@ def _normalize(v, fallback, eps: float = 1e-12) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- surface
-def material_terms(albedo, metallic) -> tuple[np.ndarray, np.ndarray]:
-    """glTF metallic-roughness: (kd, f0) = ((1 - m) albedo, mix(0.04, albedo, m)); (..., 3)."""
-    albedo = np.asarray(albedo, np.float64)
-    m = np.asarray(metallic, np.float64)[..., None]
-    return (1.0 - m) * albedo, brdf.DIELECTRIC_F0 * (1.0 - m) + albedo * m
+def diffuse_colour(albedo, metallic) -> np.ndarray:
+    """glTF metallic-roughness: kd = (1 - metallic) albedo; albedo (..., 3), metallic (...,) -> (..., 3)."""
+    return (1.0 - np.asarray(metallic, np.float64)[..., None]) * np.asarray(albedo, np.float64)
 
 
 def clamp_roughness(roughness) -> np.ndarray:
@@ -128,17 +128,17 @@ def encode_direction(d) -> np.ndarray:
     return np.clip(np.round((np.asarray(d, np.float64) * 0.5 + 0.5) * 255.0), 0, 255).astype(np.uint8)
 
 
-def specular_light(n, light, v, roughness, f0) -> np.ndarray:
+def specular_light(n, light, v, albedo, metallic, roughness) -> np.ndarray:
     """spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance from the
     direction `light` (..., 3)."""
     r = clamp_roughness(roughness)
-    return brdf.specular(n, light, v, r, f0) * np.maximum(_dot(n, light), 0.0)[..., None]
+    return brdf.specular(n, light, v, r, metallic, albedo) * np.maximum(_dot(n, light), 0.0)[..., None]
 
 
-def specular_ambient(n, v, roughness, f0) -> np.ndarray:
+def specular_ambient(n, v, albedo, metallic, roughness) -> np.ndarray:
     """S(v): specular directional albedo at n.v clamped to [0, 1], from the LUT (..., 3)."""
     nv = np.clip(_dot(n, v), 0.0, 1.0)
-    return brdf.specular_albedo(nv, clamp_roughness(roughness), np.asarray(f0, np.float64), spec_lut())
+    return brdf.specular_albedo(nv, clamp_roughness(roughness), metallic, np.asarray(albedo, np.float64), spec_lut())
 
 
 # ---------------------------------------------------------------- SH specular
@@ -173,25 +173,29 @@ def reflect(i, n) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- the modes
-def shade_flat(kd, f0, roughness, n, v, irradiance) -> np.ndarray:
+# albedo (..., 3), metallic and roughness (...,): the material, as make_surface takes it.
+def shade_flat(albedo, metallic, roughness, n, v, irradiance) -> np.ndarray:
     e = np.asarray(irradiance, np.float64)
-    return kd / np.pi * e + e / np.pi * specular_ambient(n, v, roughness, f0)
+    spec = specular_ambient(n, v, albedo, metallic, roughness)
+    return diffuse_colour(albedo, metallic) / np.pi * e + e / np.pi * spec
 
 
-def shade_sh(kd, f0, roughness, n, v, coeffs) -> np.ndarray:
+def shade_sh(albedo, metallic, roughness, n, v, coeffs) -> np.ndarray:
     e = np.maximum(sh.irradiance(np.asarray(coeffs, np.float64), n), 0.0)
     lobe = sh_lobe_radiance(coeffs, reflect(-v, n), roughness)
-    return kd / np.pi * e + specular_ambient(n, v, roughness, f0) * lobe
+    return diffuse_colour(albedo, metallic) / np.pi * e + specular_ambient(n, v, albedo, metallic, roughness) * lobe
 
 
-def shade_dominant(kd, f0, roughness, n, n0, v, irradiance, d) -> np.ndarray:
+def shade_dominant(albedo, metallic, roughness, n, n0, v, irradiance, d) -> np.ndarray:
     e = np.asarray(irradiance, np.float64)
     wrap = (0.5 + 0.5 * _dot(n, d)) / np.maximum(0.5 + 0.5 * _dot(n0, d), DOMINANT_MIN_WRAP)
-    spec = e / np.maximum(_dot(n0, d), DOMINANT_MIN_NDOTL)[..., None] * specular_light(n, d, v, roughness, f0)
-    return kd / np.pi * e * wrap[..., None] + spec
+    spec = specular_light(n, d, v, albedo, metallic, roughness)
+    spec = e / np.maximum(_dot(n0, d), DOMINANT_MIN_NDOTL)[..., None] * spec
+    return diffuse_colour(albedo, metallic) / np.pi * e * wrap[..., None] + spec
 
 
-def shade_ad(kd, f0, roughness, n, v, ambient, directional, d) -> np.ndarray:
+def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d) -> np.ndarray:
     a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
-    diffuse = kd / np.pi * (np.pi * a + c * np.maximum(_dot(n, d), 0.0)[..., None])
-    return diffuse + c * specular_light(n, d, v, roughness, f0) + a * specular_ambient(n, v, roughness, f0)
+    diffuse = diffuse_colour(albedo, metallic) / np.pi * (np.pi * a + c * np.maximum(_dot(n, d), 0.0)[..., None])
+    spec = c * specular_light(n, d, v, albedo, metallic, roughness) + a * specular_ambient(n, v, albedo, metallic, roughness)
+    return diffuse + spec

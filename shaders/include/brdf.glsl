@@ -1,5 +1,6 @@
 // The viewer's surface model: Lambert diffuse + GGX specular. The numpy twin is baker/brdf.py
-// (same formulas, sources there: GGX D with alpha = roughness^2, separable Smith G1, Schlick F);
+// (same formulas, sources there: GGX D with alpha = roughness^2, separable Smith G1, and
+// F = mix(exact dielectric Fresnel of IOR 1.5, Schlick toward the albedo, metallic));
 // tests/test_shading.py renders these against it.
 #ifndef BRDF_GLSL
 #define BRDF_GLSL
@@ -7,7 +8,7 @@
 #include "common.glsl"
 
 const float MIN_ROUGHNESS = 0.045;  // baker.brdf.MIN_ROUGHNESS
-const float DIELECTRIC_F0 = 0.04;   // glTF's IOR 1.5
+const float DIELECTRIC_IOR = 1.5;  // baker.brdf.DIELECTRIC_IOR (glTF's; F0 = 0.04)
 
 float ggx_alpha(float roughness)
 {
@@ -39,8 +40,25 @@ vec3 fresnel_schlick(float vh, vec3 f0)
     return f0 + (1.0 - f0) * (k2 * k2 * k);
 }
 
+// Unpolarised Fresnel reflectance, air -> dielectric of index eta > 1 (baker.brdf.fresnel_dielectric):
+// g = sqrt(eta^2 - 1 + c^2), F = 1/2 ((g - c) / (g + c))^2 (1 + ((c (g + c) - 1) / (c (g - c) + 1))^2).
+float fresnel_dielectric(float c, float eta)
+{
+    c = clamp(c, 0.0, 1.0);
+    float g = sqrt(eta * eta - 1.0 + c * c);
+    float s = (g - c) / (g + c);
+    float p = (c * (g + c) - 1.0) / (c * (g - c) + 1.0);
+    return 0.5 * s * s * (1.0 + p * p);
+}
+
+// The specular Fresnel: dielectrics exact, metals Schlick toward the base colour.
+vec3 fresnel(float vh, float metallic, vec3 albedo)
+{
+    return mix(vec3(fresnel_dielectric(vh, DIELECTRIC_IOR)), fresnel_schlick(vh, albedo), metallic);
+}
+
 // Specular BRDF value (no cosine); 0 where l or v is below the surface. n, l, v unit.
-vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, vec3 f0)
+vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, float metallic, vec3 albedo)
 {
     float nl = dot(n, l);
     float nv = dot(n, v);
@@ -52,15 +70,16 @@ vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, vec3 f0)
     vec3 h = len > 1e-12 ? hv / len : n;
     float a = ggx_alpha(roughness);
     float g = smith_g1(nl, a) * smith_g1(nv, a);
-    return ggx_d(n, h, a) * g / (4.0 * nl * nv) * fresnel_schlick(dot(v, h), f0);
+    return ggx_d(n, h, a) * g / (4.0 * nl * nv) * fresnel(dot(v, h), metallic, albedo);
 }
 
-// Directional albedo of the specular lobe, f0 A + B, from baker.brdf.specular_lut() uploaded as
-// RG32F (x = n.v, y = roughness, texel centres at (i + 0.5) / size, LINEAR + CLAMP_TO_EDGE).
-vec3 specular_albedo(sampler2D lut, float nv, float roughness, vec3 f0)
+// Directional albedo of the specular lobe, (1 - metallic) D + metallic (albedo A + B), from
+// baker.brdf.specular_lut() uploaded as RGB32F (A, B, D) (x = n.v, y = roughness, texel centres at
+// (i + 0.5) / size, LINEAR + CLAMP_TO_EDGE).
+vec3 specular_albedo(sampler2D lut, float nv, float roughness, float metallic, vec3 albedo)
 {
-    vec2 ab = texture(lut, vec2(nv, roughness)).rg;
-    return f0 * ab.x + ab.y;
+    vec3 abd = texture(lut, vec2(nv, roughness)).rgb;
+    return mix(vec3(abd.z), albedo * abd.x + abd.y, metallic);
 }
 
 #endif

@@ -19,8 +19,9 @@ struct Surface {
     vec3 n0;          // interpolated vertex normal, unit
     vec3 n;           // normal-mapped normal, unit
     vec3 v;           // unit vector to the eye
+    vec3 albedo;      // base colour: the metal's Schlick F0
     vec3 kd;          // (1 - metallic) albedo
-    vec3 f0;          // mix(0.04, albedo, metallic)
+    float metallic;   // in [0, 1]
     float roughness;  // perceptual, clamped to [MIN_ROUGHNESS, 1]
 };
 
@@ -30,8 +31,9 @@ Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, floa
     s.n0 = n0;
     s.n = n;
     s.v = v;
+    s.albedo = albedo;
     s.kd = (1.0 - metallic) * albedo;
-    s.f0 = mix(vec3(DIELECTRIC_F0), albedo, metallic);
+    s.metallic = metallic;
     s.roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
     return s;
 }
@@ -61,13 +63,13 @@ vec3 decode_direction(vec3 rgb, vec3 fallback)
 // spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance arriving along l.
 vec3 specular_light(Surface s, vec3 l)
 {
-    return brdf_specular(s.n, l, s.v, s.roughness, s.f0) * max(dot(s.n, l), 0.0);
+    return brdf_specular(s.n, l, s.v, s.roughness, s.metallic, s.albedo) * max(dot(s.n, l), 0.0);
 }
 
 // S(v): the reflectance of the specular lobe under uniform light.
 vec3 specular_ambient(Surface s, sampler2D lut)
 {
-    return specular_albedo(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness, s.f0);
+    return specular_albedo(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness, s.metallic, s.albedo);
 }
 
 // Phong exponent matching GGX alpha: s = max(2 / alpha^2 - 2, 0); per-band SH attenuation of the

@@ -1,0 +1,29 @@
+"""Seam stitching inside the bake: on by default, measured in the manifest, off with stitch=False."""
+
+from __future__ import annotations
+
+from scenegen import quad, sphere, write_scene
+
+from baker.bake import bake, resolve_config
+from baker.bakefolder import read_bake
+from baker.scene import load_scene
+
+TOML = ("[sun]\ndirection = [0.4, 0.8, 0.3]\nirradiance = [3.0, 2.8, 2.5]\nangular_diameter_deg = 2.0\n"
+        "[sky]\nradiance = [0.2, 0.25, 0.3]\n[bake]\ntexel_density = 12\nsamples = 32\nbounces = 1\n"
+        "light_samples = 8\n" '[[camera]]\nname = "a"\nposition = [0, 2, 4]\ntarget = [0, 0.5, 0]\n')
+
+
+def test_a_smooth_sphere_gets_its_seams_stitched(tmp_path):
+    meshes = {"ground": quad([0, 0, 0], [4, 4], 1, "ground"), "ball": sphere([0, 0.6, 0], 0.5, "ball")}
+    scene = load_scene(write_scene(tmp_path / "s", meshes, TOML))
+    on = read_bake(bake(scene, resolve_config(scene, workers=1), log=lambda m: None))
+    st = on.manifest["stats"]["seams"]
+    assert st["enabled"] and st["seam_edges"] - st["creases"] > 10
+    for name in ("ambient", "directional", "irradiance", "sh_l00"):
+        m = st[name]
+        assert m["points"] > 0 and m["mean_after"] < m["mean_before"] / 20, (name, m)
+    off = read_bake(bake(scene, resolve_config(scene, workers=1, stitch=False), out=tmp_path / "off.bake",
+                         log=lambda m: None))
+    assert off.manifest["stats"]["seams"] == {"enabled": False}
+    changed = (abs(on.maps["ambient"] - off.maps["ambient"]).max(-1) > 1e-3).sum()
+    assert 0 < changed < 0.2 * on.valid.sum()  # only seam texels move
