@@ -40,12 +40,13 @@ class Seams:
 
     uv_a, uv_b (k, 2, 2) float64 [endpoint, (u, v)]; length_texels (k,) the longer side's length
     in texels; crease (k,) bool edges in different UV places whose shading is not continuous
-    (found, not stitched)."""
+    (found, not stitched); positions (k, 2, 3) the endpoints in world space (the seam view)."""
 
     uv_a: np.ndarray
     uv_b: np.ndarray
     length_texels: np.ndarray
     crease: np.ndarray
+    positions: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.uv_a)
@@ -96,12 +97,15 @@ def find_seams(tris: Triangles, size: tuple[int, int]) -> Seams:
     la = np.linalg.norm((uv_a[:, 1] - uv_a[:, 0]) * scale, axis=1)
     lb = np.linalg.norm((uv_b[:, 1] - uv_b[:, 0]) * scale, axis=1)
     sel = apart
-    return Seams(uv_a=uv_a[sel], uv_b=uv_b[sel], length_texels=np.maximum(la, lb)[sel], crease=~smooth[sel])
+    pos = tris.positions[ta[:, None], ca].astype(np.float64)
+    return Seams(uv_a=uv_a[sel], uv_b=uv_b[sel], length_texels=np.maximum(la, lb)[sel], crease=~smooth[sel],
+                 positions=pos[sel])
 
 
 def _empty() -> Seams:
     z = np.zeros((0, 2, 2))
-    return Seams(uv_a=z, uv_b=z.copy(), length_texels=np.zeros(0), crease=np.zeros(0, bool))
+    return Seams(uv_a=z, uv_b=z.copy(), length_texels=np.zeros(0), crease=np.zeros(0, bool),
+                 positions=np.zeros((0, 2, 3)))
 
 
 def stitch_points(seams: Seams, density: float = DEFAULT_DENSITY) -> tuple[np.ndarray, np.ndarray]:

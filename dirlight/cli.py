@@ -29,7 +29,7 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
     p.add_argument("--filter", type=float, dest="filter_sigma",
                    help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
     p.add_argument("--direction-filter", type=float, dest="direction_sigma",
-                   help="low-pass of the dominant direction within charts, sigma in texels (default 1.0; 0 = off)")
+                   help="low-pass of the dominant direction within charts, sigma in texels (default 1.5; 0 = off)")
     p.add_argument("--no-stitch", action="store_true", help="leave lightmap UV seams unstitched")
     p.add_argument("--stitch-lambda", type=float,
                    help="seam stitching weight of the baked values (default: the scene's, 0.1)")
@@ -50,11 +50,12 @@ def _modes(text: str) -> list[str]:
     return list(dict.fromkeys(modes))
 
 
-def _add_mode_arg(p: argparse.ArgumentParser) -> None:
+def _add_mode_arg(p: argparse.ArgumentParser, seams: bool = False) -> None:
     from viewer.shading import DEFAULT_MODE, MODES
 
-    p.add_argument("--mode", default=DEFAULT_MODE, choices=MODES,
-                   help=f"lighting representation the viewer shades with (default {DEFAULT_MODE})")
+    extra = ", or seams: the default mode with the lightmap's UV seams painted" if seams else ""
+    p.add_argument("--mode", default=DEFAULT_MODE, choices=MODES + (("seams",) if seams else ()),
+                   help=f"lighting representation the viewer shades with (default {DEFAULT_MODE}){extra}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, help="WxH (default: the scene's render size)")
     p.add_argument("--ssaa", type=int, default=3, help="supersampling per axis (box filter)")
     p.add_argument("--time", type=float, default=0.0, help="animation time of dynamic occluders, s")
-    _add_mode_arg(p)
+    _add_mode_arg(p, seams=True)
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("compare", help="compare a shot with the Mitsuba 3 path-traced reference")

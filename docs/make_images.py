@@ -50,7 +50,7 @@ def filter_strip() -> None:
                  OUT / "filter_room.png", zoom=3)
 
 
-FILTER_CROP = (100, 120, 120, 80)  # room `inside`: the floor where the sun patch ends
+FILTER_CROP = (130, 140, 110, 50)  # room `inside`: the floor where the sun patch ends (x, y, w, h)
 
 
 def main() -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from scenegen import quad, sphere, write_scene
 
 from baker.bake import bake, resolve_config
@@ -27,3 +28,30 @@ def test_a_smooth_sphere_gets_its_seams_stitched(tmp_path):
     assert off.manifest["stats"]["seams"] == {"enabled": False}
     changed = (abs(on.maps["ambient"] - off.maps["ambient"]).max(-1) > 1e-3).sum()
     assert 0 < changed < 0.2 * on.valid.sum()  # only seam texels move
+
+
+def test_the_seam_view_paints_stitched_seams_green(tmp_path, ctx):
+    from viewer.passes.seams import seam_lines
+    from viewer.renderer import Renderer
+    from viewer.shot import render_linear
+
+    meshes = {"ground": quad([0, 0, 0], [4, 4], 1, "ground"), "ball": sphere([0, 0.6, 0], 0.5, "ball")}
+    scene = load_scene(write_scene(tmp_path / "s", meshes, TOML))
+    b = read_bake(bake(scene, resolve_config(scene, workers=1), log=lambda m: None))
+    lines = seam_lines(scene, b)
+    assert len(lines) > 0 and (lines[:, 3] == 0).any()  # some stitched (not crease) seams
+    cam = scene.camera("a")
+    plain = render_linear(scene, b, cam, size=(96, 72), ssaa=1, ctx=ctx)
+    painted = render_linear(scene, b, cam, size=(96, 72), ssaa=1, ctx=ctx, mode="seams")
+    changed = np.abs(painted - plain).max(-1) > 1e-3
+    assert 0 < changed.sum() < 0.2 * changed.size
+    green = changed & (painted[..., 1] > 4 * painted[..., 0] + 1.0)
+    assert green.any()
+    r = Renderer(ctx, scene, b)
+    try:
+        r.set_seam_view(True)
+        assert r.seam_view and [p.name for p in r.scene_passes][:2] == ["lightmap", "seams"]
+        r.set_seam_view(False)
+        assert not r.seam_view
+    finally:
+        r.release()

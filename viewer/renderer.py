@@ -23,6 +23,7 @@ from viewer.context import release_framebuffer
 from viewer.frame import Frame, Targets
 from viewer.passes import LightmapPass, Pass, SkyPass, TonemapPass
 from viewer.passes.base import check_order
+from viewer.passes.seams import SeamPass
 from viewer.resources import SceneResources
 from viewer.shading import DEFAULT_MODE
 
@@ -36,6 +37,8 @@ class Renderer:
                  mode: str = DEFAULT_MODE) -> None:
         self.ctx = ctx
         self.scene = scene
+        self.bake = bake
+        self._seams: SeamPass | None = None
         self.bounds = scene.bounds()
         self.resources = SceneResources(ctx, scene, bake, precision)
         self.targets = Targets(ctx)
@@ -57,6 +60,22 @@ class Renderer:
     def set_mode(self, mode: str) -> None:
         """Switch the shading mode; the first switch to a mode compiles it and uploads its maps."""
         self.lighting.set_mode(mode)
+
+    @property
+    def seam_view(self) -> bool:
+        return any(p.name == "seams" for p in self.scene_passes)
+
+    def set_seam_view(self, on: bool) -> None:
+        """Paint the lightmap's UV seams over the scene (viewer/passes/seams.py), or stop."""
+        if on == self.seam_view:
+            return
+        if on:
+            if self._seams is None:
+                self._seams = SeamPass(self.ctx, self.scene, self.bake)
+            self.scene_passes.insert(self.scene_passes.index(self.lighting) + 1, self._seams)
+        else:
+            self.scene_passes.remove(self._seams)
+        check_order(self.passes)
 
     @property
     def passes(self) -> list[Pass]:
@@ -108,6 +127,8 @@ class Renderer:
     def release(self) -> None:
         for p in self.passes:
             p.release()
+        if self._seams is not None and not self.seam_view:
+            self._seams.release()
         self._release_output()
         self.targets.release()
         self.resources.release()

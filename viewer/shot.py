@@ -21,6 +21,8 @@ from viewer.renderer import Renderer
 from viewer.shading import DEFAULT_MODE
 from viewer.tonemap import tonemap
 
+SEAMS_MODE = "seams"  # shot's debug view, not a lighting representation
+
 
 def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
     """(h * f, w * f, C) -> (h, w, C) float32 mean over each f x f block."""
@@ -37,7 +39,8 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
     """Linear radiance of `camera`'s view -> (h, w, 3) float32, row 0 = top of the picture.
 
     size defaults to scene.render_size; ssaa >= 1 samples per pixel along each axis;
-    ctx defaults to the shared headless EGL context; mode is a viewer.shading.MODES name.
+    ctx defaults to the shared headless EGL context; mode is a viewer.shading.MODES name, or
+    "seams": the default mode with the lightmap's UV seams painted over it.
     """
     w, h = scene.render_size if size is None else size
     if ssaa < 1 or w < 1 or h < 1:
@@ -47,8 +50,10 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
     if max(w, h) * ssaa > limit:
         raise DirlightError(f"{w}x{h} at ssaa {ssaa} exceeds the GL size limit {limit}; lower --ssaa or the size")
     view = camera if isinstance(camera, View) else View.from_camera(camera)
-    renderer = Renderer(ctx, scene, bake, mode=mode)
+    seams = mode == SEAMS_MODE
+    renderer = Renderer(ctx, scene, bake, mode=DEFAULT_MODE if seams else mode)
     try:
+        renderer.set_seam_view(seams)
         frame = renderer.frame(view, (w * ssaa, h * ssaa), time=time)
         renderer.render(frame, display=False)
         radiance = renderer.read_radiance()

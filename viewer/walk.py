@@ -1,7 +1,8 @@
 """Interactive walkthrough in a glfw window: WASD + mouse look, frame time on screen.
 
 Keys: W/S forward/back, A/D left/right, Q/E down/up, Shift faster, -/= exposure down/up a half
-stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), Esc quits.
+stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), K seam view
+(lightmap UV seams painted: green stitched, orange creases), Esc quits.
 The mouse is captured (cursor disabled); its motion turns the view.
 """
 
@@ -112,6 +113,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 exposure *= EXPOSURE_STEP
             elif key == glfw.KEY_M:
                 renderer.set_mode(next_mode(renderer.mode))
+            elif key == glfw.KEY_K:
+                renderer.set_seam_view(not renderer.seam_view)
 
         glfw.set_key_callback(window, on_key)
         glfw.set_input_mode(window, glfw.CURSOR, glfw.CURSOR_DISABLED)
