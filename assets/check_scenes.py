@@ -8,7 +8,9 @@
 Loads each GLB the way the baker does (trimesh.load(force='scene', process=False))
 plus the raw glTF JSON, and checks: unit normals that agree with the winding,
 closed outward-facing solids, no zero-area triangles, uvs where textures are
-used, material conventions, KHR_materials_emissive_strength, scene.toml keys,
+used, material conventions, KHR_materials_emissive_strength,
+KHR_materials_specular (the Cornell box: specularFactor 0 on every material, and,
+where Mitsuba is installed, cornell_box()'s diffuse colours), scene.toml keys,
 and how the solids meet.  A "solid" is one connected part of an object (a table's
 top and each of its legs are separate solids).  No two solids may have coplanar
 overlapping faces facing the same way (z-fighting), and outside CONTACTS_OK no two
@@ -52,6 +54,9 @@ OPEN_OK = {"cornell": {"floor", "ceiling", "back", "green_wall", "red_wall", "li
 # scenes whose solids may touch (face on face, vertex on face): Mitsuba's cornell_box
 # (its boxes stand on the floor rectangle; its geometry is kept exactly)
 CONTACTS_OK = {"cornell"}
+# scenes that are pure Lambert (KHR_materials_specular specularFactor 0 on every material):
+# Mitsuba's cornell_box() is `diffuse` throughout
+SPECULAR_ZERO = {"cornell"}
 NORMAL_UNIT_TOL = 0.02  # |2c - 1| of an 8-bit normal map texel within this of 1
 NORMAL_MIN_Z = 0.3  # every texel points out of the surface (no tilt beyond ~72 degrees)
 NORMAL_TILT99 = (8.0, 35.0)  # degrees: the 99th percentile tilt, visible but not violent
@@ -265,6 +270,18 @@ def check_scene(name, rep: Report, verbose=True):
                 )
             if "KHR_materials_emissive_strength" not in gltf.get("extensionsUsed", []):
                 rep.err(f"{name}: extensionsUsed lacks KHR_materials_emissive_strength")
+        spec = m.get("extensions", {}).get("KHR_materials_specular")
+        factor = 1.0 if spec is None else spec.get("specularFactor", 1.0)
+        if spec is not None and "KHR_materials_specular" not in gltf.get("extensionsUsed", []):
+            rep.err(f"{name}: extensionsUsed lacks KHR_materials_specular")
+        if not 0.0 <= factor <= 1.0:
+            rep.err(f"{name}/{m['name']}: specularFactor {factor} outside [0, 1]")
+        if name in SPECULAR_ZERO and factor != 0.0:
+            rep.err(f"{name}/{m['name']}: specularFactor {factor}, want 0 (pure Lambert)")
+    if name in SPECULAR_ZERO:
+        print(f"  KHR_materials_specular: specularFactor 0 on all {len(mats)} materials (pure Lambert)")
+    if name == "cornell":
+        check_cornell_materials(gltf, rep)
     for s in gltf.get("samplers", []):
         if s.get("wrapS", 10497) != 10497 or s.get("wrapT", 10497) != 10497:
             rep.err(f"{name}: sampler not REPEAT")
@@ -385,6 +402,38 @@ def check_scene(name, rep: Report, verbose=True):
         for (a, b), c in sorted(vc.items()):
             rep.err(f"{name}: {c} vertex(es) of {a} lie on a face of {b} (T-junction)")
     return cfg, gltf, blob, meshes, tot_tri, tot_area
+
+
+def check_cornell_materials(gltf, rep: Report):
+    """Every Cornell object's material against mitsuba.cornell_box(): a `diffuse` BSDF (what
+    specularFactor 0 gives) of the same colour, and the light's radiance; skipped without Mitsuba."""
+    try:
+        import mitsuba as mi
+    except ImportError:
+        print("  cornell materials vs mitsuba.cornell_box(): skipped (no mitsuba)")
+        return
+    mi.set_variant("scalar_rgb")
+    ref = mi.cornell_box()
+    mats = gltf["materials"]
+    for mj in gltf["meshes"]:
+        obj = ref.get(mj["name"].replace("_", "-"))
+        if obj is None:
+            rep.err(f"cornell: object {mj['name']} not in mitsuba.cornell_box()")
+            continue
+        m = mats[mj["primitives"][0]["material"]]
+        bsdf = ref[obj["bsdf"]["id"]]
+        if bsdf["type"] != "diffuse":
+            rep.err(f"cornell/{mj['name']}: cornell_box() BSDF is {bsdf['type']}, this check expects diffuse")
+            continue
+        colour = m["pbrMetallicRoughness"]["baseColorFactor"][:3]
+        if not np.allclose(colour, bsdf["reflectance"]["value"], rtol=1e-6):
+            rep.err(f"cornell/{mj['name']}: baseColorFactor {colour} != cornell_box() {bsdf['reflectance']['value']}")
+        if "emitter" in obj:
+            e = np.array(m.get("emissiveFactor", [0, 0, 0])) * m.get("extensions", {}).get(
+                "KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
+            if not np.allclose(e, obj["emitter"]["radiance"]["value"], rtol=1e-5):
+                rep.err(f"cornell/{mj['name']}: emission {e.tolist()} != cornell_box() {obj['emitter']['radiance']['value']}")
+    print(f"  cornell materials vs mitsuba.cornell_box(): {len(gltf['meshes'])} objects, diffuse colours checked")
 
 
 def rays_hit_any(orig, D, tris, chunk=512):

@@ -29,6 +29,8 @@ Conventions (all of them are relied on by the baker / viewer):
     present, is the albedo (sRGB PNG) and the factor is left at 1.  metallic 0
     (dielectrics), roughness in [0.2, 1]; glossy ones (0.3-0.5) and one
     metallicRoughnessTexture (G = roughness, varnished floor boards, factor 1).
+    The Cornell box's materials carry KHR_materials_specular specularFactor 0
+    (pure Lambert, as Mitsuba's cornell_box() `diffuse`).
   * Normal maps (normalTexture, 8-bit linear PNG, TEXCOORD_0): glTF / OpenGL
     tangent space, +X = +u, +Y = image up, +Z out, made from smooth reliefs
     (rounded block edges, pillowed flagstones, eased board edges, plaster bumps)
@@ -770,6 +772,7 @@ class Material:
     texture: str | None = None  # TextureSet name (albedo + normal)
     emissive: tuple | None = None  # linear radiance (W/m^2/sr); normalised on write
     normal_scale: float = 1.0
+    specular: float = 1.0  # KHR_materials_specular specularFactor; written only when not 1
 
 
 @dataclass
@@ -833,7 +836,7 @@ def build_gltf(scene: SceneData):
     for m in mat_list:
         assert 0.2 <= m.roughness <= 1.0
         pbr = {
-            "baseColorFactor": _r(list(m.base_color) + [1.0]),
+            "baseColorFactor": [float(c) for c in m.base_color] + [1.0],  # exact: cornell_box() has 7 digits
             "metallicFactor": 0.0,
             "roughnessFactor": float(m.roughness),
         }
@@ -852,6 +855,8 @@ def build_gltf(scene: SceneData):
         if m.emissive is not None:
             e = np.asarray(m.emissive, float)
             g["emissiveFactor"] = _r(e / e.max())
+        if m.specular != 1.0:
+            g["extensions"] = {"KHR_materials_specular": {"specularFactor": float(m.specular)}}
         materials.append(g)
 
     meshes, nodes = [], []
@@ -882,6 +887,8 @@ def build_gltf(scene: SceneData):
         "bufferViews": views,
         "buffers": [{"byteLength": len(blob)}],
     }
+    if any(m.specular != 1.0 for m in mat_list):
+        gltf["extensionsUsed"] = ["KHR_materials_specular"]
     if textures:
         gltf["images"] = images
         gltf["textures"] = textures
@@ -989,11 +996,12 @@ def _check_against_mitsuba(mats):
 def scene_cornell():
     sc = SceneData("cornell")
     white = (0.885809, 0.698859, 0.666422)
+    # cornell_box() is pure Lambert (`diffuse`): specularFactor 0 removes the GGX lobe
     sc.materials = {
-        "white": Material("white", white, 1.0),
-        "green": Material("green", (0.105421, 0.37798, 0.076425), 1.0),
-        "red": Material("red", (0.570068, 0.0430135, 0.0443706), 1.0),
-        "light": Material("light", white, 1.0, emissive=(18.387, 13.9873, 6.75357)),
+        "white": Material("white", white, 1.0, specular=0.0),
+        "green": Material("green", (0.105421, 0.37798, 0.076425), 1.0, specular=0.0),
+        "red": Material("red", (0.570068, 0.0430135, 0.0443706), 1.0, specular=0.0),
+        "light": Material("light", white, 1.0, emissive=(18.387, 13.9873, 6.75357), specular=0.0),
     }
     mats = _mitsuba_cornell_transforms()
     checked = _check_against_mitsuba(mats)

@@ -7,10 +7,14 @@ It lives in the baker so the bake can bounce specular energy too; the viewer imp
 - D: GGX / Trowbridge-Reitz with alpha = roughness^2 (glTF 2.0 Appendix B; Walter et al. 2007).
 - G: separable Smith G1 for GGX (Walter et al. 2007, eq. 34), the form Mitsuba's `roughconductor`
   uses, so the ground truth and the viewer share one lobe (viewer/reference.py maps it).
-- F = mix(F_dielectric(v.h), Schlick(v.h, F0 = albedo), metallic): dielectrics get the exact
-  unpolarised Fresnel of IOR 1.5 (F0 = 0.04, glTF's), which is what the reference's
+- F = mix(specular_factor F_dielectric(v.h), Schlick(v.h, F0 = albedo), metallic): dielectrics get
+  the exact unpolarised Fresnel of IOR 1.5 (F0 = 0.04, glTF's), which is what the reference's
   roughconductor (eta 1.5, k 0) evaluates, so for metallic = 0 the two are one lobe; metals keep
   Schlick toward the base colour (their reference mapping is approximate anyway, see reference.py).
+- specular_factor in [0, 1] is KHR_materials_specular's specularFactor (Material.specular): it
+  scales the dielectric reflection, F0 and F90 alike, so 0 leaves pure Lambert; as the extension
+  says, the metal part is not affected. Every function below that takes the material takes it,
+  default 1 (no extension).
 - Diffuse is plain Lambert (no 1 - F weighting): the lightmap delivers irradiance, and the
   reference renders exactly this sum (see reference.py's "Materials").
 
@@ -83,23 +87,29 @@ def _material(metallic, albedo) -> tuple[np.ndarray, np.ndarray | None]:
     return m, albedo
 
 
-def fresnel(vh, metallic=0.0, albedo=None) -> np.ndarray:
-    """F = mix(F_dielectric(v.h), Schlick(v.h, albedo), metallic); vh (...,), albedo None, (...,) or
-    (..., 3) -> (...,) or (..., 3)."""
+def _factor(specular_factor, albedo) -> np.ndarray:
+    k = np.asarray(specular_factor, np.float64)
+    return k[..., None] if albedo is not None and albedo.ndim and albedo.shape[-1] == 3 and k.ndim else k
+
+
+def fresnel(vh, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
+    """F = mix(specular_factor F_dielectric(v.h), Schlick(v.h, albedo), metallic); vh (...,),
+    specular_factor scalar or (...,), albedo None, (...,) or (..., 3) -> (...,) or (..., 3)."""
     m, albedo = _material(metallic, albedo)
+    k = _factor(specular_factor, albedo)
     vh = np.asarray(vh, np.float64)
     if albedo is None:
-        return fresnel_dielectric(vh)
+        return k * fresnel_dielectric(vh)
     if albedo.ndim and albedo.shape[-1] == 3:
         vh = vh[..., None]
-    return (1.0 - m) * fresnel_dielectric(vh) + m * fresnel_schlick(vh, albedo)
+    return (1.0 - m) * k * fresnel_dielectric(vh) + m * fresnel_schlick(vh, albedo)
 
 
-def specular(n, wi, v, roughness, metallic=0.0, albedo=None) -> np.ndarray:
+def specular(n, wi, v, roughness, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
     """Specular BRDF value (without the cosine), 0 where l or v is below the surface.
 
-    n, wi (light), v (view) (..., 3) unit; roughness, metallic (...,); albedo None, (...,) or
-    (..., 3) -> (...,) or (..., 3)."""
+    n, wi (light), v (view) (..., 3) unit; roughness, metallic, specular_factor (...,); albedo
+    None, (...,) or (..., 3) -> (...,) or (..., 3)."""
     n, wi, v = (np.asarray(x, np.float64) for x in (n, wi, v))
     h = wi + v
     h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
@@ -108,7 +118,7 @@ def specular(n, wi, v, roughness, metallic=0.0, albedo=None) -> np.ndarray:
     a = alpha(roughness)
     value = ggx_d(nh, a) * smith_g1(nl, a) * smith_g1(nv, a) / (4.0 * np.maximum(nl, 1e-8) * np.maximum(nv, 1e-8))
     value = np.where((nl > 0) & (nv > 0), value, 0.0)
-    f = fresnel(vh, metallic, albedo)
+    f = fresnel(vh, metallic, albedo, specular_factor)
     return (value[..., None] if f.ndim > value.ndim else value) * f
 
 
@@ -177,22 +187,25 @@ def lut_lookup(lut: np.ndarray, nv, roughness) -> np.ndarray:
     return top * (1 - fy) + bot * fy
 
 
-def combine_terms(terms: np.ndarray, metallic=0.0, albedo=None) -> np.ndarray:
-    """Specular albedo from (..., 3) (A, B, D): S = (1 - metallic) D + metallic (albedo A + B);
-    albedo None (dielectric) -> (...,), (...,) -> (...,), (..., 3) -> (..., 3)."""
+def combine_terms(terms: np.ndarray, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
+    """Specular albedo from (..., 3) (A, B, D): S = (1 - metallic) specular_factor D + metallic
+    (albedo A + B); albedo None (dielectric) -> (...,), (...,) -> (...,), (..., 3) -> (..., 3)."""
     m, albedo = _material(metallic, albedo)
+    k = _factor(specular_factor, albedo)
     t = np.asarray(terms, np.float64)
     if albedo is None:
-        return t[..., 2]
+        return k * t[..., 2]
     if albedo.ndim and albedo.shape[-1] == 3:
         t = t[..., None, :]  # (..., 1, 3): each colour channel against (A, B, D)
-    return (1.0 - m) * t[..., 2] + m * (albedo * t[..., 0] + t[..., 1])
+    return (1.0 - m) * k * t[..., 2] + m * (albedo * t[..., 0] + t[..., 1])
 
 
-def specular_albedo(nv, roughness, metallic=0.0, albedo=None, lut: np.ndarray | None = None) -> np.ndarray:
+def specular_albedo(nv, roughness, metallic=0.0, albedo=None, lut: np.ndarray | None = None,
+                    specular_factor=1.0) -> np.ndarray:
     """S(v) = int f_spec (n.l) dl for light from the whole hemisphere, from the (A, B, D) LUT
-    (default specular_lut()); nv, roughness (...,); shapes as combine_terms."""
-    return combine_terms(lut_lookup(specular_lut() if lut is None else lut, nv, roughness), metallic, albedo)
+    (default specular_lut()); nv, roughness, specular_factor (...,); shapes as combine_terms."""
+    terms = lut_lookup(specular_lut() if lut is None else lut, nv, roughness)
+    return combine_terms(terms, metallic, albedo, specular_factor)
 
 
 @lru_cache(maxsize=1)
@@ -208,15 +221,16 @@ def _hemispherical_table() -> tuple[np.ndarray, np.ndarray]:
     return r, table
 
 
-def hemispherical_albedo(roughness, metallic=0.0, albedo=None) -> np.ndarray:
+def hemispherical_albedo(roughness, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
     """Specular albedo under cosine-weighted incidence, 2 int_0^1 S(mu) mu dmu: the fraction of
     uniform irradiance the lobe reflects (by reciprocity, also the fraction of a Lambertian-
     distributed incoming flux it sends back out). S is linear in (A, B, D), so their hemispherical
     means are tabulated once per process over roughness (Gauss-Legendre over mu of the quadrature
     of specular_albedo_terms, not the viewer's LUT; about 0.8 s) and interpolated linearly: within
     2e-4 relative of the direct integral, at any number of distinct roughnesses.
-    roughness (k,); metallic scalar or (k,); albedo None, (k,) or (k, 3) / (3,) -> (k,) or (k, 3)."""
+    roughness (k,); metallic, specular_factor scalar or (k,); albedo None, (k,) or (k, 3) / (3,) ->
+    (k,) or (k, 3)."""
     r = np.clip(np.atleast_1d(np.asarray(roughness, np.float64)), 0.0, 1.0)
     nodes, table = _hemispherical_table()
     hemi = np.stack([np.interp(r, nodes, table[:, c]) for c in range(LUT_CHANNELS)], -1)
-    return combine_terms(hemi, metallic, albedo)
+    return combine_terms(hemi, metallic, albedo, specular_factor)

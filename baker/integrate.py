@@ -192,7 +192,8 @@ def triangle_albedo(tris: Triangles, materials: list[Material], taps: int | None
 
 def bounce_albedo(tris: Triangles, materials: list[Material], seed: int = 0) -> np.ndarray:
     """(T, 3) fraction of irradiance a triangle sends on as (diffusely redistributed) radiance x pi:
-    the Lambert part (1 - metallic) albedo plus the specular lobe's hemispherical albedo (baker/brdf.py).
+    the Lambert part (1 - metallic) albedo plus the specular lobe's hemispherical albedo (baker/brdf.py),
+    whose dielectric part scales with the material's KHR_materials_specular factor (0: the albedo alone).
 
     The bake's bounces are diffuse: the glossy part is bounced as if it were diffuse. That keeps
     its energy (a varnished floor sends ~5% more light on than its base colour says, which the
@@ -200,7 +201,8 @@ def bounce_albedo(tris: Triangles, materials: list[Material], seed: int = 0) -> 
     from baker import brdf
 
     albedo, rough, metal = triangle_materials(tris, materials, seed=seed)
-    spec = np.asarray(brdf.hemispherical_albedo(rough, metal, albedo), np.float64)
+    factor = np.array([getattr(m, "specular", 1.0) for m in materials] or [1.0], np.float64)[tris.material]
+    spec = np.asarray(brdf.hemispherical_albedo(rough, metal, albedo, factor), np.float64)
     if spec.ndim == 1:
         spec = spec[:, None]
     return ((1 - metal)[:, None] * albedo + spec).astype(np.float32)

@@ -33,6 +33,10 @@ class Material:
     roughness = roughness x metallic_roughness_texture[..., 0], metallic = metallic x [..., 1];
     tangent-space normal n = normalize((2c - 1) * (normal_scale, normal_scale, 1)), +X along +u,
     +Y along +v of uv0 (v up), Z out of the surface.
+    specular is KHR_materials_specular's specularFactor: it scales the dielectric specular lobe
+    (0 = pure Lambert, as `mitsuba.cornell_box()`'s `diffuse`); the metal lobe ignores it, as the
+    extension says. Its specularTexture, specularColorFactor and specularColorTexture are ignored
+    (read as 1: the dielectric F0 stays 0.04).
     """
 
     name: str
@@ -44,6 +48,7 @@ class Material:
     normal_texture: np.ndarray | None = None  # (H, W, 3) in [0, 1], tangent space
     normal_scale: float = 1.0  # glTF normalTexture.scale: multiplies the map's X and Y
     metallic_roughness_texture: np.ndarray | None = None  # (H, W, 2) (roughness, metallic) = (G, B)
+    specular: float = 1.0  # KHR_materials_specular specularFactor in [0, 1]
 
 
 @dataclass
@@ -324,8 +329,13 @@ def _material(pbr, gltf_mats: dict[str, dict]) -> Material:
     mr = gm.get("pbrMetallicRoughness", {})
     color = _vec(mr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4, f"{where} baseColorFactor", positive=True)
     emissive = _vec(gm.get("emissiveFactor", [0.0, 0.0, 0.0]), 3, f"{where} emissiveFactor", positive=True)
-    strength = gm.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
+    ext = gm.get("extensions", {})
+    strength = ext.get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
     strength = _num(strength, f"{where} emissiveStrength", 0.0)
+    spec_ext = ext.get("KHR_materials_specular", {})
+    if not isinstance(spec_ext, dict):
+        raise DirlightError(f"{where} KHR_materials_specular must be an object, got {spec_ext!r}")
+    specular = _num(spec_ext.get("specularFactor", 1.0), f"{where} specularFactor", 0.0, 1.0)
     rough = _num(mr.get("roughnessFactor", 1.0), f"{where} roughnessFactor", 0.0, 1.0)
     # glTF's default metallicFactor is 1; an absent factor has always been read as 0 here (the
     # scenes are dielectric, and exporters write the factor)
@@ -347,6 +357,7 @@ def _material(pbr, gltf_mats: dict[str, dict]) -> Material:
         normal_scale=scale,
         # glTF: roughness in G, metallic in B (R is free, often occlusion)
         metallic_roughness_texture=None if mr_rgb is None else np.ascontiguousarray(mr_rgb[..., 1:3]),
+        specular=specular,
     )
 
 

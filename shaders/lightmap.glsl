@@ -46,6 +46,7 @@ uniform vec3 u_emission;                 // radiance
 uniform sampler2D u_metallic_roughness;  // (roughness, metallic) in RG; 1x1 white when none
 uniform float u_roughness;               // glTF roughnessFactor
 uniform float u_metallic;                // glTF metallicFactor
+uniform float u_specular;                // KHR_materials_specular specularFactor (1 without it)
 uniform sampler2D u_spec_lut;            // baker.brdf.specular_lut(): RGB32F (A, B, D)
 #if !defined MODE_FLAT
 uniform sampler2D u_normal_texture;      // tangent space in [0, 1]; 1x1 (0.5, 0.5, 1) when none
@@ -84,7 +85,7 @@ void main()
     vec3 v = normalize(u_eye - v_position);
     vec3 albedo = u_base_color * texture(u_base_color_texture, v_uv0).rgb;
     vec2 rm = texture(u_metallic_roughness, v_uv0).rg;
-    Surface s = make_surface(n0, n, v, albedo, u_roughness * rm.x, u_metallic * rm.y);
+    Surface s = make_surface(n0, n, v, albedo, u_roughness * rm.x, u_metallic * rm.y, u_specular);
 #if defined MODE_FLAT
     vec3 radiance = shade_flat(s, texture(u_irradiance, v_uv1).rgb, u_spec_lut);
 #elif defined MODE_SH

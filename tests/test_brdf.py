@@ -190,3 +190,47 @@ def test_hemispherical_albedo_shapes_and_the_lut():
     lut = brdf.specular_lut()
     via_lut = [2 * np.sum(w * mu * brdf.specular_albedo(mu, np.full(64, x), lut=lut)) for x in r[1:]]
     np.testing.assert_allclose(via_lut, dielectric[1:], rtol=0.05)
+
+
+# ---------------------------------------------------------------- KHR_materials_specular
+def test_specular_factor_scales_the_dielectric_fresnel_only():
+    rng = np.random.default_rng(31)
+    c = rng.uniform(0, 1, 50)
+    albedo, m, k = rng.uniform(0, 1, (50, 3)), rng.uniform(0, 1, 50), rng.uniform(0, 1, 50)
+    np.testing.assert_allclose(brdf.fresnel(c, specular_factor=k), k * brdf.fresnel_dielectric(c), rtol=1e-12)
+    want = (1 - m[:, None]) * k[:, None] * brdf.fresnel_dielectric(c)[:, None] + m[:, None] * brdf.fresnel_schlick(
+        c[:, None], albedo)
+    np.testing.assert_allclose(brdf.fresnel(c, m, albedo, k), want, rtol=1e-12)
+    r = rng.uniform(0, 1, 50)
+    def directional(r, m=0.0, a=None, k=1.0):
+        return brdf.specular_albedo(c, r, m, a, specular_factor=k)
+
+    for f in (brdf.hemispherical_albedo, directional):
+        d, metal = f(r), f(r, 1.0, albedo)
+        np.testing.assert_allclose(f(r, 0.0, None, k), k * d, rtol=1e-12)
+        np.testing.assert_allclose(f(r, m, albedo, k), (1 - m[:, None]) * k[:, None] * d[:, None] + m[:, None] * metal,
+                                   rtol=1e-12)
+        np.testing.assert_array_equal(f(r, 1.0, albedo, 0.0), metal)  # metals ignore the factor
+
+
+def test_bounce_albedo_of_a_specular_zero_material_is_its_albedo():
+    from baker.geometry import Triangles
+    from baker.integrate import bounce_albedo
+    from baker.scene import Material
+
+    colour = np.array([0.8, 0.5, 0.2])
+    mats = [Material("lambert", colour, np.zeros(3), roughness=0.3, specular=0.0),
+            Material("half", colour, np.zeros(3), roughness=0.3, specular=0.5),
+            Material("full", colour, np.zeros(3), roughness=0.3),
+            Material("metal", colour, np.zeros(3), roughness=0.3, metallic=1.0, specular=0.0)]
+    t = len(mats)
+    zeros = np.zeros((t, 3, 2), np.float32)
+    tris = Triangles(positions=np.tile(np.eye(3, dtype=np.float32), (t, 1, 1)), normals=np.ones((t, 3, 3), np.float32),
+                     uv0=zeros, uv1=zeros, material=np.arange(t, dtype=np.int32),
+                     face_normal=np.ones((t, 3), np.float32), area=np.ones(t, np.float32), closed=np.zeros(t, bool))
+    got = bounce_albedo(tris, mats)
+    np.testing.assert_array_equal(got[0], colour.astype(np.float32))  # exactly: no specular energy
+    spec = brdf.hemispherical_albedo([0.3])[0]
+    np.testing.assert_allclose(got[1], colour + 0.5 * spec, rtol=1e-6)
+    np.testing.assert_allclose(got[2], colour + spec, rtol=1e-6)
+    np.testing.assert_allclose(got[3], brdf.hemispherical_albedo([0.3], 1.0, colour)[0], rtol=1e-6)  # metal: unchanged

@@ -523,6 +523,37 @@ def test_sphere_under_white_sky_matches_the_viewers_surface_model(tmp_path, roug
         print(f"roughness {roughness}: {name} vs the viewer's model: mean {r.mean():+.3f}, rings {rings}")
 
 
+def test_specular_factor_maps_to_diffuse_or_a_scaled_lobe(tmp_path):
+    """KHR_materials_specular: factor 0 is Mitsuba's plain `diffuse` of the albedo (what
+    mitsuba.cornell_box() uses; the same image, sample for sample) and under a white sky shows
+    albedo x L; factor 0.5 shows albedo + 0.5 x the specular albedo at n.v (roughness 0.4)."""
+    mi = reference._mitsuba()
+    one = np.ones(3)
+    sky = Sky(one, one.copy())
+    px = sphere_pixels()
+    inside = px["inside"]
+    lambert = Material("m", np.full(3, 0.5), np.zeros(3), roughness=0.4, specular=0.0)
+    bsdf = reference._bsdf(mi, lambert, True)
+    assert "SmoothDiffuse" in str(bsdf) and "Blend" not in str(bsdf) and "Conductor" not in str(bsdf)
+    img = render_sphere(tmp_path, bsdf, sky=sky)
+    plain = render_sphere(tmp_path, mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5] * 3}}),
+                          sky=sky)
+    np.testing.assert_allclose(img, plain, rtol=1e-6, atol=1e-7)
+    rel = img[inside] / 0.5 - 1.0
+    print(f"\nspecular 0: per pixel mean {rel.mean():+.5f}, worst {np.abs(rel).max():.4f}")
+    assert abs(float(rel.mean())) < 0.002 and float(np.abs(rel).max()) < 0.05  # 256 spp noise
+
+    grid = np.linspace(0.0, 1.0, 201)[1:]
+    spec = np.interp(px["nv"], grid, brdf.specular_albedo_terms(grid, np.full(200, 0.4))[:, 2]).mean(axis=-1)
+    half = Material("m", np.full(3, 0.5), np.zeros(3), roughness=0.4, specular=0.5)
+    img = render_sphere(tmp_path, reference._bsdf(mi, half, True), sky=sky)
+    rings = ring_errors(img, 0.5 + 0.5 * spec, px)
+    print(f"specular 0.5: per n.v ring {[(lo, round(e, 4)) for lo, _, e in rings]}")
+    assert len(rings) >= 4 and all(abs(e) < 0.01 for _, _, e in rings), rings
+    full = ring_errors(img, 0.5 + spec, px)  # the unscaled lobe is measurably brighter
+    assert min(-e for _, _, e in full) > 0.005, full
+
+
 @pytest.mark.parametrize("roughness, textured", [(0.3, False), (0.5, True)])
 def test_sphere_highlight_under_the_sun(tmp_path, roughness, textured):
     """A black sphere (albedo 0: specular only) under a sun shows E (n.l) f_spec(n, l, v): the
@@ -633,7 +664,7 @@ def test_cache_key_sees_every_material_input(tmp_path):
     def key(mat):
         return reference.cache_key(make_scene(tmp_path, [plane([0, 1, 0])], [mat]), cam, (8, 8), 4, 0)
 
-    edits = {"roughness": 0.6, "metallic": 0.1, "normal_scale": 0.5,
+    edits = {"roughness": 0.6, "metallic": 0.1, "normal_scale": 0.5, "specular": 0.0,
              "normal_texture": constant_normal_map([0.1, 0, 1]), "metallic_roughness_texture": None,
              "base_color_texture": np.full((2, 2, 3), 0.5, np.float32)}
     keys = {key(base)} | {key(dataclasses.replace(base, **{k: v})) for k, v in edits.items()}

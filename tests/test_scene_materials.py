@@ -102,6 +102,17 @@ def test_defaults_without_textures(tmp_path):
     (tmp_path / "quad.gltf").write_text(json.dumps(doc))
     mat = load_scene(gltf_path).materials[0]
     assert mat.normal_texture is None and mat.metallic_roughness_texture is None and mat.normal_scale == 1.0
+    assert mat.specular == 1.0  # no KHR_materials_specular: the full lobe
+
+
+@pytest.mark.parametrize("factor", [0, 0.0, 0.35, 1.0])
+def test_khr_materials_specular_factor(tmp_path, factor):
+    # specularColorFactor is ignored (documented on Material): only the factor is read
+    ext = {"KHR_materials_specular": {"specularFactor": factor, "specularColorFactor": [1.0, 0.5, 0.5]}}
+    mat = load_scene(write_gltf(tmp_path, {"extensions": ext})).materials[0]
+    assert mat.specular == pytest.approx(factor) and isinstance(mat.specular, float)
+    default = load_scene(write_gltf(tmp_path, {"extensions": {"KHR_materials_specular": {}}})).materials[0]
+    assert default.specular == 1.0  # the extension's default factor
 
 
 TRIMESH = "cannot read glTF"  # trimesh itself rejects some values first (the loader wraps its error)
@@ -114,12 +125,25 @@ TRIMESH = "cannot read glTF"  # trimesh itself rejects some values first (the lo
     ({"normalTexture": {"scale": "big"}}, ("glossy", "normalTexture.scale")),
     ({"normalTexture": {"scale": float("nan")}}, ("glossy", "normalTexture.scale")),
     ({"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5]}}, (TRIMESH, "Colors")),
+    ({"extensions": {"KHR_materials_specular": {"specularFactor": 1.5}}}, ("glossy", "specularFactor")),
+    ({"extensions": {"KHR_materials_specular": {"specularFactor": -0.2}}}, ("glossy", "specularFactor")),
+    ({"extensions": {"KHR_materials_specular": {"specularFactor": "none"}}}, ("glossy", "specularFactor")),
+    ({"extensions": {"KHR_materials_specular": {"specularFactor": True}}}, ("glossy", "specularFactor")),
+    ({"extensions": {"KHR_materials_specular": [0.0]}}, ("glossy", "KHR_materials_specular")),
 ])
 def test_bad_material_values_are_one_line_errors(tmp_path, edits, needles):
     with pytest.raises(DirlightError) as err:
         load_scene(write_gltf(tmp_path, edits))
     msg = str(err.value)
     assert all(n in msg for n in needles) and "\n" not in msg, msg
+
+
+def test_cornell_is_pure_lambert_and_the_others_keep_their_specular():
+    # mitsuba.cornell_box() is `diffuse` throughout: KHR_materials_specular specularFactor 0
+    cornell = load_scene(ASSETS / "cornell" / "scene.toml")
+    assert len(cornell.materials) == 4 and all(m.specular == 0.0 for m in cornell.materials)
+    for name in ("courtyard", "room"):
+        assert all(m.specular == 1.0 for m in load_scene(ASSETS / name / "scene.toml").materials)
 
 
 @pytest.mark.parametrize("name", ["courtyard", "room"])

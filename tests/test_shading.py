@@ -43,15 +43,16 @@ void main()
     vec4 i0 = texelFetch(u_in0, p, 0), i1 = texelFetch(u_in1, p, 0), i2 = texelFetch(u_in2, p, 0);
     vec4 i3 = texelFetch(u_in3, p, 0), i4 = texelFetch(u_in4, p, 0), i5 = texelFetch(u_in5, p, 0);
     vec4 i6 = texelFetch(u_in6, p, 0);
-    // i0 = (n0, roughness), i1 = (n, metallic), i2 = v, i3 = albedo, i4 = E or a, i5 = c, i6 = d
-    Surface s = make_surface(i0.xyz, i1.xyz, i2.xyz, i3.rgb, i0.w, i1.w);
+    // i0 = (n0, roughness), i1 = (n, metallic), i2 = v, i3 = (albedo, specular factor), i4 = E or a,
+    // i5 = c, i6 = d
+    Surface s = make_surface(i0.xyz, i1.xyz, i2.xyz, i3.rgb, i0.w, i1.w, i3.a);
     vec3 r;
 #if defined PROBE_SPECULAR
-    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i1.w, i3.rgb);
+    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i1.w, i3.rgb, i3.a);
 #elif defined PROBE_FRESNEL
-    r = vec3(fresnel_dielectric(i2.x, DIELECTRIC_IOR), fresnel(i2.x, i1.w, i3.rgb).gb);
+    r = vec3(fresnel_dielectric(i2.x, DIELECTRIC_IOR), fresnel(i2.x, i1.w, i3.rgb, i3.a).gb);
 #elif defined PROBE_SPEC_ALBEDO
-    r = specular_albedo(u_spec_lut, i2.x, i0.w, i1.w, i3.rgb);
+    r = specular_albedo(u_spec_lut, i2.x, i0.w, i1.w, i3.rgb, i3.a);
 #elif defined PROBE_PERTURB
     r = perturb_normal(i0.xyz, i5, i4.rgb, i6.w);
 #elif defined PROBE_DECODE
@@ -139,12 +140,13 @@ def samples(seed: int) -> dict[str, np.ndarray]:
     return {k: f32(v) for k, v in {
         "n0": n0, "n": n, "v": toward(rng, n, 0.9), "d": toward(rng, n0, 1.0),
         "albedo": rng.uniform(0, 1, (N, 3)), "roughness": rng.uniform(0.15, 1.0, N), "metallic": rng.uniform(0, 1, N),
-        "e": rng.uniform(0, 3, (N, 3)), "c": rng.uniform(0, 3, (N, 3)),
+        "e": rng.uniform(0, 3, (N, 3)), "c": rng.uniform(0, 3, (N, 3)), "specular": np.ones(N),
     }.items()}
 
 
 def surface_inputs(s: dict) -> list[np.ndarray]:
-    return [np.c_[s["n0"], s["roughness"]], np.c_[s["n"], s["metallic"]], s["v"], s["albedo"], s["e"], s["c"], s["d"]]
+    return [np.c_[s["n0"], s["roughness"]], np.c_[s["n"], s["metallic"]], s["v"], np.c_[s["albedo"], s["specular"]],
+            s["e"], s["c"], s["d"]]
 
 
 def assert_close(gl, want, rel=2e-4, what="") -> None:
@@ -348,3 +350,68 @@ def test_fixture_maps_light_from_plus_x():
     dark = sh_maps(np.zeros((2, 2, 9, 3)), [0, 1.0, 0])
     assert all(np.isfinite(v).all() for v in dark.values())
     np.testing.assert_allclose(dark["direction"], np.broadcast_to([0, 1.0, 0], (2, 2, 3)))
+
+
+# ---------------------------------------------------------------- KHR_materials_specular
+@pytest.mark.parametrize("factor", [0.0, 0.5])
+def test_glsl_specular_factor_matches_twin(probe, factor):
+    # The factor scales the dielectric lobe in every piece and mode (metals keep theirs, as the
+    # extension says): the GLSL against the twins, a third of the samples pure dielectrics.
+    s = samples(20)
+    s["specular"][:] = factor
+    s["metallic"][: N // 3] = 0.0
+    albedo, metallic, r = _material(s)
+    k = {"specular_factor": s["specular"]}
+    gl = probe("SPECULAR", surface_inputs(s))
+    want = brdf.specular(s["n"], s["d"], s["v"], r, metallic, albedo, s["specular"])
+    rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-3)
+    assert rel.max() < 2e-3, f"specular: max relative error {rel.max():.2e}"
+    if factor == 0.0:
+        assert not gl[: N // 3].any()  # no dielectric lobe at all
+    coeffs = f32(sh.project_delta(np.array([0.6, 0.64, 0.48]), np.array([2.0, 1.8, 1.5])) + 0.4 * np.eye(9, 3))
+    modes = {
+        "FLAT": shading.shade_flat(albedo, metallic, r, s["n"], s["v"], s["e"], **k),
+        "SH": shading.shade_sh(albedo, metallic, r, s["n"], s["v"], np.broadcast_to(coeffs, (N, 9, 3)), **k),
+        "DOMINANT": shading.shade_dominant(albedo, metallic, r, s["n"], s["n0"], s["v"], s["e"], s["d"], **k),
+        "AD": shading.shade_ad(albedo, metallic, r, s["n"], s["v"], s["e"], s["c"], s["d"], **k),
+    }
+    for name, want in modes.items():
+        gl = probe(name, surface_inputs(s), coeffs if name == "SH" else None)
+        rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
+        assert np.isfinite(gl).all() and rel.max() < 3e-3, f"{name}: max relative error {rel.max():.2e}"
+    nv = f32(np.clip(np.sum(s["n"] * s["v"], 1), 0, 1))
+    s["v"][:, 0] = nv
+    gl = probe("SPEC_ALBEDO", surface_inputs(s))
+    assert_close(gl, brdf.specular_albedo(nv, r, metallic, albedo, shading.spec_lut(), s["specular"]),
+                 rel=3e-3, what="S(v)")
+
+
+def test_specular_factor_scales_the_dielectric_lobe_linearly():
+    # shade(k) = shade(0) + k (shade(1) - shade(0)) in every mode; for a dielectric shade(0) is the
+    # Lambert term alone; a metal's lobe is the same whatever k.
+    rng = np.random.default_rng(21)
+    k = 100
+    n = unit(rng, k)
+    v, d = toward(rng, n, 0.7), toward(rng, n, 0.7)
+    albedo, r = rng.uniform(0, 1, (k, 3)), rng.uniform(0.1, 1, k)
+    e, c = rng.uniform(0, 2, (k, 3)), rng.uniform(0, 2, (k, 3))
+    coeffs = rng.uniform(0, 1, (k, 9, 3))
+    for metallic in (np.zeros(k), rng.uniform(0, 1, k)):
+        modes = {
+            "flat": lambda f, m=metallic: shading.shade_flat(albedo, m, r, n, v, e, specular_factor=f),
+            "sh": lambda f, m=metallic: shading.shade_sh(albedo, m, r, n, v, coeffs, specular_factor=f),
+            "dominant": lambda f, m=metallic: shading.shade_dominant(albedo, m, r, n, n, v, e, d, specular_factor=f),
+            "ad": lambda f, m=metallic: shading.shade_ad(albedo, m, r, n, v, e, c, d, specular_factor=f),
+        }
+        for name, shade in modes.items():
+            s0, s1 = shade(0.0), shade(1.0)
+            np.testing.assert_allclose(shade(0.3), s0 + 0.3 * (s1 - s0), rtol=1e-12, atol=1e-14, err_msg=name)
+            assert np.all(s1 >= s0 - 1e-15), name
+    kd = albedo / np.pi
+    np.testing.assert_allclose(shading.shade_flat(albedo, np.zeros(k), r, n, v, e, specular_factor=0.0), kd * e,
+                               rtol=1e-12)
+    np.testing.assert_allclose(shading.shade_ad(albedo, np.zeros(k), r, n, v, e, c, d, specular_factor=0.0),
+                               kd * (np.pi * e + c * np.maximum(np.sum(n * d, 1), 0)[:, None]), rtol=1e-12)
+    metal = np.ones(k)
+    np.testing.assert_allclose(shading.specular_ambient(n, v, albedo, metal, r, 0.0),
+                               shading.specular_ambient(n, v, albedo, metal, r, 1.0), rtol=1e-12)

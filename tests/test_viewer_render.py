@@ -60,6 +60,26 @@ def test_constant_sh_gives_albedo_times_radiance(ctx):
         np.testing.assert_allclose(other, want, rtol=LUT_RTOL, atol=1e-7, err_msg=mode)
 
 
+@pytest.mark.parametrize("mode", ["flat", "sh", "dominant", "ad", "ad-unfiltered"])
+def test_specular_zero_renders_pure_lambert(ctx, mode):
+    # Two materials side by side under uniform light L: KHR_materials_specular factor 0 on the left
+    # (the Cornell box's) shows albedo x L and nothing else, in every mode; the default factor 1
+    # on the right keeps its lobe, so the per-material u_specular really switches between draws.
+    albedo, radiance = np.array([0.5, 0.25, 0.8]), np.array([0.3, 0.6, 1.2])
+    left = quad((-0.5, 0, 0), (0.5, 0, 0), (0, 1, 0), 0, "left")
+    right = quad((0.5, 0, 0), (0.5, 0, 0), (0, 1, 0), 1, "right")
+    lambert = material(albedo, name="lambert")
+    lambert.specular = 0.0
+    scene = make_scene([left, right], [lambert, material(albedo, name="glossy")], [FACING])
+    bake = make_bake(scene, [constant_sh(radiance)] * 2)
+    img = render_linear(scene, bake, FACING, size=(16, 16), ssaa=1, ctx=ctx, mode=mode)
+    # exact up to the maps' half floats (unit roundoff 2^-11; measured 1.6e-4) and Y00's rounding (5e-6)
+    np.testing.assert_allclose(img[:, :8], np.broadcast_to(albedo * radiance, (16, 8, 3)), rtol=6e-4)
+    if mode != "dominant":  # (its lobe follows the direction map, not the uniform light)
+        want = albedo * radiance + radiance * uniform_specular(FACING, (16, 16), 1)[:, 8:]
+        np.testing.assert_allclose(img[:, 8:], want, rtol=LUT_RTOL)
+
+
 def test_texture_times_factor_and_texture_rows(ctx):
     # 2x2 texture, row 0 at v = 0; a 2x2 image puts each pixel centre on a texel centre.
     tex = np.array([[[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]], [[0.7, 0.8, 0.9], [1.0, 0.0, 0.5]]], np.float32)

@@ -31,6 +31,10 @@ Conventions, each pinned by a test in tests/test_reference.py:
   texel centres). metallic > 0 is approximate: its specular is (1 - m) x the dielectric lobe +
   m x albedo x a lobe with F = 1, where the model's metal part has Schlick's F toward the albedo
   (albedo + (1 - albedo) (1 - v.h)^5: the grazing rise is dropped here).
+  KHR_materials_specular's factor k (Material.specular) scales the dielectric lobe:
+  specular_reflectance 2 k; k = 0 on a dielectric is a plain `diffuse` of the albedo, no blend,
+  exactly what `mitsuba.cornell_box()` uses (a metal keeps its lobe: the blend stays, the
+  dielectric part with reflectance 0).
 - Normal maps: a `normalmap` BSDF around the above, given c' = ((2c - 1) (s, s, 1) + 1) / 2 (s the
   glTF normal scale) as a raw bitmap, which Mitsuba filters, maps to 2c' - 1 and normalises: the
   viewer's normalize((2c - 1) (s, s, 1)) exactly. Mitsuba reads the map in `si.sh_frame`: X along
@@ -280,16 +284,22 @@ def _bsdf(mi, material: Material, has_uv: bool):
         one_minus_m = 1.0 - float(np.mean(metal))
     alpha = np.maximum(maps["roughness"], MIN_ROUGHNESS) ** 2
     alpha_tex: dict | float = float(alpha) if np.ndim(alpha) == 0 else _bitmap(mi, alpha[..., None])
-    specular: dict = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex,
-                      "eta": DIELECTRIC_IOR, "k": 0.0, "specular_reflectance": 2.0}
-    if metal_varies or float(np.mean(metal)) > 0.0:  # approximate (module docstring)
-        metal_lobe = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex, "material": "none",
-                      "specular_reflectance": _bitmap(mi, 2.0 * albedo)}
-        specular = {"type": "blendbsdf", "weight": _bitmap(mi, metal[..., None]) if metal_varies else float(np.mean(metal)),
-                    "dielectric": specular, "metal": metal_lobe}
-    bsdf: dict = {"type": "blendbsdf", "weight": 0.5,
-                  "diffuse": {"type": "diffuse", "reflectance": _bitmap(mi, 2.0 * albedo * one_minus_m)},
-                  "specular": specular}
+    k = float(material.specular)
+    is_metal = metal_varies or float(np.mean(metal)) > 0.0
+    bsdf: dict
+    if k == 0.0 and not is_metal:  # pure Lambert: Mitsuba's own diffuse, as cornell_box() has it
+        bsdf = {"type": "diffuse", "reflectance": _bitmap(mi, albedo)}
+    else:
+        specular: dict = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex,
+                          "eta": DIELECTRIC_IOR, "k": 0.0, "specular_reflectance": 2.0 * k}
+        if is_metal:  # approximate (module docstring)
+            metal_lobe = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex, "material": "none",
+                          "specular_reflectance": _bitmap(mi, 2.0 * albedo)}
+            weight = _bitmap(mi, metal[..., None]) if metal_varies else float(np.mean(metal))
+            specular = {"type": "blendbsdf", "weight": weight, "dielectric": specular, "metal": metal_lobe}
+        bsdf = {"type": "blendbsdf", "weight": 0.5,
+                "diffuse": {"type": "diffuse", "reflectance": _bitmap(mi, 2.0 * albedo * one_minus_m)},
+                "specular": specular}
     if maps["normal"] is not None:
         bsdf = {"type": "normalmap", "normalmap": _bitmap(mi, (maps["normal"] + 1.0) / 2.0),
                 "use_shadowing_function": False, "flip_invalid_normals": True, "bsdf": bsdf}
@@ -414,7 +424,10 @@ def _scene_digest(scene: Scene) -> str:
                 h.update(np.ascontiguousarray(a).tobytes())
         h.update(str(m.material).encode())
     for mat in scene.materials:
-        h.update(repr((float(mat.roughness), float(mat.metallic), float(mat.normal_scale))).encode())
+        factors = (float(mat.roughness), float(mat.metallic), float(mat.normal_scale))
+        if mat.specular != 1.0:  # only then: the digests (and cached renders) from before it stay valid
+            factors += (float(mat.specular),)
+        h.update(repr(factors).encode())
         for a in (mat.base_color, mat.emission, mat.base_color_texture, mat.normal_texture,
                   mat.metallic_roughness_texture):
             h.update(b"-" if a is None else np.ascontiguousarray(a, np.float32).tobytes())

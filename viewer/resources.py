@@ -52,6 +52,7 @@ class GpuMaterial:
     roughness: float  # glTF roughnessFactor (multiplies the texture)
     metallic: float  # glTF metallicFactor
     normal_scale: float  # glTF normalTexture.scale
+    specular: float = 1.0  # KHR_materials_specular specularFactor (scales the dielectric lobe)
 
     def textures(self) -> tuple[moderngl.Texture, ...]:
         return self.texture, self.normal_texture, self.metallic_roughness
@@ -147,7 +148,7 @@ def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
         metallic_roughness=_image_texture(ctx, mat, getattr(mat, "metallic_roughness_texture", None),
                                           "metallic-roughness", 2, (1.0, 1.0)),
         roughness=float(getattr(mat, "roughness", 1.0)), metallic=float(getattr(mat, "metallic", 0.0)),
-        normal_scale=float(getattr(mat, "normal_scale", 1.0)),
+        normal_scale=float(getattr(mat, "normal_scale", 1.0)), specular=float(getattr(mat, "specular", 1.0)),
     )
 
 

@@ -3,9 +3,11 @@
 Every mode writes linear radiance = diffuse + specular (+ emission, added by the caller):
 
   kd = (1 - metallic) albedo, spec(l) = f_spec(n, l, v) max(0, n.l) (baker/brdf.py: exact dielectric
-  Fresnel, Schlick toward the albedo for metals), S(v) = the specular directional albedo
-  (1 - metallic) D + metallic (albedo A + B) from the (n.v, roughness) -> (A, B, D) LUT.
-  Every mode takes the material as (albedo, metallic, roughness), like make_surface in the GLSL.
+  Fresnel x specular_factor, Schlick toward the albedo for metals), S(v) = the specular directional
+  albedo (1 - metallic) specular_factor D + metallic (albedo A + B) from the (n.v, roughness) ->
+  (A, B, D) LUT. Every mode takes the material as (albedo, metallic, roughness) and a keyword
+  specular_factor (KHR_materials_specular, default 1; 0 = pure Lambert for a dielectric), like
+  make_surface in the GLSL.
 
   flat           E = irradiance map (at the geometric normal: no normal mapping, n = n0)
                  diffuse = kd / pi E, specular = E / pi S(v) (E taken as uniform ambient radiance)
@@ -128,17 +130,19 @@ def encode_direction(d) -> np.ndarray:
     return np.clip(np.round((np.asarray(d, np.float64) * 0.5 + 0.5) * 255.0), 0, 255).astype(np.uint8)
 
 
-def specular_light(n, light, v, albedo, metallic, roughness) -> np.ndarray:
+def specular_light(n, light, v, albedo, metallic, roughness, specular_factor=1.0) -> np.ndarray:
     """spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance from the
     direction `light` (..., 3)."""
     r = clamp_roughness(roughness)
-    return brdf.specular(n, light, v, r, metallic, albedo) * np.maximum(_dot(n, light), 0.0)[..., None]
+    f = brdf.specular(n, light, v, r, metallic, albedo, specular_factor)
+    return f * np.maximum(_dot(n, light), 0.0)[..., None]
 
 
-def specular_ambient(n, v, albedo, metallic, roughness) -> np.ndarray:
+def specular_ambient(n, v, albedo, metallic, roughness, specular_factor=1.0) -> np.ndarray:
     """S(v): specular directional albedo at n.v clamped to [0, 1], from the LUT (..., 3)."""
     nv = np.clip(_dot(n, v), 0.0, 1.0)
-    return brdf.specular_albedo(nv, clamp_roughness(roughness), metallic, np.asarray(albedo, np.float64), spec_lut())
+    return brdf.specular_albedo(nv, clamp_roughness(roughness), metallic, np.asarray(albedo, np.float64), spec_lut(),
+                                specular_factor)
 
 
 # ---------------------------------------------------------------- SH specular
@@ -173,29 +177,31 @@ def reflect(i, n) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- the modes
-# albedo (..., 3), metallic and roughness (...,): the material, as make_surface takes it.
-def shade_flat(albedo, metallic, roughness, n, v, irradiance) -> np.ndarray:
+# albedo (..., 3), metallic, roughness and specular_factor (...,): the material, as make_surface takes it.
+def shade_flat(albedo, metallic, roughness, n, v, irradiance, *, specular_factor=1.0) -> np.ndarray:
     e = np.asarray(irradiance, np.float64)
-    spec = specular_ambient(n, v, albedo, metallic, roughness)
+    spec = specular_ambient(n, v, albedo, metallic, roughness, specular_factor)
     return diffuse_colour(albedo, metallic) / np.pi * e + e / np.pi * spec
 
 
-def shade_sh(albedo, metallic, roughness, n, v, coeffs) -> np.ndarray:
+def shade_sh(albedo, metallic, roughness, n, v, coeffs, *, specular_factor=1.0) -> np.ndarray:
     e = np.maximum(sh.irradiance(np.asarray(coeffs, np.float64), n), 0.0)
     lobe = sh_lobe_radiance(coeffs, reflect(-v, n), roughness)
-    return diffuse_colour(albedo, metallic) / np.pi * e + specular_ambient(n, v, albedo, metallic, roughness) * lobe
+    spec = specular_ambient(n, v, albedo, metallic, roughness, specular_factor) * lobe
+    return diffuse_colour(albedo, metallic) / np.pi * e + spec
 
 
-def shade_dominant(albedo, metallic, roughness, n, n0, v, irradiance, d) -> np.ndarray:
+def shade_dominant(albedo, metallic, roughness, n, n0, v, irradiance, d, *, specular_factor=1.0) -> np.ndarray:
     e = np.asarray(irradiance, np.float64)
     wrap = (0.5 + 0.5 * _dot(n, d)) / np.maximum(0.5 + 0.5 * _dot(n0, d), DOMINANT_MIN_WRAP)
-    spec = specular_light(n, d, v, albedo, metallic, roughness)
+    spec = specular_light(n, d, v, albedo, metallic, roughness, specular_factor)
     spec = e / np.maximum(_dot(n0, d), DOMINANT_MIN_NDOTL)[..., None] * spec
     return diffuse_colour(albedo, metallic) / np.pi * e * wrap[..., None] + spec
 
 
-def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d) -> np.ndarray:
+def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d, *, specular_factor=1.0) -> np.ndarray:
     a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
     diffuse = diffuse_colour(albedo, metallic) / np.pi * (np.pi * a + c * np.maximum(_dot(n, d), 0.0)[..., None])
-    spec = c * specular_light(n, d, v, albedo, metallic, roughness) + a * specular_ambient(n, v, albedo, metallic, roughness)
+    spec = (c * specular_light(n, d, v, albedo, metallic, roughness, specular_factor)
+            + a * specular_ambient(n, v, albedo, metallic, roughness, specular_factor))
     return diffuse + spec

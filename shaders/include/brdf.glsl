@@ -1,6 +1,7 @@
 // The viewer's surface model: Lambert diffuse + GGX specular. The numpy twin is baker/brdf.py
 // (same formulas, sources there: GGX D with alpha = roughness^2, separable Smith G1, and
-// F = mix(exact dielectric Fresnel of IOR 1.5, Schlick toward the albedo, metallic));
+// F = mix(specular_factor x exact dielectric Fresnel of IOR 1.5, Schlick toward the albedo,
+// metallic), specular_factor being KHR_materials_specular's, which leaves metals alone);
 // tests/test_shading.py renders these against it.
 #ifndef BRDF_GLSL
 #define BRDF_GLSL
@@ -51,14 +52,14 @@ float fresnel_dielectric(float c, float eta)
     return 0.5 * s * s * (1.0 + p * p);
 }
 
-// The specular Fresnel: dielectrics exact, metals Schlick toward the base colour.
-vec3 fresnel(float vh, float metallic, vec3 albedo)
+// The specular Fresnel: dielectrics exact (x specular_factor), metals Schlick toward the base colour.
+vec3 fresnel(float vh, float metallic, vec3 albedo, float specular_factor)
 {
-    return mix(vec3(fresnel_dielectric(vh, DIELECTRIC_IOR)), fresnel_schlick(vh, albedo), metallic);
+    return mix(vec3(specular_factor * fresnel_dielectric(vh, DIELECTRIC_IOR)), fresnel_schlick(vh, albedo), metallic);
 }
 
 // Specular BRDF value (no cosine); 0 where l or v is below the surface. n, l, v unit.
-vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, float metallic, vec3 albedo)
+vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, float metallic, vec3 albedo, float specular_factor)
 {
     float nl = dot(n, l);
     float nv = dot(n, v);
@@ -70,16 +71,16 @@ vec3 brdf_specular(vec3 n, vec3 l, vec3 v, float roughness, float metallic, vec3
     vec3 h = len > 1e-12 ? hv / len : n;
     float a = ggx_alpha(roughness);
     float g = smith_g1(nl, a) * smith_g1(nv, a);
-    return ggx_d(n, h, a) * g / (4.0 * nl * nv) * fresnel(dot(v, h), metallic, albedo);
+    return ggx_d(n, h, a) * g / (4.0 * nl * nv) * fresnel(dot(v, h), metallic, albedo, specular_factor);
 }
 
-// Directional albedo of the specular lobe, (1 - metallic) D + metallic (albedo A + B), from
+// Directional albedo of the specular lobe, (1 - metallic) specular_factor D + metallic (albedo A + B), from
 // baker.brdf.specular_lut() uploaded as RGB32F (A, B, D) (x = n.v, y = roughness, texel centres at
 // (i + 0.5) / size, LINEAR + CLAMP_TO_EDGE).
-vec3 specular_albedo(sampler2D lut, float nv, float roughness, float metallic, vec3 albedo)
+vec3 specular_albedo(sampler2D lut, float nv, float roughness, float metallic, vec3 albedo, float specular_factor)
 {
     vec3 abd = texture(lut, vec2(nv, roughness)).rgb;
-    return mix(vec3(abd.z), albedo * abd.x + abd.y, metallic);
+    return mix(vec3(specular_factor * abd.z), albedo * abd.x + abd.y, metallic);
 }
 
 #endif

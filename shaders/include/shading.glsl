@@ -23,9 +23,10 @@ struct Surface {
     vec3 kd;          // (1 - metallic) albedo
     float metallic;   // in [0, 1]
     float roughness;  // perceptual, clamped to [MIN_ROUGHNESS, 1]
+    float specular;   // KHR_materials_specular specularFactor in [0, 1]: scales the dielectric lobe
 };
 
-Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, float metallic)
+Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, float metallic, float specular)
 {
     Surface s;
     s.n0 = n0;
@@ -35,6 +36,7 @@ Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, floa
     s.kd = (1.0 - metallic) * albedo;
     s.metallic = metallic;
     s.roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
+    s.specular = specular;
     return s;
 }
 
@@ -63,13 +65,13 @@ vec3 decode_direction(vec3 rgb, vec3 fallback)
 // spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance arriving along l.
 vec3 specular_light(Surface s, vec3 l)
 {
-    return brdf_specular(s.n, l, s.v, s.roughness, s.metallic, s.albedo) * max(dot(s.n, l), 0.0);
+    return brdf_specular(s.n, l, s.v, s.roughness, s.metallic, s.albedo, s.specular) * max(dot(s.n, l), 0.0);
 }
 
 // S(v): the reflectance of the specular lobe under uniform light.
 vec3 specular_ambient(Surface s, sampler2D lut)
 {
-    return specular_albedo(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness, s.metallic, s.albedo);
+    return specular_albedo(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness, s.metallic, s.albedo, s.specular);
 }
 
 // Phong exponent matching GGX alpha: s = max(2 / alpha^2 - 2, 0); per-band SH attenuation of the
