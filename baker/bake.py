@@ -27,7 +27,7 @@ from baker.post import chart_filter, chart_labels, dilate
 from baker.scene import Scene
 from baker.texels import rasterize
 
-BAKER_VERSION = 6  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 7  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -284,13 +284,22 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     if cfg.exact_normal:
         coeffs = constrain_normal_irradiance(coeffs, texels.normal, state["e"])
     sh_map, _ = dilate(_to_map(coeffs, texels.index, size), valid_map)
-    t = time.perf_counter()
-    maps, dir_stats = directional_maps(coeffs, state["e"], texels, size, valid_map, labels, normal_map, cfg)
-    dir_stats["seconds"] = round(time.perf_counter() - t, 3)
-    seam_stats = {"enabled": False}
-    if cfg.stitch:
-        sh_map, maps, seam_stats = seams.stitch_bake(tris, size, sh_map, maps, cfg.stitch_lambda, cfg.stitch_density)
+    irr_map, _ = dilate(_to_map(state["e"], texels.index, size), valid_map)
+    seam_stats: dict = {"enabled": False}
+    if cfg.stitch:  # the SH and the irradiance first, so the fit reads seamless lighting
+        system, seam_stats = seams.prepare(tris, size, cfg.stitch_lambda, cfg.stitch_density)
         seam_stats["enabled"] = True
+        out = seams.stitch_named(system, {"sh": sh_map, "irradiance": irr_map}, seam_stats)
+        sh_map, irr_map = out["sh"], out["irradiance"]
+        coeffs = sh_map.reshape(-1, 9, 3)[texels.index]
+    t = time.perf_counter()
+    maps, dir_stats = directional_maps(coeffs, irr_map.reshape(-1, 3)[texels.index], texels, size, valid_map,
+                                       labels, normal_map, cfg)
+    dir_stats["seconds"] = round(time.perf_counter() - t, 3)
+    if cfg.stitch:  # then the fitted maps (the fit is not linear: it reopens the seams a little)
+        fitted = {k: v for k, v in maps.items() if k != "irradiance"}
+        maps.update(seams.stitch_named(system, fitted, seam_stats))
+    maps["irradiance"] = irr_map  # as stitched: its dilated copy would refill padding texels the stitch set
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),

@@ -221,38 +221,39 @@ def seam_metrics(system: StitchSystem, before: np.ndarray, after: np.ndarray) ->
             "texel_change": float(np.abs(_luminance(after) - _luminance(before)).mean() / scale)}
 
 
-def stitch_bake(tris: Triangles, size: tuple[int, int], sh_map: np.ndarray, maps: dict[str, np.ndarray],
-                lam: float = DEFAULT_LAMBDA, density: float = DEFAULT_DENSITY) -> tuple[np.ndarray, dict, dict]:
-    """Stitch the maps the viewer samples: the SH (H, W, 9, 3) and every (H, W, 3) map of `maps`;
-    direction maps are stitched as vectors and renormalised. -> (sh, maps, stats)."""
+def prepare(tris: Triangles, size: tuple[int, int], lam: float = DEFAULT_LAMBDA,
+            density: float = DEFAULT_DENSITY) -> tuple[StitchSystem, dict]:
+    """Seams, stitch points and the factored system of a bake -> (system, stats)."""
     import time
 
     t0 = time.perf_counter()
     seams = find_seams(tris, size)
     pa, pb = stitch_points(seams, density)
     system = build_system(pa, pb, size, lam)
-    t_build = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    h, w = size[1], size[0]
-    packed = {"sh": sh_map.reshape(h, w, 27)} | maps
-    out = stitch_maps(packed, system)
-    t_solve = time.perf_counter() - t1
-    new_maps = {k: v for k, v in out.items() if k != "sh"}
-    for name in new_maps:
+    return system, {"seam_edges": int(len(seams)), "creases": int(seams.crease.sum()), "lambda": float(lam),
+                    "density": float(density), "build_seconds": round(time.perf_counter() - t0, 4)}
+
+
+def stitch_named(system: StitchSystem, maps: dict[str, np.ndarray], stats: dict) -> dict[str, np.ndarray]:
+    """Stitch (H, W, ...) maps with one system; direction maps (names "direction*") are stitched as
+    vectors and renormalised; the SH ("sh", (H, W, 9, 3)) is stitched coefficient by coefficient.
+    Adds each map's seam metrics (luminance; the SH by its L00) and the solve time to `stats`."""
+    import time
+
+    t = time.perf_counter()
+    out = stitch_maps(maps, system)
+    stats["solve_seconds"] = round(stats.get("solve_seconds", 0.0) + time.perf_counter() - t, 4)
+    for name, img in out.items():
         if name.startswith("direction") and not name.startswith("directional"):
-            v = new_maps[name]
-            length = np.linalg.norm(v, axis=-1, keepdims=True)
-            new_maps[name] = np.where(length > 1e-12, v / np.maximum(length, 1e-30), maps[name]).astype(v.dtype)
-    stats = {"seam_edges": int(len(seams)), "creases": int(seams.crease.sum()), "lambda": float(lam),
-             "density": float(density), "build_seconds": round(t_build, 4), "solve_seconds": round(t_solve, 4)}
-    for name in ("irradiance", "ambient", "directional"):
-        if name in maps:
-            flat0, flat1 = maps[name].reshape(-1, 3), new_maps[name].reshape(-1, 3)
-            stats[name] = seam_metrics(system, flat0[system.texels], flat1[system.texels])
-    sh0 = sh_map.reshape(-1, 9, 3)[system.texels][:, 0]
-    sh1 = out["sh"].reshape(-1, 9, 3)[system.texels][:, 0]
-    stats["sh_l00"] = seam_metrics(system, sh0, sh1)
-    return out["sh"].reshape(sh_map.shape), new_maps, stats
+            length = np.linalg.norm(img, axis=-1, keepdims=True)
+            out[name] = np.where(length > 1e-12, img / np.maximum(length, 1e-30), maps[name]).astype(img.dtype)
+        elif name == "sh":
+            k = system.texels
+            stats["sh_l00"] = seam_metrics(system, maps[name].reshape(-1, 9, 3)[k][:, 0], img.reshape(-1, 9, 3)[k][:, 0])
+        elif not name.endswith("_unfiltered"):
+            k = system.texels
+            stats[name] = seam_metrics(system, maps[name].reshape(-1, 3)[k], img.reshape(-1, 3)[k])
+    return out
 
 
 def summary(stats: dict) -> str:

@@ -46,11 +46,12 @@ def refit(scene: Scene, bake: Bake, direction_sigma: float, fit: str, prepared=N
     cfg = replace(BakeConfig(), direction_sigma=float(direction_sigma), fit=fit)
     maps, stats = directional_maps(coeffs, irradiance, texels, bake.size, valid, labels, normal_map, cfg)
     settings = bake.manifest.get("settings", {})
-    if settings.get("stitch"):  # as the bake did: stitch the refitted maps (the SH is already stitched)
+    if settings.get("stitch"):  # as the bake did: the SH and irradiance are stored stitched; stitch the fit
         from baker import seams
 
-        _, maps, _ = seams.stitch_bake(flatten(scene, bake.atlas), bake.size, bake.sh, maps,
-                                       settings["stitch_lambda"], settings["stitch_density"])
+        system, _ = seams.prepare(flatten(scene, bake.atlas), bake.size, settings["stitch_lambda"],
+                                  settings["stitch_density"])
+        maps.update(seams.stitch_named(system, {k: v for k, v in maps.items() if k != "irradiance"}, {}))
     stats["direction_step"] = direction_steps(maps["direction"], valid, labels)
     stats["direction_step_unfiltered"] = direction_steps(maps["direction_unfiltered"], valid, labels)
     return replace(bake, maps=maps), stats

@@ -26,8 +26,19 @@ def test_a_smooth_sphere_gets_its_seams_stitched(tmp_path):
     off = read_bake(bake(scene, resolve_config(scene, workers=1, stitch=False), out=tmp_path / "off.bake",
                          log=lambda m: None))
     assert off.manifest["stats"]["seams"] == {"enabled": False}
-    changed = (abs(on.maps["ambient"] - off.maps["ambient"]).max(-1) > 1e-3).sum()
-    assert 0 < changed < 0.2 * on.valid.sum()  # only seam texels move
+    # texels away from seams (outside every stitch footprint) change by < 1% of the map's mean; the SH
+    # is stitched before the direction filter and the fit, so they may move a little, never much
+    from baker import seams
+    from baker.geometry import flatten
+
+    system, _ = seams.prepare(flatten(scene, on.atlas), on.size)
+    away = on.valid.ravel().copy()
+    away[system.texels] = False
+    for name in ("ambient", "directional", "irradiance"):
+        a, b = on.maps[name].reshape(-1, 3)[away], off.maps[name].reshape(-1, 3)[away]
+        scale = np.abs(b).mean()
+        assert np.abs(a - b).mean() < 0.01 * scale, name
+        assert np.abs(a - b).max() < 0.25 * scale, name
 
 
 def test_the_seam_view_paints_stitched_seams_green(tmp_path, ctx):
