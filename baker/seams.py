@@ -10,9 +10,10 @@ coplanar triangles and smooth curved surfaces), we want the two bilinear samples
 
 which is one sparse least-squares problem per channel with the same matrix. Its normal equations
 (S^T S + lambda^2 I) x = lambda^2 x0 are symmetric positive definite for lambda > 0; we factor
-them once (SuperLU through scipy.sparse.linalg.factorized: exact, and the factor serves every
-channel of every map) instead of running CG per channel (ands/seamoptimizer, the peer, also
-factors once). Only texels inside some footprint are unknowns, so memory grows with the seam
+them once (SuperLU, scipy.sparse.linalg.splu, in symmetric mode with a minimum-degree ordering:
+exact, and one factor serves every channel of every map, solved together) instead of running CG
+per channel: lambda = 0.1 makes the system badly conditioned for CG (kappa ~ 1e3), and the peer
+ands/seamoptimizer also factors once. Only texels inside some footprint are unknowns, so memory grows with the seam
 texels, not the map. Texel values are values, never holes: a black texel is a black texel.
 
 Bilinear footprints use exact texel-centre math: x = u W - 0.5, x0 = floor(x) (the peer's
@@ -152,12 +153,10 @@ class StitchSystem:
     _rows: object  # sparse (p, k) seam rows: A - B per stitch point
 
     def solve(self, x0: np.ndarray) -> np.ndarray:
+        """x0 (k,) or (k, C) -> the stitched values, every channel in one triangular solve."""
         if len(self.texels) == 0:
             return np.asarray(x0, np.float64).copy()
-        rhs = (self.lam ** 2) * np.asarray(x0, np.float64)
-        if rhs.ndim == 1:
-            return self._solve(rhs)
-        return np.stack([self._solve(rhs[:, c]) for c in range(rhs.shape[1])], 1)
+        return self._solve.solve((self.lam ** 2) * np.asarray(x0, np.float64))
 
     def seam_residual(self, x: np.ndarray) -> np.ndarray:
         """|A - B| at every stitch point for values x (k, C) -> (p, C)."""
@@ -169,7 +168,7 @@ class StitchSystem:
 def build_system(pa: np.ndarray, pb: np.ndarray, size: tuple[int, int], lam: float = DEFAULT_LAMBDA) -> StitchSystem:
     """The stitch system for points pa, pb (p, 2) on a (W, H) map with data weight lam > 0."""
     from scipy import sparse
-    from scipy.sparse.linalg import factorized
+    from scipy.sparse.linalg import splu
 
     if not lam > 0 or not np.isfinite(lam):
         raise ValueError(f"stitch lambda must be positive and finite, got {lam}")
@@ -184,7 +183,10 @@ def build_system(pa: np.ndarray, pb: np.ndarray, size: tuple[int, int], lam: flo
     p, k = len(pa), len(texels)
     rows = sparse.csr_matrix((vals.ravel(), (np.repeat(np.arange(p), 8), local.ravel())), shape=(p, k))
     normal = (rows.T @ rows + (lam ** 2) * sparse.identity(k, format="csr")).tocsc()
-    return StitchSystem(texels=texels, lam=float(lam), points=p, _solve=factorized(normal), _rows=rows)
+    # SPD: no pivoting, symmetric mode, minimum degree on A^T + A (measured on a 512^2 map of
+    # seams: 1.3 s to factor against COLAMD's 2.0 s, half the fill; README "Seams")
+    lu = splu(normal, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    return StitchSystem(texels=texels, lam=float(lam), points=p, _solve=lu, _rows=rows)
 
 
 def stitch_maps(maps: dict[str, np.ndarray], system: StitchSystem) -> dict[str, np.ndarray]:

@@ -134,6 +134,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     _add_bake_args(p, out=False)
 
+    p = sub.add_parser("seambench", help="seam stitching time/memory against seam texels, and the stitch-point density")
+    p.add_argument("--sizes", default="10,20,30,40,50,60,70,85", help="grid sizes n (n x n one-quad charts)")
+    p.add_argument("--scene", type=Path, help="also study the stitch-point density on this scene's unstitched bake")
+    p.add_argument("--chart", type=Path, help="write the timing chart (PNG)")
+
     p = sub.add_parser("chart", help="speed-versus-accuracy chart over bake settings")
     p.add_argument("scene", type=Path)
     p.add_argument("--camera", help="default: the scene's first camera")
@@ -291,6 +296,44 @@ def cmd_dirstudy(args) -> int:
     return 0
 
 
+def cmd_seambench(args) -> int:
+    import tempfile
+
+    import numpy as np
+
+    from baker import seambench as sb
+
+    try:
+        sizes = [int(v) for v in args.sizes.split(",")]
+    except ValueError:
+        raise DirlightError(f"--sizes must be comma-separated integers, got {args.sizes!r}") from None
+    if not sizes or min(sizes) < 1 or max(sizes) > 200:
+        raise DirlightError("--sizes must be between 1 and 200")
+    sb.measure(4)  # warm up imports and the allocator
+    rows = [sb.measure(n) for n in sizes]
+    print(sb.markdown(rows))
+    if args.chart:
+        sb.write_chart(rows, args.chart)
+        print(f"wrote {args.chart}", file=sys.stderr)
+    if args.scene:
+        from baker.bake import bake, resolve_config
+        from baker.bakefolder import read_bake
+        from baker.geometry import flatten
+
+        scene = _scene(args.scene)
+        with tempfile.TemporaryDirectory(prefix="dirlight-seams-") as tmp:
+            b = read_bake(bake(scene, resolve_config(scene, stitch=False), out=Path(tmp) / "raw.bake",
+                               log=lambda m: print(m, file=sys.stderr)))
+            lum = b.sh[..., 0, :] @ np.array([0.2126, 0.7152, 0.0722])
+            dens = sb.density_study(flatten(scene, b.atlas), b.size, lum)
+        print(f"\n| points per texel | stitch points | mean seam error (judged at {sb.EVAL_DENSITY:g}/texel) | drop "
+              "| p95 after | stitch s |\n|---|---|---|---|---|---|")
+        for r in dens:
+            print(f"| {r['density']:g} | {r['points']} | {r['mean_before']:.3e} -> {r['mean_after']:.3e} | "
+                  f"{r['mean_before'] / max(r['mean_after'], 1e-30):.0f}x | {r['p95_after']:.2e} | {r['seconds']:.4f} |")
+    return 0
+
+
 def cmd_accuracy(args) -> int:
     import json
 
@@ -328,7 +371,7 @@ def cmd_chart(args) -> int:
     return 0
 
 
-COMMANDS = {"accuracy": cmd_accuracy, "dirstudy": cmd_dirstudy,
+COMMANDS = {"accuracy": cmd_accuracy, "dirstudy": cmd_dirstudy, "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
             "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench}
 

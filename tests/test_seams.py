@@ -213,3 +213,13 @@ def test_no_seams_changes_nothing():
     img = _field()
     out = S.stitch_maps({"m": img, "sh": np.repeat(img[:, :, None], 9, 2)}, system)
     assert system.points == 0 and np.array_equal(out["m"], img)
+
+
+def test_the_benchmark_grid_is_all_seams_and_stitches():
+    from baker import seambench
+
+    tris, size = seambench.grid_of_charts(3, cell=4, pad=2)
+    seams = S.find_seams(tris, size)
+    assert size == (20, 20) and len(seams) == 2 * 3 * 2 and not seams.crease.any()  # 12 interior edges
+    r = seambench.measure(3)
+    assert r["seam_edges"] == 12 and r["residual_ratio"] > 20

@@ -1,0 +1,111 @@
+"""`dirlight seambench`: seam-stitching time and memory against the number of seam texels.
+
+A synthetic worst case: an n x n grid of unit quads in one plane (continuous shading everywhere),
+each quad its own chart of `cell` x `cell` texels with 2 texels of padding, so every interior
+edge is a seam. The map side grows with n; at n = 85 it is a 512 x 512 map full of seams.
+"""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+
+import numpy as np
+
+from baker import seams
+from baker.geometry import Triangles
+
+
+def grid_of_charts(n: int, cell: int = 4, pad: int = 2) -> tuple[Triangles, tuple[int, int]]:
+    """n x n quads (2 triangles each, +z normals), each its own chart -> (triangles, (W, H))."""
+    side = n * (cell + pad) + pad
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    p00 = np.stack([i, j, np.zeros_like(i)], 1).astype(np.float32)
+    corners = [p00, p00 + [1, 0, 0], p00 + [1, 1, 0], p00 + [0, 1, 0]]
+    u0 = (pad + i * (cell + pad)).astype(np.float64)
+    v0 = (pad + j * (cell + pad)).astype(np.float64)
+    uvc = [np.stack([u0, v0], 1), np.stack([u0 + cell, v0], 1), np.stack([u0 + cell, v0 + cell], 1),
+           np.stack([u0, v0 + cell], 1)]
+    pos = np.concatenate([np.stack([corners[0], corners[1], corners[2]], 1), np.stack([corners[0], corners[2], corners[3]], 1)])
+    uv = np.concatenate([np.stack([uvc[0], uvc[1], uvc[2]], 1), np.stack([uvc[0], uvc[2], uvc[3]], 1)]) / side
+    t = len(pos)
+    nrm = np.zeros((t, 3, 3), np.float32)
+    nrm[..., 2] = 1
+    tris = Triangles(positions=pos, normals=nrm, uv0=np.zeros((t, 3, 2), np.float32), uv1=uv.astype(np.float32),
+                     material=np.zeros(t, np.int32), face_normal=nrm[:, 0].copy(), area=np.full(t, 0.5, np.float32),
+                     closed=np.zeros(t, bool))
+    return tris, (side, side)
+
+
+def measure(n: int, lam: float = seams.DEFAULT_LAMBDA, density: float = seams.DEFAULT_DENSITY,
+            channels: int = 27 + 3 * 7) -> dict:
+    """Time (find + build/factor, solve all channels) and peak memory of stitching one grid."""
+    tris, size = grid_of_charts(n)
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    system, stats = seams.prepare(tris, size, lam, density)
+    t1 = time.perf_counter()
+    x0 = np.random.default_rng(0).random((len(system.texels), channels))
+    x = system.solve(x0)
+    t2 = time.perf_counter()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    r0, r1 = system.seam_residual(x0).mean(), system.seam_residual(x).mean()
+    return {"n": n, "map": f"{size[0]}x{size[1]}", "texels": size[0] * size[1], "seam_edges": stats["seam_edges"],
+            "points": system.points, "seam_texels": len(system.texels), "build_s": t1 - t0, "solve_s": t2 - t1,
+            "channels": channels, "peak_mb": peak / 2**20, "residual_ratio": float(r0 / max(r1, 1e-30))}
+
+
+def markdown(rows: list[dict]) -> str:
+    head = ("| quads | map | seam edges | stitch points | seam texels | find + factor s | solve s (48 channels) "
+            "| peak MB | seam error drop |\n|---|---|---|---|---|---|---|---|---|\n")
+    return head + "\n".join(
+        f"| {r['n']}x{r['n']} | {r['map']} | {r['seam_edges']} | {r['points']} | {r['seam_texels']} | "
+        f"{r['build_s']:.3f} | {r['solve_s']:.3f} | {r['peak_mb']:.0f} | {r['residual_ratio']:.0f}x |" for r in rows)
+
+
+def write_chart(rows: list[dict], path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [r["seam_texels"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(x, [r["build_s"] for r in rows], "o-", label="find seams + build + factor")
+    ax.plot(x, [r["solve_s"] for r in rows], "s-", label="solve, 48 channels")
+    ax.plot(x, [r["build_s"] + r["solve_s"] for r in rows], "^-", label="total")
+    ax.set_xlabel("seam texels (unknowns)")
+    ax.set_ylabel("seconds")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title("seam stitching time (grids of one-quad charts)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+EVAL_DENSITY = 16.0  # stitch points per texel at which the density study judges a stitch
+
+
+def density_study(tris: Triangles, size: tuple[int, int], sh_l00: np.ndarray,
+                  densities=(0.5, 1.0, 2.0, 4.0, 8.0), lam: float = seams.DEFAULT_LAMBDA) -> list[dict]:
+    """Stitch a map (H, W) at each point density; judge every result at EVAL_DENSITY points per
+    texel (so gaps between sparse points count) -> rows of mean / p95 seam error and solve time."""
+    found = seams.find_seams(tris, size)
+    ea, eb = seams.stitch_points(found, EVAL_DENSITY)
+    judge = seams.build_system(ea, eb, size, lam)
+    flat = sh_l00.reshape(-1)
+    before = judge.seam_residual(flat[judge.texels])[:, 0]
+    rows = []
+    for d in densities:
+        pa, pb = seams.stitch_points(found, d)
+        t = time.perf_counter()
+        system = seams.build_system(pa, pb, size, lam)
+        out = seams.stitch_maps({"m": sh_l00}, system)["m"].reshape(-1)
+        seconds = time.perf_counter() - t
+        after = judge.seam_residual(out[judge.texels])[:, 0]
+        rows.append({"density": d, "points": system.points, "seconds": seconds, "mean_before": float(before.mean()),
+                     "mean_after": float(after.mean()), "p95_after": float(np.percentile(after, 95))})
+    return rows
