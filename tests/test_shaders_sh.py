@@ -21,6 +21,14 @@ SIZE = 32  # pixels per side of the probe target
 REL_TOL = 1e-4  # max |E_gl - E_np| relative to max |E_np|
 LM_W, LM_H = 4, 2  # texels of the packed-lightmap probe's SH map
 
+# Octahedral map of [-1, 1]^2 onto the sphere (every direction, both hemispheres), for both probes.
+OCTAHEDRAL_GLSL = """vec3 octahedral(vec2 p)
+{
+    vec3 n = vec3(p, 1.0 - abs(p.x) - abs(p.y));
+    if (n.z < 0.0) n.xy = (1.0 - abs(n.yx)) * sign(n.xy);
+    return normalize(n);
+}"""
+
 PROBE = """#version 330 core
 #include "include/common.glsl"
 #if defined VERTEX_SHADER
@@ -31,13 +39,7 @@ uniform vec3 u_sh[9];
 uniform vec2 u_size;
 layout(location = 0) out vec4 f_normal;
 layout(location = 1) out vec4 f_irradiance;
-// Octahedral map of [-1, 1]^2 onto the sphere (every direction, both hemispheres).
-vec3 octahedral(vec2 p)
-{
-    vec3 n = vec3(p, 1.0 - abs(p.x) - abs(p.y));
-    if (n.z < 0.0) n.xy = (1.0 - abs(n.yx)) * sign(n.xy);
-    return normalize(n);
-}
+OCTAHEDRAL
 void main()
 {
     vec3 n = octahedral(gl_FragCoord.xy / u_size * 2.0 - 1.0);
@@ -45,7 +47,7 @@ void main()
     f_irradiance = vec4(sh_irradiance(u_sh, n), 1.0);
 }
 #endif
-"""
+""".replace("OCTAHEDRAL", OCTAHEDRAL_GLSL)
 
 
 @pytest.fixture
@@ -113,12 +115,7 @@ uniform vec2 u_size;
 uniform vec2 u_lightmap_size;
 layout(location = 0) out vec4 f_normal;
 layout(location = 1) out vec4 f_irradiance;
-vec3 octahedral(vec2 p)
-{
-    vec3 n = vec3(p, 1.0 - abs(p.x) - abs(p.y));
-    if (n.z < 0.0) n.xy = (1.0 - abs(n.yx)) * sign(n.xy);
-    return normalize(n);
-}
+OCTAHEDRAL
 void main()
 {
     vec3 n = octahedral(gl_FragCoord.xy / u_size * 2.0 - 1.0);
@@ -128,7 +125,7 @@ void main()
     f_irradiance = vec4(sh_irradiance_lightmap(u_lightmap, (texel + 0.5) / u_lightmap_size, n), 1.0);
 }
 #endif
-"""
+""".replace("OCTAHEDRAL", OCTAHEDRAL_GLSL)
 
 
 def test_pack_sh_round_trips():
