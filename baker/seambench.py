@@ -109,3 +109,20 @@ def density_study(tris: Triangles, size: tuple[int, int], sh_l00: np.ndarray,
         rows.append({"density": d, "points": system.points, "seconds": seconds, "mean_before": float(before.mean()),
                      "mean_after": float(after.mean()), "p95_after": float(np.percentile(after, 95))})
     return rows
+
+
+def lambda_study(tris: Triangles, size: tuple[int, int], img: np.ndarray, lams=(0.01, 0.03, 0.1, 0.3, 1.0, 3.0),
+                 density: float = seams.DEFAULT_DENSITY) -> list[dict]:
+    """Stitch a map (H, W) at each lambda -> rows of the seam error drop and the seam texels' change."""
+    found = seams.find_seams(tris, size)
+    pa, pb = seams.stitch_points(found, density)
+    rows = []
+    flat = img.reshape(-1)
+    for lam in lams:
+        system = seams.build_system(pa, pb, size, lam)
+        x0 = flat[system.texels]
+        x = system.solve(x0)
+        r0, r1 = system.seam_residual(x0)[:, 0], system.seam_residual(x)[:, 0]
+        rows.append({"lambda": lam, "drop": float(r0.mean() / max(r1.mean(), 1e-30)),
+                     "change": float(np.abs(x - x0).mean() / max(np.abs(x0).mean(), 1e-30))})
+    return rows

@@ -326,11 +326,15 @@ def cmd_seambench(args) -> int:
                                log=lambda m: print(m, file=sys.stderr)))
             lum = b.sh[..., 0, :] @ np.array([0.2126, 0.7152, 0.0722])
             dens = sb.density_study(flatten(scene, b.atlas), b.size, lum)
+            lams = sb.lambda_study(flatten(scene, b.atlas), b.size, lum)
         print(f"\n| points per texel | stitch points | mean seam error (judged at {sb.EVAL_DENSITY:g}/texel) | drop "
               "| p95 after | stitch s |\n|---|---|---|---|---|---|")
         for r in dens:
             print(f"| {r['density']:g} | {r['points']} | {r['mean_before']:.3e} -> {r['mean_after']:.3e} | "
                   f"{r['mean_before'] / max(r['mean_after'], 1e-30):.0f}x | {r['p95_after']:.2e} | {r['seconds']:.4f} |")
+        print("\n| lambda | seam error drop | mean change of the seam texels |\n|---|---|---|")
+        for r in lams:
+            print(f"| {r['lambda']:g} | {r['drop']:.0f}x | {r['change']:.2%} |")
     return 0
 
 
