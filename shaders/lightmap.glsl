@@ -97,7 +97,9 @@ void main()
     vec3 radiance = shade_dominant(s, texture(u_irradiance, v_uv1).rgb, d);
 #elif defined MODE_AD
     vec3 d = decode_direction(texture(u_direction, v_uv1).rgb, n0);
-    vec3 radiance = shade_ad(s, texture(u_ambient, v_uv1).rgb, texture(u_directional, v_uv1).rgb, d, u_spec_lut);
+    vec4 ambient = texture(u_ambient, v_uv1);  // (a.rgb, c.r): viewer/resources.py lightmap_upload
+    vec3 directional = vec3(ambient.a, texture(u_directional, v_uv1).rg);  // (c.g, c.b)
+    vec3 radiance = shade_ad(s, ambient.rgb, directional, d, u_spec_lut);
 #endif
     f_radiance = vec4(radiance + u_emission, 1.0);
 }

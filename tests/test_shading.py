@@ -330,7 +330,7 @@ def test_storage_claims():
     assert {m: shading.storage_bytes(m) for m in shading.MODES} == {
         "flat": 6, "sh": 54, "dominant": 9, "ad": 15, "ad-unfiltered": 15}
     assert {m: shading.gpu_bytes(m) for m in shading.MODES} == {
-        "flat": 8, "sh": 56, "dominant": 12, "ad": 20, "ad-unfiltered": 20}  # SH: 7 packed RGBA16F layers
+        "flat": 8, "sh": 56, "dominant": 12, "ad": 16, "ad-unfiltered": 16}  # SH: 7 packed RGBA16F layers
     assert shading.gpu_bytes("sh", "f4") == 112
     with pytest.raises(ValueError, match="unknown shading mode"):
         shading.storage_bytes("phong")

@@ -129,6 +129,8 @@ def test_set_mode_switches_and_uploads_only_what_modes_read(ctx):
         r.set_mode("ad")
         assert r.mode == "ad"
         assert sorted(r.resources._lightmaps) == ["ambient", "direction", "directional", "irradiance"]
+        assert r.resources.uploaded_bytes() == W * H * (shading.gpu_bytes("flat") + shading.gpu_bytes("ad"))
+        assert shading.gpu_bytes("ad") == 16  # the pair packed in RGBA16F + RG16F, the direction RGBA8
         r.render(frame, display=False)
         ad = r.read_radiance()
         r.set_mode("flat")

@@ -162,17 +162,26 @@ def _vertices(scene: Scene, bake: Bake, i: int) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=np.float32)
 
 
-def lightmap_upload(name: str, img: np.ndarray) -> tuple[bytes, int, str]:
-    """Bake.maps[name] (H, W, 3) -> (texel bytes, components, dtype) as uploaded: directions as
-    RGBA8 unorm d * 0.5 + 0.5, everything else RGBA16F."""
+def lightmap_upload(name: str, img: np.ndarray, partner: np.ndarray | None = None) -> tuple[bytes, int, str]:
+    """Bake.maps[name] (H, W, 3) -> (texel bytes, components, dtype) as uploaded.
+
+    Directions: RGBA8 unorm d * 0.5 + 0.5. The ambient + directional pair is packed into 6 halves:
+    "ambient*" as RGBA16F (a.r, a.g, a.b, c.r) and "directional*" as RG16F (c.g, c.b), with
+    `partner` the other map of the pair (16 bytes per texel with the direction, not 20). Every
+    other map RGBA16F."""
     img = np.asarray(img, np.float32)
     h, w = img.shape[:2]
     if name.startswith("direction") and not name.startswith("directional"):
         rgba = np.concatenate([encode_direction(img), np.full((h, w, 1), 255, np.uint8)], -1)
         return np.ascontiguousarray(rgba).tobytes(), 4, "f1"  # "f1" = GL_RGBA8 unorm ("u1" is RGBA8UI)
-    rgba = np.concatenate([img, np.zeros((h, w, 1), np.float32)], -1)
+    if name.startswith("ambient") and partner is not None:
+        packed, comps = np.concatenate([img, np.asarray(partner, np.float32)[..., :1]], -1), 4
+    elif name.startswith("directional") and partner is not None:
+        packed, comps = img[..., 1:3], 2
+    else:
+        packed, comps = np.concatenate([img, np.zeros((h, w, 1), np.float32)], -1), 4
     with np.errstate(over="ignore"):
-        return np.ascontiguousarray(rgba.astype(np.float16)).tobytes(), 4, "f2"
+        return np.ascontiguousarray(packed.astype(np.float16)).tobytes(), comps, "f2"
 
 
 class SceneResources:
@@ -223,7 +232,14 @@ class SceneResources:
                 raise DirlightError(f"bake {where} has no '{name}' map; rebake")
             if img.shape != self.bake.sh.shape[:2] + (3,):
                 raise DirlightError(f"bake map '{name}' has shape {img.shape}, expected {self.bake.sh.shape[:2] + (3,)}")
-            data, comps, dtype = lightmap_upload(name, img)
+            partner = None
+            if name.startswith(("ambient", "directional")):  # the pair shares one red channel
+                other = name.replace("ambient", "directional") if name.startswith("ambient") else \
+                    name.replace("directional", "ambient")
+                partner = (self.bake.maps or {}).get(other)
+                if partner is None:
+                    raise DirlightError(f"bake {self.bake.folder or 'in memory'} has no '{other}' map; rebake")
+            data, comps, dtype = lightmap_upload(name, img, partner)
             tex = self.ctx.texture((img.shape[1], img.shape[0]), comps, data, dtype=dtype)
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = False  # CLAMP_TO_EDGE

@@ -42,9 +42,10 @@ MODE_MAPS = {
 }
 # bytes per texel of each map: packed storage (RGB16F colour, RGB8 direction, 27 halves of SH) ...
 MAP_STORAGE_BYTES = {"irradiance": 6, "ambient": 6, "directional": 6, "direction": 3, "sh": 54}
-# ... and as uploaded to the GPU (RGBA16F colour, RGBA8 direction, the SH's 27 halves packed into
-# 7 RGBA16F layers: viewer.resources.pack_sh)
-MAP_GPU_BYTES = {"irradiance": 8, "ambient": 8, "directional": 8, "direction": 4, "sh": 56}
+# ... and as uploaded to the GPU (RGBA16F colour; the ambient + directional pair as RGBA16F
+# (a.rgb, c.r) + RG16F (c.gb); RGBA8 direction; the SH's 27 halves packed into 7 RGBA16F layers:
+# viewer.resources.lightmap_upload, pack_sh)
+MAP_GPU_BYTES = {"irradiance": 8, "ambient": 8, "directional": 4, "direction": 4, "sh": 56}
 SH_F4_GPU_BYTES = 7 * 16  # the packed SH as RGBA32F, when its values are not exactly halves
 DIRECTION_EPS = 1e-3  # a decoded (interpolated) direction shorter than this falls back to n0
 DOMINANT_MIN_NDOTL = 0.1  # the dominant mode's max(n0.d, 0.1) divisor
