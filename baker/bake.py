@@ -23,7 +23,7 @@ from baker.atlas import build_atlas
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
-from baker.post import chart_filter, chart_labels, dilate
+from baker.post import chart_filter, chart_labels, dilate, to_map
 from baker.scene import Scene
 from baker.texels import rasterize
 
@@ -195,16 +195,9 @@ def _filter_gather(g: integrate.Result, texels, size, valid_map, labels, normal_
         return g
     n = len(texels)
     packed = np.concatenate([g.sh.reshape(n, 27), g.irradiance], 1)
-    blurred = chart_filter(_to_map(packed, texels.index, size), valid_map, labels, normal_map, sigma)
+    blurred = chart_filter(to_map(packed, texels.index, size), valid_map, labels, normal_map, sigma)
     flat = blurred.reshape(-1, 30)[texels.index]
     return integrate.Result(flat[:, :27].reshape(n, 9, 3).copy(), flat[:, 27:].copy(), g.backface)
-
-
-def _to_map(values: np.ndarray, index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    w, h = size
-    out = np.zeros((h * w, *values.shape[1:]), np.float32)
-    out[index] = values
-    return out.reshape(h, w, *values.shape[1:])
 
 
 def scene_eps(scene: Scene) -> float:
@@ -244,8 +237,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     tris, texels = work.tris, work.texels
     t_setup = time.perf_counter() - t0
     albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
-    labels = chart_labels(_to_map(np.ones(len(texels), bool), texels.index, size).astype(bool))
-    normal_map = _to_map(texels.normal, texels.index, size)
+    labels = chart_labels(to_map(np.ones(len(texels), bool), texels.index, size).astype(bool))
+    normal_map = to_map(texels.normal, texels.index, size)
     n = len(texels)
     n_chunks = -(-n // CHUNK_TEXELS)
     log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
@@ -272,19 +265,19 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             rays += r
             if state["valid"] is None:  # decided once, from the first gather pass
                 state["valid"] = g.backface <= integrate.BACKFACE_REJECT
-            valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
+            valid_map = to_map(state["valid"], texels.index, size).astype(bool)
             g = _filter_gather(g, texels, size, valid_map, labels, normal_map, cfg.filter_sigma)
             exitant = albedo[texels.triangle] / np.pi * (state["direct_e"] + g.irradiance)
-            exitant_map, _ = dilate(_to_map(exitant, texels.index, size), valid_map)
+            exitant_map, _ = dilate(to_map(exitant, texels.index, size), valid_map)
             state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,
                           "exitant": exitant_map})
             _save_checkpoint(ckpt, key, state)
-    valid_map = _to_map(state["valid"], texels.index, size).astype(bool)
+    valid_map = to_map(state["valid"], texels.index, size).astype(bool)
     coeffs = state["sh"]
     if cfg.exact_normal:
         coeffs = constrain_normal_irradiance(coeffs, texels.normal, state["e"])
-    sh_map, _ = dilate(_to_map(coeffs, texels.index, size), valid_map)
-    irr_map, _ = dilate(_to_map(state["e"], texels.index, size), valid_map)
+    sh_map, _ = dilate(to_map(coeffs, texels.index, size), valid_map)
+    irr_map, _ = dilate(to_map(state["e"], texels.index, size), valid_map)
     seam_stats: dict = {"enabled": False}
     if cfg.stitch:  # the SH and the irradiance first, so the fit reads seamless lighting
         system, seam_stats = seams.prepare(tris, size, cfg.stitch_lambda, cfg.stitch_density)
@@ -297,9 +290,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
                                        labels, normal_map, cfg)
     dir_stats["seconds"] = round(time.perf_counter() - t, 3)
     if cfg.stitch:  # then the fitted maps (the fit is not linear: it reopens the seams a little)
-        fitted = {k: v for k, v in maps.items() if k != "irradiance"}
-        maps.update(seams.stitch_named(system, fitted, seam_stats))
-    maps["irradiance"] = irr_map  # as stitched: its dilated copy would refill padding texels the stitch set
+        maps.update(seams.stitch_named(system, maps, seam_stats))
+    maps["irradiance"] = irr_map
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
@@ -323,14 +315,14 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
 def directional_maps(coeffs: np.ndarray, irradiance: np.ndarray, texels, size: tuple[int, int],
                      valid_map: np.ndarray, labels: np.ndarray, normal_map: np.ndarray,
                      cfg: BakeConfig) -> tuple[dict[str, np.ndarray], dict]:
-    """Per-texel SH (n, 9, 3) and irradiance at the normal (n, 3) -> the bake folder's (H, W, 3)
-    maps (bakefolder.MAPS), dilated past chart borders like the SH, and the stage's stats."""
+    """Per-texel SH (n, 9, 3) and irradiance at the normal (n, 3, what the fit preserves) -> the
+    fitted (H, W, 3) maps of bakefolder.MAPS (all but "irradiance", which the caller has), dilated
+    past chart borders like the SH, and the stage's stats."""
     per_texel, stats = directional.directional_texels(coeffs, texels.normal, texels.index, size, valid_map,
                                                       labels, normal_map, cfg.direction_sigma, cfg.fit, irradiance)
-    per_texel["irradiance"] = irradiance
     maps = {}
     for name, values in per_texel.items():
-        maps[name], grown = dilate(_to_map(np.asarray(values, np.float32), texels.index, size), valid_map)
+        maps[name], _ = dilate(to_map(np.asarray(values, np.float32), texels.index, size), valid_map)
     normals, _ = dilate(normal_map, valid_map)
     for name in ("direction", "direction_unfiltered"):  # dilation averages: renormalise
         flat = maps[name].reshape(-1, 3)

@@ -232,13 +232,6 @@ def hemisphere_error(coeffs: np.ndarray, normals: np.ndarray, a: np.ndarray, c: 
     return float(np.sqrt(max(err2.sum(), 0.0) / area) / max(mean, 1e-30))
 
 
-def _to_map(values: np.ndarray, index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    w, h = size
-    out = np.zeros((h * w, *values.shape[1:]), values.dtype)
-    out[index] = values
-    return out.reshape(h, w, *values.shape[1:])
-
-
 def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarray, size: tuple[int, int],
                        valid_map: np.ndarray, labels: np.ndarray, normal_map: np.ndarray,
                        sigma: float, measure: str = "irradiance",
@@ -252,14 +245,14 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     same three with "_unfiltered", plus stats (hemisphere RMS error of each fit, fallbacks).
     irradiance (n, 3): the exact irradiance at the normal that the "irradiance" fit preserves.
     """
-    from baker.post import chart_filter
+    from baker.post import chart_filter, to_map
 
     coeffs = np.asarray(coeffs, np.float64)
     l00 = coeffs[:, 0] @ LUMINANCE
     b = band1_vector(coeffs)
     raw = normalize_or(b, normals, l00)
     if sigma > 0:
-        b_map = chart_filter(_to_map(b.astype(np.float32), index, size), valid_map, labels, normal_map, sigma)
+        b_map = chart_filter(to_map(b.astype(np.float32), index, size), valid_map, labels, normal_map, sigma)
         filtered = normalize_or(b_map.reshape(-1, 3)[index], normals, l00)
     else:
         filtered = raw

@@ -7,6 +7,14 @@ import numpy as np
 DILATE_RINGS = 8  # texels of fill beyond chart borders: covers the padding and rejected texels
 
 
+def to_map(values: np.ndarray, index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Per-texel values (n, ...) at flat texel indices (n,) -> an (H, W, ...) map, zero elsewhere; size (W, H)."""
+    w, h = size
+    out = np.zeros((h * w, *values.shape[1:]), values.dtype)
+    out[index] = values
+    return out.reshape(h, w, *values.shape[1:])
+
+
 def dilate(img: np.ndarray, valid: np.ndarray, rings: int = DILATE_RINGS) -> tuple[np.ndarray, np.ndarray]:
     """Fill invalid texels ring by ring with the mean of their valid 8-neighbours.
 

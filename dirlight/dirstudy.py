@@ -51,22 +51,28 @@ def refit(scene: Scene, bake: Bake, direction_sigma: float, fit: str, prepared=N
 
         system, _ = seams.prepare(flatten(scene, bake.atlas), bake.size, settings["stitch_lambda"],
                                   settings["stitch_density"])
-        maps.update(seams.stitch_named(system, {k: v for k, v in maps.items() if k != "irradiance"}, {}))
+        maps.update(seams.stitch_named(system, maps, {}))
+    maps["irradiance"] = bake.maps["irradiance"]
     stats["direction_step"] = direction_steps(maps["direction"], valid, labels)
     stats["direction_step_unfiltered"] = direction_steps(maps["direction_unfiltered"], valid, labels)
     return replace(bake, maps=maps), stats
 
 
-def direction_steps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray) -> dict:
+def _neighbour_angles(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray) -> np.ndarray:
     """Angle (degrees) between the directions of horizontally and vertically adjacent valid texels
-    of one chart: {"mean", "p99", "max"}; direction (H, W, 3) unit."""
+    of one chart; direction (H, W, 3) unit -> (pairs,)."""
     steps = []
     for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
                  ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
         pair = valid[a] & valid[b] & (labels[a] == labels[b])
         cos = np.clip(np.sum(direction[a][pair] * direction[b][pair], -1), -1, 1)
         steps.append(np.degrees(np.arccos(cos)))
-    s = np.concatenate(steps)
+    return np.concatenate(steps)
+
+
+def direction_steps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray) -> dict:
+    """_neighbour_angles summarised: {"mean", "p99", "max"} in degrees."""
+    s = _neighbour_angles(direction, valid, labels)
     if s.size == 0:
         return {"mean": 0.0, "p99": 0.0, "max": 0.0}
     return {"mean": round(float(s.mean()), 3), "p99": round(float(np.percentile(s, 99)), 3),
@@ -78,14 +84,8 @@ SIGMAS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)  # texels: the direction filter radii th
 
 def direction_jumps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray, limit_deg: float = 10.0) -> float:
     """Share of adjacent valid texel pairs within a chart whose directions differ by > limit_deg."""
-    n = hits = 0
-    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
-                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
-        pair = valid[a] & valid[b] & (labels[a] == labels[b])
-        cos = np.sum(direction[a][pair] * direction[b][pair], -1)
-        n += int(pair.sum())
-        hits += int(np.sum(cos < np.cos(np.radians(limit_deg))))
-    return hits / max(n, 1)
+    s = _neighbour_angles(direction, valid, labels)
+    return float(np.mean(s > limit_deg)) if s.size else 0.0
 
 
 def study(scene: Scene, bake: Bake, sigmas=SIGMAS, fits=("irradiance", "irradiance-lsq", "sh"), spp: int = 1024, ssaa: int = 8,
