@@ -129,3 +129,43 @@ def sphere(center, radius: float, name: str, color=(0.5, 0.5, 0.5), subdivisions
     m.apply_translation(np.asarray(center, float))
     m.visual = trimesh.visual.TextureVisuals(material=_material(name, color))
     return m
+
+
+def write_quad_gltf(folder: Path, material: dict, image_uris: list[str], toml_extra: str = "") -> Path:
+    """A .gltf quad in the z = 0 plane, x, y in [-1, 1], facing +Z, with one material and one
+    texture per image URI (texture i = image i). glTF uv (0, 0) is the image's top-left corner,
+    so the top-left vertex (-1, 1) has uv (0, 0). Writes quad.gltf and a scene.toml (white sky,
+    camera "front" at z = 4, plus toml_extra); returns the scene.toml path."""
+    import base64
+    import json
+
+    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
+    nrm = np.tile([0, 0, 1], (4, 1)).astype(np.float32)
+    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)  # glTF: v down
+    idx = np.array([0, 1, 2, 0, 2, 3], np.uint16)
+    blob = pos.tobytes() + nrm.tobytes() + uv.tobytes() + idx.tobytes()
+    gltf = {
+        "asset": {"version": "2.0"},
+        "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2},
+                                    "indices": 3, "material": 0}]}],
+        "materials": [material],
+        "textures": [{"source": i} for i in range(len(image_uris))],
+        "images": [{"uri": u} for u in image_uris],
+        "buffers": [{"byteLength": len(blob),
+                     "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+        "bufferViews": [{"buffer": 0, "byteOffset": o, "byteLength": n} for o, n in
+                        [(0, 48), (48, 48), (96, 32), (128, 12)]],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, -1, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
+            {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"},
+        ],
+    }
+    folder = Path(folder)
+    (folder / "quad.gltf").write_text(json.dumps(gltf))
+    toml = folder / "scene.toml"
+    toml.write_text('geometry = "quad.gltf"\n[sky]\nradiance = [1.0, 1.0, 1.0]\n'
+                    '[[camera]]\nname = "front"\nposition = [0, 0, 4]\ntarget = [0, 0, 0]\n' + toml_extra)
+    return toml

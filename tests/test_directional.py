@@ -18,6 +18,14 @@ def _unit(v):
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
+def _random_texels(rng, n: int, l00: float):
+    """n texels of random SH with a positive constant term l00 and random unit normals ->
+    (coeffs (n, 9, 3), normals (n, 3))."""
+    coeffs = rng.normal(0, 1, (n, 9, 3))
+    coeffs[:, 0] += l00
+    return coeffs, _unit(rng.normal(size=(n, 3)))
+
+
 def _delta(direction, value=(1.0, 1.0, 1.0)):
     return sh.project_delta(_unit(direction), np.asarray(value, float))[None]  # (1, 9, 3)
 
@@ -64,9 +72,7 @@ def test_irradiance_fit_matches_monte_carlo_nnls():
     """The 2 x 2 normal equations with the quadrature moments against a brute-force NNLS over
     400k uniformly sampled hemisphere normals."""
     rng = np.random.default_rng(3)
-    coeffs = rng.normal(0, 1, (6, 9, 3))
-    coeffs[:, 0] += 5
-    normals = _unit(rng.normal(size=(6, 3)))
+    coeffs, normals = _random_texels(rng, 6, 5)
     d = D.dominant_direction(coeffs, normals)
     a, c = D.fit_irradiance(coeffs, d, normals)
     for i in range(len(d)):
@@ -85,9 +91,7 @@ def test_exact_irradiance_fit_preserves_the_normal_and_matches_a_brute_force_sea
     """The constrained fit: pi a + c max(0, n0.d) = E(n0) exactly; its c is the best c on that line
     (a dense grid search over the Monte Carlo objective agrees)."""
     rng = np.random.default_rng(9)
-    coeffs = rng.normal(0, 1, (5, 9, 3))
-    coeffs[:, 0] += 5
-    normals = _unit(rng.normal(size=(5, 3)))
+    coeffs, normals = _random_texels(rng, 5, 5)
     d = D.dominant_direction(coeffs, normals)
     e0 = np.maximum(sh.irradiance(coeffs, normals), 0) * rng.uniform(0.9, 1.1, (5, 3))
     a, c = D.fit_irradiance_exact(coeffs, d, normals, e0)
@@ -122,9 +126,7 @@ def test_hemisphere_error_matches_monte_carlo():
 
 def test_irradiance_fit_beats_sh_fit_on_its_own_measure():
     rng = np.random.default_rng(5)
-    coeffs = rng.normal(0, 1, (200, 9, 3))
-    coeffs[:, 0] += 4
-    normals = _unit(rng.normal(size=(200, 3)))
+    coeffs, normals = _random_texels(rng, 200, 4)
     d = D.dominant_direction(coeffs, normals)
     e_irr = D.hemisphere_error(coeffs, normals, *D.fit_irradiance(coeffs, d, normals), d)
     e_sh = D.hemisphere_error(coeffs, normals, *D.fit_sh(coeffs, d), d)
@@ -164,9 +166,7 @@ def test_two_opposite_lights_cancel_band_1(measure):
 @pytest.mark.parametrize("scale", [1e-30, 1e-12, 1.0, 1e12])
 def test_dim_and_bright_texels_scale(scale):
     rng = np.random.default_rng(6)
-    coeffs = rng.normal(0, 1, (50, 9, 3))
-    coeffs[:, 0] += 4
-    normals = _unit(rng.normal(size=(50, 3)))
+    coeffs, normals = _random_texels(rng, 50, 4)
     d1 = D.dominant_direction(coeffs, normals)
     a1, c1 = D.fit_irradiance(coeffs, d1, normals)
     d = D.dominant_direction(coeffs * scale, normals)

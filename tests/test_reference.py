@@ -10,16 +10,15 @@ the material mapping against the viewer's surface model.
 
 from __future__ import annotations
 
-import base64
-import json
 import math
-import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("mitsuba")
+
+from scenegen import write_quad_gltf  # noqa: E402
 
 from baker import brdf  # noqa: E402
 from baker.scene import BakeSettings, Camera, Light, Material, Mesh, Scene, Sky, Sun, load_scene  # noqa: E402
@@ -300,42 +299,14 @@ def test_texture_orientation(tmp_path):
 def _write_textured_gltf(folder: Path) -> None:
     """A glTF quad in the z = 0 plane, x, y in [-1, 1], facing +Z, whose PNG's quadrants hold the
     QUADRANTS colours (PNG top = v > 0.5). glTF uv (0, 0) is the image's top-left corner, so the
-    top-left vertex (-1, 1) has uv (0, 0)."""
+    top-left vertex (-1, 1) has uv (0, 0) (tests/scenegen.py write_quad_gltf)."""
     from PIL import Image
 
     tex = quadrant_texture(8)
     png = folder / "quad.png"
     Image.fromarray((np.flipud(tex) * 255).astype(np.uint8)).save(png)  # file row 0 = top = v > 0.5
-    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
-    nrm = np.tile([0, 0, 1], (4, 1)).astype(np.float32)
-    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)  # glTF: v down
-    idx = np.array([0, 1, 2, 0, 2, 3], np.uint16)
-    blob = pos.tobytes() + nrm.tobytes() + uv.tobytes() + idx.tobytes()
-    views = [(0, 48), (48, 48), (96, 32), (128, 12)]
-    gltf = {
-        "asset": {"version": "2.0"},
-        "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2},
-                                    "indices": 3, "material": 0}]}],
-        "materials": [{"name": "tex", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0},
-                                                               "metallicFactor": 0.0}}],
-        "textures": [{"source": 0}], "images": [{"uri": "quad.png"}],
-        "buffers": [{"byteLength": len(blob),
-                     "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
-        "bufferViews": [{"buffer": 0, "byteOffset": o, "byteLength": n} for o, n in views],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, -1, 0], "max": [1, 1, 0]},
-            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
-            {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
-            {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"},
-        ],
-    }
-    (folder / "quad.gltf").write_text(json.dumps(gltf))
-    (folder / "scene.toml").write_text(
-        'geometry = "quad.gltf"\n[sky]\nradiance = [1.0, 1.0, 1.0]\n'
-        '[[camera]]\nname = "front"\nposition = [0, 0, 4]\ntarget = [0, 0, 0]\n'
-        f"fov_y_deg = {2 * math.degrees(math.atan(1.0 / 4.0))}\n")
-    assert struct.calcsize("<f") == 4
+    material = {"name": "tex", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0}}
+    write_quad_gltf(folder, material, ["quad.png"], f"fov_y_deg = {2 * math.degrees(math.atan(1.0 / 4.0))}\n")
 
 
 def test_texture_orientation_from_gltf_file(tmp_path):

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from scenegen import write_quad_gltf
 
 from baker.errors import DirlightError
 from baker.scene import load_scene
@@ -35,11 +36,6 @@ MR_PNG = np.array([[[7, 64, 200], [7, 64, 200]],  # top: roughness 64/255, metal
 def write_gltf(folder: Path, material_edits: dict | None = None) -> Path:
     """One quad (z = 0, facing +Z) with a material that has a normal map and a
     metallic-roughness texture; material_edits update its JSON (None values delete keys)."""
-    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
-    nrm = np.tile([0, 0, 1], (4, 1)).astype(np.float32)
-    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)
-    idx = np.array([0, 1, 2, 0, 2, 3], np.uint16)
-    blob = pos.tobytes() + nrm.tobytes() + uv.tobytes() + idx.tobytes()
     material = {
         "name": "glossy",
         "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.4, 0.3, 1.0], "roughnessFactor": 0.5,
@@ -53,30 +49,7 @@ def write_gltf(folder: Path, material_edits: dict | None = None) -> Path:
             material[key] = {**material.get(key, {}), **value}
         else:
             material[key] = value
-    gltf = {
-        "asset": {"version": "2.0"},
-        "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2},
-                                    "indices": 3, "material": 0}]}],
-        "materials": [material],
-        "textures": [{"source": 0}, {"source": 1}],
-        "images": [{"uri": _png_uri(NORMAL_PNG)}, {"uri": _png_uri(MR_PNG)}],
-        "buffers": [{"byteLength": len(blob),
-                     "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
-        "bufferViews": [{"buffer": 0, "byteOffset": o, "byteLength": n} for o, n in
-                        [(0, 48), (48, 48), (96, 32), (128, 12)]],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, -1, 0], "max": [1, 1, 0]},
-            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
-            {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
-            {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"},
-        ],
-    }
-    (folder / "quad.gltf").write_text(json.dumps(gltf))
-    toml = folder / "scene.toml"
-    toml.write_text('geometry = "quad.gltf"\n[sky]\nradiance = [1.0, 1.0, 1.0]\n'
-                    '[[camera]]\nname = "front"\nposition = [0, 0, 4]\ntarget = [0, 0, 0]\n')
-    return toml
+    return write_quad_gltf(folder, material, [_png_uri(NORMAL_PNG), _png_uri(MR_PNG)])
 
 
 def test_factors_normal_map_and_metallic_roughness_texture(tmp_path):

@@ -149,6 +149,12 @@ def surface_inputs(s: dict) -> list[np.ndarray]:
             s["e"], s["c"], s["d"]]
 
 
+def assert_close_per_value(gl, want, rel: float, floor: float = 1e-2, what: str = "") -> None:
+    """Every value within `rel` of its twin, relative to max(|want|, floor)."""
+    err = np.abs(gl - want) / np.maximum(np.abs(want), floor)
+    assert np.isfinite(gl).all() and err.max() < rel, f"{what}: max relative error {err.max():.2e}"
+
+
 def assert_close(gl, want, rel=2e-4, what="") -> None:
     scale = max(np.abs(want).max(), 1e-6)
     err = np.abs(gl - want).max() / scale
@@ -279,8 +285,7 @@ def test_glsl_shade_dominant(probe):
     albedo, metallic, r = _material(s)
     gl = probe("DOMINANT", surface_inputs(s))
     want = shading.shade_dominant(albedo, metallic, r, s["n"], s["n0"], s["v"], s["e"], s["d"])
-    rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
-    assert np.isfinite(gl).all() and rel.max() < 2e-3, f"max relative error {rel.max():.2e}"
+    assert_close_per_value(gl, want, rel=2e-3)
 
 
 def test_glsl_shade_ad(probe):
@@ -288,8 +293,7 @@ def test_glsl_shade_ad(probe):
     albedo, metallic, r = _material(s)
     gl = probe("AD", surface_inputs(s))
     want = shading.shade_ad(albedo, metallic, r, s["n"], s["v"], s["e"], s["c"], s["d"])
-    rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
-    assert np.isfinite(gl).all() and rel.max() < 3e-3, f"max relative error {rel.max():.2e}"
+    assert_close_per_value(gl, want, rel=3e-3)
 
 
 def test_uniform_light_flat_sh_ad_agree():
@@ -377,8 +381,7 @@ def test_glsl_specular_factor_matches_twin(probe, factor):
     }
     for name, want in modes.items():
         gl = probe(name, surface_inputs(s), coeffs if name == "SH" else None)
-        rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
-        assert np.isfinite(gl).all() and rel.max() < 3e-3, f"{name}: max relative error {rel.max():.2e}"
+        assert_close_per_value(gl, want, rel=3e-3, what=name)
     nv = f32(np.clip(np.sum(s["n"] * s["v"], 1), 0, 1))
     s["v"][:, 0] = nv
     gl = probe("SPEC_ALBEDO", surface_inputs(s))
