@@ -185,11 +185,6 @@ def triangle_materials(tris: Triangles, materials: list[Material], taps: int | N
     return albedo, rough, metal
 
 
-def triangle_albedo(tris: Triangles, materials: list[Material], taps: int | None = None, seed: int = 0) -> np.ndarray:
-    """Mean linear base colour (T, 3) of every triangle (triangle_materials' first part)."""
-    return triangle_materials(tris, materials, taps, seed)[0]
-
-
 def bounce_albedo(tris: Triangles, materials: list[Material], seed: int = 0) -> np.ndarray:
     """(T, 3) fraction of irradiance a triangle sends on as (diffusely redistributed) radiance x pi:
     the Lambert part (1 - metallic) albedo plus the specular lobe's hemispherical albedo (baker/brdf.py),
