@@ -1155,6 +1155,7 @@ def scene_courtyard(texsets):
             cam("entrance", [0.0, 1.7, -8.5], [2.0, 1.0, 3.0], 60.0),
             cam("overview", [-13.0, 15.0, 13.0], [0.5, 0.0, -2.5], 50.0),
             cam("arch", [-7.5, 1.6, 1.5], [-2.5, 1.2, -3.0], 60.0),
+            cam("table", [0.9, 2.3, -1.5], [-1.0, 0.2, -4.5], 55.0),
         ],
         # dynamic soft shadows: a 10 deg light cone (5 x the sun's 2 deg, as Unreal's capsule
         # shadows pick it); 2.5 m reach: a 1.8 m walker's head shadow lands ~2.2 m away
@@ -1164,6 +1165,10 @@ def scene_courtyard(texsets):
         "occluder": [
             {"kind": "character", "path": [[-3.4, 0.0, -4.5], [-3.4, 0.0, 1.5], [1.8, 0.0, 2.0]], "speed": 1.3,
              "height": 1.8},
+            # a table pushed slowly across the open ground north of the arch's shadow (the "table"
+            # camera); its top's sun shadow lands ~0.9 m north-west of it; 1.5 m of influence
+            {"kind": "prop", "mesh": "table.glb", "path": [[-1.6, 0.0, -4.4], [0.0, 0.0, -3.6]], "speed": 0.2,
+             "rotation_deg": [0.0, 20.0, 0.0], "influence": 1.5},
         ],
     }
     return sc, cfg, "outdoor ruin (default scene)"
@@ -1279,6 +1284,10 @@ def scene_room(texsets):
         "occluder": [
             {"kind": "character", "path": [[-1.35, 0.0, 0.8], [-1.35, 0.0, -1.55], [1.8, 0.0, -1.55]], "speed": 1.1,
              "height": 1.75},
+            # an open crate slid along the window wall, in the sun from the window: its shadow
+            # falls into the sun patch east of it (the walker passes 0.15 m clear)
+            {"kind": "prop", "mesh": "crate.glb", "path": [[-2.1, 0.0, -0.5], [-2.1, 0.0, 0.1]], "speed": 0.1,
+             "rotation_deg": [0.0, -15.0, 0.0], "influence": 1.0},
         ],
     }
     return sc, cfg, "interior with a west window, sun patch on the floor"
@@ -1310,6 +1319,56 @@ def room_sun_patch(sun_dir):
 
 
 # --------------------------------------------------------------------------
+
+
+# --------------------------------------------------------------------------
+# rigid props (issue #6): dynamic occluders with a mesh of their own, not in the scene's glb
+# (they move, so the lightmap never sees them); untextured, so our probe-lit drawing and Mitsuba
+# shade the same material.  Local frame: standing on y = 0, centred on x = z = 0.
+# --------------------------------------------------------------------------
+PROP_WOOD = Material("prop_wood", (0.55, 0.42, 0.28), 0.8)
+
+
+def prop_table():
+    """A 1.4 x 0.8 m table, 0.78 m high: a 5 cm top on four 6 cm legs (thin parts, open below)."""
+    sc = SceneData("table")
+    sc.materials = {"prop_wood": PROP_WOOD}
+    b = MeshBuilder("table", "prop_wood")
+    tw, td, th, tt, lg = 1.4, 0.8, 0.78, 0.05, 0.06
+    b.box((-tw / 2, th - tt, -td / 2), (tw / 2, th, td / 2))
+    for sx in (-1, 1):
+        for sz in (-1, 1):
+            cx, cz = sx * (tw / 2 - 0.08), sz * (td / 2 - 0.08)
+            b.box((cx - lg / 2, 0.0, cz - lg / 2), (cx + lg / 2, th - tt + OVERLAP, cz + lg / 2))
+    sc.add(b.finish())
+    return sc
+
+
+def prop_crate():
+    """An open crate on two skids: 0.7 x 0.5 x 0.6 m, 3 cm walls, no lid (a concavity), 6 cm of
+    air under its floor between the skids (light passes under it)."""
+    sc = SceneData("crate")
+    sc.materials = {"prop_wood": PROP_WOOD}
+    b = MeshBuilder("crate", "prop_wood")
+    w, d, h, t, skid = 0.7, 0.6, 0.56, 0.03, 0.06
+    x0, x1, z0, z1 = -w / 2, w / 2, -d / 2, d / 2
+    b.box((x0, skid, z0), (x1, skid + t, z1))  # floor
+    b.box((x0, skid, z0), (x0 + t, h, z1))  # walls
+    b.box((x1 - t, skid, z0), (x1, h, z1))
+    b.box((x0 + t, skid, z0), (x1 - t, h, z0 + t))
+    b.box((x0 + t, skid, z1 - t), (x1 - t, h, z1))
+    for sx in (-1, 1):  # skids along z, under the side walls
+        b.box((sx * (w / 2 - 0.1) - 0.04, 0.0, z0), (sx * (w / 2 - 0.1) + 0.04, skid + OVERLAP, z1))
+    sc.add(b.finish())
+    return sc
+
+
+def write_prop(sc: SceneData, folder: str, name: str):
+    out = OUT_DIR / folder / name
+    gltf, blob = build_gltf(sc)
+    write_glb(out, gltf, blob)
+    ntri = sum(len(m.faces) for m in sc.meshes)
+    print(f"{out.relative_to(HERE.parent)}: {out.stat().st_size / 1024:.0f} KiB, {ntri} triangles")
 
 
 def write_scene(sc: SceneData, cfg: dict, comment: str):
@@ -1351,6 +1410,8 @@ def main(argv=None):
     print("room sun patch on the floor (x, z):", np.round(inner[:, [0, 2]], 2).tolist())
     for sc, cfg, comment in (scene_cornell(), scene_courtyard(texsets), scene_room(texsets)):
         write_scene(sc, cfg, comment)
+    write_prop(prop_table(), "courtyard", "table.glb")
+    write_prop(prop_crate(), "room", "crate.glb")
 
 
 if __name__ == "__main__":

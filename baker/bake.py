@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, probes, seams, sh
+from baker import directional, integrate, probes, props, seams, sh
 from baker.atlas import build_atlas
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -27,7 +27,7 @@ from baker.post import chart_filter, chart_labels, dilate, to_map
 from baker.scene import Scene
 from baker.texels import rasterize
 
-BAKER_VERSION = 8  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 9  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -56,6 +56,8 @@ class BakeConfig:
     stitch_density: float = 4.0  # stitch points per texel of seam length
     probe_spacing: float = 1.0  # metres between SH probes (scene [bake] probe_spacing; baker/probes.py)
     probe_samples: int = 1024  # sphere rays per probe: 4 x samples by default (a sphere is two hemispheres; probes are few)
+    prop_resolution: int = props.DEFAULT_RESOLUTION  # cells along the longest axis of each prop's occlusion grid
+    prop_rays: int = props.DEFAULT_RAYS  # sphere rays per prop-grid cell
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -70,7 +72,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                    filter_sigma: float | None = None, direction_sigma: float | None = None,
                    fit: str | None = None, stitch: bool = True, stitch_lambda: float | None = None,
                    stitch_density: float | None = None, probe_spacing: float | None = None,
-                   probe_samples: int | None = None) -> BakeConfig:
+                   probe_samples: int | None = None, prop_resolution: int | None = None,
+                   prop_rays: int | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -89,6 +92,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         stitch_lambda=float(b.stitch_lambda if stitch_lambda is None else stitch_lambda),
         stitch_density=BakeConfig.stitch_density if stitch_density is None else float(stitch_density),
         probe_spacing=float(b.probe_spacing if probe_spacing is None else probe_spacing),
+        prop_resolution=int(prop_resolution or props.DEFAULT_RESOLUTION),
+        prop_rays=int(prop_rays or props.DEFAULT_RAYS),
         workers=int(workers or min(2, os.cpu_count() or 1)),
     )
     cfg.probe_samples = int(probe_samples or max(64, 4 * cfg.samples))  # follows the resolved samples
@@ -102,6 +107,9 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
     if not (0.05 <= cfg.probe_spacing <= 100) or not (1 <= cfg.probe_samples <= 1 << 16):
         raise DirlightError(f"probe spacing must be in [0.05, 100] m and probe samples in [1, 65536], "
                             f"got {cfg.probe_spacing}, {cfg.probe_samples}")
+    if not (2 <= cfg.prop_resolution <= 256) or not (16 <= cfg.prop_rays <= 1 << 16):
+        raise DirlightError(f"prop resolution must be in [2, 256] cells and prop rays in [16, 65536], "
+                            f"got {cfg.prop_resolution}, {cfg.prop_rays}")
     if cfg.samples < 1 or cfg.bounces < 0 or cfg.texel_density <= 0 or cfg.workers < 1:
         raise DirlightError(f"invalid bake settings: {cfg}")
     return cfg
@@ -306,16 +314,19 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         probe_grid, probe_stats = probes.bake_probes(
             scene, tris, sh_map, albedo, cfg.probe_spacing, cfg.probe_samples, cfg.light_samples, seed=cfg.seed,
             workers=cfg.workers, tracer=work.tracer, progress=bar.update)
+    prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers)
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
         "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
+        "props": prop_stats,
     }
     manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
-    write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid)
+    write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
+               prop_volumes=prop_volumes)
     shutil.rmtree(ckpt, ignore_errors=True)
     if rays:
         log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
@@ -324,6 +335,9 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
         log(seams.summary(seam_stats))
         log(probes.summary(probe_stats))
+        for st in prop_stats["props"]:
+            log(f"prop {st['mesh']}: {'x'.join(map(str, st['shape']))} cells ({cfg.prop_resolution} along the longest "
+                f"axis), {st['rays'] / 1e6:.1f} M rays in {st['seconds']:.2f} s, {st['bytes'] / 1024:.0f} KiB of 3D texture")
     return folder
 
 

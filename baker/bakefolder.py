@@ -13,6 +13,8 @@ Layout of NAME.bake/:
                  valid (H, W) uint8: texels that were baked (not padding, not rejected)
   probes.npz     the SH probe grid for dynamic objects (baker/probes.py: origin, spacing, shape,
                  sh (nz, ny, nx, 9, 3) float32, valid (nz, ny, nx) bool); from format 3 on
+  props.npz      the occlusion volumes of the rigid props (baker/props.py: per prop its grid,
+                 cone (nz, ny, nx, 4) float16, occupancy); from format 4 on, when the scene has props
 Map arrays are (H, W, ...) with row 0 at v = 0 (OpenGL texture order); the EXR files are
 flipped on write and read so that image viewers show them upright.
 """
@@ -29,12 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import probes
+from baker import probes, props
 from baker.errors import DirlightError
 from baker.probes import ProbeGrid
 
-FORMAT_VERSION = 3
-READABLE_FORMATS = (2, FORMAT_VERSION)  # 2: the same without probes.npz (Bake.probes is None)
+FORMAT_VERSION = 4
+# 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty)
+READABLE_FORMATS = (2, 3, FORMAT_VERSION)
 CHANNELS = "RGB"
 MAPS = ("irradiance", "ambient", "directional", "direction",
         "ambient_unfiltered", "directional_unfiltered", "direction_unfiltered")  # (H, W, 3) each
@@ -60,6 +63,7 @@ class Bake:
     maps: dict[str, np.ndarray] = field(default_factory=dict)  # MAPS name -> (H, W, 3) float32
     valid: np.ndarray | None = None  # (H, W) bool baked texels
     probes: ProbeGrid | None = None  # the SH probe grid; None in bakes from before format 3
+    props: list[props.PropVolume] = field(default_factory=list)  # occlusion volumes, one per prop
 
     @property
     def size(self) -> tuple[int, int]:
@@ -103,10 +107,11 @@ def sh_channels(sh: np.ndarray) -> dict[str, np.ndarray]:
 
 def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict,
                maps: dict[str, np.ndarray] | None = None, valid: np.ndarray | None = None,
-               probe_grid: ProbeGrid | None = None) -> None:
+               probe_grid: ProbeGrid | None = None, prop_volumes: list | None = None) -> None:
     """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake).
 
-    sh (H, W, 9, 3); maps: MAPS names -> (H, W, 3); valid (H, W) bool; probe_grid -> probes.npz."""
+    sh (H, W, 9, 3); maps: MAPS names -> (H, W, 3); valid (H, W) bool; probe_grid -> probes.npz;
+    prop_volumes (baker/props.py PropVolume) -> props.npz when there are any."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
@@ -126,6 +131,8 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
         np.savez_compressed(tmp / "atlas.npz", **arrays)
         if probe_grid is not None:
             probes.write(tmp / probes.FILE, probe_grid)
+        if prop_volumes:
+            props.write(tmp / props.FILE, prop_volumes)
         manifest = dict(manifest, format_version=FORMAT_VERSION,
                         lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
                         files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})
@@ -178,5 +185,11 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
             grid = probes.read(folder / probes.FILE)
         except (OSError, KeyError, ValueError) as e:
             raise DirlightError(f"{folder}: cannot read {probes.FILE} ({e}); rebake") from None
+    volumes = []
+    if props.FILE in manifest.get("files", {}):
+        try:
+            volumes = props.read(folder / props.FILE)
+        except (OSError, KeyError, ValueError) as e:
+            raise DirlightError(f"{folder}: cannot read {props.FILE} ({e}); rebake") from None
     return Bake(folder=folder, manifest=manifest, sh=sh.astype(np.float32), atlas=atlas, maps=maps, valid=valid,
-                probes=grid)
+                probes=grid, props=volumes)

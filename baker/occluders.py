@@ -70,6 +70,8 @@ class OccluderSet:
     method: str = "exact"  # [shadows].method: "exact" | "approx"
     prop_matrices: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))  # (k, 4, 4)
     prop_owner: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # (k,)
+    prop_cone_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (k,) light-cone half-angle
+    prop_influence: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (k,) metres; nan: the baked margin
 
     def __len__(self) -> int:
         return len(self.spheres) + len(self.capsules)
@@ -235,7 +237,7 @@ def frame_occluders(scene: Scene, t: float) -> OccluderSet:
     Spheres and capsules follow their paths; characters walk theirs feet on the path's points,
     facing the heading, stride phase = distance walked / (STRIDE x height). cone_deg and
     influence come from the entry, else [shadows], else (influence) 3 x the primitive's radius."""
-    spheres, capsules, s_meta, c_meta, props, prop_owner = [], [], [], [], [], []
+    spheres, capsules, s_meta, c_meta, props, prop_owner, prop_meta = [], [], [], [], [], [], []
     defaults = scene.shadows
     for i, occ in enumerate(scene.occluders):
         pos, heading = path_position(occ.path, occ.speed, t)
@@ -265,6 +267,7 @@ def frame_occluders(scene: Scene, t: float) -> OccluderSet:
             m[:3, 3] = pos
             props.append(m)
             prop_owner.append(i)
+            prop_meta.append((cone, np.nan if influence is None else influence))
     sph = np.array(spheres, np.float64).reshape(-1, 4)
     cap = np.array(capsules, np.float64).reshape(-1, 7)
     radii = np.concatenate([sph[:, 3], cap[:, 6]])
@@ -278,6 +281,8 @@ def frame_occluders(scene: Scene, t: float) -> OccluderSet:
         method=defaults.method,
         prop_matrices=np.array(props, np.float64).reshape(-1, 4, 4),
         prop_owner=np.array(prop_owner, np.int32),
+        prop_cone_deg=np.array([c for c, _ in prop_meta], np.float64),
+        prop_influence=np.array([f for _, f in prop_meta], np.float64),
     )
 
 

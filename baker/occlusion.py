@@ -369,6 +369,39 @@ def faded_visibility(visibility, weight) -> np.ndarray:
     return 1.0 - weight * (1.0 - visibility)
 
 
+# ---------------------------------------------------------------- prop cones (baker/props.py)
+def cone_ao(n, axis, cos_aperture) -> np.ndarray:
+    """Cosine-weighted fraction of a uniform sky at a receiver (unit normal n (..., 3)) hidden by an
+    occlusion cone (unit axis (..., 3), cos of its half-angle theta (...), any theta in [0, pi]).
+
+    A cap of half-angle theta <= 90 deg is what a sphere of radius sin(theta) at unit distance
+    subtends, so it is sphere_ao of that sphere (exact above, across and below the horizon); a cap
+    over 90 deg hides all but its complement, a cap of pi - theta around -axis:
+    1 - sphere_ao(-axis, sin theta). Both give (1 + n.axis) / 2 at 90 deg. -> (...) in [0, 1]."""
+    n, axis, c = _f64(n, axis, cos_aperture)
+    c = np.clip(c, -1.0, 1.0)
+    s = np.sqrt(np.maximum(1.0 - c * c, 0.0))
+    zero = np.zeros_like(axis)
+    small = sphere_ao(zero, n, axis, s)
+    large = 1.0 - sphere_ao(zero, n, -axis, s)
+    return np.clip(np.where(c >= 0.0, small, large), 0.0, 1.0)
+
+
+def cone_directional_visibility(d, axis, cos_aperture, cone_half_angle, method: str = "exact") -> np.ndarray:
+    """Visible fraction of the light cone (unit d (..., 3), half-angle cone_half_angle (...)) past an
+    occlusion cone (unit axis (..., 3), cos_aperture (...)): cone_visibility of their angle. -> (...)."""
+    d, axis, c = _f64(d, axis, cos_aperture)
+    return cone_visibility(_angle(d, axis), np.arccos(np.clip(c, -1.0, 1.0)), cone_half_angle, method)
+
+
+def box_distance(q, lo, hi) -> np.ndarray:
+    """Distance from points q (..., 3) to the box [lo, hi] (3,), 0 inside: the prop's influence fade
+    is influence_fade measured from its box. -> (...)."""
+    q, lo, hi = _f64(q, lo, hi)
+    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    return _norm(np.maximum(np.abs(q - c) - h, 0.0))
+
+
 # ---------------------------------------------------------------- Monte Carlo reference and study
 STUDY_SEED = 2013  # every grid and sample pattern of occlusion_study
 STUDY_RAYS = 16384  # stratified rays per configuration (binomial standard error <= 0.5 / 128)

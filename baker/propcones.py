@@ -3,7 +3,7 @@ near a prop, Monte Carlo rays give the solid angle the prop hides and the mean h
 kept as one cone (axis, cosine of its half-angle) whose solid angle equals the hidden one.
 
 This module is the bake's per-point estimate, in the prop's local frame; the 3D-texture stage of
-issue #6 builds on it. Shapes: points (m, 3), directions (r, 3), per-point results (m, ...).
+baker/props.py builds on it. Shapes: points (m, 3), directions (r, 3), per-point results (m, ...).
 """
 
 from __future__ import annotations
@@ -46,13 +46,14 @@ def prop_cones(positions: np.ndarray, points: np.ndarray, rays: int = 512, max_d
     """The occlusion cone of a prop (triangles (T, 3, 3), its local frame) at every point (m, 3):
     rays over the whole sphere (a Fibonacci lattice, randomly rotated per point), a hit counts
     within max_dist. Points inside the prop (hidden all round, mostly by back faces) are fully occluded:
-    fraction 1, cos_aperture -1. -> {"axis" (m, 3), "cos_aperture" (m,), "fraction" (m,), "inside" (m,)}"""
+    fraction 1, cos_aperture -1. -> {"axis" (m, 3), "cos_aperture" (m,), "fraction" (m,), "inside" (m,),
+    "mean" (m, 3) the mean over all rays of hit x direction (what baker/props.py stores)}"""
     points = np.asarray(points, np.float64).reshape(-1, 3)
     tris = np.asarray(positions, np.float64).reshape(-1, 3, 3)
     m = len(points)
     if m == 0 or len(tris) == 0:
         return {"axis": np.tile(DEFAULT_AXIS, (m, 1)), "cos_aperture": np.ones(m), "fraction": np.zeros(m),
-                "inside": np.zeros(m, bool)}
+                "inside": np.zeros(m, bool), "mean": np.zeros((m, 3))}
     tracer = Tracer(tris.astype(np.float32))
     base = fibonacci_sphere(rays)
     rng = np.random.default_rng(seed)
@@ -68,8 +69,9 @@ def prop_cones(positions: np.ndarray, points: np.ndarray, rays: int = 512, max_d
     # back faces among the hits
     axis, cos, f = cone_from_hits(dirs, hit)
     inside = (back.sum(1) > INSIDE_BACKFACE * np.maximum(hit.sum(1), 1)) & (f > INSIDE_HIDDEN)
+    mean = np.einsum("mr,mri->mi", hit.astype(np.float64), dirs) / rays  # length <= f: filters linearly
     return {"axis": axis, "cos_aperture": np.where(inside, -1.0, cos), "fraction": np.where(inside, 1.0, f),
-            "inside": inside}
+            "inside": inside, "mean": mean}
 
 
 def _random_rotations(rng: np.random.Generator, m: int) -> np.ndarray:

@@ -702,5 +702,6 @@ def load_scene(path: str | Path) -> Scene:
     return Scene(
         path=path.resolve(), meshes=meshes, materials=materials, lights=lights, sun=sun, sky=sky,
         cameras=cameras, bake=bake, occluders=occluders, render_size=size, exposure=exposure,
-        content_hash=_hash_files([path, geo_path]), shadows=shadows,
+        content_hash=_hash_files([path, geo_path, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})]),
+        shadows=shadows,
     )

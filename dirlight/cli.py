@@ -36,6 +36,8 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
     p.add_argument("--fit", choices=["irradiance", "irradiance-lsq", "sh"],
                    help="measure of the ambient + directional fit: hemisphere irradiance exact at the normal "
                         "(default), the same unconstrained, or SH coefficients")
+    p.add_argument("--prop-resolution", type=int,
+                   help="cells along the longest axis of each prop's occlusion grid (default 32)")
     p.add_argument("--bake-dir" if not out else "--out", dest="out", type=Path,
                    help="bake folder (default: NAME.bake beside the scene)")
 
@@ -197,7 +199,8 @@ def ensure_bake(scene, args) -> Path:
     cfg = resolve_config(scene, args.quality, args.samples, args.bounces, args.texel_density,
                          args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False),
                          filter_sigma=args.filter_sigma, direction_sigma=args.direction_sigma, fit=args.fit,
-                         stitch=not args.no_stitch, stitch_lambda=args.stitch_lambda)
+                         stitch=not args.no_stitch, stitch_lambda=args.stitch_lambda,
+                         prop_resolution=getattr(args, "prop_resolution", None))
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
                 log=lambda m: print(m, file=sys.stderr))
 

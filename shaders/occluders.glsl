@@ -28,6 +28,7 @@ void main()
 
 #elif defined FRAGMENT_SHADER
 #include "include/occlusion.glsl"
+#include "include/gbuffer.glsl"
 
 uniform sampler2D u_depth;      // the G-buffer pass's depth
 uniform sampler2D u_normal;     // n (normal-mapped), w = 1 on geometry
@@ -52,10 +53,7 @@ void main()
     float depth = texelFetch(u_depth, px, 0).r;
     if (depth >= 1.0)
         discard;  // sky
-    // distance along the view axis from the window depth, as n f / (n + (1 - d)(f - n)): 1 - d is
-    // exact for a 24-bit depth in float32, where the inverse view-projection would lose millimetres
-    float z = u_near * u_far / (u_near + (1.0 - depth) * (u_far - u_near));
-    vec3 p = u_eye + (u_ray_basis * vec3((vec2(px) + 0.5) / u_size * 2.0 - 1.0, 1.0)) * z;
+    vec3 p = gbuffer_position(depth, px, u_size, u_eye, u_ray_basis, u_near, u_far);
     vec3 n = texelFetch(u_normal, px, 0).xyz;
     vec3 d = texelFetch(u_direction, px, 0).xyz;
     float ambient = 1.0, directional = 1.0;

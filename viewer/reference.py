@@ -396,10 +396,53 @@ def occluder_shapes(rows: np.ndarray, albedo: float = OCCLUDER_ALBEDO) -> dict[s
     return shapes
 
 
+def placed_props(props) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """[(PropMesh, rigid (4, 4))] -> [(world positions (v, 3), world normals (v, 3), indices (t, 3),
+    albedo (3,))] per prop and base colour (baker/props.py)."""
+    out = []
+    for mesh, matrix in props:
+        m = np.asarray(matrix, np.float64)
+        pos = mesh.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+        nrm = mesh.normals.astype(np.float64) @ m[:3, :3].T
+        tri_albedo = mesh.albedo[mesh.indices[:, 0]]
+        for colour in np.unique(tri_albedo, axis=0):
+            keep = np.all(tri_albedo == colour, axis=1)
+            out.append((pos, nrm, mesh.indices[keep], colour.astype(np.float64)))
+    return out
+
+
+def prop_shapes(props) -> dict[str, Any]:
+    """Rigid props [(PropMesh, rigid (4, 4))] as Mitsuba meshes, diffuse in their base colour (as
+    the viewer draws them)."""
+    mi = _mitsuba()
+    shapes = {}
+    for k, (pos, nrm, idx, colour) in enumerate(placed_props(props)):
+        p = mi.Properties()
+        p["bsdf"] = mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": colour.tolist()}})
+        m = mi.Mesh(f"prop_{k:03d}", len(pos), len(idx), props=p, has_vertex_normals=True)
+        params = mi.traverse(m)
+        params["vertex_positions"] = np.ascontiguousarray(pos, np.float32).ravel()
+        params["faces"] = np.ascontiguousarray(idx, np.uint32).ravel()
+        params["vertex_normals"] = np.ascontiguousarray(nrm, np.float32).ravel()
+        params.update()
+        shapes[f"prop_{k:03d}"] = m
+    return shapes
+
+
+def props_digest(props) -> str:
+    h = hashlib.sha256()
+    for pos, _, idx, colour in placed_props(props):
+        for a in (np.asarray(pos, np.float32), np.asarray(idx, np.int32), np.asarray(colour, np.float32)):
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
 def mitsuba_scene_dict(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, seed: int,
-                       max_depth: int = MAX_DEPTH, occluders: np.ndarray | None = None) -> dict[str, Any]:
+                       max_depth: int = MAX_DEPTH, occluders: np.ndarray | None = None,
+                       props=None) -> dict[str, Any]:
     """A dict for `mi.load_dict` that renders `scene` from `camera` at size (w, h), with the
-    dynamic `occluders` (rows, see occluder_shapes) in it when given.
+    dynamic `occluders` (rows, see occluder_shapes) and rigid `props` ([(PropMesh, rigid (4, 4))],
+    see prop_shapes) in it when given.
 
     Meshes are instantiated Mitsuba objects (built from the numpy arrays); everything else is
     plain plugin dicts. No sun and no sky -> no envmap (black background).
@@ -420,6 +463,8 @@ def mitsuba_scene_dict(scene: Scene, camera: Camera, size: tuple[int, int], spp:
         d[f"light_{i:03d}"] = _light(mi, light)
     if occluders is not None:
         d.update(occluder_shapes(occluders))
+    if props:
+        d.update(prop_shapes(props))
     env = environment_image(scene.sun, scene.sky)
     if env is not None:
         d["environment"] = {"type": "envmap", "bitmap": mi.Bitmap(env)}
@@ -465,7 +510,7 @@ def _scene_digest(scene: Scene) -> str:
 
 
 def cache_key(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, seed: int,
-              max_depth: int = MAX_DEPTH, occluders: np.ndarray | None = None) -> str:
+              max_depth: int = MAX_DEPTH, occluders: np.ndarray | None = None, props=None) -> str:
     """sha256 of everything that changes the reference image. Not scene.content_hash: that
     hashes the whole scene.toml, bake settings included (see `_scene_digest`)."""
     fields = {
@@ -476,6 +521,8 @@ def cache_key(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, see
     }
     if occluders is not None and len(occluders):  # only then: the keys of plain renders stay
         fields["occluders"] = hashlib.sha256(np.ascontiguousarray(occluders, np.float32)[:, :7].tobytes()).hexdigest()
+    if props:
+        fields["props"] = props_digest(props)
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 
 
@@ -486,12 +533,13 @@ def default_cache_dir(scene: Scene) -> Path:
 def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, int] | None = None,
                            spp: int = 1024, seed: int = 0, cache_dir: str | Path | None = None,
                            max_depth: int = MAX_DEPTH, use_cache: bool = True,
-                           verbose: bool = True, occluders: np.ndarray | None = None) -> ReferenceResult:
+                           verbose: bool = True, occluders: np.ndarray | None = None,
+                           props=None) -> ReferenceResult:
     """Render (or read from the cache) the Mitsuba reference; see `render_reference`."""
     cam = scene.camera(camera) if isinstance(camera, str) else camera
     size = tuple(size) if size is not None else tuple(scene.render_size)
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir(scene)
-    path = folder / f"{cache_key(scene, cam, size, spp, seed, max_depth, occluders)}.exr"
+    path = folder / f"{cache_key(scene, cam, size, spp, seed, max_depth, occluders, props)}.exr"
     if use_cache and path.is_file():
         try:
             img, header = read_exr(path)
@@ -501,7 +549,7 @@ def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, 
             print(f"reference: ignoring unreadable cache {path} ({e})", file=sys.stderr)
     mi = _mitsuba()
     t0 = time.perf_counter()
-    mscene = mi.load_dict(mitsuba_scene_dict(scene, cam, size, spp, seed, max_depth, occluders))
+    mscene = mi.load_dict(mitsuba_scene_dict(scene, cam, size, spp, seed, max_depth, occluders, props))
     t1 = time.perf_counter()
     if verbose:
         print(f"reference: mitsuba {size[0]}x{size[1]} @ {spp} spp (seed {seed}) ...", file=sys.stderr, flush=True)

@@ -1,7 +1,8 @@
 """The frame as an ordered list of passes over one scene + bake.
 
     forward        lightmap -> sky                               (write the linear "radiance" target)
-    deferred       gbuffer -> occluders -> lighting -> characters -> sky   (with dynamic occluders)
+    deferred       gbuffer -> occluders -> props -> lighting -> characters -> prop_meshes -> sky
+                                                                 (with dynamic occluders)
     display passes tonemap [-> overlay]                          (write frame.output)
 
 The deferred path is the default when the scene has [[occluder]] entries (or with shadows=True);
@@ -28,11 +29,20 @@ from viewer.passes.base import check_order
 from viewer.passes.characters import CharacterPass
 from viewer.passes.lighting import LightingPass
 from viewer.passes.occluders import OccluderPass, scene_rows
+from viewer.passes.props import PropMeshPass, PropOcclusionPass, scene_placements
 from viewer.passes.seams import SeamPass
 from viewer.resources import SceneResources
 from viewer.shading import DEFAULT_MODE
 
 PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapped around its render()
+
+
+def _prop_meshes(scene: Scene) -> dict:
+    """owner -> PropMesh of every [[occluder]] kind = "prop" (baker/props.py)."""
+    from baker.props import load_prop_mesh
+    from baker.scene import PropOccluder
+
+    return {i: load_prop_mesh(o.mesh, o.scale) for i, o in enumerate(scene.occluders) if isinstance(o, PropOccluder)}
 
 
 class Renderer:
@@ -66,6 +76,9 @@ class Renderer:
         self.scene_passes: list[Pass] = [self.lighting]
         self.occluders: OccluderPass | None = None
         self.characters: CharacterPass | None = None
+        self.props: PropOcclusionPass | None = None
+        self.prop_meshes: PropMeshPass | None = None
+        self.prop_source = self._scene_props  # time -> [PropPlacement] (set_props)
         self.cone_deg: float | None = None  # overrides every occluder's cone half-angle (walk's [ and ])
         if occluder_source is None and scene.occluders:
             occluder_source = self._scene_source
@@ -74,7 +87,16 @@ class Renderer:
             self.occluders = OccluderPass(ctx)
             self.occluders.method = scene.shadows.method
             self.characters = CharacterPass(ctx, getattr(bake, "probes", None), scene.sky)
-            self.scene_passes += [self.occluders, LightingPass(ctx), self.characters]
+            self.scene_passes += [self.occluders]
+            meshes = _prop_meshes(scene)
+            if meshes:
+                self.props = PropOcclusionPass(ctx, getattr(bake, "props", []))
+                self.props.method = scene.shadows.method
+                self.prop_meshes = PropMeshPass(ctx, meshes, getattr(bake, "probes", None), scene.sky)
+                self.scene_passes.append(self.props)
+            self.scene_passes += [LightingPass(ctx), self.characters]
+            if self.prop_meshes is not None:
+                self.scene_passes.append(self.prop_meshes)
         self.scene_passes.append(SkyPass(ctx, scene.sky))
         self.display_passes: list[Pass] = [TonemapPass(ctx)]
         self._output: moderngl.Framebuffer | None = None  # off-screen RGBA8 when no output is given
@@ -134,6 +156,19 @@ class Renderer:
     def _scene_source(self, t: float):
         return scene_rows(self.scene, t, self.cone_deg)
 
+    def _scene_props(self, t: float):
+        return scene_placements(self.scene, t, self.cone_deg)
+
+    def set_props(self, placements) -> None:
+        """Fixed prop placements (viewer/passes/props.py PropPlacement; [] = no props, neither drawn
+        nor shadowing) for every frame from now on; None returns to the scene's props at each time."""
+        self.prop_source = self._scene_props if placements is None else (lambda t, p=list(placements): p)
+
+    def set_prop_volumes(self, volumes) -> None:
+        """Replace the bake's prop occlusion volumes (baker/props.py PropVolume, matched by owner)."""
+        if self.props is not None:
+            self.props.set_volumes(volumes)
+
     @property
     def shadows(self) -> bool:
         """Whether the occluders darken the scene (they are drawn either way)."""
@@ -151,10 +186,14 @@ class Renderer:
             raise ValueError(f"unknown cap-intersection method {method!r} ({', '.join(METHODS)})")
         if self.deferred:
             self.occluders.method = method
+            if self.props is not None:
+                self.props.method = method
 
     def set_shadows(self, on: bool) -> None:
         if self.deferred:
             self.occluders.enabled = bool(on)
+            if self.props is not None:
+                self.props.enabled = bool(on)
 
     def render(self, frame: Frame, display: bool = True, hook: PassHook | None = None) -> None:
         """Run the scene passes (and the display passes unless display=False) in order."""
@@ -162,6 +201,10 @@ class Renderer:
             rows = self.occluder_source(frame.time)
             self.occluders.set_rows(rows)
             self.characters.set_rows(rows)
+        if self.props is not None:
+            placements = self.prop_source(frame.time)
+            self.props.set_placements(placements)
+            self.prop_meshes.set_placements(placements)
         for p in self.passes if display else self.scene_passes:
             with hook(p.name) if hook else contextlib.nullcontext():
                 p.render(frame)

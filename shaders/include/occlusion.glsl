@@ -326,4 +326,29 @@ float faded_visibility(float visibility, float weight)
     return 1.0 - weight * (1.0 - visibility);
 }
 
+// ------------------------------------------------------------------ prop cones (baker/props.py)
+// cosine-weighted sky fraction hidden by an occlusion cone (axis, cos of its half-angle): a cap up
+// to 90 degrees is a sphere of radius sin(theta) at unit distance; over 90 degrees, all but the
+// complement cap around -axis
+float cone_ao(vec3 n, vec3 axis, float cos_aperture)
+{
+    float c = clamp(cos_aperture, -1.0, 1.0);
+    float s = sqrt(max(1.0 - c * c, 0.0));
+    if (c >= 0.0)
+        return sphere_ao(vec3(0.0), n, axis, s);
+    return clamp(1.0 - sphere_ao(vec3(0.0), n, -axis, s), 0.0, 1.0);
+}
+
+// visible fraction of the light cone around d past an occlusion cone
+float cone_directional_visibility(vec3 d, vec3 axis, float cos_aperture, float cone_half_angle, int method)
+{
+    return cone_visibility(occ_angle(d, axis), occ_acos(cos_aperture), cone_half_angle, method);
+}
+
+// distance from q to the box [lo, hi], 0 inside
+float box_distance(vec3 q, vec3 lo, vec3 hi)
+{
+    return length(max(abs(q - 0.5 * (lo + hi)) - 0.5 * (hi - lo), vec3(0.0)));
+}
+
 #endif

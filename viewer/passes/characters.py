@@ -87,6 +87,7 @@ class CharacterPass:
         self.capacity = 0
         self.instances = self.vao = None
         self.count = 0
+        self.enabled = True  # off: the occluders still shadow, but are not drawn (the prop study's sphere sets)
 
     def set_rows(self, rows: np.ndarray) -> None:
         rows = np.ascontiguousarray(rows, np.float32).reshape(-1, OCCLUDER_FLOATS)
@@ -108,7 +109,7 @@ class CharacterPass:
     def render(self, frame: Frame) -> None:
         if self.source is not None:
             self.set_rows(self.source(frame.time))
-        if self.count == 0:
+        if self.count == 0 or not self.enabled:
             return
         frame.targets.radiance_fbo.use()
         self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)

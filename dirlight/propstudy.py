@@ -1,0 +1,290 @@
+"""`dirlight propstudy SCENE`: rigid-prop shadows (baker/props.py occlusion volumes) against
+Mitsuba renders that contain the actual prop mesh, per grid resolution, beside sphere sets fitted
+to the same mesh (baker/spherefit.py), with the passes' cost.
+
+For each placement (a time on the prop's path; the scene's characters are left out) the reference
+is rendered with the prop mesh and compared with the plain reference of the same seed; the region
+"in and around the shadow" is dirlight/shadowstudy.py's shadow_region with the prop's own pixels
+(embree ray casts of the placed mesh) and COVER_MARGIN pixels around them left out. Ours is
+rendered with the prop drawn and its occlusion from a volume of each resolution, or from K fitted
+spheres through the sphere occluder pass (the spheres not drawn), or with no shadow at all.
+
+Cost (`timing`): every configuration's occluder pass (the prop pass, or the sphere pass) timed at
+`TIME_SIZE`, full resolution, at the same view and placement, medians of `TIME_FRAMES` frames, plus
+one sphere whose influence box is the prop grid's (the same coverage).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baker.scene import Camera, Scene
+from dirlight.shadowstudy import region_metrics, shadow_region
+from viewer.camera import View, pixel_rays
+
+RESOLUTIONS = (4, 8, 16, 32, 48)
+SPHERE_COUNTS = (1, 2, 4, 8, 16)
+TIME_SIZE = (1280, 720)
+TIME_FRAMES = 9
+
+
+def prop_mask(view: View, size: tuple[int, int], placed: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """(h, w) bool: pixel centres whose view ray hits a placed prop ([(PropMesh, rigid (4, 4))])."""
+    from baker.tracer import Tracer
+
+    w, h = size
+    if not placed:
+        return np.zeros((h, w), bool)
+    tris = np.concatenate([m.triangles @ np.asarray(x)[:3, :3].T + np.asarray(x)[:3, 3] for m, x in placed])
+    d = pixel_rays(view, size).reshape(-1, 3)
+    o = np.broadcast_to(np.asarray(view.position, np.float64), d.shape)
+    return (Tracer(tris.astype(np.float32)).intersect(o, d)["geomID"] >= 0).reshape(h, w)
+
+
+def sphere_rows(spheres: np.ndarray, matrix: np.ndarray, margin: float, cone_rad: float) -> np.ndarray:
+    """Spheres (k, 4) in the prop frame, placed by the rigid matrix, as occluder rows of one group;
+    each acts out to `margin` beyond its surface (the prop volume's reach)."""
+    from viewer.passes.occluders import occluder_rows
+
+    m = np.asarray(matrix, np.float64)
+    c = spheres[:, :3] @ m[:3, :3].T + m[:3, 3]
+    return occluder_rows(spheres=np.c_[c, spheres[:, 3]], influence=spheres[:, 3] + margin, cone_rad=cone_rad, group=0)
+
+
+def coverage_sphere(vol, matrix: np.ndarray, cone_rad: float) -> np.ndarray:
+    """One sphere at the centre of the prop's grid box whose influence box is about that box
+    (the same screen coverage): radius a quarter of the mesh's largest extent."""
+    from viewer.passes.occluders import occluder_rows
+
+    m = np.asarray(matrix, np.float64)
+    centre = m[:3, :3] @ (0.5 * (vol.box[0] + vol.box[1])) + m[:3, 3]
+    half = 0.5 * float(np.max(vol.box[1] - vol.box[0])) + vol.margin
+    r = 0.25 * float(np.max(vol.box[1] - vol.box[0]))
+    return occluder_rows(spheres=np.array([[*centre, r]]), influence=half, cone_rad=cone_rad)
+
+
+def time_passes(renderer, view: View, size, frames: int = TIME_FRAMES, warmup: int = 2) -> dict[str, float]:
+    """Median ms of every pass (CPU clock with a finish around each pass on llvmpipe, timer
+    queries on a GPU), at time 0 of whatever the renderer has been set to."""
+    from viewer.bench import _CpuFinishTimer, _GpuQueryTimer
+    from viewer.context import is_software
+
+    ctx = renderer.ctx
+    timer = _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
+    frame = renderer.frame(view, size)
+    samples: dict[str, list[float]] = {}
+    for k in range(-warmup, frames):
+        renderer.render(frame, hook=timer)
+        ctx.finish()
+        for name, ms in timer.collect().items():
+            if k >= 0:
+                samples.setdefault(name, []).append(ms)
+    return {name: float(np.median(v)) for name, v in samples.items()}
+
+
+def _render(renderer, view: View, size, t: float, ssaa: int) -> np.ndarray:
+    from viewer.shot import box_downsample
+
+    w, h = size
+    frame = renderer.frame(view, (w * ssaa, h * ssaa), time=t)
+    renderer.render(frame, display=False)
+    img = renderer.read_radiance()
+    return box_downsample(img, ssaa) if ssaa > 1 else img
+
+
+class _Configs:
+    """The configurations every placement is rendered and timed with: no shadow, a volume per
+    resolution, a fitted sphere set per count."""
+
+    def __init__(self, scene: Scene, meshes: dict, resolutions, counts, rays: int, log) -> None:
+        from baker.props import bake_volume, prop_margin
+        from baker.spherefit import fit_spheres
+
+        self.volumes: dict[int, list] = {}
+        self.bake_seconds: dict[int, float] = {}
+        for res in resolutions:
+            vols, secs = [], 0.0
+            for owner, mesh in meshes.items():
+                margin = prop_margin(scene.occluders[owner], scene, mesh.bounds())
+                vol, st = bake_volume(mesh, margin, res, rays, workers=2, owner=owner)
+                vols.append(vol)
+                secs += st["seconds"]
+            self.volumes[res], self.bake_seconds[res] = vols, secs
+            log(f"volume {res}: {'x'.join(map(str, vols[0].shape))} cells, {sum(v.nbytes for v in vols) / 1024:.0f} KiB, "
+                f"baked in {secs:.2f} s")
+        self.spheres = {k: {o: fit_spheres(m.positions, m.indices, k) for o, m in meshes.items()} for k in counts}
+        self.margins = {o: prop_margin(scene.occluders[o], scene, m.bounds()) for o, m in meshes.items()}
+
+    def apply(self, renderer, kind: str, key, placements) -> None:
+        """Set the renderer to one configuration: ("none", None), ("volume", res), ("spheres", k)."""
+        empty = np.zeros((0, 12), np.float32)
+        renderer.set_shadows(kind != "none")
+        renderer.set_prop_volumes(self.volumes[key] if kind == "volume" else [])
+        if kind == "spheres":
+            rows = [sphere_rows(self.spheres[key][p.owner], p.matrix, self.margins[p.owner], p.cone_rad)
+                    for p in placements]
+            renderer.set_occluders(np.concatenate(rows) if rows else empty)
+        else:
+            renderer.set_occluders(empty)
+
+
+def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, counts=SPHERE_COUNTS,
+          spp: int = 1024, ssaa: int = 4, rays: int = 256, timing: bool = True, log=print, outdir=None) -> dict:
+    """Every placement x configuration against the reference with the prop -> {"rows": [...], ...};
+    a row: placement, kind ("none" | "volume" | "spheres"), key (resolution or count), rel_mae, flip,
+    bytes (texture memory) and, with timing, ms of its occluder pass."""
+    from viewer.context import headless_context
+    from viewer.passes.props import scene_placements
+    from viewer.reference import render_reference_timed
+    from viewer.renderer import Renderer, _prop_meshes
+
+    cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
+    view = View.from_camera(cam)
+    size = tuple(scene.render_size)
+    meshes = _prop_meshes(scene)
+    if not meshes:
+        from baker.errors import DirlightError
+
+        raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
+    times = list(times) if times else default_times(scene)
+    plain = render_reference_timed(scene, cam, size, spp, 0).image
+    configs = _Configs(scene, meshes, resolutions, counts, rays, log)
+    ctx = headless_context()
+    renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1)
+    renderer.characters.enabled = False
+    keys = [("none", None)] + [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
+    rows, pixels, timings = [], [], []
+    try:
+        for i, t in enumerate(times):
+            placements = scene_placements(scene, t)
+            placed = [(meshes[p.owner], p.matrix) for p in placements]
+            ref = render_reference_timed(scene, cam, size, spp, 0, props=placed).image
+            covered = prop_mask(view, size, placed)
+            region = shadow_region(ref, plain, covered)
+            pixels.append(int(region.sum()))
+            log(f"placement {i}: t = {t:.2f} s, shadow region {region.sum()} px, prop covers {covered.sum()} px")
+            renderer.set_props(placements)
+            for kind, key in keys:
+                configs.apply(renderer, kind, key, placements)
+                ours = _render(renderer, view, size, t, ssaa)
+                nbytes = sum(v.nbytes for v in configs.volumes[key]) if kind == "volume" else (
+                    48 * key * len(meshes) if kind == "spheres" else 0)  # 3 vec4 per sphere
+                rows.append({"placement": i, "time": t, "kind": kind, "key": key, "bytes": nbytes,
+                             **region_metrics(ours, ref, region, scene.exposure)})
+                if outdir is not None and (kind, key) in (("volume", 32), ("spheres", 4), ("none", None)):
+                    _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
+        if timing:
+            tview = View.from_camera(cam)
+            placements = scene_placements(scene, times[len(times) // 2])
+            renderer.set_props(placements)
+            for kind, key in keys[1:]:
+                configs.apply(renderer, kind, key, placements)
+                ms = time_passes(renderer, tview, TIME_SIZE)
+                timings.append({"kind": kind, "key": key, "props_ms": ms.get("props", 0.0),
+                                "occluders_ms": ms.get("occluders", 0.0), "gbuffer_ms": ms.get("gbuffer", 0.0)})
+            renderer.set_prop_volumes([])
+            vol = configs.volumes[resolutions[-1]][0]
+            renderer.set_occluders(coverage_sphere(vol, placements[0].matrix, placements[0].cone_rad))
+            ms = time_passes(renderer, tview, TIME_SIZE)
+            timings.append({"kind": "coverage sphere", "key": 1, "props_ms": 0.0,
+                            "occluders_ms": ms.get("occluders", 0.0), "gbuffer_ms": ms.get("gbuffer", 0.0)})
+    finally:
+        renderer.release()
+    return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows,
+            "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "rays": rays,
+            "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
+
+
+def default_times(scene: Scene, count: int = 3) -> list[float]:
+    """`count` times from one end of the (slowest) prop's path to the other."""
+    from baker.scene import PropOccluder
+
+    spans = [float(np.linalg.norm(np.diff(o.path, axis=0), axis=1).sum() / o.speed)
+             for o in scene.occluders if isinstance(o, PropOccluder) and o.speed > 0 and len(o.path) > 1]
+    span = max(spans) if spans else 0.0
+    return [round(float(t), 3) for t in np.linspace(0.0, span, count)]
+
+
+def _write(outdir, stem: str, ours, ref, region, exposure: float) -> None:
+    from dirlight.shadowstudy import _write_pose
+
+    _write_pose(outdir, stem, ours, ref, region, exposure)
+
+
+def summary(result: dict) -> list[dict]:
+    """Per configuration: mean rel. MAE and FLIP over the placements, bytes, and its pass ms."""
+    out = []
+    ms = {(r["kind"], r["key"]): r for r in result.get("timing", [])}
+    for kind, key in dict.fromkeys((r["kind"], r["key"]) for r in result["rows"]):
+        sel = [r for r in result["rows"] if r["kind"] == kind and r["key"] == key]
+        t = ms.get((kind, key))
+        out.append({"kind": kind, "key": key, "rel_mae": float(np.mean([r["rel_mae"] for r in sel])),
+                    "flip": float(np.mean([r["flip"] for r in sel])), "bytes": sel[0]["bytes"],
+                    "per_placement": [r["rel_mae"] for r in sel],
+                    "pass_ms": None if t is None else t["props_ms"] + t["occluders_ms"]})
+    return out
+
+
+def markdown(result: dict) -> str:
+    cells = result["cells"]
+    head = ("| occlusion | texture memory | bake s | rel. MAE (mean) | FLIP (mean) | per placement rel. MAE | pass ms |\n"
+            "|---|---|---|---|---|---|---|\n")
+    lines = []
+    for s in summary(result):
+        if s["kind"] == "none":
+            label, mem, bake = "no shadow", "", ""
+        elif s["kind"] == "volume":
+            label = f"volume {s['key']} ({'x'.join(map(str, cells[s['key']]))})"
+            mem, bake = f"{s['bytes'] / 1024:.1f} KiB", f"{result['bake_seconds'][s['key']]:.2f}"
+        else:
+            label, mem, bake = f"{s['key']} fitted spheres", f"{s['bytes']} B", ""
+        ms = "" if s["pass_ms"] is None else f"{s['pass_ms']:.1f}"
+        lines.append(f"| {label} | {mem} | {bake} | {s['rel_mae']:.4f} | {s['flip']:.4f} | "
+                     + " / ".join(f"{v:.4f}" for v in s["per_placement"]) + f" | {ms} |")
+    cov = [t for t in result.get("timing", []) if t["kind"] == "coverage sphere"]
+    places = ", ".join(f"{t:.2f} s ({p} px)" for t, p in zip(result["times"], result["pixels"], strict=True))
+    out = (f"{result['scene']} / {result['camera']}, placements at {places}; Mitsuba {result['spp']} spp; "
+           f"{result['rays']} rays per cell; pass ms at {TIME_SIZE[0]}x{TIME_SIZE[1]}, full resolution\n\n" + head
+           + "\n".join(lines))
+    if cov:
+        out += (f"\n\none sphere of the prop grid's coverage: sphere pass {cov[0]['occluders_ms']:.1f} ms "
+                f"(G-buffer {cov[0]['gbuffer_ms']:.1f} ms)")
+    return out
+
+
+def chart(results: list[dict], path) -> None:
+    """Error against texture memory (volumes) and error against pass time (volumes and sphere sets)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for res in results:
+        s = summary(res)
+        vol = [x for x in s if x["kind"] == "volume"]
+        sph = [x for x in s if x["kind"] == "spheres"]
+        none = [x for x in s if x["kind"] == "none"][0]
+        line = a.plot([x["bytes"] / 1024 for x in vol], [x["rel_mae"] for x in vol], "o-", label=f"{res['scene']} volume")[0]
+        for x in vol:
+            a.annotate(str(x["key"]), (x["bytes"] / 1024, x["rel_mae"]), textcoords="offset points", xytext=(3, 3), fontsize=8)
+        a.axhline(none["rel_mae"], color=line.get_color(), ls=":", lw=1, label=f"{res['scene']} no shadow")
+        if all(x["pass_ms"] is not None for x in vol + sph):
+            b.plot([x["pass_ms"] for x in vol], [x["rel_mae"] for x in vol], "o-", color=line.get_color(),
+                   label=f"{res['scene']} volume (resolution)")
+            b.plot([x["pass_ms"] for x in sph], [x["rel_mae"] for x in sph], "s--", color=line.get_color(),
+                   label=f"{res['scene']} fitted spheres (count)")
+            for x in vol + sph:
+                b.annotate(str(x["key"]), (x["pass_ms"], x["rel_mae"]), textcoords="offset points", xytext=(3, 3), fontsize=8)
+    a.set_xscale("log")
+    a.set_xlabel("texture memory per prop (KiB, log)")
+    a.set_ylabel("rel. MAE around the shadow (mean of placements)")
+    a.set_title("prop occlusion volume: error against memory")
+    b.set_xlabel(f"occluder pass ms ({TIME_SIZE[0]}x{TIME_SIZE[1]}, llvmpipe)")
+    b.set_title("volume against a fitted sphere set: error against cost")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
