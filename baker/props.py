@@ -23,7 +23,6 @@ Memory: nx ny nz x (8 bytes RGBA16F + 1 byte R8) per prop.
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 import time
 from dataclasses import dataclass
@@ -229,21 +228,22 @@ def read(path) -> list[PropVolume]:
     return out
 
 
-def sample(vol: PropVolume, points: np.ndarray) -> np.ndarray:
-    """numpy twin of the pass's LINEAR, CLAMP_TO_EDGE lookup of the cone texture at prop-frame
-    points (m, 3) -> (m, 4)."""
+def sample(vol: PropVolume, points: np.ndarray, grid: np.ndarray | None = None) -> np.ndarray:
+    """numpy twin of the pass's LINEAR, CLAMP_TO_EDGE lookup of the cone texture (or of `grid`
+    (nz, ny, nx, c), e.g. the occupancy) at prop-frame points (m, 3) -> (m, 4) (or (m, c))."""
+    values = vol.cone if grid is None else np.asarray(grid, np.float64).reshape(vol.inside.shape + (-1,))
     nx, ny, nz = vol.shape
     g = (np.asarray(points, np.float64) - vol.origin) / vol.spacing
     g = np.clip(g, 0.0, np.array([nx - 1, ny - 1, nz - 1], np.float64))
     i0 = np.minimum(np.floor(g).astype(int), np.array([nx - 2, ny - 2, nz - 2]))
     t = g - i0
-    out = np.zeros((len(g), 4))
+    out = np.zeros((len(g), values.shape[-1]))
     for dz in (0, 1):
         for dy in (0, 1):
             for dx in (0, 1):
                 w = ((t[:, 0] if dx else 1 - t[:, 0]) * (t[:, 1] if dy else 1 - t[:, 1])
                      * (t[:, 2] if dz else 1 - t[:, 2]))
-                out += w[:, None] * vol.cone[i0[:, 2] + dz, i0[:, 1] + dy, i0[:, 0] + dx]
+                out += w[:, None] * values[i0[:, 2] + dz, i0[:, 1] + dy, i0[:, 0] + dx]
     return out
 
 
@@ -255,8 +255,30 @@ def cone_of(sampled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return axis, np.clip(1.0 - 2.0 * m[:, 3], -1.0, 1.0)
 
 
-def memory_label(nbytes: int) -> str:
-    return f"{nbytes / 1024:.0f} KiB" if nbytes < 1 << 20 else f"{nbytes / (1 << 20):.1f} MiB"
+def prop_visibility(vol: PropVolume, matrix: np.ndarray, p: np.ndarray, n: np.ndarray, d: np.ndarray,
+                    cone_rad: float, influence: float | None = None,
+                    method: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    """numpy twin of shaders/props.glsl: (ambient, directional) visibility (m,) each at world points
+    p (m, 3) with unit normals n (m, 3) and light directions d (m, 3), for the prop placed by the
+    rigid `matrix`; influence defaults to the baked margin (and never exceeds it)."""
+    from baker.occlusion import FADE_START, _smoothstep, box_distance, cone_ao, cone_directional_visibility
+
+    m = np.asarray(matrix, np.float64)
+    rot_t = m[:3, :3].T
+    q = (np.asarray(p, np.float64) - m[:3, 3]) @ rot_t.T
+    reach = vol.margin if influence is None else min(influence, vol.margin)
+    fade = 1.0 - _smoothstep(FADE_START * reach, reach, box_distance(q, vol.box[0], vol.box[1]))
+    inside = sample(vol, q, vol.inside.astype(np.float64))[:, 0] > 0.5
+    c = sample(vol, q)
+    axis, cos = cone_of(c)
+    empty = (c[:, 3] <= 0.0) | (np.linalg.norm(c[:, :3], axis=1) <= 1e-6)
+    amb = 1.0 - fade * cone_ao(np.asarray(n) @ rot_t.T, axis, cos)
+    dirv = 1.0 - fade * (1.0 - cone_directional_visibility(np.asarray(d) @ rot_t.T, axis, cos, cone_rad, method))
+    amb = np.where(empty | (fade <= 0), 1.0, amb)
+    dirv = np.where(empty | (fade <= 0), 1.0, dirv)
+    amb = np.where(inside & (fade > 0), 0.0, amb)
+    dirv = np.where(inside & (fade > 0), 0.0, dirv)
+    return np.clip(amb, 0.0, 1.0), np.clip(dirv, 0.0, 1.0)
 
 
 def rigid(matrix: np.ndarray, scale) -> np.ndarray:
@@ -265,7 +287,3 @@ def rigid(matrix: np.ndarray, scale) -> np.ndarray:
     m = np.array(matrix, np.float64)
     m[:3, :3] = m[:3, :3] / np.asarray(scale, np.float64)[None, :]
     return m
-
-
-def half_angle(cos_aperture: float) -> float:
-    return math.acos(max(-1.0, min(1.0, cos_aperture)))

@@ -103,6 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the forward path without the scene's dynamic occluders (the shading-mode comparison)")
     p.add_argument("--shadow-scale", type=int, default=None, choices=(1, 2, 4),
                    help="the occluder pass at 1/N resolution (default: the renderer's)")
+    p.add_argument("--props", action="store_true",
+                   help="time the prop occluder pass per grid resolution against fitted sphere sets and a sphere of "
+                        "the same coverage (at --camera, the middle placement of the props' paths)")
+    p.add_argument("--camera", help="the camera of --props (default: the scene's first)")
     p.add_argument("--occluders", action="store_true",
                    help="time the occluder passes: 1/16/64/256 spheres at equal coverage, one at growing coverage, "
                         "the scene's character and 16 spheres fitted to assets/characters/humanoid.glb")
@@ -155,6 +159,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--outdir", type=Path, help="write ours | reference | region images per pose")
     p.add_argument("--shadow-scale", type=int, default=1, choices=(1, 2, 4),
                    help="run the occluder pass at 1/N resolution (upsampled)")
+    p.add_argument("--json", type=Path, help="write the rows as JSON")
+    _add_bake_args(p, out=False)
+    p = sub.add_parser("propstudy", help="rigid-prop shadows against Mitsuba renders with the prop mesh: grid "
+                                         "resolutions against texture memory, fitted sphere sets, pass cost")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--camera", help="default: the scene's first camera")
+    p.add_argument("--view", help="px,py,pz,tx,ty,tz[,fov_deg]: a view of its own instead of a scene camera")
+    p.add_argument("--times", help="placements: times on the props' paths, seconds (comma-separated; "
+                                   "default: 3 from one end of the path to the other)")
+    p.add_argument("--resolutions", default=",".join(map(str, (4, 8, 16, 32, 48))),
+                   help="prop grid resolutions, cells along the longest axis (comma-separated)")
+    p.add_argument("--spheres", default=",".join(map(str, (1, 2, 4, 8, 16))),
+                   help="fitted sphere-set sizes to compare (comma-separated)")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--rays", type=int, default=256, help="rays per grid cell")
+    p.add_argument("--no-timing", action="store_true", help="skip the pass timings")
+    p.add_argument("--outdir", type=Path, help="write ours | reference | region images per placement")
+    p.add_argument("--chart", type=Path, help="write the error-against-memory and error-against-cost chart (PNG)")
+    p.add_argument("--chart-with", type=Path, nargs="*", default=[],
+                   help="other scenes' --json results to draw in the same chart")
     p.add_argument("--json", type=Path, help="write the rows as JSON")
     _add_bake_args(p, out=False)
     p = sub.add_parser("seambench", help="seam stitching time/memory against seam texels, and the stitch-point density")
@@ -258,9 +283,15 @@ def cmd_bench(args) -> int:
 
     from viewer.bench import bench, format_report, write_chart
 
-    scene, bake = _scene_and_bake(args)
+    scene, bake = _scene_and_bake(args, args.camera)
     if args.occluders:
         return _bench_occluders(scene, bake, args)
+    if args.props:
+        from dirlight import propstudy
+
+        report = propstudy.prop_bench(scene, bake, args.camera, log=lambda m: print(m, file=sys.stderr))
+        print(json.dumps(report, sort_keys=True) if args.json else propstudy.bench_markdown(report))
+        return 0
     report = bench(scene, bake, frames=args.frames, size=args.size, modes=args.modes or [args.mode],
                    shadows=False if args.no_shadows else None)
     print(json.dumps(report, sort_keys=True) if args.json else format_report(report))
@@ -510,7 +541,50 @@ def cmd_shadowstudy(args) -> int:
     return 0
 
 
-COMMANDS = {"accuracy": cmd_accuracy, "shadowstudy": cmd_shadowstudy, "dirstudy": cmd_dirstudy,
+def _int_list(text: str, flag: str, lo: int, hi: int) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise DirlightError(f"{flag} must be comma-separated integers, got {text!r}") from None
+    if not values or min(values) < lo or max(values) > hi:
+        raise DirlightError(f"{flag} must be integers in [{lo}, {hi}], got {text!r}")
+    return values
+
+
+def cmd_propstudy(args) -> int:
+    import json
+
+    from dirlight import propstudy
+    from dirlight.shadowstudy import parse_view
+
+    resolutions = _int_list(args.resolutions, "--resolutions", 2, 256)
+    counts = _int_list(args.spheres, "--spheres", 1, 256)
+    if args.spp < 1 or args.ssaa < 1 or not (16 <= args.rays <= 1 << 16):
+        raise DirlightError("--spp and --ssaa must be positive and --rays in [16, 65536]")
+    try:
+        times = None if not args.times else [float(v) for v in args.times.split(",")]
+    except ValueError:
+        raise DirlightError(f"--times must be comma-separated seconds, got {args.times!r}") from None
+    scene, bake = _scene_and_bake(args, None if args.view else args.camera)
+    camera = parse_view(args.view) if args.view else args.camera
+    result = propstudy.study(scene, bake, camera, times, resolutions, counts, args.spp, args.ssaa, args.rays,
+                             timing=not args.no_timing, log=lambda m: print(m, file=sys.stderr), outdir=args.outdir)
+    print(propstudy.markdown(result))
+    if args.chart:
+        args.chart.parent.mkdir(parents=True, exist_ok=True)
+        others = []
+        for path in args.chart_with:
+            try:
+                others.append(json.loads(Path(path).read_text()))
+            except (OSError, ValueError) as e:
+                raise DirlightError(f"--chart-with {path}: cannot read a propstudy JSON ({e})") from None
+        propstudy.chart([result, *others], args.chart)
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+COMMANDS = {"accuracy": cmd_accuracy, "shadowstudy": cmd_shadowstudy, "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
             "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
             "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres}

@@ -174,25 +174,75 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
                 if outdir is not None and (kind, key) in (("volume", 32), ("spheres", 4), ("none", None)):
                     _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
         if timing:
-            tview = View.from_camera(cam)
-            placements = scene_placements(scene, times[len(times) // 2])
-            renderer.set_props(placements)
-            for kind, key in keys[1:]:
-                configs.apply(renderer, kind, key, placements)
-                ms = time_passes(renderer, tview, TIME_SIZE)
-                timings.append({"kind": kind, "key": key, "props_ms": ms.get("props", 0.0),
-                                "occluders_ms": ms.get("occluders", 0.0), "gbuffer_ms": ms.get("gbuffer", 0.0)})
-            renderer.set_prop_volumes([])
-            vol = configs.volumes[resolutions[-1]][0]
-            renderer.set_occluders(coverage_sphere(vol, placements[0].matrix, placements[0].cone_rad))
-            ms = time_passes(renderer, tview, TIME_SIZE)
-            timings.append({"kind": "coverage sphere", "key": 1, "props_ms": 0.0,
-                            "occluders_ms": ms.get("occluders", 0.0), "gbuffer_ms": ms.get("gbuffer", 0.0)})
+            timings = _timings(renderer, configs, keys[1:], view, scene_placements(scene, times[len(times) // 2]))
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows,
             "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "rays": rays,
             "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
+
+
+def _timings(renderer, configs: _Configs, keys, view: View, placements) -> list[dict]:
+    """Each configuration's pass ms at TIME_SIZE (full resolution), and one sphere of the prop
+    grid's coverage."""
+    out = []
+    renderer.set_props(placements)
+    for kind, key in keys:
+        configs.apply(renderer, kind, key, placements)
+        ms = time_passes(renderer, view, TIME_SIZE)
+        out.append({"kind": kind, "key": key, "props_ms": ms.get("props", 0.0),
+                    "occluders_ms": ms.get("occluders", 0.0), "gbuffer_ms": ms.get("gbuffer", 0.0)})
+    renderer.set_prop_volumes([])
+    vols = [v for v in configs.volumes[max(configs.volumes)] if v.owner == placements[0].owner]
+    renderer.set_occluders(coverage_sphere(vols[0], placements[0].matrix, placements[0].cone_rad))
+    ms = time_passes(renderer, view, TIME_SIZE)
+    out.append({"kind": "coverage sphere", "key": 1, "props_ms": 0.0,
+                "occluders_ms": ms.get("occluders", 0.0), "gbuffer_ms": ms.get("gbuffer", 0.0)})
+    return out
+
+
+def prop_bench(scene: Scene, bake, camera=None, t: float | None = None, resolutions=RESOLUTIONS,
+               counts=SPHERE_COUNTS, rays: int = 256, log=print) -> dict:
+    """`dirlight bench SCENE --props`: the timing half of the study, no reference renders."""
+    from viewer.context import headless_context
+    from viewer.passes.props import scene_placements
+    from viewer.renderer import Renderer, _prop_meshes
+
+    cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
+    meshes = _prop_meshes(scene)
+    if not meshes:
+        from baker.errors import DirlightError
+
+        raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
+    times = default_times(scene)
+    t = times[len(times) // 2] if t is None else t
+    configs = _Configs(scene, meshes, resolutions, counts, rays, log)
+    renderer = Renderer(headless_context(), scene, bake, shadows=True, shadow_scale=1)
+    renderer.characters.enabled = False
+    try:
+        keys = [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
+        timing = _timings(renderer, configs, keys, View.from_camera(cam), scene_placements(scene, t))
+    finally:
+        renderer.release()
+    return {"scene": scene.name, "camera": cam.name, "time": t, "timing": timing, "bake_seconds": configs.bake_seconds,
+            "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions},
+            "bytes": {r: sum(v.nbytes for v in configs.volumes[r]) for r in resolutions}}
+
+
+def bench_markdown(report: dict) -> str:
+    head = ("| occluder | prop pass ms | sphere pass ms | G-buffer ms | memory | bake s |\n|---|---|---|---|---|---|\n")
+    lines = []
+    for r in report["timing"]:
+        if r["kind"] == "volume":
+            label = f"prop volume {r['key']} ({'x'.join(map(str, report['cells'][r['key']]))})"
+            mem, bake = f"{report['bytes'][r['key']] / 1024:.1f} KiB", f"{report['bake_seconds'][r['key']]:.2f}"
+        elif r["kind"] == "spheres":
+            label, mem, bake = f"{r['key']} fitted spheres", f"{48 * r['key']} B", ""
+        else:
+            label, mem, bake = "1 sphere, the prop grid's coverage", "48 B", ""
+        lines.append(f"| {label} | {r['props_ms']:.1f} | {r['occluders_ms']:.1f} | {r['gbuffer_ms']:.1f} | {mem} | {bake} |")
+    return (f"{report['scene']} / {report['camera']} at t = {report['time']:.2f} s, {TIME_SIZE[0]}x{TIME_SIZE[1]}, "
+            f"full-resolution occluder passes, medians of {TIME_FRAMES} frames\n\n" + head + "\n".join(lines))
 
 
 def default_times(scene: Scene, count: int = 3) -> list[float]:

@@ -153,6 +153,7 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     plain = render_reference_timed(scene, cam, size, spp, 0).image
     ctx = headless_context()
     renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=shadow_scale)
+    renderer.set_props([])  # the characters alone: the references hold no props (dirlight propstudy has them)
     rows, regions = [], []
     try:
         for k, t in enumerate(times):

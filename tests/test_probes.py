@@ -14,7 +14,7 @@ from scenegen import box, quad, write_scene
 
 from baker import integrate, probes, sh
 from baker.bake import bake, resolve_config
-from baker.bakefolder import AtlasMesh, read_bake, write_bake
+from baker.bakefolder import FORMAT_VERSION, AtlasMesh, read_bake, write_bake
 from baker.errors import DirlightError
 from baker.geometry import Triangles, flatten
 from baker.scene import Sky, Sun, load_scene
@@ -246,7 +246,7 @@ def test_bake_folder_round_trips_the_grid_and_reads_old_bakes_without_it(tmp_pat
                             rng.normal(size=(3, 2, 4, 9, 3)).astype(np.float32), rng.random((3, 2, 4)) > 0.3)
     _tiny_bake(tmp_path / "new.bake", grid)
     b = read_bake(tmp_path / "new.bake")
-    assert "probes.npz" in b.manifest["files"] and b.manifest["format_version"] == 3
+    assert "probes.npz" in b.manifest["files"] and b.manifest["format_version"] == FORMAT_VERSION
     for name in ("origin", "spacing", "sh", "valid"):
         assert np.array_equal(getattr(b.probes, name), getattr(grid, name))
     with np.load(tmp_path / "new.bake" / "probes.npz") as z:

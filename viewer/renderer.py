@@ -50,12 +50,13 @@ class Renderer:
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto",
                  mode: str = DEFAULT_MODE, shadows: bool | None = None, occluder_source=None,
-                 shadow_scale: int = 4) -> None:
+                 shadow_scale: int = 4, prop_meshes: dict | None = None) -> None:
         """shadows: the deferred path with occluder passes (default: when the scene has occluders);
         occluder_source(time) -> rows (viewer/passes/occluders.py) places them each frame;
         shadow_scale: the occluder passes run at 1/shadow_scale resolution (1, 2 or 4), upsampled;
         4 by default (README "Character shadows": 1/13 of the full-resolution cost on llvmpipe,
-        0.002 more error in the courtyard's shadow region, none measurable in the room)."""
+        0.002 more error in the courtyard's shadow region, none measurable in the room);
+        prop_meshes: [[occluder]] index -> baker.props.PropMesh (default: the scene's prop files)."""
         self.ctx = ctx
         self.scene = scene
         self.bake = bake
@@ -88,7 +89,7 @@ class Renderer:
             self.occluders.method = scene.shadows.method
             self.characters = CharacterPass(ctx, getattr(bake, "probes", None), scene.sky)
             self.scene_passes += [self.occluders]
-            meshes = _prop_meshes(scene)
+            meshes = _prop_meshes(scene) if prop_meshes is None else prop_meshes
             if meshes:
                 self.props = PropOcclusionPass(ctx, getattr(bake, "props", []))
                 self.props.method = scene.shadows.method

@@ -50,7 +50,7 @@ def volume_textures(ctx: moderngl.Context, vol: PropVolume) -> tuple[moderngl.Te
     nx, ny, nz = vol.shape
     cone = ctx.texture3d((nx, ny, nz), 4, np.ascontiguousarray(vol.cone, np.float16).tobytes(), dtype="f2")
     occupancy = np.ascontiguousarray(vol.inside, np.uint8) * np.uint8(255)  # UNORM: 1 inside
-    inside = ctx.texture3d((nx, ny, nz), 1, occupancy.tobytes(), dtype="u1")
+    inside = ctx.texture3d((nx, ny, nz), 1, occupancy.tobytes(), dtype="f1")
     for tex in (cone, inside):
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = tex.repeat_z = False
