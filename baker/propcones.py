@@ -17,6 +17,7 @@ from baker.tracer import Tracer
 INSIDE_BACKFACE = 0.5  # a point is inside the prop when most of its hits are back faces ...
 INSIDE_HIDDEN = 0.9  # ... and the prop hides nearly all of its sphere (an open or flat prop never does)
 DEFAULT_AXIS = np.array([0.0, 1.0, 0.0])  # the axis of an empty cone (nothing hidden)
+ORIGIN_EPS = 1e-5  # x the prop's box diagonal: how far along itself each ray starts
 
 
 def fibonacci_sphere(n: int) -> np.ndarray:
@@ -59,7 +60,10 @@ def prop_cones(positions: np.ndarray, points: np.ndarray, rays: int = 512, max_d
     rng = np.random.default_rng(seed)
     rot = _random_rotations(rng, m)  # (m, 3, 3)
     dirs = np.einsum("mij,rj->mri", rot, base)  # (m, r, 3)
-    origins = np.repeat(points, rays, axis=0)
+    # every ray starts ORIGIN_EPS of the prop's size along itself: a point on a surface (a flat
+    # prop's plane holds a row of cell centres) sees past it instead of hitting it at t = 0
+    eps = ORIGIN_EPS * float(np.linalg.norm(np.ptp(tris.reshape(-1, 3), axis=0)) or 1.0)
+    origins = np.repeat(points, rays, axis=0) + eps * dirs.reshape(-1, 3)
     h = tracer.intersect(origins, dirs.reshape(-1, 3))
     hit = (h["geomID"] >= 0) & (h["tfar"] <= max_dist)
     normal = np.asarray(h["Ng"], np.float64)

@@ -230,14 +230,17 @@ def ensure_bake(scene, args) -> Path:
                 log=lambda m: print(m, file=sys.stderr))
 
 
-def _scene_and_bake(args, camera: str | None = None):
-    """Load the scene, check the named camera (before baking: a typo must not cost a bake), and
-    return (scene, its current bake)."""
+def _scene_and_bake(args, camera: str | None = None, props: bool = False):
+    """Load the scene, check the named camera and (props) that it has props, before baking: a
+    typo must not cost a bake; return (scene, its current bake)."""
     from baker.bakefolder import read_bake
+    from baker.scene import PropOccluder
 
     scene = _scene(args.scene)
     if camera is not None:
         scene.camera(camera)
+    if props and not any(isinstance(o, PropOccluder) for o in scene.occluders):
+        raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
     return scene, read_bake(ensure_bake(scene, args))
 
 
@@ -283,7 +286,7 @@ def cmd_bench(args) -> int:
 
     from viewer.bench import bench, format_report, write_chart
 
-    scene, bake = _scene_and_bake(args, args.camera)
+    scene, bake = _scene_and_bake(args, args.camera, props=args.props)
     if args.occluders:
         return _bench_occluders(scene, bake, args)
     if args.props:
@@ -565,8 +568,8 @@ def cmd_propstudy(args) -> int:
         times = None if not args.times else [float(v) for v in args.times.split(",")]
     except ValueError:
         raise DirlightError(f"--times must be comma-separated seconds, got {args.times!r}") from None
-    scene, bake = _scene_and_bake(args, None if args.view else args.camera)
     camera = parse_view(args.view) if args.view else args.camera
+    scene, bake = _scene_and_bake(args, None if args.view else args.camera, props=True)
     result = propstudy.study(scene, bake, camera, times, resolutions, counts, args.spp, args.ssaa, args.rays,
                              timing=not args.no_timing, log=lambda m: print(m, file=sys.stderr), outdir=args.outdir)
     print(propstudy.markdown(result))

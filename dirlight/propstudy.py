@@ -26,6 +26,7 @@ RESOLUTIONS = (4, 8, 16, 32, 48)
 SPHERE_COUNTS = (1, 2, 4, 8, 16)
 TIME_SIZE = (1280, 720)
 TIME_FRAMES = 9
+DIAGNOSTIC_RESOLUTION = 32  # the volume that is also lit along the true sun direction
 
 
 def prop_mask(view: View, size: tuple[int, int], placed: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -114,12 +115,17 @@ class _Configs:
                 f"baked in {secs:.2f} s")
         self.spheres = {k: {o: fit_spheres(m.positions, m.indices, k) for o, m in meshes.items()} for k in counts}
         self.margins = {o: prop_margin(scene.occluders[o], scene, m.bounds()) for o, m in meshes.items()}
+        self.sun = None if scene.sun is None else np.asarray(scene.sun.direction, np.float64) / np.linalg.norm(
+            scene.sun.direction)
 
     def apply(self, renderer, kind: str, key, placements) -> None:
-        """Set the renderer to one configuration: ("none", None), ("volume", res), ("spheres", k)."""
+        """Set the renderer to one configuration: ("none", None), ("volume", res), ("spheres", k), or
+        ("sun", res): the volume lit along the sun's true direction instead of the lightmap's
+        dominant one (how much of the error is the direction, not the cone)."""
         empty = np.zeros((0, 12), np.float32)
         renderer.set_shadows(kind != "none")
-        renderer.set_prop_volumes(self.volumes[key] if kind == "volume" else [])
+        renderer.set_prop_volumes(self.volumes[key] if kind in ("volume", "sun") else [])
+        renderer.props.light = self.sun if kind == "sun" else None
         if kind == "spheres":
             rows = [sphere_rows(self.spheres[key][p.owner], p.matrix, self.margins[p.owner], p.cone_rad)
                     for p in placements]
@@ -153,6 +159,8 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1)
     renderer.characters.enabled = False
     keys = [("none", None)] + [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
+    if scene.sun is not None:  # the diagnostic: every volume again, along the true sun direction
+        keys += [("sun", r) for r in resolutions]
     rows, pixels, timings = [], [], []
     try:
         for i, t in enumerate(times):
@@ -167,14 +175,16 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
             for kind, key in keys:
                 configs.apply(renderer, kind, key, placements)
                 ours = _render(renderer, view, size, t, ssaa)
-                nbytes = sum(v.nbytes for v in configs.volumes[key]) if kind == "volume" else (
+                nbytes = sum(v.nbytes for v in configs.volumes[key]) if kind in ("volume", "sun") else (
                     48 * key * len(meshes) if kind == "spheres" else 0)  # 3 vec4 per sphere
                 rows.append({"placement": i, "time": t, "kind": kind, "key": key, "bytes": nbytes,
                              **region_metrics(ours, ref, region, scene.exposure)})
-                if outdir is not None and (kind, key) in (("volume", 32), ("spheres", 4), ("none", None)):
+                if outdir is not None and (kind, key) in (("volume", DIAGNOSTIC_RESOLUTION), ("spheres", max(counts)),
+                                                          ("none", None), ("sun", DIAGNOSTIC_RESOLUTION)):
                     _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
         if timing:
-            timings = _timings(renderer, configs, keys[1:], view, scene_placements(scene, times[len(times) // 2]))
+            timed = [k for k in keys[1:] if k[0] != "sun"]
+            timings = _timings(renderer, configs, timed, view, scene_placements(scene, times[len(times) // 2]))
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows,
@@ -276,21 +286,29 @@ def summary(result: dict) -> list[dict]:
 
 
 def markdown(result: dict) -> str:
+    """One row per configuration; a volume's row also holds its diagnostic run along the true sun."""
     cells = result["cells"]
-    head = ("| occlusion | texture memory | bake s | rel. MAE (mean) | FLIP (mean) | per placement rel. MAE | pass ms |\n"
-            "|---|---|---|---|---|---|---|\n")
+    head = ("| occlusion | texture memory | bake s | rel. MAE (mean) | FLIP (mean) | per placement rel. MAE "
+            "| pass ms | rel. MAE / FLIP along the true sun |\n|---|---|---|---|---|---|---|---|\n")
     lines = []
-    for s in summary(result):
+    rows = summary(result)
+    sun = {s["key"]: s for s in rows if s["kind"] == "sun"}
+    for s in rows:
+        if s["kind"] == "sun":
+            continue
+        diag = ""
         if s["kind"] == "none":
             label, mem, bake = "no shadow", "", ""
         elif s["kind"] == "volume":
             label = f"volume {s['key']} ({'x'.join(map(str, cells[s['key']]))})"
             mem, bake = f"{s['bytes'] / 1024:.1f} KiB", f"{result['bake_seconds'][s['key']]:.2f}"
+            if s["key"] in sun:
+                diag = f"{sun[s['key']]['rel_mae']:.4f} / {sun[s['key']]['flip']:.4f}"
         else:
             label, mem, bake = f"{s['key']} fitted spheres", f"{s['bytes']} B", ""
         ms = "" if s["pass_ms"] is None else f"{s['pass_ms']:.1f}"
         lines.append(f"| {label} | {mem} | {bake} | {s['rel_mae']:.4f} | {s['flip']:.4f} | "
-                     + " / ".join(f"{v:.4f}" for v in s["per_placement"]) + f" | {ms} |")
+                     + " / ".join(f"{v:.4f}" for v in s["per_placement"]) + f" | {ms} | {diag} |")
     cov = [t for t in result.get("timing", []) if t["kind"] == "coverage sphere"]
     places = ", ".join(f"{t:.2f} s ({p} px)" for t, p in zip(result["times"], result["pixels"], strict=True))
     out = (f"{result['scene']} / {result['camera']}, placements at {places}; Mitsuba {result['spp']} spp; "
@@ -319,6 +337,10 @@ def chart(results: list[dict], path) -> None:
         for x in vol:
             a.annotate(str(x["key"]), (x["bytes"] / 1024, x["rel_mae"]), textcoords="offset points", xytext=(3, 3), fontsize=8)
         a.axhline(none["rel_mae"], color=line.get_color(), ls=":", lw=1, label=f"{res['scene']} no shadow")
+        sun = [x for x in s if x["kind"] == "sun"]
+        if sun:
+            a.plot([x["bytes"] / 1024 for x in sun], [x["rel_mae"] for x in sun], "*--", ms=9, color=line.get_color(),
+                   label=f"{res['scene']} volume along the true sun (diagnostic)")
         if all(x["pass_ms"] is not None for x in vol + sph):
             b.plot([x["pass_ms"] for x in vol], [x["rel_mae"] for x in vol], "o-", color=line.get_color(),
                    label=f"{res['scene']} volume (resolution)")

@@ -73,6 +73,7 @@ def figure1() -> None:
     bake = read_bake(ROOT / "assets/scenes" / name / f"{name}.bake")
     v = View.from_camera(parse_view(view))
     r = Renderer(headless_context(), scene, bake, shadows=True)
+    r.set_props([])  # the character alone
     try:
         ims = [render_ours(r, v, (480, 360), t, 3, shadows=on) for on in (False, True)]
     finally:
@@ -81,6 +82,31 @@ def figure1() -> None:
     gap = np.full((360, 8, 3), 255, np.uint8)
     Image.fromarray(np.concatenate([to_uint8(tm(ims[0])), gap, to_uint8(tm(ims[1]))], 1)).save(
         OUT / "figure1.png", optimize=True)
+
+
+PROP_FIGURE = [("courtyard", "table", 1, (60, 40, 200, 130)), ("room", "corner", 1, (20, 90, 200, 130))]  # x, y, w, h
+PROP_DIR = ROOT / "out" / "propstudy"  # `dirlight propstudy ... --outdir out/propstudy` (README "Rigid props")
+
+
+def props_figure() -> None:
+    """Per scene, one placement: no shadow | volume 32 | volume 32 along the true sun | 16 fitted
+    spheres | reference, cropped around the prop and magnified 2x."""
+    rows = []
+    for scene, cam, k, (x, y, w, h) in PROP_FIGURE:
+        tiles = []
+        for cfg in ("none", "volume32", "sun32", "spheres16", None):
+            im = Image.open(PROP_DIR / f"{scene}_{cam}_{k}_{cfg or 'none'}.png").convert("RGB")
+            third = im.width // 3
+            left = third if cfg is None else 0  # the reference is the middle third of every image
+            tiles.append(im.crop((left + x, y, left + x + w, y + h)).resize((2 * w, 2 * h), Image.LANCZOS))
+        row = Image.new("RGB", (sum(t.width for t in tiles) + 8 * (len(tiles) - 1), tiles[0].height), "white")
+        for i, t in enumerate(tiles):
+            row.paste(t, (i * (t.width + 8), 0))
+        rows.append(row)
+    fig = Image.new("RGB", (max(r.width for r in rows), sum(r.height for r in rows) + 8), "white")
+    fig.paste(rows[0], (0, 0))
+    fig.paste(rows[1], (0, rows[0].height + 8))
+    fig.save(OUT / "props.png", optimize=True)
 
 
 def main() -> int:
@@ -110,6 +136,8 @@ def main() -> int:
     modes_strip()
     filter_strip()
     figure1()
+    if PROP_DIR.is_dir():
+        props_figure()
     print(f"wrote {OUT}")
     return 0
 

@@ -53,6 +53,7 @@ uniform float u_far;
 uniform vec2 u_size;            // the G-buffer's size
 uniform int u_scale;            // the visibility target is 1/u_scale of it
 uniform int u_method;           // OCC_EXACT or OCC_APPROX
+uniform vec4 u_light;           // w = 1: this world direction replaces the G-buffer's dominant one (a diagnostic)
 
 out vec4 f_visibility;
 
@@ -78,7 +79,7 @@ void main()
     vec3 axis = c.xyz / len;
     float cos_ap = clamp(1.0 - 2.0 * c.w, -1.0, 1.0);
     vec3 n = u_to_prop * texelFetch(u_normal, px, 0).xyz;
-    vec3 d = u_to_prop * texelFetch(u_direction, px, 0).xyz;
+    vec3 d = u_to_prop * (u_light.w > 0.5 ? u_light.xyz : texelFetch(u_direction, px, 0).xyz);
     float ambient = faded_visibility(1.0 - cone_ao(n, axis, cos_ap), fade);
     float directional = faded_visibility(cone_directional_visibility(d, axis, cos_ap, u_light_cone, u_method), fade);
     f_visibility = vec4(clamp(ambient, 0.0, 1.0), clamp(directional, 0.0, 1.0), 1.0, 1.0);

@@ -104,3 +104,18 @@ def test_unknown_camera_is_one_line(baked, capsys, tmp_path, command):
     assert err == [f"dirlight: error: unknown camera 'nope' in {path.resolve()} (cameras: a)"]
     assert _folder_digest(folder) == digest
     assert not list(tmp_path.glob("x.*"))
+
+
+@pytest.mark.parametrize("args,message", [
+    (["propstudy", "--resolutions", "1,8"], "--resolutions"),
+    (["propstudy", "--spheres", "a"], "--spheres"),
+    (["propstudy", "--times", "x"], "--times"),
+    (["propstudy"], "no [[occluder]] kind = \"prop\""),
+    (["bench", "--props"], "no [[occluder]] kind = \"prop\""),
+    (["bake", "--prop-resolution", "1"], "prop resolution"),
+])
+def test_prop_commands_reject_bad_input_in_one_line(baked, capsys, args, message):
+    path, folder, before = baked
+    code, err = _run([args[0], str(path), *args[1:]], capsys)
+    assert code != 0 and len(err) == 1 and message in err[0], err
+    assert _folder_digest(folder) == before

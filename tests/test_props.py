@@ -354,3 +354,17 @@ def test_the_bake_stores_one_volume_per_prop_and_the_prop_file_is_part_of_the_ke
     assert load_scene(path).content_hash != scene.content_hash
     with pytest.raises(DirlightError, match="prop resolution"):
         resolve_config(scene, prop_resolution=1000)
+
+
+def test_a_flat_prop_through_the_pass(ctx, floor_scene):
+    """A zero-thickness plate 0.5 m over the floor: its grid is 2 margins tall, nothing is inside,
+    the floor below it darkens, and the pass matches its twin."""
+    scene, bake = floor_scene
+    plate = _mesh(trimesh.Trimesh([[-0.5, 0.5, -0.4], [0.5, 0.5, -0.4], [0.5, 0.5, 0.4], [-0.5, 0.5, 0.4]],
+                                  [[0, 2, 1], [0, 3, 2]], process=False))
+    vol = props.bake_volume(plate, margin=0.6, resolution=16, rays=256, owner=0)[0]
+    assert not vol.inside.any()
+    vis, twin, p = _pass_and_twin(ctx, scene, bake, {0: plate}, [vol], [PropPlacement(0, _yaw(15.0), CONE)])
+    under = (np.abs(p[..., 0]) < 0.3) & (np.abs(p[..., 2]) < 0.25)
+    assert np.isfinite(vis).all() and vis[under][:, 0].max() < 0.9
+    _close(vis, twin)

@@ -88,6 +88,7 @@ class PropOcclusionPass:
         self.placements: list[PropPlacement] = []
         self.enabled = True
         self.method = "exact"
+        self.light: np.ndarray | None = None  # a world direction in place of the dominant one (propstudy's diagnostic)
 
     def set_volumes(self, volumes: list[PropVolume]) -> None:
         """Replace the volumes (by owner): the bake's, or others (the prop study's resolutions)."""
@@ -112,7 +113,8 @@ class PropOcclusionPass:
         set_uniforms(self.prog, {"u_view_proj": frame.view_proj, "u_eye": np.asarray(frame.view.position, np.float32),
                                  "u_ray_basis": frame.ray_basis, "u_near": frame.near, "u_far": frame.far,
                                  "u_size": np.asarray(frame.size, np.float32), "u_scale": gb.scale,
-                                 "u_method": METHODS.index(self.method)})
+                                 "u_method": METHODS.index(self.method),
+                                 "u_light": np.array([0, 0, 0, 0] if self.light is None else [*self.light, 1], np.float32)})
         for place in todo:
             vol, cone, inside = self.textures[place.owner]
             cone.use(3)
