@@ -285,6 +285,19 @@ def summary(result: dict) -> list[dict]:
     return out
 
 
+PICK_TOLERANCE = 0.02  # relative: a resolution "meets" the finest one's error within this
+
+
+def pick_resolution(result: dict, kind: str = "volume", tol: float = PICK_TOLERANCE) -> int | None:
+    """The smallest grid resolution whose mean rel. MAE is within `tol` (relative) of the finest
+    resolution's: the setting a scene needs (DESIGN.md §5, "model no more than a scene needs")."""
+    vols = sorted((s["key"], s["rel_mae"]) for s in summary(result) if s["kind"] == kind)
+    if not vols:
+        return None
+    finest = vols[-1][1]
+    return next(k for k, e in vols if e <= finest * (1 + tol))
+
+
 def markdown(result: dict) -> str:
     """One row per configuration; a volume's row also holds its diagnostic run along the true sun."""
     cells = result["cells"]
@@ -314,6 +327,9 @@ def markdown(result: dict) -> str:
     out = (f"{result['scene']} / {result['camera']}, placements at {places}; Mitsuba {result['spp']} spp; "
            f"{result['rays']} rays per cell; pass ms at {TIME_SIZE[0]}x{TIME_SIZE[1]}, full resolution\n\n" + head
            + "\n".join(lines))
+    picks = [(k, pick_resolution(result, k)) for k in ("volume", "sun")]
+    out += f"\n\nsmallest resolution within {PICK_TOLERANCE:.0%} of the finest's error: " + ", ".join(
+        f"{'along the dominant direction' if k == 'volume' else 'along the true sun'} {r}" for k, r in picks if r)
     if cov:
         out += (f"\n\none sphere of the prop grid's coverage: sphere pass {cov[0]['occluders_ms']:.1f} ms "
                 f"(G-buffer {cov[0]['gbuffer_ms']:.1f} ms)")

@@ -47,9 +47,7 @@ out vec4 f_radiance;
 
 void main()
 {
-    vec3 n = normalize(v_normal);
-    vec3 e = probe_irradiance(u_probes, u_grid, v_position, n);
-    f_radiance = vec4(v_albedo / PI * max(e, vec3(0.0)), 1.0);
+    f_radiance = vec4(probe_diffuse(u_probes, u_grid, v_position, v_normal, vec3(v_albedo)), 1.0);
 }
 
 #endif

@@ -30,4 +30,10 @@ vec3 probe_irradiance(sampler3D probes, ProbeGrid g, vec3 p, vec3 n)
     return sh_irradiance(L, n);
 }
 
+// Lambertian radiance of a dynamic object's surface (characters, props): albedo / pi max(0, E(n))
+vec3 probe_diffuse(sampler3D probes, ProbeGrid g, vec3 p, vec3 normal, vec3 albedo)
+{
+    return albedo / PI * max(probe_irradiance(probes, g, p, normalize(normal)), vec3(0.0));
+}
+
 #endif

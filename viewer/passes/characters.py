@@ -64,6 +64,27 @@ def probe_uniforms(origin, spacing, count, name: str = "u_grid") -> dict:
             f"{name}.count": tuple(int(c) for c in count)}
 
 
+def probe_setup(ctx: moderngl.Context, prog: moderngl.Program, probes, sky=None) -> moderngl.Texture:
+    """Upload the probe grid (or the sky's fallback probe) for a probe-lit program and point its
+    u_probes / u_grid uniforms at it (unit 0) -> the 3D texture."""
+    origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
+                           else fallback_probes(sky))
+    nz, ny, nx = np.asarray(sh).shape[:3]
+    tex = probe_texture(ctx, sh)
+    set_uniforms(prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz))})
+    return tex
+
+
+def begin_probe_lit(ctx: moderngl.Context, frame: Frame, prog: moderngl.Program, probes: moderngl.Texture) -> None:
+    """GL state of the geometry drawn after the lighting pass (characters, props): the radiance
+    target with the scene's depth, depth-tested, back faces culled, the probes on unit 0."""
+    frame.targets.radiance_fbo.use()
+    ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+    ctx.depth_func = "<"
+    probes.use(0)
+    set_uniforms(prog, {"u_view_proj": frame.view_proj})
+
+
 class CharacterPass:
     """Draws the capsules of `source(time)` rows (viewer/passes/occluders.py) lit by the probes."""
 
@@ -79,11 +100,7 @@ class CharacterPass:
         verts, tris = unit_capsule()
         self.mesh = ctx.buffer(verts.tobytes())
         self.index = ctx.buffer(tris.astype(np.uint32).tobytes())
-        origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
-                               else fallback_probes(sky))
-        nz, ny, nx = np.asarray(sh).shape[:3]
-        self.probes = probe_texture(ctx, sh)
-        set_uniforms(self.prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz))})
+        self.probes = probe_setup(ctx, self.prog, probes, sky)
         self.capacity = 0
         self.instances = self.vao = None
         self.count = 0
@@ -111,11 +128,7 @@ class CharacterPass:
             self.set_rows(self.source(frame.time))
         if self.count == 0 or not self.enabled:
             return
-        frame.targets.radiance_fbo.use()
-        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self.ctx.depth_func = "<"
-        self.probes.use(0)
-        set_uniforms(self.prog, {"u_view_proj": frame.view_proj})
+        begin_probe_lit(self.ctx, frame, self.prog, self.probes)
         self.vao.render(moderngl.TRIANGLES, instances=self.count)
         self.ctx.disable(moderngl.CULL_FACE)
 

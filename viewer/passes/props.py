@@ -17,7 +17,7 @@ import numpy as np
 from baker.occlusion import METHODS
 from baker.props import PropMesh, PropVolume
 from viewer.frame import Frame
-from viewer.passes.characters import fallback_probes, probe_texture, probe_uniforms
+from viewer.passes.characters import begin_probe_lit, probe_setup
 from viewer.passes.occluders import CUBE
 from viewer.shaders import load_program, set_uniforms
 
@@ -156,11 +156,7 @@ class PropMeshPass:
             self.buffers += [vbo, ibo]
             self.vaos[owner] = ctx.vertex_array(self.prog, [(vbo, "3f 3f 3f", "in_position", "in_normal", "in_albedo")],
                                                 index_buffer=ibo)
-        origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
-                               else fallback_probes(sky))
-        nz, ny, nx = np.asarray(sh).shape[:3]
-        self.probes = probe_texture(ctx, sh)
-        set_uniforms(self.prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz))})
+        self.probes = probe_setup(ctx, self.prog, probes, sky)
         self.placements: list[PropPlacement] = []
 
     def set_placements(self, placements: list[PropPlacement]) -> None:
@@ -170,11 +166,7 @@ class PropMeshPass:
         todo = [p for p in self.placements if p.owner in self.vaos]
         if not todo:
             return
-        frame.targets.radiance_fbo.use()
-        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self.ctx.depth_func = "<"
-        self.probes.use(0)
-        set_uniforms(self.prog, {"u_view_proj": frame.view_proj})
+        begin_probe_lit(self.ctx, frame, self.prog, self.probes)
         for place in todo:
             set_uniforms(self.prog, {"u_model": np.asarray(place.matrix, np.float64)})
             self.vaos[place.owner].render(moderngl.TRIANGLES)
