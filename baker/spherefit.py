@@ -10,6 +10,11 @@ gradient descent (Adam) on a smooth symmetric-difference volume: the union's occ
 U(q) = 1 - prod_i (1 - sigmoid((r_i - |q - c_i|) / tau)) against the inside label of points in the
 padded bounding box, tau annealed from 2 % to 0.3 % of the mesh's size;
 the labelled points are uniform in the box plus a denser shell around the surface.
+
+A mesh that is not one closed surface but a union of closed parts that touch or overlap (a prop
+built of boxes: trimesh merges the touching corners into edges of four faces) is fitted through
+`ShellUnion`: a point is inside when the first hit of most of SHELL_RAYS rays is a back face, the
+volume is a Monte Carlo estimate; its surface samples include the parts' faces inside other parts.
 """
 
 from __future__ import annotations
@@ -35,6 +40,38 @@ ADAM_STEPS = 300
 ADAM_LR = 0.01  # per step, as a fraction of the mesh's size
 TAU = (0.02, 0.003)  # sigmoid width at the first and last step, fraction of the mesh's size
 PAD = 0.1  # the sampled box is the mesh's bounding box grown by this fraction of its size
+SHELL_RAYS = np.array([[0.57, 0.61, 0.55], [-0.71, 0.23, 0.66], [0.18, -0.83, -0.53]])  # ShellUnion's inside test
+SHELL_VOLUME_POINTS = 40000  # ShellUnion's Monte Carlo volume
+
+
+class ShellUnion:
+    """The parts of `spherefit` a union of closed shells needs (bounds, contains, volume, sample),
+    with embree rays in place of trimesh's watertight-only queries (see the module docstring)."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        import trimesh
+
+        from baker.tracer import Tracer
+
+        self.surface = trimesh.Trimesh(vertices, faces, process=False)
+        self.bounds = np.stack([vertices.min(0), vertices.max(0)])
+        self.tracer = Tracer(vertices[faces])
+        rng = np.random.default_rng(0)
+        q = rng.uniform(self.bounds[0], self.bounds[1], size=(SHELL_VOLUME_POINTS, 3))
+        self.volume = float(np.prod(self.bounds[1] - self.bounds[0]) * self.contains(q).mean())
+        if self.volume <= 0:
+            raise DirlightError("the mesh encloses no volume: fitting spheres to it needs closed parts")
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        votes = np.zeros(len(points), int)
+        for d in SHELL_RAYS / np.linalg.norm(SHELL_RAYS, axis=1, keepdims=True):
+            h = self.tracer.intersect(points, np.broadcast_to(d, points.shape))
+            back = (h["geomID"] >= 0) & (np.asarray(h["Ng"], np.float64) @ d > 0)
+            votes += back
+        return votes * 2 > len(SHELL_RAYS)
+
+    def sample(self, n: int, seed: int | None = None) -> np.ndarray:
+        return self.surface.sample(n, seed=seed)
 
 
 def _mesh(vertices: np.ndarray, faces: np.ndarray):
@@ -48,7 +85,10 @@ def _mesh(vertices: np.ndarray, faces: np.ndarray):
         raise ValueError("faces index past the vertices")
     m = trimesh.Trimesh(v, f, process=True)
     if not m.is_watertight:
-        raise DirlightError("the mesh is not closed (watertight): fitting spheres to it needs a volume")
+        _, uses = np.unique(m.edges_sorted, axis=0, return_counts=True)
+        if np.any(uses % 2):  # an edge of one face: a hole, not parts that touch
+            raise DirlightError("the mesh is not closed (watertight): fitting spheres to it needs a volume")
+        return ShellUnion(m.vertices, m.faces)  # closed parts that touch (edges of 4 faces) or overlap
     if m.volume < 0:
         m.invert()
     return m

@@ -143,3 +143,22 @@ def test_bad_arrays_raise():
         fit_spheres(m.vertices[:, :2], m.faces, 2)
     with pytest.raises(DirlightError):
         fit_spheres(m.vertices, m.faces[:-1], 2)
+
+
+def test_a_union_of_touching_closed_parts_is_fitted():
+    """A prop built of boxes that touch along edges (not one watertight surface) is fitted through
+    ShellUnion: its volume and the spheres' inside match the two boxes."""
+    import trimesh
+
+    a = trimesh.creation.box((1.0, 0.2, 0.2))
+    b = trimesh.creation.box((0.2, 0.2, 1.0))
+    b.apply_translation((0.6, 0.0, 0.4))  # shares the edge x = 0.5 with a's end face: 4 faces there
+    m = trimesh.util.concatenate([a, b])
+    assert not trimesh.Trimesh(m.vertices, m.faces, process=True).is_watertight
+    s = fit_spheres(m.vertices, m.faces, 4, seed=1)
+    report = fit_error(m.vertices, m.faces, s)
+    assert abs(report["volume"] - 0.08) < 0.004  # 0.04 + 0.04, Monte Carlo
+    from baker.spherefit import ShellUnion
+
+    assert ShellUnion(m.vertices, m.faces).contains(s[:, :3]).all()  # every centre in one of the bars
+    assert report["iou"] > 0.3, report
