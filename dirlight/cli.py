@@ -175,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=int, default=1024)
     p.add_argument("--ssaa", type=int, default=4)
     p.add_argument("--rays", type=int, default=256, help="rays per grid cell")
+    p.add_argument("--cone", type=float, help="light-cone half-angle for every configuration, degrees (default: the scene's)")
     p.add_argument("--no-timing", action="store_true", help="skip the pass timings")
     p.add_argument("--outdir", type=Path, help="write ours | reference | region images per placement")
     p.add_argument("--chart", type=Path, help="write the error-against-memory and error-against-cost chart (PNG)")
@@ -564,6 +565,8 @@ def cmd_propstudy(args) -> int:
     counts = _int_list(args.spheres, "--spheres", 1, 256)
     if args.spp < 1 or args.ssaa < 1 or not (16 <= args.rays <= 1 << 16):
         raise DirlightError("--spp and --ssaa must be positive and --rays in [16, 65536]")
+    if args.cone is not None and not (0 <= args.cone <= 90):
+        raise DirlightError(f"--cone must be a half-angle in [0, 90] degrees, got {args.cone}")
     try:
         times = None if not args.times else [float(v) for v in args.times.split(",")]
     except ValueError:
@@ -571,7 +574,8 @@ def cmd_propstudy(args) -> int:
     camera = parse_view(args.view) if args.view else args.camera
     scene, bake = _scene_and_bake(args, None if args.view else args.camera, props=True)
     result = propstudy.study(scene, bake, camera, times, resolutions, counts, args.spp, args.ssaa, args.rays,
-                             timing=not args.no_timing, log=lambda m: print(m, file=sys.stderr), outdir=args.outdir)
+                             timing=not args.no_timing, log=lambda m: print(m, file=sys.stderr), outdir=args.outdir,
+                             cone_deg=args.cone)
     print(propstudy.markdown(result))
     if args.chart:
         args.chart.parent.mkdir(parents=True, exist_ok=True)

@@ -135,10 +135,12 @@ class _Configs:
 
 
 def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, counts=SPHERE_COUNTS,
-          spp: int = 1024, ssaa: int = 4, rays: int = 256, timing: bool = True, log=print, outdir=None) -> dict:
+          spp: int = 1024, ssaa: int = 4, rays: int = 256, timing: bool = True, log=print, outdir=None,
+          cone_deg: float | None = None) -> dict:
     """Every placement x configuration against the reference with the prop -> {"rows": [...], ...};
-    a row: placement, kind ("none" | "volume" | "spheres"), key (resolution or count), rel_mae, flip,
-    bytes (texture memory) and, with timing, ms of its occluder pass."""
+    a row: placement, kind ("none" | "volume" | "spheres" | "sun"), key (resolution or count), rel_mae,
+    flip, bytes (texture memory) and, with timing, ms of its occluder pass. cone_deg overrides the
+    light cone's half-angle of every configuration (default: the scene's)."""
     from viewer.context import headless_context
     from viewer.passes.props import scene_placements
     from viewer.reference import render_reference_timed
@@ -164,7 +166,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     rows, pixels, timings = [], [], []
     try:
         for i, t in enumerate(times):
-            placements = scene_placements(scene, t)
+            placements = scene_placements(scene, t, cone_deg)
             placed = [(meshes[p.owner], p.matrix) for p in placements]
             ref = render_reference_timed(scene, cam, size, spp, 0, props=placed).image
             covered = prop_mask(view, size, placed)
@@ -184,10 +186,10 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
                     _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
         if timing:
             timed = [k for k in keys[1:] if k[0] != "sun"]
-            timings = _timings(renderer, configs, timed, view, scene_placements(scene, times[len(times) // 2]))
+            timings = _timings(renderer, configs, timed, view, scene_placements(scene, times[len(times) // 2], cone_deg))
     finally:
         renderer.release()
-    return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows,
+    return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows, "cone_deg": cone_deg,
             "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "rays": rays,
             "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
 
@@ -324,7 +326,8 @@ def markdown(result: dict) -> str:
                      + " / ".join(f"{v:.4f}" for v in s["per_placement"]) + f" | {ms} | {diag} |")
     cov = [t for t in result.get("timing", []) if t["kind"] == "coverage sphere"]
     places = ", ".join(f"{t:.2f} s ({p} px)" for t, p in zip(result["times"], result["pixels"], strict=True))
-    out = (f"{result['scene']} / {result['camera']}, placements at {places}; Mitsuba {result['spp']} spp; "
+    cone = "the scene's light cone" if result.get("cone_deg") is None else f"a {result['cone_deg']:g}° light cone"
+    out = (f"{result['scene']} / {result['camera']}, placements at {places}; {cone}; Mitsuba {result['spp']} spp; "
            f"{result['rays']} rays per cell; pass ms at {TIME_SIZE[0]}x{TIME_SIZE[1]}, full resolution\n\n" + head
            + "\n".join(lines))
     picks = [(k, pick_resolution(result, k)) for k in ("volume", "sun")]
@@ -365,8 +368,10 @@ def chart(results: list[dict], path) -> None:
             for x in vol + sph:
                 b.annotate(str(x["key"]), (x["pass_ms"], x["rel_mae"]), textcoords="offset points", xytext=(3, 3), fontsize=8)
     a.set_xscale("log")
+    a.set_yscale("log")
+    b.set_yscale("log")
     a.set_xlabel("texture memory per prop (KiB, log)")
-    a.set_ylabel("rel. MAE around the shadow (mean of placements)")
+    a.set_ylabel("rel. MAE around the shadow (mean of placements, log)")
     a.set_title("prop occlusion volume: error against memory")
     b.set_xlabel(f"occluder pass ms ({TIME_SIZE[0]}x{TIME_SIZE[1]}, llvmpipe)")
     b.set_title("volume against a fitted sphere set: error against cost")
