@@ -60,7 +60,9 @@ class OccluderSet:
     Per-primitive arrays run over the spheres first, then the capsules (n + m entries).
     influence: distance from a sphere's centre / a capsule's segment at which the primitive's
     occlusion has faded to zero. Props are not primitives: prop_matrices holds each prop's
-    model matrix (column vectors: world = M @ [local, 1]) for the occlusion-volume stage."""
+    model matrix R S | t (column vectors: world = M @ [glTF local, 1]; baker.props.rigid takes
+    the R | t that places the baked, already scaled prop frame), with its light cone and
+    influence (nan: the baked margin)."""
 
     spheres: np.ndarray  # (n, 4) centre xyz, radius
     capsules: np.ndarray  # (m, 7) a xyz, b xyz, radius
