@@ -1,6 +1,18 @@
-"""Lightmap UVs: every mesh of the scene charted and packed into one xatlas atlas."""
+"""Lightmap UVs: every mesh of the scene charted and packed into one xatlas atlas.
+
+xatlas 0.0.11's task scheduler loses a wakeup at shutdown: its destructor sets a worker's flag and
+notifies the worker's condition variable without holding the worker's mutex, so a worker that has
+checked the flag but not yet gone to sleep (just started, or back from its last task) sleeps on
+and the destructor's join waits for ever. It hung a test run twice (the main thread in
+~TaskScheduler's join, the worker in its condition wait). `_settle` therefore waits until every
+thread xatlas started is asleep (Linux: /proc/self/task state S) before the atlas is freed; a
+sleeping worker is woken by the notify.
+"""
 
 from __future__ import annotations
+
+import os
+import time
 
 import numpy as np
 
@@ -10,6 +22,36 @@ from baker.scene import Mesh
 
 PADDING = 2  # texels between charts: bilinear lookups never reach another chart
 MAX_SIZE = 4096  # texels; a larger atlas means the texel density is too high for the scene
+SETTLE_TIMEOUT = 5.0  # seconds to wait for xatlas's worker threads to fall asleep before freeing the atlas
+TASKS = "/proc/self/task"
+
+
+def _threads() -> set[int]:
+    try:
+        return {int(t) for t in os.listdir(TASKS)}
+    except OSError:  # not Linux: no way to look, nothing to wait for
+        return set()
+
+
+def _asleep(tid: int) -> bool:
+    """The thread is blocked (state S or D), or gone."""
+    try:
+        with open(f"{TASKS}/{tid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state in ("S", "D")
+
+
+def _settle(workers: set[int]) -> bool:
+    """Wait until xatlas's worker threads sleep, so that freeing the atlas can wake them (see the
+    module docstring) -> whether they did within SETTLE_TIMEOUT."""
+    deadline = time.monotonic() + SETTLE_TIMEOUT
+    while not all(_asleep(t) for t in workers):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.0005)
+    return True
 
 
 def build_atlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
@@ -20,7 +62,19 @@ def build_atlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMes
     """
     import xatlas
 
+    before = _threads()
     atlas = xatlas.Atlas()
+    workers = _threads() - before
+    try:
+        return _generate(atlas, meshes, texel_density)
+    finally:
+        _settle(workers)
+        del atlas  # freed here, with its workers asleep
+
+
+def _generate(atlas, meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+    import xatlas
+
     for m in meshes:
         atlas.add_mesh(m.positions, m.indices.astype(np.uint32), m.normals)
     pack = xatlas.PackOptions()

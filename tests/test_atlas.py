@@ -1,0 +1,58 @@
+"""The xatlas wrapper: charts every mesh, and never frees an atlas while one of xatlas's worker
+threads is between its wake-up check and its sleep (xatlas 0.0.11 loses that wakeup and its
+destructor joins for ever; baker/atlas.py)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from baker import atlas
+
+
+def _box_mesh():
+    import trimesh
+
+    from baker.scene import Mesh
+
+    m = trimesh.creation.box((1.0, 1.0, 1.0))
+    v = np.asarray(m.vertices, np.float32)[np.asarray(m.faces).ravel()]
+    n = np.repeat(np.asarray(m.face_normals, np.float32), 3, axis=0)
+    return Mesh(name="box", positions=v, normals=n, indices=np.arange(len(v), dtype=np.int32).reshape(-1, 3),
+                material=0)
+
+
+def test_the_atlas_covers_every_mesh_and_its_workers_are_found_asleep():
+    import xatlas
+
+    before = atlas._threads()
+    a = xatlas.Atlas()
+    workers = atlas._threads() - before
+    assert len(workers) >= 1  # xatlas starts max(1, hardware_concurrency - 1) workers
+    assert atlas._settle(workers)
+    assert all(atlas._asleep(t) for t in workers)
+    del a
+    charts, (w, h) = atlas.build_atlas([_box_mesh(), _box_mesh()], 8.0)
+    assert len(charts) == 2 and 0 < w <= atlas.MAX_SIZE and 0 < h <= atlas.MAX_SIZE
+    uv = np.concatenate([c.uv1 for c in charts])
+    assert uv.min() >= 0 and uv.max() <= 1
+
+
+def test_many_atlases_in_a_row_never_hang():
+    """A regression guard for the lost wakeup: 400 atlases back to back in a child process that
+    must finish within its timeout (it took ~3 s here)."""
+    code = textwrap.dedent("""
+        import sys
+        sys.path.insert(0, %r)
+        from test_atlas import _box_mesh
+        from baker.atlas import build_atlas
+        mesh = _box_mesh()
+        for _ in range(400):
+            build_atlas([mesh], 8.0)
+        print("done")
+    """) % str(__import__("pathlib").Path(__file__).parent)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "done" in out.stdout, out.stderr
