@@ -83,6 +83,18 @@ def time_passes(renderer, view: View, size, frames: int = TIME_FRAMES, warmup: i
     return {name: float(np.median(v)) for name, v in samples.items()}
 
 
+def _scene_meshes(scene: Scene) -> dict:
+    """owner -> PropMesh of the scene's props; an error line when it has none."""
+    from viewer.renderer import _prop_meshes
+
+    meshes = _prop_meshes(scene)
+    if not meshes:
+        from baker.errors import DirlightError
+
+        raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
+    return meshes
+
+
 def _render(renderer, view: View, size, t: float, ssaa: int) -> np.ndarray:
     from viewer.shot import box_downsample
 
@@ -101,20 +113,19 @@ class _Configs:
         from baker.props import bake_volume, prop_margin
         from baker.spherefit import fit_spheres
 
+        self.margins = {o: prop_margin(scene.occluders[o], scene, m.bounds()) for o, m in meshes.items()}
         self.volumes: dict[int, list] = {}
         self.bake_seconds: dict[int, float] = {}
         for res in resolutions:
             vols, secs = [], 0.0
             for owner, mesh in meshes.items():
-                margin = prop_margin(scene.occluders[owner], scene, mesh.bounds())
-                vol, st = bake_volume(mesh, margin, res, rays, workers=2, owner=owner)
+                vol, st = bake_volume(mesh, self.margins[owner], res, rays, workers=2, owner=owner)
                 vols.append(vol)
                 secs += st["seconds"]
             self.volumes[res], self.bake_seconds[res] = vols, secs
             log(f"volume {res}: {'x'.join(map(str, vols[0].shape))} cells, {sum(v.nbytes for v in vols) / 1024:.0f} KiB, "
                 f"baked in {secs:.2f} s")
         self.spheres = {k: {o: fit_spheres(m.positions, m.indices, k) for o, m in meshes.items()} for k in counts}
-        self.margins = {o: prop_margin(scene.occluders[o], scene, m.bounds()) for o, m in meshes.items()}
         self.sun = None if scene.sun is None else np.asarray(scene.sun.direction, np.float64) / np.linalg.norm(
             scene.sun.direction)
 
@@ -144,16 +155,12 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     from viewer.context import headless_context
     from viewer.passes.props import scene_placements
     from viewer.reference import render_reference_timed
-    from viewer.renderer import Renderer, _prop_meshes
+    from viewer.renderer import Renderer
 
     cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
     view = View.from_camera(cam)
     size = tuple(scene.render_size)
-    meshes = _prop_meshes(scene)
-    if not meshes:
-        from baker.errors import DirlightError
-
-        raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
+    meshes = _scene_meshes(scene)
     times = list(times) if times else default_times(scene)
     plain = render_reference_timed(scene, cam, size, spp, 0).image
     configs = _Configs(scene, meshes, resolutions, counts, rays, log)
@@ -218,14 +225,10 @@ def prop_bench(scene: Scene, bake, camera=None, t: float | None = None, resoluti
     """`dirlight bench SCENE --props`: the timing half of the study, no reference renders."""
     from viewer.context import headless_context
     from viewer.passes.props import scene_placements
-    from viewer.renderer import Renderer, _prop_meshes
+    from viewer.renderer import Renderer
 
     cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
-    meshes = _prop_meshes(scene)
-    if not meshes:
-        from baker.errors import DirlightError
-
-        raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
+    meshes = _scene_meshes(scene)
     times = default_times(scene)
     t = times[len(times) // 2] if t is None else t
     configs = _Configs(scene, meshes, resolutions, counts, rays, log)
