@@ -132,6 +132,9 @@ class Shadows:
     # None: 3 x the primitive's own radius
     influence: float | None = None
     method: str = "exact"  # spherical-cap intersection: "exact" (Mazonka 2012) or "approx" (Oat & Sander 2007)
+    # the light cone's axis: "dominant" (each pixel's dominant direction from the lightmap, the
+    # talk's way) or "sun" (the scene's sun direction everywhere: README "Rigid props")
+    light: str = "dominant"
 
 
 @dataclass(kw_only=True)
@@ -240,8 +243,9 @@ _SKY_KEYS = {"radiance", "zenith", "horizon"}
 _BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "stitch_lambda", "probe_spacing"}
 _RENDER_KEYS = {"size", "exposure"}
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
-_SHADOWS_KEYS = {"cone_deg", "influence", "method"}
+_SHADOWS_KEYS = {"cone_deg", "influence", "method", "light"}
 _SHADOW_METHODS = ("exact", "approx")
+SHADOW_LIGHTS = ("dominant", "sun")
 _OCCLUDER_COMMON = {"kind", "path", "speed", "cone_deg", "influence"}
 _OCCLUDER_KEYS = {
     "sphere": _OCCLUDER_COMMON | {"center", "radius"},
@@ -362,11 +366,14 @@ def _parse_shadows(t: dict) -> Shadows:
     method = t.get("method", d.method)
     if method not in _SHADOW_METHODS:
         raise DirlightError(f"shadows.method must be one of {', '.join(_SHADOW_METHODS)}, got {method!r}")
+    light = t.get("light", d.light)
+    if light not in SHADOW_LIGHTS:
+        raise DirlightError(f"shadows.light must be one of {', '.join(SHADOW_LIGHTS)}, got {light!r}")
     influence = t.get("influence")
     return Shadows(
         cone_deg=_num(t.get("cone_deg", d.cone_deg), "shadows.cone_deg", 0.0, 90.0),
         influence=None if influence is None else _positive(influence, "shadows.influence", MAX_INFLUENCE),
-        method=method,
+        method=method, light=light,
     )
 
 
@@ -698,6 +705,8 @@ def load_scene(path: str | Path) -> Scene:
         raise DirlightError(f"{path}: occluders are [[occluder]] tables")
     occluders = [_parse_occluder(o, i, path.parent) for i, o in enumerate(occ)]
     shadows = _parse_shadows(doc.get("shadows", {}))
+    if shadows.light == "sun" and sun is None:
+        raise DirlightError(f"{path}: shadows.light = \"sun\" needs a [sun]")
     meshes, materials, lights = load_geometry(geo_path)
     return Scene(
         path=path.resolve(), meshes=meshes, materials=materials, lights=lights, sun=sun, sky=sky,

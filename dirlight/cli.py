@@ -159,6 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--outdir", type=Path, help="write ours | reference | region images per pose")
     p.add_argument("--shadow-scale", type=int, default=1, choices=(1, 2, 4),
                    help="run the occluder pass at 1/N resolution (upsampled)")
+    p.add_argument("--light", choices=("dominant", "sun"),
+                   help="the light cone's axis: each pixel's dominant direction or the sun's (default: the scene's)")
     p.add_argument("--json", type=Path, help="write the rows as JSON")
     _add_bake_args(p, out=False)
     p = sub.add_parser("propstudy", help="rigid-prop shadows against Mitsuba renders with the prop mesh: grid "
@@ -537,8 +539,11 @@ def cmd_shadowstudy(args) -> int:
     camera = parse_view(args.view) if args.view else args.camera
     if isinstance(camera, str):
         scene.camera(camera)
+    if args.light == "sun" and scene.sun is None:
+        raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
     result = study(scene, bake, camera, args.poses, cones, args.spp, args.ssaa,
-                   log=lambda m: print(m, file=sys.stderr), outdir=args.outdir, shadow_scale=args.shadow_scale)
+                   log=lambda m: print(m, file=sys.stderr), outdir=args.outdir, shadow_scale=args.shadow_scale,
+                   light=args.light)
     print(markdown(result))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))

@@ -26,7 +26,7 @@ RESOLUTIONS = (4, 8, 16, 32, 48)
 SPHERE_COUNTS = (1, 2, 4, 8, 16)
 TIME_SIZE = (1280, 720)
 TIME_FRAMES = 9
-DIAGNOSTIC_RESOLUTION = 32  # the volume that is also lit along the true sun direction
+SUN_IMAGE_RESOLUTION = 32  # the volume whose light = "sun" images --outdir writes
 
 
 def prop_mask(view: View, size: tuple[int, int], placed: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -126,17 +126,16 @@ class _Configs:
             log(f"volume {res}: {'x'.join(map(str, vols[0].shape))} cells, {sum(v.nbytes for v in vols) / 1024:.0f} KiB, "
                 f"baked in {secs:.2f} s")
         self.spheres = {k: {o: fit_spheres(m.positions, m.indices, k) for o, m in meshes.items()} for k in counts}
-        self.sun = None if scene.sun is None else np.asarray(scene.sun.direction, np.float64) / np.linalg.norm(
-            scene.sun.direction)
+        self.light = scene.shadows.light  # what every configuration but "sun" runs with
 
     def apply(self, renderer, kind: str, key, placements) -> None:
         """Set the renderer to one configuration: ("none", None), ("volume", res), ("spheres", k), or
-        ("sun", res): the volume lit along the sun's true direction instead of the lightmap's
-        dominant one (how much of the error is the direction, not the cone)."""
+        ("sun", res): the volume with [shadows] light = "sun", the light cone around the sun's
+        direction instead of each pixel's dominant one (how much of the error is the direction)."""
         empty = np.zeros((0, 12), np.float32)
         renderer.set_shadows(kind != "none")
         renderer.set_prop_volumes(self.volumes[key] if kind in ("volume", "sun") else [])
-        renderer.props.light = self.sun if kind == "sun" else None
+        renderer.set_light("sun" if kind == "sun" else self.light)
         if kind == "spheres":
             rows = [sphere_rows(self.spheres[key][p.owner], p.matrix, self.margins[p.owner], p.cone_rad)
                     for p in placements]
@@ -168,7 +167,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1)
     renderer.characters.enabled = False
     keys = [("none", None)] + [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
-    if scene.sun is not None:  # the diagnostic: every volume again, along the true sun direction
+    if scene.sun is not None:  # every volume again with [shadows] light = "sun"
         keys += [("sun", r) for r in resolutions]
     rows, pixels, timings = [], [], []
     try:
@@ -188,8 +187,8 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
                     48 * key * len(meshes) if kind == "spheres" else 0)  # 3 vec4 per sphere
                 rows.append({"placement": i, "time": t, "kind": kind, "key": key, "bytes": nbytes,
                              **region_metrics(ours, ref, region, scene.exposure)})
-                if outdir is not None and (kind, key) in (("volume", DIAGNOSTIC_RESOLUTION), ("spheres", max(counts)),
-                                                          ("none", None), ("sun", DIAGNOSTIC_RESOLUTION)):
+                if outdir is not None and (kind, key) in (("volume", SUN_IMAGE_RESOLUTION), ("spheres", max(counts)),
+                                                          ("none", None), ("sun", SUN_IMAGE_RESOLUTION)):
                     _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
         if timing:
             timed = [k for k in keys[1:] if k[0] != "sun"]
@@ -304,10 +303,10 @@ def pick_resolution(result: dict, kind: str = "volume", tol: float = PICK_TOLERA
 
 
 def markdown(result: dict) -> str:
-    """One row per configuration; a volume's row also holds its diagnostic run along the true sun."""
+    """One row per configuration; a volume's row also holds its run with light = "sun"."""
     cells = result["cells"]
     head = ("| occlusion | texture memory | bake s | rel. MAE (mean) | FLIP (mean) | per placement rel. MAE "
-            "| pass ms | rel. MAE / FLIP along the true sun |\n|---|---|---|---|---|---|---|---|\n")
+            "| pass ms | rel. MAE / FLIP with light = sun |\n|---|---|---|---|---|---|---|---|\n")
     lines = []
     rows = summary(result)
     sun = {s["key"]: s for s in rows if s["kind"] == "sun"}
@@ -335,7 +334,7 @@ def markdown(result: dict) -> str:
            + "\n".join(lines))
     picks = [(k, pick_resolution(result, k)) for k in ("volume", "sun")]
     out += f"\n\nsmallest resolution within {PICK_TOLERANCE:.0%} of the finest's error: " + ", ".join(
-        f"{'along the dominant direction' if k == 'volume' else 'along the true sun'} {r}" for k, r in picks if r)
+        f"{'light = dominant' if k == 'volume' else 'light = sun'} {r}" for k, r in picks if r)
     if cov:
         out += (f"\n\none sphere of the prop grid's coverage: sphere pass {cov[0]['occluders_ms']:.1f} ms "
                 f"(G-buffer {cov[0]['gbuffer_ms']:.1f} ms)")
@@ -362,7 +361,7 @@ def chart(results: list[dict], path) -> None:
         sun = [x for x in s if x["kind"] == "sun"]
         if sun:
             a.plot([x["bytes"] / 1024 for x in sun], [x["rel_mae"] for x in sun], "*--", ms=9, color=line.get_color(),
-                   label=f"{res['scene']} volume along the true sun (diagnostic)")
+                   label=f"{res['scene']} volume, light = sun")
         if all(x["pass_ms"] is not None for x in vol + sph):
             b.plot([x["pass_ms"] for x in vol], [x["rel_mae"] for x in vol], "o-", color=line.get_color(),
                    label=f"{res['scene']} volume (resolution)")

@@ -82,9 +82,14 @@ def choose_poses(scene: Scene, view: View, count: int = 3) -> list[float]:
 
 
 def _loop_period(scene: Scene) -> float:
-    """Seconds for the slowest moving occluder to walk its path there and back (10 s if none moves)."""
+    """Seconds for the slowest moving occluder (the props left out: this study has none) to walk its
+    path there and back (10 s if none moves)."""
+    from baker.scene import PropOccluder
+
     periods = []
     for o in scene.occluders:
+        if isinstance(o, PropOccluder):
+            continue
         path = np.asarray(o.path, np.float64).reshape(-1, 3)
         if len(path) > 1 and o.speed > 0:
             periods.append(2 * np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / o.speed)
@@ -137,7 +142,7 @@ def render_ours(renderer, view: View, size: tuple[int, int], t: float, ssaa: int
 
 
 def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp: int = 1024,
-          ssaa: int = 4, log=print, outdir=None, shadow_scale: int = 1) -> dict:
+          ssaa: int = 4, log=print, outdir=None, shadow_scale: int = 1, light: str | None = None) -> dict:
     """Every pose x method x cone against the reference with the occluders -> {"rows": [...],
     "poses": [t...], "camera", "pixels"}; rows hold pose, method, cone_deg (None = no shadows),
     rel_mae and flip over the pose's shadow region."""
@@ -154,6 +159,7 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     ctx = headless_context()
     renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=shadow_scale)
     renderer.set_props([])  # the characters alone: the references hold no props (dirlight propstudy has them)
+    renderer.set_light(light or scene.shadows.light)
     rows, regions = [], []
     try:
         for k, t in enumerate(times):
@@ -176,7 +182,7 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "poses": times, "pixels": regions, "rows": rows,
-            "shadow_scale": shadow_scale,
+            "shadow_scale": shadow_scale, "light": renderer.light,
             "sun_deg": None if scene.sun is None else scene.sun.angular_diameter_deg, "spp": spp}
 
 
@@ -213,7 +219,8 @@ def markdown(result: dict) -> str:
         lines.append(f"| {label} | {cone} | {mae:.4f} | {fl:.4f} | " + " / ".join(f"{r['rel_mae']:.4f}" for r in sel) + " |")
     poses = ", ".join(f"{t:.2f} s ({p} px)" for t, p in zip(result["poses"], result["pixels"], strict=True))
     out = (f"{result['scene']} / {result['camera']}, poses at {poses}, Mitsuba {result['spp']} spp; sun "
-           f"{result['sun_deg']}° across; occluder pass at 1/{result.get('shadow_scale', 1)} resolution\n\n"
+           f"{result['sun_deg']}° across; occluder pass at 1/{result.get('shadow_scale', 1)} resolution; light cone "
+           f"around the {result.get('light', 'dominant')} direction\n\n"
            + head + "\n".join(lines))
     out += "\n\nbest cone half-angle: " + ", ".join(f"{m} {c:g}° (rel. MAE {e:.4f})" for m, (c, e) in best.items())
     return out

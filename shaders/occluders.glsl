@@ -42,6 +42,7 @@ uniform float u_far;
 uniform vec2 u_size;            // the frame's (G-buffer's) size in pixels
 uniform int u_scale;            // the visibility target is 1/u_scale of it: one G-buffer texel per block
 uniform int u_method;           // cap intersection: OCC_EXACT (Mazonka) or OCC_APPROX (Oat & Sander)
+uniform vec4 u_light;           // w = 1: this world direction is the light cone's axis ([shadows] light = "sun")
 
 flat in ivec2 v_prims;
 
@@ -55,7 +56,7 @@ void main()
         discard;  // sky
     vec3 p = gbuffer_position(depth, px, u_size, u_eye, u_ray_basis, u_near, u_far);
     vec3 n = texelFetch(u_normal, px, 0).xyz;
-    vec3 d = texelFetch(u_direction, px, 0).xyz;
+    vec3 d = u_light.w > 0.5 ? u_light.xyz : texelFetch(u_direction, px, 0).xyz;
     float ambient = 1.0, directional = 1.0;
     for (int i = v_prims.x; i < v_prims.x + v_prims.y; ++i) {
         vec4 t0 = u_prims[3 * i], t1 = u_prims[3 * i + 1], t2 = u_prims[3 * i + 2];

@@ -53,7 +53,7 @@ uniform float u_far;
 uniform vec2 u_size;            // the G-buffer's size
 uniform int u_scale;            // the visibility target is 1/u_scale of it
 uniform int u_method;           // OCC_EXACT or OCC_APPROX
-uniform vec4 u_light;           // w = 1: this world direction replaces the G-buffer's dominant one (a diagnostic)
+uniform vec4 u_light;           // w = 1: this world direction is the light cone's axis ([shadows] light = "sun")
 
 out vec4 f_visibility;
 

@@ -154,13 +154,19 @@ def test_glsl_probe_irradiance_matches_the_grid_twin(ctx, tmp_path):
     assert err < 1e-4, err  # float32 texels and weights (measured 6e-7 on llvmpipe)
 
 
-@pytest.mark.parametrize("method", ["exact", "approx"])
-def test_visibility_target_matches_the_numpy_twin_on_the_gbuffer(ctx, demo, method):
+@pytest.mark.parametrize("method,light", [("exact", "dominant"), ("approx", "dominant"), ("exact", "sun")])
+def test_visibility_target_matches_the_numpy_twin_on_the_gbuffer(ctx, demo, method, light):
     """Every pixel's visibility from the occluder pass = baker/occlusion.py evaluated at the same
-    G-buffer point, normal and direction (two occluders: their visibilities multiply)."""
+    G-buffer point, normal and direction (two occluders: their visibilities multiply); with
+    [shadows] light = "sun" the direction is the sun's everywhere."""
+    import dataclasses
+
     from baker import occlusion as occ
+    from baker.scene import Sun
 
     scene, bake = demo
+    sun = np.array([-0.6, 0.7, 0.4]) / np.linalg.norm([-0.6, 0.7, 0.4])  # far from the demo's dominant directions
+    scene = dataclasses.replace(scene, sun=Sun(direction=sun, irradiance=np.ones(3), angular_diameter_deg=2.0))
     sphere = np.array([0.0, 0.6, 1.0, 0.4])  # cuts into the lamp box: pixels inside the sphere too
     capsule = np.array([0.6, 0.3, 0.6, 0.6, 1.3, 0.9, 0.2])  # clear of the blue box (AO is steep at contact)
     cone = np.radians(14.0)
@@ -169,6 +175,7 @@ def test_visibility_target_matches_the_numpy_twin_on_the_gbuffer(ctx, demo, meth
     try:
         r.set_occluders(rows)
         r.set_method(method)
+        r.set_light(light)
         r.scene_passes.remove(r.characters)
         f = r.frame(View.from_camera(scene.cameras[0]), SIZE)
         r.render(f, display=False)
@@ -182,6 +189,8 @@ def test_visibility_target_matches_the_numpy_twin_on_the_gbuffer(ctx, demo, meth
     geo = depth < 1.0
     n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
     d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+    if light == "sun":
+        d = np.broadcast_to(sun, d.shape)
     ys, xs = np.mgrid[0:h, 0:w]
     ndc = np.stack([(xs + 0.5) / w * 2 - 1, (ys + 0.5) / h * 2 - 1, np.ones((h, w))], -1)
 

@@ -142,6 +142,8 @@ BAD = {
     "prop_rotation": ('[[occluder]]\nkind = "prop"\nmesh = "quad.gltf"\npath = [[0, 0, 0]]\nrotation_deg = 90\n',
                       "rotation_deg"),
     "not_tables": ('[occluder]\nkind = "sphere"\n', "[[occluder]] tables"),
+    "shadow_light": ('[shadows]\nlight = "moon"\n', "shadows.light must be one of dominant, sun"),
+    "shadow_light_no_sun": ('[shadows]\nlight = "sun"\n', "needs a [sun]"),
 }
 
 
@@ -364,3 +366,8 @@ def test_a_sphere_set_from_fitspheres_parses_and_turns_with_its_path(tmp_path):
     for bad in ("[[1, 2, 3]]", "[[0, 0, 0, -1]]", "[]", "'x'"):
         with pytest.raises(DirlightError, match="spheres"):
             _scene(tmp_path, f'[[occluder]]\nkind = "spheres"\npath = [[0, 0, 0]]\nspheres = {bad}\n')
+
+
+def test_the_light_cone_can_follow_the_sun(tmp_path):
+    sc = _scene(tmp_path, '[sun]\ndirection = [0.3, 0.8, 0.2]\nirradiance = [1, 1, 1]\n[shadows]\nlight = "sun"\n')
+    assert sc.shadows.light == "sun" and Shadows().light == "dominant"

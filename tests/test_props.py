@@ -193,10 +193,13 @@ def props_sun_sh():
     return sh.project_delta(d / np.linalg.norm(d), np.array([2.0, 2.0, 2.0])).astype(np.float32)
 
 
-def _pass_and_twin(ctx, scene, bake, meshes: dict, volumes: list, placements: list, camera: str = "above"):
-    """The visibility target (h, w, 2) with these props, and the numpy twin at the floor points."""
+def _pass_and_twin(ctx, scene, bake, meshes: dict, volumes: list, placements: list, camera: str = "above",
+                   light: str = "dominant"):
+    """The visibility target (h, w, 2) with these props, and the numpy twin at the floor points;
+    light "sun": the light cone around the scene's sun direction."""
     r = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1, prop_meshes=meshes)
     try:
+        r.set_light(light)
         r.set_prop_volumes(volumes)
         r.set_props(placements)
         view = View.from_camera(scene.camera(camera))
@@ -213,6 +216,8 @@ def _pass_and_twin(ctx, scene, bake, meshes: dict, volumes: list, placements: li
     p = o + t[:, None] * rays
     d = direction.reshape(-1, 3).astype(np.float64)
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)  # 0 off the floor (sky)
+    if light == "sun":
+        d = np.tile(scene.sun.direction / np.linalg.norm(scene.sun.direction), (len(d), 1))
     n = np.tile([0.0, 1.0, 0.0], (len(p), 1))
     amb, dirv = np.ones(len(p)), np.ones(len(p))
     by_owner = {v.owner: v for v in volumes}
@@ -261,6 +266,24 @@ def test_the_prop_pass_matches_its_twin_and_rotates_with_the_prop(ctx, floor_sce
     # unrotated, the same floor strip is partly outside the table: the occlusion differs
     vis0, _, _ = _pass_and_twin(ctx, scene, bake, meshes, [table_volume], [PropPlacement(0, _yaw(0.0, (0.2, 0, -0.3)), CONE)])
     assert np.abs(vis0[..., 0] - vis[..., 0]).max() > 0.2
+
+
+def test_the_light_cone_can_follow_the_sun(ctx, floor_scene, table_volume):
+    """[shadows] light = "sun": the prop pass takes the sun's direction for every pixel (a low sun
+    from -x, far from the floor's dominant direction, moves the shadow to +x)."""
+    import dataclasses
+
+    from baker.scene import Sun
+
+    scene, bake = floor_scene
+    low = np.array([-0.8, 0.45, 0.1])
+    scene = dataclasses.replace(scene, sun=Sun(direction=low / np.linalg.norm(low), irradiance=np.ones(3)))
+    place = [PropPlacement(0, np.eye(4), CONE)]
+    vis, twin, p = _pass_and_twin(ctx, scene, bake, {0: _table()}, [table_volume], place, light="sun")
+    _close(vis, twin)
+    dom, _, _ = _pass_and_twin(ctx, scene, bake, {0: _table()}, [table_volume], place)
+    dark_sun, dark_dom = vis[..., 1] < 0.5, dom[..., 1] < 0.5
+    assert dark_sun.sum() > 10 and p[dark_sun][:, 0].mean() > p[dark_dom][:, 0].mean() + 0.3
 
 
 def test_points_inside_the_prop_are_fully_occluded(ctx, floor_scene):

@@ -98,6 +98,7 @@ class Renderer:
             self.scene_passes += [LightingPass(ctx), self.characters]
             if self.prop_meshes is not None:
                 self.scene_passes.append(self.prop_meshes)
+            self.set_light(scene.shadows.light)
         self.scene_passes.append(SkyPass(ctx, scene.sky))
         self.display_passes: list[Pass] = [TonemapPass(ctx)]
         self._output: moderngl.Framebuffer | None = None  # off-screen RGBA8 when no output is given
@@ -189,6 +190,26 @@ class Renderer:
             self.occluders.method = method
             if self.props is not None:
                 self.props.method = method
+
+    @property
+    def light(self) -> str:
+        """The light cone's axis of the occluder passes: "dominant" or "sun" ([shadows] light)."""
+        return self._light if self.deferred else self.scene.shadows.light
+
+    def set_light(self, light: str) -> None:
+        """"dominant": each pixel's dominant direction from the lightmap; "sun": the sun's."""
+        from baker.scene import SHADOW_LIGHTS
+
+        if light not in SHADOW_LIGHTS:
+            raise ValueError(f"unknown shadow light {light!r} ({', '.join(SHADOW_LIGHTS)})")
+        if light == "sun" and self.scene.sun is None:
+            raise ValueError("the light cone can follow the sun only in a scene with a [sun]")
+        self._light = light
+        axis = None if light == "dominant" else np.asarray(self.scene.sun.direction, np.float64)
+        if self.deferred:
+            self.occluders.light = axis
+            if self.props is not None:
+                self.props.light = axis
 
     def set_shadows(self, on: bool) -> None:
         if self.deferred:

@@ -102,6 +102,7 @@ class OccluderPass:
         self.count = 0
         self.enabled = True  # off: the visibility stays 1 (walk's shadow toggle)
         self.method = "exact"  # cap intersection: "exact" (Mazonka) or "approx" (Oat & Sander)
+        self.light: np.ndarray | None = None  # the light cone's axis everywhere; None: each pixel's dominant direction
         set_uniforms(self.prog, {"u_depth": 0, "u_normal": 1, "u_direction": 2})
         self.set_rows(np.zeros((0, OCCLUDER_FLOATS), np.float32))
 
@@ -154,7 +155,7 @@ class OccluderPass:
                                  "u_eye": np.asarray(frame.view.position, np.float32),
                                  "u_ray_basis": frame.ray_basis, "u_near": frame.near, "u_far": frame.far,
                                  "u_size": np.asarray(frame.size, np.float32), "u_scale": gb.scale,
-                                 "u_method": METHODS.index(self.method)})
+                                 "u_method": METHODS.index(self.method), "u_light": light_uniform(self.light)})
         for block, inst in self.batches:
             self.prog["u_prims"].write(block.tobytes())
             self.instances.write(inst.tobytes())
@@ -172,6 +173,14 @@ class OccluderPass:
         self._release_buffers()
         self.cube.release()
         self.prog.release()
+
+
+def light_uniform(light) -> np.ndarray:
+    """u_light of the occluder passes: (direction, 1), or zeros for each pixel's dominant direction."""
+    if light is None:
+        return np.zeros(4, np.float32)
+    d = np.asarray(light, np.float64)
+    return np.array([*(d / np.linalg.norm(d)), 1.0], np.float32)
 
 
 def pow2_capacity(n: int) -> int:

@@ -18,7 +18,7 @@ from baker.occlusion import METHODS
 from baker.props import PropMesh, PropVolume
 from viewer.frame import Frame
 from viewer.passes.characters import begin_probe_lit, probe_setup
-from viewer.passes.occluders import CUBE
+from viewer.passes.occluders import CUBE, light_uniform
 from viewer.shaders import load_program, set_uniforms
 
 
@@ -88,7 +88,7 @@ class PropOcclusionPass:
         self.placements: list[PropPlacement] = []
         self.enabled = True
         self.method = "exact"
-        self.light: np.ndarray | None = None  # a world direction in place of the dominant one (propstudy's diagnostic)
+        self.light: np.ndarray | None = None  # the light cone's axis everywhere; None: each pixel's dominant direction
 
     def set_volumes(self, volumes: list[PropVolume]) -> None:
         """Replace the volumes (by owner): the bake's, or others (the prop study's resolutions)."""
@@ -114,7 +114,7 @@ class PropOcclusionPass:
                                  "u_ray_basis": frame.ray_basis, "u_near": frame.near, "u_far": frame.far,
                                  "u_size": np.asarray(frame.size, np.float32), "u_scale": gb.scale,
                                  "u_method": METHODS.index(self.method),
-                                 "u_light": np.array([0, 0, 0, 0] if self.light is None else [*self.light, 1], np.float32)})
+                                 "u_light": light_uniform(self.light)})
         for place in todo:
             vol, cone, inside = self.textures[place.owner]
             cone.use(3)
