@@ -93,36 +93,3 @@ def sphere_cone(center: np.ndarray, radius: float, points: np.ndarray) -> tuple[
     v = np.asarray(center, np.float64) - np.asarray(points, np.float64)
     d = np.linalg.norm(v, axis=1)
     return v / d[:, None], np.sqrt(np.clip(1.0 - (radius / d) ** 2, 0.0, 1.0))
-
-
-def prop_volume(positions: np.ndarray, resolution: int = 16, margin: float = 1.0, rays: int = 512,
-                seed: int = 0) -> dict[str, np.ndarray]:
-    """The prop's occlusion cones on a resolution^3 grid over its box grown by `margin` metres
-    (local frame; cell centres). Texels inside the prop take the cone of their nearest outside
-    texel, so trilinear lookups just outside the surface do not blend in "fully occluded"; the
-    separate `inside` grid (stored as an occupancy channel) says where the prop is solid.
-    -> {"origin" (3,) the first cell centre, "spacing" (3,), "axis" (n, n, n, 3) [z, y, x],
-    "cos_aperture" (n, n, n), "fraction" (n, n, n), "inside" (n, n, n) bool}"""
-    from scipy.ndimage import distance_transform_edt
-
-    if resolution < 2:
-        raise ValueError(f"the prop grid needs at least 2 cells per axis, got {resolution}")
-    tris = np.asarray(positions, np.float64).reshape(-1, 3, 3)
-    lo = tris.reshape(-1, 3).min(0) - margin
-    hi = tris.reshape(-1, 3).max(0) + margin
-    spacing = (hi - lo) / resolution
-    axes = [lo[k] + (np.arange(resolution) + 0.5) * spacing[k] for k in range(3)]
-    z, y, x = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
-    points = np.stack([x, y, z], -1).reshape(-1, 3)
-    cones = prop_cones(tris, points, rays=rays, seed=seed)
-    shape = (resolution,) * 3
-    inside = cones["inside"].reshape(shape)
-    axis = cones["axis"].reshape(shape + (3,))
-    cos = cones["cos_aperture"].reshape(shape)
-    frac = cones["fraction"].reshape(shape)
-    if inside.any() and not inside.all():
-        _, nearest = distance_transform_edt(inside, return_indices=True)
-        src = tuple(nearest)
-        axis, cos, frac = axis[src], cos[src], frac[src]
-    return {"origin": lo + 0.5 * spacing, "spacing": spacing, "axis": axis, "cos_aperture": cos,
-            "fraction": frac, "inside": inside}

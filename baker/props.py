@@ -59,6 +59,12 @@ class PropMesh:
         """(2, 3) lower and upper corner."""
         return np.stack([self.positions.min(0), self.positions.max(0)]).astype(np.float64)
 
+    def placed(self, matrix: np.ndarray) -> PropMesh:
+        """The mesh moved by a rigid matrix (4, 4) (baker.props.rigid): world positions and normals."""
+        m = np.asarray(matrix, np.float64)
+        return PropMesh((self.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]).astype(np.float32),
+                        (self.normals.astype(np.float64) @ m[:3, :3].T).astype(np.float32), self.indices, self.albedo)
+
 
 @dataclass
 class PropVolume:
@@ -105,6 +111,13 @@ def load_prop_mesh(path: Path, scale) -> PropMesh:
         base += len(p)
     return PropMesh(np.concatenate(pos).astype(np.float32), np.concatenate(nrm).astype(np.float32),
                     np.concatenate(idx).astype(np.int32), np.concatenate(alb).astype(np.float32))
+
+
+def prop_meshes(scene) -> dict[int, PropMesh]:
+    """[[occluder]] index -> PropMesh of every kind = "prop" entry of `scene`."""
+    from baker.scene import PropOccluder
+
+    return {i: load_prop_mesh(o.mesh, o.scale) for i, o in enumerate(scene.occluders) if isinstance(o, PropOccluder)}
 
 
 def prop_margin(occ, scene, box: np.ndarray) -> float:
@@ -186,14 +199,10 @@ def bake_volume(mesh: PropMesh, margin: float, resolution: int = DEFAULT_RESOLUT
 def bake_props(scene, resolution: int = DEFAULT_RESOLUTION, rays: int = DEFAULT_RAYS, seed: int = 0,
                workers: int = 1, log=None) -> tuple[list[PropVolume], dict]:
     """Every prop of `scene` -> (volumes, stats {"props": [per-prop stats], "seconds"})."""
-    from baker.scene import PropOccluder
-
     vols, stats = [], []
     t0 = time.perf_counter()
-    for i, occ in enumerate(scene.occluders):
-        if not isinstance(occ, PropOccluder):
-            continue
-        mesh = load_prop_mesh(occ.mesh, occ.scale)
+    for i, mesh in prop_meshes(scene).items():
+        occ = scene.occluders[i]
         vol, st = bake_volume(mesh, prop_margin(occ, scene, mesh.bounds()), resolution, rays, seed, workers, owner=i)
         vols.append(vol)
         stats.append({"mesh": occ.mesh.name, **st})

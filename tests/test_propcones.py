@@ -52,17 +52,22 @@ def test_points_inside_are_fully_occluded_and_an_empty_cone_is_defined():
 
 
 def test_the_volume_matches_the_cap_outside_and_does_not_bleed_the_inside():
+    from baker import props
+
     c, r = np.array([0.0, 0.0, 0.0]), 0.5
-    vol = pc.prop_volume(_sphere(c, r, 3), resolution=12, margin=0.7, rays=1024)
+    tris = _sphere(c, r, 3)
+    v = tris.reshape(-1, 3).astype(np.float32)
+    mesh = props.PropMesh(v, v / np.linalg.norm(v, axis=1, keepdims=True), np.arange(len(v), dtype=np.int32).reshape(-1, 3),
+                          np.ones_like(v))
+    vol, _ = props.bake_volume(mesh, margin=0.7, resolution=12, rays=1024)
     n = 12
-    assert vol["axis"].shape == (n, n, n, 3) and vol["inside"].shape == (n, n, n)
-    idx = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1)[..., ::-1]  # [z, y, x] -> (x, y, z)
-    centres = vol["origin"] + idx * vol["spacing"]
+    assert vol.shape == (n, n, n) and vol.cone.shape == (n, n, n, 4)
+    centres = props.cell_centres(vol.origin, vol.spacing, vol.shape).reshape(n, n, n, 3)
     d = np.linalg.norm(centres - c, axis=-1)
-    assert vol["inside"][d < 0.9 * r].all() and not vol["inside"][d > 1.1 * r].any()
+    assert vol.inside[d < 0.9 * r].all() and not vol.inside[d > 1.1 * r].any()
     out = d > 1.15 * r
     _, cos = pc.sphere_cone(c, r, centres[out])
     f_true = (1 - cos) / 2
-    assert np.abs(vol["fraction"][out] - f_true).max() < 4 * np.sqrt(0.25 / 1024) + 3e-3
-    # inside texels hold a neighbouring outside cone, never "fully occluded"
-    assert (vol["fraction"][vol["inside"]] < 0.6).all() and (vol["cos_aperture"] > -0.5).all()
+    assert np.abs(vol.cone[..., 3][out] - f_true).max() < 4 * np.sqrt(0.25 / 1024) + 3e-3
+    # inside cells hold a neighbouring outside cone, never "fully occluded"
+    assert (vol.cone[..., 3][vol.inside] < 0.6).all()

@@ -256,7 +256,7 @@ def test_the_prop_pass_matches_its_twin_and_rotates_with_the_prop(ctx, floor_sce
     _close(vis, twin)
     # against the world: cones traced around the rotated mesh itself at the floor points
     m = place[0].matrix
-    world = _table().triangles @ m[:3, :3].T + m[:3, 3]
+    world = _table().placed(m).triangles
     under = np.abs(p[..., 0] - 0.2) < 0.25
     under &= np.abs(p[..., 2] + 0.3) < 0.4  # under the rotated table: x and z swap
     truth = prop_cones(world, p[under], rays=1024)

@@ -401,13 +401,11 @@ def placed_props(props) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     albedo (3,))] per prop and base colour (baker/props.py)."""
     out = []
     for mesh, matrix in props:
-        m = np.asarray(matrix, np.float64)
-        pos = mesh.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-        nrm = mesh.normals.astype(np.float64) @ m[:3, :3].T
+        world = mesh.placed(matrix)
         tri_albedo = mesh.albedo[mesh.indices[:, 0]]
         for colour in np.unique(tri_albedo, axis=0):
             keep = np.all(tri_albedo == colour, axis=1)
-            out.append((pos, nrm, mesh.indices[keep], colour.astype(np.float64)))
+            out.append((world.positions, world.normals, mesh.indices[keep], colour.astype(np.float64)))
     return out
 
 

@@ -20,6 +20,7 @@ import moderngl
 import numpy as np
 
 from baker.bakefolder import Bake
+from baker.props import prop_meshes as scene_prop_meshes
 from baker.scene import Scene
 from viewer.camera import View, clip_range
 from viewer.context import release_framebuffer
@@ -35,14 +36,6 @@ from viewer.resources import SceneResources
 from viewer.shading import DEFAULT_MODE
 
 PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapped around its render()
-
-
-def _prop_meshes(scene: Scene) -> dict:
-    """owner -> PropMesh of every [[occluder]] kind = "prop" (baker/props.py)."""
-    from baker.props import load_prop_mesh
-    from baker.scene import PropOccluder
-
-    return {i: load_prop_mesh(o.mesh, o.scale) for i, o in enumerate(scene.occluders) if isinstance(o, PropOccluder)}
 
 
 class Renderer:
@@ -89,7 +82,7 @@ class Renderer:
             self.occluders.method = scene.shadows.method
             self.characters = CharacterPass(ctx, getattr(bake, "probes", None), scene.sky)
             self.scene_passes += [self.occluders]
-            meshes = _prop_meshes(scene) if prop_meshes is None else prop_meshes
+            meshes = scene_prop_meshes(scene) if prop_meshes is None else prop_meshes
             if meshes:
                 self.props = PropOcclusionPass(ctx, getattr(bake, "props", []))
                 self.props.method = scene.shadows.method
