@@ -36,7 +36,7 @@ def prop_mask(view: View, size: tuple[int, int], placed: list[tuple[np.ndarray, 
     w, h = size
     if not placed:
         return np.zeros((h, w), bool)
-    tris = np.concatenate([m.triangles @ np.asarray(x)[:3, :3].T + np.asarray(x)[:3, 3] for m, x in placed])
+    tris = np.concatenate([m.placed(x).triangles for m, x in placed])
     d = pixel_rays(view, size).reshape(-1, 3)
     o = np.broadcast_to(np.asarray(view.position, np.float64), d.shape)
     return (Tracer(tris.astype(np.float32)).intersect(o, d)["geomID"] >= 0).reshape(h, w)
@@ -65,29 +65,19 @@ def coverage_sphere(vol, matrix: np.ndarray, cone_rad: float) -> np.ndarray:
 
 
 def time_passes(renderer, view: View, size, frames: int = TIME_FRAMES, warmup: int = 2) -> dict[str, float]:
-    """Median ms of every pass (CPU clock with a finish around each pass on llvmpipe, timer
-    queries on a GPU), at time 0 of whatever the renderer has been set to."""
-    from viewer.bench import _CpuFinishTimer, _GpuQueryTimer
-    from viewer.context import is_software
+    """Median ms of every pass (viewer/bench.py pass_timer), at time 0 of whatever the renderer
+    has been set to."""
+    from viewer.bench import pass_timer
+    from viewer.occluderbench import pass_medians
 
-    ctx = renderer.ctx
-    timer = _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
-    frame = renderer.frame(view, size)
-    samples: dict[str, list[float]] = {}
-    for k in range(-warmup, frames):
-        renderer.render(frame, hook=timer)
-        ctx.finish()
-        for name, ms in timer.collect().items():
-            if k >= 0:
-                samples.setdefault(name, []).append(ms)
-    return {name: float(np.median(v)) for name, v in samples.items()}
+    return pass_medians(renderer, pass_timer(renderer.ctx), view, size, frames, warmup)
 
 
 def _scene_meshes(scene: Scene) -> dict:
     """owner -> PropMesh of the scene's props; an error line when it has none."""
-    from viewer.renderer import _prop_meshes
+    from baker.props import prop_meshes
 
-    meshes = _prop_meshes(scene)
+    meshes = prop_meshes(scene)
     if not meshes:
         from baker.errors import DirlightError
 

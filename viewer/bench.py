@@ -116,6 +116,12 @@ class _GpuQueryTimer:
         return {name: q.elapsed / 1e6 for name, q in self.queries.items()}
 
 
+def pass_timer(ctx: moderngl.Context):
+    """The hook that times each pass by name: a finish of the queue around it on a software
+    rasteriser (timer queries there see only submission), GL timer queries on a GPU."""
+    return _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
+
+
 def _stats(ms: list[float]) -> dict[str, float]:
     a = np.asarray(ms, np.float64)
     return {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95)), "mean_ms": float(a.mean())}
@@ -141,7 +147,7 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     modes = [check_mode(m) for m in dict.fromkeys(modes or [DEFAULT_MODE])]
     size = DEFAULT_SIZE if size is None else tuple(size)
     ctx = headless_context() if ctx is None else ctx
-    timer = _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
+    timer = pass_timer(ctx)
     renderer = Renderer(ctx, scene, bake, mode=modes[0], shadows=shadows)
     path = camera_path(scene, frames)
     samples: dict[str, dict[str, list[float]]] = {m: {"frame": []} for m in modes}

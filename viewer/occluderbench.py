@@ -16,9 +16,9 @@ import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
-from viewer.bench import DEFAULT_SIZE, WARMUP_FRAMES, _CpuFinishTimer, _GpuQueryTimer
+from viewer.bench import DEFAULT_SIZE, WARMUP_FRAMES, pass_timer
 from viewer.camera import View
-from viewer.context import headless_context, is_software
+from viewer.context import headless_context
 from viewer.passes.occluders import occluder_rows
 from viewer.renderer import Renderer
 
@@ -78,6 +78,12 @@ def covered_pixels(rows: np.ndarray, view_proj: np.ndarray, size: tuple[int, int
 
 def _time(renderer: Renderer, timer, view: View, size, rows, frames: int, warmup: int) -> dict[str, float]:
     renderer.set_occluders(rows)
+    return pass_medians(renderer, timer, view, size, frames, warmup)
+
+
+def pass_medians(renderer: Renderer, timer, view: View, size, frames: int, warmup: int) -> dict[str, float]:
+    """Median ms of every pass over `frames` frames at `view` (after `warmup` untimed ones), as
+    the renderer is set now; timer: viewer.bench.pass_timer."""
     frame = renderer.frame(view, size)
     samples: dict[str, list[float]] = {}
     for k in range(-warmup, frames):
@@ -97,7 +103,7 @@ def occluder_bench(scene: Scene, bake: Bake, counts=COUNTS, coverages=COVERAGES,
     occluder pass at 1/scales[0] resolution; extra: {label: rows} of other occluder sets (a
     character), timed at every scale in `scales`."""
     ctx = headless_context() if ctx is None else ctx
-    timer = _CpuFinishTimer(ctx) if is_software(ctx) else _GpuQueryTimer(ctx)
+    timer = pass_timer(ctx)
     renderer = _renderer(ctx, scene, bake, scales[0])
     view = View.from_camera(scene.cameras[0])
     size = tuple(size)
