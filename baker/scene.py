@@ -50,12 +50,29 @@ class Material:
     normal_scale: float = 1.0  # glTF normalTexture.scale: multiplies the map's X and Y
     metallic_roughness_texture: np.ndarray | None = None  # (H, W, 2) (roughness, metallic) = (G, B)
     specular: float = 1.0  # KHR_materials_specular specularFactor in [0, 1]
+    # glTF alpha (§3.9.4): coverage = alpha x alpha_texture(uv0) x COLOR_0.a (Mesh.colors)
+    alpha_mode: str = "OPAQUE"  # "OPAQUE" | "MASK" (coverage < alpha_cutoff is a hole) | "BLEND"
+    alpha_cutoff: float = 0.5  # glTF alphaCutoff, used by MASK only
+    alpha: float = 1.0  # baseColorFactor[3]
+    alpha_texture: np.ndarray | None = None  # (H, W) f32 alpha channel of baseColorTexture, row 0 at v = 0; None: opaque
+    double_sided: bool = False  # glTF doubleSided; False: back faces are culled by the viewer
+    index: int = -1  # position in the glTF's materials array (-1: the default material)
 
 
 @dataclass
 class Mesh:
-    """One glTF primitive in world space. positions/normals (n, 3) f32, uv0 (n, 2) f32 or None,
-    indices (m, 3) int32, material an index into Scene.materials."""
+    """One glTF primitive, placed by one node, in world space.
+
+    positions/normals (n, 3) f32 (normals unit, through the inverse transpose; flat and split
+    where the file has no NORMAL), indices (m, 3) int32 counter-clockwise seen from the front
+    (flipped for mirroring nodes), material an index into Scene.materials.
+    uv0 (n, 2) f32 or None: the material's texture coordinates (the TEXCOORD_<texCoord> set of its
+    base colour texture, else of its first texture, with KHR_texture_transform applied), v up:
+    (u, 1 - v_gltf), matching textures stored with row 0 at v = 0.
+    uv1 (n, 2) f32 or None: TEXCOORD_1 as the file has it, also v up: the artist's lightmap UV.
+    tangents (n, 4) f32 or None: the file's TANGENT in world space (w the handedness, times the
+    sign of the node's determinant); None where the file has none or no NORMAL.
+    colors (n, 4) f32 or None: COLOR_0 as linear RGBA (alpha 1 for a VEC3 attribute)."""
 
     name: str
     positions: np.ndarray
@@ -63,6 +80,9 @@ class Mesh:
     indices: np.ndarray
     material: int
     uv0: np.ndarray | None = None
+    uv1: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    colors: np.ndarray | None = None
 
 
 @dataclass
@@ -120,6 +140,9 @@ class BakeSettings:
     light_samples: int = 32  # shadow rays per texel to the sun cone and to emissive surfaces
     stitch_lambda: float = 0.1  # seam stitching: weight of "keep the baked value" (0 < lambda; smaller = closer seams)
     probe_spacing: float = 1.0  # metres between SH probes for dynamic objects; typical 0.5-4, in [0.05, 100]
+    # the lightmap UV: "generate" (xatlas), "TEXCOORD_1" (the file's, an error where a mesh has none
+    # or it is not a valid layout) or "auto" (TEXCOORD_1 where valid, else xatlas with one line why)
+    lightmap_uv: str = "auto"
 
 
 @dataclass
@@ -240,7 +263,8 @@ class Scene:
 _TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows"}
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
-_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "stitch_lambda", "probe_spacing"}
+_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "stitch_lambda", "probe_spacing", "lightmap_uv"}
+LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
 _RENDER_KEYS = {"size", "exposure"}
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
 _SHADOWS_KEYS = {"cone_deg", "influence", "method", "light"}
@@ -326,7 +350,11 @@ def _parse_sky(t: dict) -> Sky:
 def _parse_bake(t: dict) -> BakeSettings:
     _check_keys(t, _BAKE_KEYS, "[bake]")
     d = BakeSettings()
+    lightmap_uv = t.get("lightmap_uv", d.lightmap_uv)
+    if lightmap_uv not in LIGHTMAP_UV_MODES:
+        raise DirlightError(f"bake.lightmap_uv must be one of {', '.join(LIGHTMAP_UV_MODES)}, got {lightmap_uv!r}")
     return BakeSettings(
+        lightmap_uv=lightmap_uv,
         texel_density=_num(t.get("texel_density", d.texel_density), "bake.texel_density", 0.01, 1000.0),
         samples=_int(t.get("samples", d.samples), "bake.samples", 1, 1 << 16),
         bounces=_int(t.get("bounces", d.bounces), "bake.bounces", 0, 64),
