@@ -1,7 +1,7 @@
 # The two commands of the README: `make demo` and `make test`. Each installs what it needs.
 PY ?= python3
 SCENE ?= assets/scenes/courtyard/scene.toml
-APT_PKGS = libegl1 libgl1 libgl1-mesa-dri libegl-mesa0 libglfw3 xvfb
+APT_PKGS = libegl1 libgl1 libgl1-mesa-dri libegl-mesa0 libglfw3 xvfb libllvm19
 
 .PHONY: demo test install system-deps lint scenes
 
