@@ -8,9 +8,7 @@ malformed input raise `DirlightError` with one line that names the problem.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -19,8 +17,6 @@ import numpy as np
 import tomllib
 
 from baker.errors import DirlightError
-
-SRGB_CUTOFF = 0.04045
 
 
 @dataclass
@@ -510,188 +506,26 @@ def _parse_render(t: dict) -> tuple[tuple[int, int], float]:
 
 # ---------------------------------------------------------------- glTF
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= SRGB_CUTOFF, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    from baker.gltf import srgb_to_linear as f
+
+    return f(c)
 
 
-def read_gltf_json(path: Path) -> dict:
-    """The JSON part of a .glb or .gltf (for the extensions trimesh does not read)."""
-    data = path.read_bytes()
-    if path.suffix.lower() == ".glb":
-        if data[:4] != b"glTF":
-            raise DirlightError(f"{path}: not a binary glTF file (bad magic)")
-        if len(data) < 20:
-            raise DirlightError(f"{path}: malformed GLB (truncated header)")
-        length, kind = struct.unpack_from("<II", data, 12)
-        if kind != 0x4E4F534A or 20 + length > len(data):
-            raise DirlightError(f"{path}: malformed GLB (first chunk is not JSON)")
-        data = data[20 : 20 + length]
-    try:
-        return json.loads(data)
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise DirlightError(f"{path}: malformed glTF JSON ({e})") from None
+def load_geometry_files(path: Path) -> tuple[list[Mesh], list[Material], list[Light], list[Path]]:
+    """glTF file -> world-space meshes, materials, punctual lights (baker/gltf.py), and every file
+    read (the .gltf, its .bin and images), for the scene's content hash."""
+    from baker import gltf
 
-
-def _image_array(img, srgb: bool, where: str = "texture") -> np.ndarray | None:
-    """PIL image -> (H, W, 3) float32 in [0, 1], row 0 = v = 0 (the image's bottom row)."""
-    if img is None:
-        return None
-    try:
-        arr = np.asarray(img.convert("RGB"), dtype=np.float32) / 255.0
-    except (OSError, ValueError) as e:  # a truncated or undecodable embedded image
-        raise DirlightError(f"{where}: cannot decode the image ({e})") from None
-    arr = np.ascontiguousarray(np.flipud(arr))
-    return srgb_to_linear(arr).astype(np.float32) if srgb else arr
-
-
-def _material(pbr, gltf_mats: dict[str, dict]) -> Material:
-    # factors come from the glTF JSON itself: trimesh rounds baseColorFactor to 8 bits and drops
-    # normalTexture.scale
-    name = getattr(pbr, "name", None) or "unnamed"
-    where = f"material '{name}'"
-    gm = gltf_mats.get(name, {})
-    mr = gm.get("pbrMetallicRoughness", {})
-    color = _vec(mr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4, f"{where} baseColorFactor", positive=True)
-    emissive = _vec(gm.get("emissiveFactor", [0.0, 0.0, 0.0]), 3, f"{where} emissiveFactor", positive=True)
-    ext = gm.get("extensions", {})
-    strength = ext.get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
-    strength = _num(strength, f"{where} emissiveStrength", 0.0)
-    spec_ext = ext.get("KHR_materials_specular", {})
-    if not isinstance(spec_ext, dict):
-        raise DirlightError(f"{where} KHR_materials_specular must be an object, got {spec_ext!r}")
-    specular = _num(spec_ext.get("specularFactor", 1.0), f"{where} specularFactor", 0.0, 1.0)
-    rough = _num(mr.get("roughnessFactor", 1.0), f"{where} roughnessFactor", 0.0, 1.0)
-    # glTF's default metallicFactor is 1; an absent factor has always been read as 0 here (the
-    # scenes are dielectric, and exporters write the factor)
-    metal = _num(mr.get("metallicFactor", 0.0), f"{where} metallicFactor", 0.0, 1.0)
-    normal_info = gm.get("normalTexture", {})
-    scale = _num(normal_info.get("scale", 1.0) if isinstance(normal_info, dict) else None,
-                 f"{where} normalTexture.scale", -1e3, 1e3)
-    mr_rgb = _image_array(getattr(pbr, "metallicRoughnessTexture", None), srgb=False,
-                          where=f"{where} metallicRoughnessTexture")
-    return Material(
-        name=name,
-        base_color=color[:3],
-        emission=emissive * strength,
-        roughness=rough,
-        metallic=metal,
-        base_color_texture=_image_array(getattr(pbr, "baseColorTexture", None), srgb=True,
-                                        where=f"{where} baseColorTexture"),
-        normal_texture=_image_array(getattr(pbr, "normalTexture", None), srgb=False, where=f"{where} normalTexture"),
-        normal_scale=scale,
-        # glTF: roughness in G, metallic in B (R is free, often occlusion)
-        metallic_roughness_texture=None if mr_rgb is None else np.ascontiguousarray(mr_rgb[..., 1:3]),
-        specular=specular,
-    )
-
-
-def _node_matrices(gj: dict) -> dict[int, np.ndarray]:
-    """World matrix of every glTF node (column-vector convention, 4x4)."""
-    nodes = gj.get("nodes", [])
-    out: dict[int, np.ndarray] = {}
-
-    def local(n: dict) -> np.ndarray:
-        if "matrix" in n:
-            return np.asarray(n["matrix"], float).reshape(4, 4).T
-        t = np.eye(4)
-        t[:3, 3] = n.get("translation", [0, 0, 0])
-        x, y, z, w = n.get("rotation", [0, 0, 0, 1])
-        r = np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ])
-        s = np.diag(list(n.get("scale", [1, 1, 1])) + [1.0])
-        rr = np.eye(4)
-        rr[:3, :3] = r
-        return t @ rr @ s
-
-    def visit(i: int, parent: np.ndarray, depth: int) -> None:
-        if depth > 64 or i in out:
-            raise DirlightError("glTF node hierarchy has a cycle or is deeper than 64")
-        out[i] = parent @ local(nodes[i])
-        for c in nodes[i].get("children", []):
-            visit(c, out[i], depth + 1)
-
-    scenes = gj.get("scenes", [])
-    roots = scenes[gj.get("scene", 0)].get("nodes", []) if scenes else range(len(nodes))
-    for r in roots:
-        visit(r, np.eye(4), 0)
-    return out
-
-
-def _lights(gj: dict) -> list[Light]:
-    defs = gj.get("extensions", {}).get("KHR_lights_punctual", {}).get("lights", [])
-    out = []
-    for i, m in _node_matrices(gj).items():
-        li = gj["nodes"][i].get("extensions", {}).get("KHR_lights_punctual", {}).get("light")
-        if li is None:
-            continue
-        d = defs[li]
-        if d.get("type") not in ("point", "spot"):
-            raise DirlightError(f"light {d.get('name', li)!r}: type {d.get('type')!r} not supported "
-                                "(point, spot; use [sun] for directional)")
-        spot = d.get("spot", {})
-        direction = -m[:3, 2] / max(np.linalg.norm(m[:3, 2]), 1e-12)
-        out.append(Light(
-            kind=d["type"],
-            position=m[:3, 3].copy(),
-            direction=direction,
-            intensity=np.asarray(d.get("color", [1, 1, 1]), float) * float(d.get("intensity", 1.0)),
-            range=float(d.get("range", math.inf)),
-            inner_cone=float(spot.get("innerConeAngle", 0.0)),
-            outer_cone=float(spot.get("outerConeAngle", math.pi / 4)),
-        ))
-    return out
+    g = gltf.load(Path(path))
+    meshes, materials, lights = gltf.to_scene(g)
+    if not meshes:
+        raise DirlightError(f"{path}: the scene has no triangle geometry")
+    return meshes, materials, lights, list(dict.fromkeys(g.files))
 
 
 def load_geometry(path: Path) -> tuple[list[Mesh], list[Material], list[Light]]:
     """glTF file -> world-space meshes, materials and punctual lights."""
-    import trimesh  # imported here: loading it costs ~0.3 s and only scene loading needs it
-
-    if not path.is_file():
-        raise DirlightError(f"geometry file not found: {path}")
-    gj = read_gltf_json(path)
-    try:
-        tscene = trimesh.load(str(path), force="scene", process=False)
-    except Exception as e:  # trimesh raises many kinds on malformed files
-        raise DirlightError(f"{path}: cannot read glTF ({type(e).__name__}: {e})") from None
-    gltf_mats = {m.get("name", f"material_{i}"): m for i, m in enumerate(gj.get("materials", []))}
-    materials: list[Material] = []
-    mat_index: dict[int, int] = {}
-    meshes: list[Mesh] = []
-    for node in tscene.graph.nodes_geometry:
-        transform, geom_name = tscene.graph[node]
-        geom = tscene.geometry[geom_name]
-        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
-            continue
-        pbr = getattr(geom.visual, "material", None)
-        key = id(pbr)
-        if key not in mat_index:
-            mat_index[key] = len(materials)
-            materials.append(_material(pbr, gltf_mats) if pbr is not None else
-                             Material(name="default", base_color=np.full(3, 0.8), emission=np.zeros(3)))
-        m = np.asarray(transform, float)
-        pos = geom.vertices @ m[:3, :3].T + m[:3, 3]
-        nrm = geom.vertex_normals @ np.linalg.inv(m[:3, :3])
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
-        faces = np.asarray(geom.faces, np.int32)
-        if np.linalg.det(m[:3, :3]) < 0:
-            faces = faces[:, ::-1].copy()
-        uv = getattr(geom.visual, "uv", None)
-        meshes.append(Mesh(
-            name=str(node),
-            positions=pos.astype(np.float32),
-            normals=nrm.astype(np.float32),
-            indices=faces,
-            material=mat_index[key],
-            uv0=None if uv is None or len(uv) != len(pos) else np.asarray(uv, np.float32),
-        ))
-    if not meshes:
-        raise DirlightError(f"{path}: the scene has no triangle geometry")
-    for mesh in meshes:
-        if not (np.all(np.isfinite(mesh.positions)) and np.all(np.isfinite(mesh.normals))):
-            raise DirlightError(f"{path}: mesh '{mesh.name}' has non-finite vertices")
-    return meshes, materials, _lights(gj)
+    return load_geometry_files(path)[:3]
 
 
 def _hash_files(paths: list[Path]) -> str:
@@ -735,10 +569,10 @@ def load_scene(path: str | Path) -> Scene:
     shadows = _parse_shadows(doc.get("shadows", {}))
     if shadows.light == "sun" and sun is None:
         raise DirlightError(f"{path}: shadows.light = \"sun\" needs a [sun]")
-    meshes, materials, lights = load_geometry(geo_path)
+    meshes, materials, lights, geo_files = load_geometry_files(geo_path)
     return Scene(
         path=path.resolve(), meshes=meshes, materials=materials, lights=lights, sun=sun, sky=sky,
         cameras=cameras, bake=bake, occluders=occluders, render_size=size, exposure=exposure,
-        content_hash=_hash_files([path, geo_path, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})]),
+        content_hash=_hash_files([path, *geo_files, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})]),
         shadows=shadows,
     )

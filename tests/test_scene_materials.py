@@ -88,16 +88,15 @@ def test_khr_materials_specular_factor(tmp_path, factor):
     assert default.specular == 1.0  # the extension's default factor
 
 
-TRIMESH = "cannot read glTF"  # trimesh itself rejects some values first (the loader wraps its error)
 
 
 @pytest.mark.parametrize("edits, needles", [
     ({"pbrMetallicRoughness": {"roughnessFactor": 1.5}}, ("glossy", "roughnessFactor")),
-    ({"pbrMetallicRoughness": {"roughnessFactor": "shiny"}}, (TRIMESH, "shiny")),
+    ({"pbrMetallicRoughness": {"roughnessFactor": "shiny"}}, ("glossy", "roughnessFactor", "shiny")),
     ({"pbrMetallicRoughness": {"metallicFactor": -0.1}}, ("glossy", "metallicFactor")),
     ({"normalTexture": {"scale": "big"}}, ("glossy", "normalTexture.scale")),
     ({"normalTexture": {"scale": float("nan")}}, ("glossy", "normalTexture.scale")),
-    ({"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5]}}, (TRIMESH, "Colors")),
+    ({"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5]}}, ("glossy", "baseColorFactor")),
     ({"extensions": {"KHR_materials_specular": {"specularFactor": 1.5}}}, ("glossy", "specularFactor")),
     ({"extensions": {"KHR_materials_specular": {"specularFactor": -0.2}}}, ("glossy", "specularFactor")),
     ({"extensions": {"KHR_materials_specular": {"specularFactor": "none"}}}, ("glossy", "specularFactor")),
