@@ -435,17 +435,15 @@ def _attributes(r: _Reader, prim: dict, where: str) -> dict[str, np.ndarray] | N
     if not isinstance(attrs_json, dict) or "POSITION" not in attrs_json:
         return None
     out: dict[str, np.ndarray] = {}
-    for key, acc in attrs_json.items():
-        if key in want or key.startswith("TEXCOORD_"):
-            a = r.accessor(acc, f"{where} {key}").astype(np.float64)
+    for key, acc in attrs_json.items():  # every attribute is read and checked, the ones we use kept
+        a = r.accessor(acc, f"{where} {key}")
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            raise DirlightError(f"{r.path}: {where} {key} has NaN or infinite values")
+        if key in want or (key.startswith("TEXCOORD_") and key[9:].isdigit()):
             ncomp = want.get(key, (2,))
             if a.shape[1] not in ncomp:
                 raise DirlightError(f"{r.path}: {where} {key} has {a.shape[1]} components, expected {' or '.join(map(str, ncomp))}")
-            if not np.isfinite(a).all():
-                raise DirlightError(f"{r.path}: {where} {key} has NaN or infinite values")
-            if key.startswith("TEXCOORD_") and not key[9:].isdigit():
-                continue
-            out[key] = a
+            out[key] = a.astype(np.float64)
     n = len(out["POSITION"])
     for key, a in out.items():
         if len(a) != n:
