@@ -6,6 +6,11 @@
 // G-buffer pass instead: emission into the radiance target, and the ambient and the directional
 // part of the lighting, the normal-mapped normal and the direction the occluder passes need into
 // their own targets (viewer/frame.py GBuffer), for the lighting pass to add up once dimmed.
+// COLOR_0 (white where a mesh has none) multiplies the base colour. Back faces reach this shader
+// only for double-sided materials (the pass culls the others): there the normal frame is flipped
+// toward the viewer (n0, T and B, as the glTF sample viewer does). With ALPHA_TEST (MASK and
+// BLEND materials drawn without the depth pre-pass) the material's holes are discarded
+// (include/alpha.glsl); after the pre-pass the EQUAL depth test already leaves them out.
 #include "include/common.glsl"
 
 #if !defined MODE_FLAT && !defined MODE_SH && !defined MODE_DOMINANT && !defined MODE_AD
@@ -22,16 +27,19 @@ in vec3 in_normal;
 in vec4 in_tangent;   // xyz = dp/du, w = handedness: B = cross(N, T) w = dp/dv (viewer/tangents.py)
 in vec2 in_texcoord_0;
 in vec2 in_texcoord_1;  // lightmap UV, v up
+in vec4 in_color_0;     // glTF COLOR_0, linear RGBA (white when the mesh has none)
 
 out vec3 v_position;
 out vec3 v_normal;
 out vec4 v_tangent;
 out vec2 v_uv0;
 out vec2 v_uv1;
+out vec4 v_color;
 
 void main()
 {
     v_position = in_position;
+    v_color = in_color_0;
     v_normal = in_normal;
     v_tangent = in_tangent;
     v_uv0 = in_texcoord_0;
@@ -41,6 +49,12 @@ void main()
 
 #elif defined FRAGMENT_SHADER
 #include "include/shading.glsl"
+#if defined ALPHA_TEST
+#include "include/alpha.glsl"
+uniform float u_alpha;         // baseColorFactor[3]
+uniform float u_alpha_cutoff;  // glTF alphaCutoff (MASK)
+uniform float u_alpha_dither;  // 1 for BLEND (screen door), 0 for MASK
+#endif
 
 uniform vec3 u_eye;                      // camera position, world space
 uniform sampler2D u_base_color_texture;  // linear; a 1x1 white texture when the material has none
@@ -74,6 +88,7 @@ in vec3 v_normal;
 in vec4 v_tangent;
 in vec2 v_uv0;
 in vec2 v_uv1;
+in vec4 v_color;
 
 layout(location = 0) out vec4 f_radiance;
 #if defined DEFERRED
@@ -85,14 +100,21 @@ layout(location = 4) out vec4 f_direction;  // the direction the directional par
 
 void main()
 {
-    vec3 n0 = normalize(v_normal);
+    vec4 base = texture(u_base_color_texture, v_uv0);
+#if defined ALPHA_TEST
+    if (alpha_hole(u_alpha * base.a * v_color.a, u_alpha_cutoff, u_alpha_dither, gl_FragCoord.xy))
+        discard;
+#endif
+    float side = gl_FrontFacing ? 1.0 : -1.0;  // -1 only on a double-sided material's back face
+    vec3 n0 = side * normalize(v_normal);
 #if defined MODE_FLAT
     vec3 n = n0;  // a flat lightmap stores irradiance at the geometric normal only
 #else
-    vec3 n = perturb_normal(n0, v_tangent, texture(u_normal_texture, v_uv0).rgb, u_normal_scale);
+    // B = cross(n0, T) sign(w) flips with n0 and T only if w flips too: -v_tangent flips all three
+    vec3 n = perturb_normal(n0, side * v_tangent, texture(u_normal_texture, v_uv0).rgb, u_normal_scale);
 #endif
     vec3 v = normalize(u_eye - v_position);
-    vec3 albedo = u_base_color * texture(u_base_color_texture, v_uv0).rgb;
+    vec3 albedo = u_base_color * base.rgb * v_color.rgb;
     vec2 rm = texture(u_metallic_roughness, v_uv0).rg;
     Surface s = make_surface(n0, n, v, albedo, u_roughness * rm.x, u_metallic * rm.y, u_specular);
     // flat and sh are all ambient part, dominant all directional (viewer/shading.py)

@@ -1,5 +1,10 @@
-"""GPU copies of a scene and its bake: atlas meshes (with tangents), materials (base colour,
-normal and metallic-roughness textures), the specular LUT and the lightmaps.
+"""GPU copies of a scene and its bake: atlas meshes (with tangents and COLOR_0), materials (base
+colour + alpha, normal and metallic-roughness textures, alpha mode, sidedness), the specular LUT
+and the lightmaps.
+
+Alpha (glTF 2.0 §3.9.4): the base colour texture is uploaded as RGBA, its alpha channel
+Material.alpha_texture (1 where the material has none), so coverage = u_alpha x texture.a x
+COLOR_0.a needs no extra fetch. Meshes without COLOR_0 get white (1, 1, 1, 1) vertex colours.
 
 Passes build their own vertex arrays from these buffers (a VAO binds one program's attribute
 locations), through `vertex_array`, which pads the attributes a program does not read.
@@ -27,11 +32,12 @@ from viewer.tangents import mesh_tangents
 
 # Interleaved vertex layout, attribute names after glTF: (name, float count).
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_tangent", 4), ("in_texcoord_0", 2),
-                 ("in_texcoord_1", 2))
+                 ("in_texcoord_1", 2), ("in_color_0", 4))
 VERTEX_FLOATS = sum(n for _, n in VERTEX_LAYOUT)
 SH_COEFFS = 9  # SH L2 coefficients per texel, RGB each
 LIGHTMAP_LAYERS = 7  # RGBA layers of the packed SH array: 28 slots for the 27 values (pack_sh)
 FLAT_NORMAL = (0.5, 0.5, 1.0)  # the tangent-space texel of an unperturbed normal
+ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
 
 
 @dataclass
@@ -53,6 +59,15 @@ class GpuMaterial:
     metallic: float  # glTF metallicFactor
     normal_scale: float  # glTF normalTexture.scale
     specular: float = 1.0  # KHR_materials_specular specularFactor (scales the dielectric lobe)
+    alpha_mode: str = "OPAQUE"  # glTF alphaMode: OPAQUE ignores alpha; MASK and BLEND discard (LightmapPass)
+    alpha_cutoff: float = 0.5  # glTF alphaCutoff (MASK)
+    alpha: float = 1.0  # baseColorFactor[3]
+    double_sided: bool = False  # glTF doubleSided: False culls back faces
+
+    @property
+    def alpha_tested(self) -> bool:
+        """Whether drawing it may discard fragments (MASK, BLEND): the ALPHA_TEST program variant."""
+        return self.alpha_mode != "OPAQUE"
 
     def textures(self) -> tuple[moderngl.Texture, ...]:
         return self.texture, self.normal_texture, self.metallic_roughness
@@ -116,10 +131,21 @@ def lightmap_layers(sh: np.ndarray, precision: str = "auto") -> tuple[np.ndarray
 
 
 def _image_texture(ctx: moderngl.Context, mat: Material, img: np.ndarray | None, what: str, channels: int,
-                   default: tuple[float, ...]) -> moderngl.Texture:
+                   default: tuple[float, ...], alpha: np.ndarray | None = None) -> moderngl.Texture:
     """(H, W, channels) float image, row 0 at v = 0 -> half-float texture with mipmaps (4
-    components for 3-channel images: RGB16F rows are badly aligned); 1x1 `default` when None."""
+    components for 3-channel images: RGB16F rows are badly aligned); 1x1 `default` when None.
+    alpha (H, W), with channels 3 only: the 4th component (1 where None); with no image, the
+    colour is `default` on alpha's grid."""
     comps = 4 if channels == 3 else channels
+    if alpha is not None:
+        alpha = np.asarray(alpha, np.float32)
+        if alpha.ndim != 2 or (img is not None and np.shape(img)[:2] != alpha.shape):
+            raise DirlightError(f"material '{mat.name}': alpha texture has shape {alpha.shape}, expected (H, W)"
+                                + (f" = {np.shape(img)[:2]} as the {what} texture" if img is not None else ""))
+        if not np.isfinite(alpha).all():
+            raise DirlightError(f"material '{mat.name}': alpha texture has non-finite values")
+        if img is None:
+            img = np.broadcast_to(np.asarray(default, np.float32)[:channels], alpha.shape + (channels,))
     if img is None:
         texel = np.array(list(default) + [1.0] * (comps - len(default)), np.float16)
         tex = ctx.texture((1, 1), comps, texel.tobytes(), dtype="f2")
@@ -129,7 +155,8 @@ def _image_texture(ctx: moderngl.Context, mat: Material, img: np.ndarray | None,
     if img.ndim != 3 or img.shape[2] != channels:
         raise DirlightError(f"material '{mat.name}': {what} texture has shape {img.shape}, expected (H, W, {channels})")
     if comps != channels:
-        img = np.concatenate([img, np.ones(img.shape[:2] + (1,), np.float32)], -1)
+        a = np.ones(img.shape[:2], np.float32) if alpha is None else np.clip(alpha, 0.0, 1.0)
+        img = np.concatenate([img, a[..., None]], -1)
     tex = ctx.texture((img.shape[1], img.shape[0]), comps, np.ascontiguousarray(img.astype(np.float16)).tobytes(),
                       dtype="f2")
     tex.repeat_x = tex.repeat_y = True
@@ -141,14 +168,20 @@ def _image_texture(ctx: moderngl.Context, mat: Material, img: np.ndarray | None,
 
 
 def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
+    mode = str(getattr(mat, "alpha_mode", "OPAQUE"))
+    if mode not in ALPHA_MODES:
+        raise DirlightError(f"material '{mat.name}': alphaMode {mode!r} is not one of {', '.join(ALPHA_MODES)}")
+    alpha_tex = getattr(mat, "alpha_texture", None) if mode != "OPAQUE" else None  # OPAQUE ignores alpha
     return GpuMaterial(
         base_color=np.asarray(mat.base_color, np.float32), emission=np.asarray(mat.emission, np.float32),
-        texture=_image_texture(ctx, mat, mat.base_color_texture, "base colour", 3, (1.0, 1.0, 1.0)),
+        texture=_image_texture(ctx, mat, mat.base_color_texture, "base colour", 3, (1.0, 1.0, 1.0), alpha_tex),
         normal_texture=_image_texture(ctx, mat, getattr(mat, "normal_texture", None), "normal", 3, FLAT_NORMAL),
         metallic_roughness=_image_texture(ctx, mat, getattr(mat, "metallic_roughness_texture", None),
                                           "metallic-roughness", 2, (1.0, 1.0)),
         roughness=float(getattr(mat, "roughness", 1.0)), metallic=float(getattr(mat, "metallic", 0.0)),
         normal_scale=float(getattr(mat, "normal_scale", 1.0)), specular=float(getattr(mat, "specular", 1.0)),
+        alpha_mode=mode, alpha_cutoff=float(getattr(mat, "alpha_cutoff", 0.5)),
+        alpha=float(getattr(mat, "alpha", 1.0)), double_sided=bool(getattr(mat, "double_sided", False)),
     )
 
 
@@ -158,7 +191,16 @@ def _vertices(scene: Scene, bake: Bake, i: int) -> np.ndarray:
     uv0 = mesh.uv0[atlas.vmap] if mesh.uv0 is not None else np.zeros((len(atlas.vmap), 2), np.float32)
     # Tangents per source vertex: the atlas splits vertices along charts, not along uv0 seams.
     tangents = mesh_tangents(mesh)[atlas.vmap]
-    cols = [mesh.positions[atlas.vmap], mesh.normals[atlas.vmap], tangents, uv0, atlas.uv1]
+    colors = getattr(mesh, "colors", None)
+    if colors is None:
+        colors = np.ones((len(atlas.vmap), 4), np.float32)
+    else:
+        colors = np.asarray(colors, np.float32)
+        if colors.shape != (len(mesh.positions), 4):
+            raise DirlightError(f"mesh '{mesh.name}': COLOR_0 has shape {colors.shape}, expected "
+                                f"({len(mesh.positions)}, 4)")
+        colors = colors[atlas.vmap]
+    cols = [mesh.positions[atlas.vmap], mesh.normals[atlas.vmap], tangents, uv0, atlas.uv1, colors]
     return np.ascontiguousarray(np.concatenate(cols, axis=1), dtype=np.float32)
 
 

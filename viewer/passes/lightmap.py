@@ -4,9 +4,28 @@ One program per shading mode (viewer/shading.py MODES), compiled on first use; `
 one `render` draws with, so switching modes costs nothing after the first frame in each.
 
 With `depth_prepass` (the default) the meshes are first drawn depth-only (shaders/depth.glsl) and
-then shaded with an LEQUAL depth test: every pixel runs the lighting shader once, as a deferred
+then shaded with an EQUAL depth test: every pixel runs the lighting shader once, as a deferred
 G-buffer would, instead of once per overlapping surface. The vertex shaders compute gl_Position
 with the same expression, so the two passes produce the same depths (GLSL `invariant`).
+
+Materials (glTF 2.0 §3.9.4, §3.9.5), per draw:
+  doubleSided false  back faces culled (counter-clockwise is the front: the loader flips the
+                     winding of mirroring nodes); true: drawn, the normal frame flipped toward the
+                     viewer in the shader (gl_FrontFacing).
+  alphaMode OPAQUE   alpha ignored; the programs without discard (no cost on scenes without masks).
+  alphaMode MASK     coverage = alpha x texture alpha x COLOR_0.a; a hole where coverage < alphaCutoff.
+  alphaMode BLEND    screen-door transparency: a hole where coverage <= the 4x4 ordered-dither
+                     threshold of the pixel (include/alpha.glsl, twin `bayer_threshold`), so each
+                     aligned 4x4 block keeps round(16 coverage) pixels and its mean is the blend
+                     coverage x surface + (1 - coverage) x background, to 1/32 in coverage; no
+                     sorting, and it works in the deferred path, whose G-buffer holds one surface
+                     per pixel. The price: a visible 4-pixel pattern at ssaa 1 (a shot's box filter
+                     averages it out), and what shows through is lit as seen, not attenuated in
+                     colour (a tinted glass stays untinted).
+MASK and BLEND draws use the ALPHA_TEST program variants: in the depth pre-pass, whose holes the
+EQUAL test then keeps out of the lighting (and the G-buffer, the direction target the occluder
+passes read included); without the pre-pass in the lighting programs themselves. Holes follow the
+mipmapped alpha, so thin cut-outs thin out with distance.
 
 With `deferred` it is the deferred path's G-buffer pass ("gbuffer"): the same programs built with
 DEFERRED write emission to the radiance target and the lighting's ambient and directional parts,
@@ -45,11 +64,26 @@ USES_NORMAL_MAP = {m: m != "flat" for m in PROGRAMS}
 USES_SPEC_LUT = {m: m != "dominant" for m in PROGRAMS}
 
 
+BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]])  # include/alpha.glsl
+
+
+def bayer_threshold(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """BLEND's dither threshold at GL window pixel (x, y) (origin bottom left): (b + 0.5) / 16."""
+    return (BAYER4[np.asarray(y) & 3, np.asarray(x) & 3] + 0.5) / 16.0
+
+
+def alpha_uniforms(mat) -> dict:
+    """The ALPHA_TEST variant's uniforms for a GpuMaterial."""
+    return {"u_alpha": mat.alpha, "u_alpha_cutoff": mat.alpha_cutoff,
+            "u_alpha_dither": 1.0 if mat.alpha_mode == "BLEND" else 0.0}
+
+
 @dataclass
 class _ModeProgram:
     prog: moderngl.Program
     vaos: list[tuple[moderngl.VertexArray, int]]  # (VAO, material index) per mesh
     textures: list[tuple[int, moderngl.Texture]]  # (unit, lightmap)
+    alpha_prog: moderngl.Program | None = None  # ALPHA_TEST variant (no pre-pass, MASK/BLEND meshes only)
 
 
 class LightmapPass:
@@ -68,33 +102,49 @@ class LightmapPass:
         if deferred:
             self.name = "gbuffer"
             self.writes = ("radiance", "depth", *GBUFFER)
+        tested = [resources.materials[m.material].alpha_tested for m in resources.meshes]
         self.depth_prog = load_program(ctx, "depth")
-        self.depth_vaos = [resources.vertex_array(self.depth_prog, m) for m in resources.meshes]
+        self.depth_alpha_prog = load_program(ctx, "depth", {"ALPHA_TEST": 1}) if any(tested) else None
+        if self.depth_alpha_prog is not None:
+            set_uniforms(self.depth_alpha_prog, {"u_base_color_texture": BASE_COLOR_UNIT})
+        self.depth_vaos = [resources.vertex_array(self.depth_alpha_prog if t else self.depth_prog, m)
+                           for m, t in zip(resources.meshes, tested, strict=True)]
         self._programs: dict[str, _ModeProgram] = {}
         self.mode = check_mode(mode)
         self.program(self.mode)
 
-    def program(self, mode: str) -> _ModeProgram:
-        """mode's program, VAOs and lightmaps (made, and the maps uploaded, on first use)."""
-        mp = self._programs.get(check_mode(mode))
-        if mp is not None:
-            return mp
+    def _load(self, mode: str, alpha_test: bool) -> moderngl.Program:
         define, samplers = PROGRAMS[mode]
-        prog = load_program(self.ctx, "lightmap", {define: 1, "DEFERRED": int(self.deferred)} if self.deferred
-                            else {define: 1})
+        defines = {define: 1}
+        if self.deferred:
+            defines["DEFERRED"] = 1
+        if alpha_test:
+            defines["ALPHA_TEST"] = 1
+        prog = load_program(self.ctx, "lightmap", defines)
         units = {"u_base_color_texture": BASE_COLOR_UNIT, "u_metallic_roughness": METALLIC_ROUGHNESS_UNIT}
         if USES_NORMAL_MAP[mode]:
             units["u_normal_texture"] = NORMAL_UNIT
         if USES_SPEC_LUT[mode]:
             units["u_spec_lut"] = SPEC_LUT_UNIT
-        maps = self.res.mode_textures(mode)
-        textures = []
-        for k, (sampler, name) in enumerate(zip(samplers, MODE_MAPS[mode], strict=True)):
+        for k, sampler in enumerate(samplers):
             units[sampler] = LIGHTMAP_UNIT + k
-            textures.append((LIGHTMAP_UNIT + k, maps[name]))
         set_uniforms(prog, units)
         prog.extra = dict(prog.extra or {}, mode=mode)
-        mp = _ModeProgram(prog, [(self.res.vertex_array(prog, m), m.material) for m in self.res.meshes], textures)
+        return prog
+
+    def program(self, mode: str) -> _ModeProgram:
+        """mode's program(s), VAOs and lightmaps (made, and the maps uploaded, on first use)."""
+        mp = self._programs.get(check_mode(mode))
+        if mp is not None:
+            return mp
+        maps = self.res.mode_textures(mode)
+        textures = [(LIGHTMAP_UNIT + k, maps[name]) for k, name in enumerate(MODE_MAPS[mode])]
+        prog = self._load(mode, False)
+        tested = [self.res.materials[m.material].alpha_tested for m in self.res.meshes]
+        alpha_prog = self._load(mode, True) if any(tested) and not self.depth_prepass else None
+        vaos = [(self.res.vertex_array(alpha_prog if t and alpha_prog is not None else prog, m), m.material)
+                for m, t in zip(self.res.meshes, tested, strict=True)]
+        mp = _ModeProgram(prog, vaos, textures, alpha_prog)
         self._programs[mode] = mp
         return mp
 
@@ -102,32 +152,50 @@ class LightmapPass:
         self.program(mode)
         self.mode = mode
 
+    def _cull(self, mat) -> None:
+        if mat.double_sided:
+            self.ctx.disable(moderngl.CULL_FACE)
+        else:
+            self.ctx.enable(moderngl.CULL_FACE)
+
     def render(self, frame: Frame) -> None:
         mp = self.program(self.mode)
         uses_normal = USES_NORMAL_MAP[self.mode]
         fbo = frame.targets.gbuffer.fbo if self.deferred else frame.targets.radiance_fbo
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        # No culling: the glTF loader does not carry doubleSided, and the reference renders both sides.
         self.ctx.enable_only(moderngl.DEPTH_TEST)
+        self.ctx.front_face = "ccw"  # glTF: counter-clockwise is the front
+        self.ctx.cull_face = "back"
+        materials = self.res.materials
         if self.depth_prepass:
             self.ctx.depth_func = "<"
             _color_mask(fbo, False)
-            set_uniforms(self.depth_prog, {"u_view_proj": frame.view_proj})
-            for vao in self.depth_vaos:
+            for prog in (self.depth_prog, self.depth_alpha_prog):
+                if prog is not None:
+                    set_uniforms(prog, {"u_view_proj": frame.view_proj})
+            for vao, gm in zip(self.depth_vaos, self.res.meshes, strict=True):
+                mat = materials[gm.material]
+                self._cull(mat)
+                if mat.alpha_tested:
+                    mat.texture.use(BASE_COLOR_UNIT)
+                    set_uniforms(self.depth_alpha_prog, alpha_uniforms(mat))
                 vao.render(moderngl.TRIANGLES)
             _color_mask(fbo, True)
-            self.ctx.depth_func = "<="
+            self.ctx.depth_func = "=="  # only the depths laid down: a MASK's holes stay out
         else:
             self.ctx.depth_func = "<"
         for unit, tex in mp.textures:
             tex.use(unit)
         if USES_SPEC_LUT[self.mode]:
             self.res.spec_lut.use(SPEC_LUT_UNIT)
-        set_uniforms(mp.prog, {"u_view_proj": frame.view_proj,
-                               "u_eye": np.asarray(frame.view.position, np.float32)})
+        frame_values = {"u_view_proj": frame.view_proj, "u_eye": np.asarray(frame.view.position, np.float32)}
+        for prog in (mp.prog, mp.alpha_prog):
+            if prog is not None:
+                set_uniforms(prog, frame_values)
         for vao, mat_index in mp.vaos:
-            mat = self.res.materials[mat_index]
+            mat = materials[mat_index]
+            self._cull(mat)
             mat.texture.use(BASE_COLOR_UNIT)
             mat.metallic_roughness.use(METALLIC_ROUGHNESS_UNIT)
             values = {"u_base_color": mat.base_color, "u_emission": mat.emission,
@@ -135,17 +203,25 @@ class LightmapPass:
             if uses_normal:
                 mat.normal_texture.use(NORMAL_UNIT)
                 values["u_normal_scale"] = mat.normal_scale
-            set_uniforms(mp.prog, values)
+            prog = vao.program
+            if prog is mp.alpha_prog:
+                values.update(alpha_uniforms(mat))
+            set_uniforms(prog, values)
             vao.render(moderngl.TRIANGLES)
+        self.ctx.disable(moderngl.CULL_FACE)
 
     def release(self) -> None:
         for vao in self.depth_vaos:
             vao.release()
         self.depth_prog.release()
+        if self.depth_alpha_prog is not None:
+            self.depth_alpha_prog.release()
         for mp in self._programs.values():
             for vao, _ in mp.vaos:
                 vao.release()
             mp.prog.release()
+            if mp.alpha_prog is not None:
+                mp.alpha_prog.release()
         self._programs.clear()
 
 
