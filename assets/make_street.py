@@ -616,9 +616,8 @@ def _texture_rgba(gl: g.GLTF2, index: int) -> np.ndarray:
 def preview(folder: Path, out: Path, size=(160, 120), spp=32) -> None:
     """Quick Mitsuba renders of every camera from world_triangles (Lambert, mask, two-sided where
     the file says so), to look at the composition; not the accuracy reference."""
-    import tomllib
-
     import mitsuba as mi
+    import tomllib
 
     mi.set_variant("scalar_rgb")
     doc = tomllib.loads((folder / "scene.toml").read_text())
@@ -677,12 +676,72 @@ def preview(folder: Path, out: Path, size=(160, 120), spp=32) -> None:
         print(f"{cam['name']}: mean {img.mean(axis=(0, 1))}")
 
 
+def check_loader(folder: Path) -> int:
+    """The project's loader (baker/scene.py) against world_triangles: same placed primitives in
+    the same order, the same corners, flat normals where the file has none, materials by index
+    (metallic 1 where metallicFactor is absent), alpha and sidedness, TEXCOORD_1 on the garden
+    wall only. Prints one line per failed check; returns their count."""
+    import sys
+
+    sys.path.insert(0, str(HERE.parent))
+    from baker.scene import load_scene
+
+    scene = load_scene(folder / "scene.toml")
+    parts = world_triangles(folder / "street.glb")
+    bad = 0
+
+    def fail(msg):
+        nonlocal bad
+        bad += 1
+        print("FAIL", msg)
+
+    if len(scene.meshes) != len(parts):
+        fail(f"{len(scene.meshes)} meshes loaded, {len(parts)} placed primitives in the file")
+    for mesh, part in zip(scene.meshes, parts, strict=False):
+        tri = mesh.positions[mesh.indices].astype(np.float64)
+        if tri.shape != part["tri"].shape:
+            fail(f"{part['node']}: {len(tri)} triangles, the file has {len(part['tri'])}")
+            continue
+        # the same triangles with the same orientation; a mirrored node may start at another corner
+        err = np.stack([np.abs(np.roll(tri, r, axis=1) - part["tri"]).max(axis=(1, 2)) for r in range(3)])
+        if err.min(axis=0).max() > 1e-5:
+            fail(f"{part['node']}: corners differ")
+            continue
+        roll = err.argmin(axis=0)
+        pick = (np.arange(3)[None, :] - roll[:, None]) % 3  # corner k of the file's = corner pick[k] of ours
+        nrm = np.take_along_axis(mesh.normals[mesh.indices].astype(np.float64), pick[..., None], axis=1)
+        if np.abs(nrm - part["normal"]).max() > 1e-4:
+            fail(f"{part['node']}: normals differ by {np.abs(nrm - part['normal']).max():.3g}")
+        mat = scene.materials[mesh.material]
+        src = part["material"]
+        want_metal = 1.0 if src.pbrMetallicRoughness.metallicFactor is None else src.pbrMetallicRoughness.metallicFactor
+        if abs(mat.metallic - want_metal) > 1e-6:
+            fail(f"{part['node']}: metallic {mat.metallic}, the file says {want_metal}")
+        if np.abs(np.asarray(mat.base_color[:3]) - src.pbrMetallicRoughness.baseColorFactor[:3]).max() > 1e-6:
+            fail(f"{part['node']}: base colour {mat.base_color}, the file says {src.pbrMetallicRoughness.baseColorFactor}")
+        if (mat.alpha_mode, bool(mat.double_sided)) != (src.alphaMode, bool(src.doubleSided)):
+            fail(f"{part['node']}: alpha {mat.alpha_mode} / double-sided {mat.double_sided}")
+        if (mesh.uv1 is not None) != (part["uv1"] is not None):
+            fail(f"{part['node']}: uv1 {'present' if mesh.uv1 is not None else 'missing'}")
+        elif mesh.uv1 is not None:
+            got = np.take_along_axis(mesh.uv1[mesh.indices], pick[..., None], axis=1)
+            want = np.stack([part["uv1"][..., 0], 1 - part["uv1"][..., 1]], axis=-1)  # v up
+            if np.abs(got - want).max() > 1e-6:
+                fail(f"{part['node']}: uv1 differs")
+    print(f"loader check: {len(parts)} placed primitives, {bad} failures")
+    return bad
+
+
 def main() -> int:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preview", type=Path, help="also write quick Mitsuba renders of each camera here")
+    ap.add_argument("--check", action="store_true",
+                    help="only compare the project's loader with this script's own reading of the file")
     args = ap.parse_args()
+    if args.check:
+        return 1 if check_loader(OUT_DIR) else 0
     w, doc = build()
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     w.save(OUT_DIR / "street.glb")
