@@ -721,6 +721,16 @@ def check_loader(folder: Path) -> int:
             fail(f"{part['node']}: base colour {mat.base_color}, the file says {src.pbrMetallicRoughness.baseColorFactor}")
         if (mat.alpha_mode, bool(mat.double_sided)) != (src.alphaMode, bool(src.doubleSided)):
             fail(f"{part['node']}: alpha {mat.alpha_mode} / double-sided {mat.double_sided}")
+        info = src.pbrMetallicRoughness.baseColorTexture
+        if info is not None:
+            tr = (info.extensions or {}).get("KHR_texture_transform", {})
+            want = part["uv0"] * np.asarray(tr.get("scale", [1.0, 1.0]))  # this file uses scale only
+            want[..., 1] = 1 - want[..., 1]  # v up
+            got = np.take_along_axis(mesh.uv0[mesh.indices], pick[..., None], axis=1) if mesh.uv0 is not None else None
+            if got is None or np.abs(got - want).max() > 1e-4:
+                fail(f"{part['node']}: uv0 {'missing' if got is None else 'differs'}")
+        if src.alphaMode == "MASK" and (mat.alpha_texture is None or abs(mat.alpha_cutoff - src.alphaCutoff) > 1e-6):
+            fail(f"{part['node']}: MASK without its alpha texture or cutoff")
         if (mesh.uv1 is not None) != (part["uv1"] is not None):
             fail(f"{part['node']}: uv1 {'present' if mesh.uv1 is not None else 'missing'}")
         elif mesh.uv1 is not None:
