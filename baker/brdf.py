@@ -1,24 +1,51 @@
-"""The surface model: Lambert diffuse + GGX specular (numpy twin of shaders/include/brdf.glsl).
+"""The surface model: glTF 2.0 Appendix B with KHR_materials_specular (the numpy oracle).
 
-It lives in the baker so the bake can bounce specular energy too; the viewer imports it.
+The viewer's GLSL (shaders/include/brdf.glsl, shading.glsl) and the Mitsuba reference's BSDF
+plugin (viewer/reference.py) transcribe the same formulas; tests/test_brdf*.py, test_shading.py and
+test_reference.py hold them to this module. It lives in the baker so the bake bounces the same
+energy the viewer draws.
 
-    f(n, l, v) = (1 - metallic) albedo / pi + D(h) G(l) G(v) F(v.h) / (4 (n.l)(n.v))
+glTF 2.0, Appendix B ("BRDF Implementation"), transcribed (V = unit vector to the eye, L = to the
+light, N = the normal, H = normalize(L + V)):
 
-- D: GGX / Trowbridge-Reitz with alpha = roughness^2 (glTF 2.0 Appendix B; Walter et al. 2007).
-- G: separable Smith G1 for GGX (Walter et al. 2007, eq. 34), the form Mitsuba's `roughconductor`
-  uses, so the ground truth and the viewer share one lobe (viewer/reference.py maps it).
-- F = mix(specular_factor F_dielectric(v.h), Schlick(v.h, F0 = albedo), metallic): dielectrics get
-  the exact unpolarised Fresnel of IOR 1.5 (F0 = 0.04, glTF's), which is what the reference's
-  roughconductor (eta 1.5, k 0) evaluates, so for metallic = 0 the two are one lobe; metals keep
-  Schlick toward the base colour (their reference mapping is approximate anyway, see reference.py).
-- specular_factor in [0, 1] is KHR_materials_specular's specularFactor (Material.specular): it
-  scales the dielectric reflection, F0 and F90 alike, so 0 leaves pure Lambert; as the extension
-  says, the metal part is not affected. Every function below that takes the material takes it,
-  default 1 (no extension).
-- Diffuse is plain Lambert (no 1 - F weighting): the lightmap delivers irradiance, and the
-  reference renders exactly this sum (see reference.py's "Materials").
+    specular_brdf(alpha) = Vis D                                          (B.3.2 "Specular BRDF")
+      D   = alpha^2 chi+(N.H) / (pi ((N.H)^2 (alpha^2 - 1) + 1)^2)        Trowbridge-Reitz / GGX
+      Vis = chi+(H.L) chi+(H.V) / (2 (|N.V| sqrt(alpha^2 + (1 - alpha^2) (N.L)^2)
+                                       + |N.L| sqrt(alpha^2 + (1 - alpha^2) (N.V)^2)))
+            (the height-correlated Smith masking-shadowing G divided by 4 |N.L| |N.V|)
+    diffuse_brdf(color)  = color / pi                                    (B.3.3)
+    conductor_fresnel(f0, bsdf) = bsdf (f0 + (1 - f0) (1 - |V.H|)^5)      (B.3.4 "Fresnel")
+    fresnel_mix(ior, base, layer) = mix(base, layer, f0 + (1 - f0) (1 - |V.H|)^5),
+                                    f0 = ((1 - ior) / (1 + ior))^2 = 0.04 for ior 1.5
+    metal_brdf      = conductor_fresnel(f0 = baseColor, specular_brdf(alpha = roughness^2))
+    dielectric_brdf = fresnel_mix(ior = 1.5, base = diffuse_brdf(baseColor), layer = specular_brdf)
+    material        = mix(dielectric_brdf, metal_brdf, metallic)
 
-roughness is clamped to MIN_ROUGHNESS so that a delta light never makes an infinite highlight.
+KHR_materials_specular ("Implementation") replaces the dielectric Fresnel, with specular = k
+(specularFactor, Material.specular) and specularColor = c (specularColorFactor, RGB):
+
+    dielectric_f0      = min(0.04 c, 1) k,   dielectric_f90 = k
+    dielectric_fresnel = mix(dielectric_f0, dielectric_f90, (1 - |V.H|)^5)          (RGB)
+    dielectric_brdf    = dielectric_fresnel specular_brdf + (1 - max3(dielectric_fresnel)) diffuse_brdf
+
+(k = 1, c = 1 is Appendix B itself; the metal part ignores both.) Put together, for metallic m:
+
+    f = (1 - m) (1 - max3(F_d)) baseColor / pi + ((1 - m) F_d + m F_m) Vis D
+    F_d = f0_d + (k - f0_d) w,  F_m = baseColor + (1 - baseColor) w,  w = (1 - |V.H|)^5
+
+One-sided: f = 0 unless N.L > 0 and N.V > 0 (the lightmap and Mitsuba's BSDFs reflect above the
+surface only; there the chi+ factors of D and Vis are 1, as H lies between L and V).
+roughness is clamped to MIN_ROUGHNESS (alpha = 0 is a delta, Appendix B's note; a delta light
+would give an infinite highlight).
+
+Tables (the split sum, Karis 2013, for Appendix B's lobe):
+    A(v) = int Vis D (1 - w) (N.L) dL,  B(v) = int Vis D w (N.L) dL          (specular albedo
+    = f0 A + f90 B for a Schlick lobe of (f0, f90))
+    C(v) = 1/pi int w(V.H) (N.L) dL                                          (roughness-free)
+so that under uniform light the specular layer reflects (1 - m) (f0_d A + k B) + m (baseColor A + B)
+and the diffuse base keeps 1/pi int (1 - max3 F_d) (N.L) dL = 1 - max3(f0_d) (1 - C) - k C (max3
+of F_d = max3(f0_d) (1 - w) + k w because 1 - w and w are >= 0).
+
 Shapes: vectors (..., 3) unit, scalars broadcast; results (...,) or (..., 3). An `albedo` of None
 means a dielectric-only lobe (metallic must then be 0) and gives scalar results.
 """
@@ -30,49 +57,53 @@ from functools import lru_cache
 import numpy as np
 
 MIN_ROUGHNESS = 0.045  # perceptual roughness floor (Filament's, for half-float safety)
-DIELECTRIC_IOR = 1.5  # glTF's default index of refraction (air -> dielectric)
-DIELECTRIC_F0 = ((DIELECTRIC_IOR - 1) / (DIELECTRIC_IOR + 1)) ** 2  # 0.04, F_dielectric at normal incidence
-SPEC_LUT_SIZE = 32  # (n.v, roughness) table of the specular directional albedo
+DIELECTRIC_IOR = 1.5  # Appendix B's fixed index of refraction (air -> dielectric)
+DIELECTRIC_F0 = ((1 - DIELECTRIC_IOR) / (1 + DIELECTRIC_IOR)) ** 2  # 0.04, fresnel_mix's f0
+SPEC_LUT_SIZE = 32  # (n.v, roughness) table of the split-sum terms
 LUT_QUADRATURE = 64  # per axis (theta, phi) Gauss-Legendre points used to build the table
-LUT_CHANNELS = 3  # (A, B, D): Schlick scale and bias, exact-dielectric albedo
-HEMI_QUADRATURE = 32  # Gauss-Legendre points over mu = n.v for hemispherical_albedo ...
-HEMI_LUT_QUADRATURE = 48  # ... per-axis points of each directional albedo it integrates ...
-HEMI_TABLE_SIZE = 129  # ... and roughness nodes of its table, linearly interpolated
+LUT_CHANNELS = 3  # (A, B, C): Schlick scale and bias of the specular albedo, diffuse Fresnel mean
+HEMI_QUADRATURE = 32  # Gauss-Legendre points over mu = n.v for the hemispherical means ...
+HEMI_LUT_QUADRATURE = 48  # ... per-axis points of each directional albedo they integrate ...
+HEMI_TABLE_SIZE = 129  # ... and roughness nodes of their table, linearly interpolated
 
 
 def alpha(roughness) -> np.ndarray:
+    """Appendix B's alpha = roughness^2, with roughness clamped to MIN_ROUGHNESS."""
     r = np.maximum(np.asarray(roughness, np.float64), MIN_ROUGHNESS)
     return r * r
 
 
 def ggx_d(nh, a) -> np.ndarray:
+    """D = alpha^2 chi+(N.H) / (pi ((N.H)^2 (alpha^2 - 1) + 1)^2)."""
+    nh = np.asarray(nh, np.float64)
     a2 = a * a
     t = nh * nh * (a2 - 1.0) + 1.0
-    return a2 / (np.pi * t * t)
+    return np.where(nh > 0, a2 / (np.pi * t * t), 0.0)
 
 
-def smith_g1(nx, a) -> np.ndarray:
-    nx = np.maximum(nx, 1e-8)
+def smith_vis(nl, nv, a) -> np.ndarray:
+    """Vis = 1 / (2 (|N.V| sqrt(a^2 + (1 - a^2) (N.L)^2) + |N.L| sqrt(a^2 + (1 - a^2) (N.V)^2))): the
+    height-correlated Smith G over 4 |N.L| |N.V| (the chi+(H.L) chi+(H.V) factors are the caller's)."""
+    nl, nv = np.abs(np.asarray(nl, np.float64)), np.abs(np.asarray(nv, np.float64))
     a2 = a * a
-    return 2.0 * nx / (nx + np.sqrt(a2 + (1.0 - a2) * nx * nx))
+    den = nv * np.sqrt(a2 + (1.0 - a2) * nl * nl) + nl * np.sqrt(a2 + (1.0 - a2) * nv * nv)
+    return 0.5 / np.maximum(den, 1e-16)
 
 
-def fresnel_schlick(vh, f0) -> np.ndarray:
-    return f0 + (1.0 - f0) * (1.0 - np.clip(vh, 0.0, 1.0)) ** 5
+def fresnel_w(vh) -> np.ndarray:
+    """fresnel_w = (1 - |V.H|)^5, |V.H| clamped to 1."""
+    return (1.0 - np.minimum(np.abs(np.asarray(vh, np.float64)), 1.0)) ** 5
 
 
-def fresnel_dielectric(cos_i, eta: float = DIELECTRIC_IOR) -> np.ndarray:
-    """Unpolarised Fresnel reflectance from air into a dielectric of index eta > 1 (no total
-    internal reflection on this side), cos_i the cosine to the (micro)normal, clamped to [0, 1]:
+def fresnel_schlick(vh, f0, f90=1.0) -> np.ndarray:
+    """f0 + (f90 - f0) (1 - |V.H|)^5."""
+    return f0 + (f90 - f0) * fresnel_w(vh)
 
-        g = sqrt(eta^2 - 1 + c^2),  F = 1/2 ((g - c) / (g + c))^2 (1 + ((c (g + c) - 1) / (c (g - c) + 1))^2)
 
-    (Walter et al. 2007, eq. 22; Cook & Torrance 1982). F(1) = ((eta - 1) / (eta + 1))^2, F(0) = 1."""
-    c = np.clip(np.asarray(cos_i, np.float64), 0.0, 1.0)
-    g = np.sqrt(eta * eta - 1.0 + c * c)
-    s = (g - c) / (g + c)
-    p = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
-    return 0.5 * s * s * (1.0 + p * p)
+def dielectric_f0(specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """KHR_materials_specular: dielectric_f0 = min(0.04 specularColor, 1) specular (0.04 without it)."""
+    return np.minimum(DIELECTRIC_F0 * np.asarray(specular_color, np.float64), 1.0) * np.asarray(specular_factor,
+                                                                                                np.float64)
 
 
 def _material(metallic, albedo) -> tuple[np.ndarray, np.ndarray | None]:
@@ -87,56 +118,129 @@ def _material(metallic, albedo) -> tuple[np.ndarray, np.ndarray | None]:
     return m, albedo
 
 
-def _factor(specular_factor, albedo) -> np.ndarray:
-    k = np.asarray(specular_factor, np.float64)
-    return k[..., None] if albedo is not None and albedo.ndim and albedo.shape[-1] == 3 and k.ndim else k
+def _rgb(albedo) -> bool:
+    return albedo is not None and albedo.ndim > 0 and albedo.shape[-1] == 3
 
 
-def fresnel(vh, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
-    """F = mix(specular_factor F_dielectric(v.h), Schlick(v.h, albedo), metallic); vh (...,),
-    specular_factor scalar or (...,), albedo None, (...,) or (..., 3) -> (...,) or (..., 3)."""
+def _per_sample(x, albedo) -> np.ndarray:
+    """A per-sample scalar (...,) next to an (..., 3) albedo becomes (..., 1)."""
+    x = np.asarray(x, np.float64)
+    return x[..., None] if _rgb(albedo) and x.ndim else x
+
+
+def _dielectric(specular_factor, specular_color, albedo) -> tuple[np.ndarray, np.ndarray]:
+    """(f0_d, f90_d) shaped against the albedo: specular_color scalar, (3,) or (..., 3)."""
+    k = _per_sample(specular_factor, albedo)
+    c = np.asarray(specular_color, np.float64)
+    if not (c.ndim and c.shape[-1] == 3):
+        c = _per_sample(c, albedo)
+    elif not _rgb(albedo):
+        raise ValueError("an RGB specular_color needs an RGB albedo")
+    return dielectric_f0(k, c), k
+
+
+def _max3(x) -> np.ndarray:
+    x = np.asarray(x, np.float64)
+    return x.max(-1, keepdims=True) if x.ndim and x.shape[-1] == 3 else x
+
+
+def fresnel(vh, metallic=0.0, albedo=None, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The specular layer's Fresnel (1 - m) F_d + m F_m at V.H (...,); albedo None, (...,) or
+    (..., 3) -> (...,) or (..., 3)."""
     m, albedo = _material(metallic, albedo)
-    k = _factor(specular_factor, albedo)
+    f0, f90 = _dielectric(specular_factor, specular_color, albedo)
     vh = np.asarray(vh, np.float64)
-    if albedo is None:
-        return k * fresnel_dielectric(vh)
-    if albedo.ndim and albedo.shape[-1] == 3:
+    if _rgb(albedo):
         vh = vh[..., None]
-    return (1.0 - m) * k * fresnel_dielectric(vh) + m * fresnel_schlick(vh, albedo)
+    f_d = fresnel_schlick(vh, f0, f90)
+    if albedo is None:
+        return f_d
+    return (1.0 - m) * f_d + m * fresnel_schlick(vh, albedo)
 
 
-def specular(n, wi, v, roughness, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
-    """Specular BRDF value (without the cosine), 0 where l or v is below the surface.
+def max_dielectric_f0(specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """max3(dielectric_f0): specular_color scalar or (..., 3) (a trailing 3 is RGB) -> (...,)."""
+    c = np.asarray(specular_color, np.float64)
+    f0 = np.minimum(DIELECTRIC_F0 * c, 1.0)
+    if c.ndim and c.shape[-1] == 3:
+        f0 = f0.max(-1)
+    return f0 * np.asarray(specular_factor, np.float64)
 
-    n, wi (light), v (view) (..., 3) unit; roughness, metallic, specular_factor (...,); albedo
-    None, (...,) or (..., 3) -> (...,) or (..., 3)."""
+
+def diffuse_weight(vh, metallic=0.0, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The diffuse base's weight (1 - m) (1 - max3(F_d(V.H))): vh (...,) -> (...,). max3(F_d) =
+    max3(f0_d) (1 - w) + k w, as both weights are >= 0."""
+    m, k = np.asarray(metallic, np.float64), np.asarray(specular_factor, np.float64)
+    return (1.0 - m) * (1.0 - fresnel_schlick(vh, max_dielectric_f0(k, specular_color), k))
+
+
+def _geometry(n, wi, v) -> tuple[np.ndarray, ...]:
     n, wi, v = (np.asarray(x, np.float64) for x in (n, wi, v))
     h = wi + v
     h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
-    nl, nv = np.sum(n * wi, -1), np.sum(n * v, -1)
-    nh, vh = np.clip(np.sum(n * h, -1), 0.0, 1.0), np.sum(v * h, -1)
+    return np.sum(n * wi, -1), np.sum(n * v, -1), np.sum(n * h, -1), np.sum(v * h, -1)
+
+
+def specular_brdf(n, wi, v, roughness) -> np.ndarray:
+    """Appendix B's specular_brdf = Vis D (no Fresnel), 0 unless n.l > 0 and n.v > 0: (...,)."""
+    nl, nv, nh, _ = _geometry(n, wi, v)
     a = alpha(roughness)
-    value = ggx_d(nh, a) * smith_g1(nl, a) * smith_g1(nv, a) / (4.0 * np.maximum(nl, 1e-8) * np.maximum(nv, 1e-8))
-    value = np.where((nl > 0) & (nv > 0), value, 0.0)
-    f = fresnel(vh, metallic, albedo, specular_factor)
+    return np.where((nl > 0) & (nv > 0), smith_vis(nl, nv, a) * ggx_d(nh, a), 0.0)
+
+
+def specular(n, wi, v, roughness, metallic=0.0, albedo=None, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The specular layer ((1 - m) F_d + m F_m) Vis D (without the cosine), 0 where l or v is below
+    the surface. n, wi (light), v (view) (..., 3) unit; roughness, metallic, specular_factor (...,);
+    albedo None, (...,) or (..., 3) -> (...,) or (..., 3)."""
+    value = specular_brdf(n, wi, v, roughness)
+    f = fresnel(_geometry(n, wi, v)[3], metallic, albedo, specular_factor, specular_color)
     return (value[..., None] if f.ndim > value.ndim else value) * f
 
 
+def diffuse(n, wi, v, albedo, metallic=0.0, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The diffuse base (1 - m) (1 - max3 F_d) albedo / pi, 0 where l or v is below: (..., 3)."""
+    nl, nv, _, vh = _geometry(n, wi, v)
+    wgt = np.where((nl > 0) & (nv > 0), diffuse_weight(vh, metallic, specular_factor, specular_color), 0.0)
+    return wgt[..., None] * np.asarray(albedo, np.float64) / np.pi
+
+
+def evaluate(n, wi, v, albedo, roughness, metallic=0.0, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The whole material f(l, v) (without the cosine): diffuse + specular, (..., 3)."""
+    albedo = np.broadcast_to(np.asarray(albedo, np.float64), np.broadcast_shapes(np.shape(albedo), np.shape(n)))
+    return (diffuse(n, wi, v, albedo, metallic, specular_factor, specular_color)
+            + specular(n, wi, v, roughness, metallic, albedo, specular_factor, specular_color))
+
+
+# ---------------------------------------------------------------- tables
 def _gauss(n: int, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
     x, w = np.polynomial.legendre.leggauss(n)
     return lo + (x + 1) * (hi - lo) / 2, w * (hi - lo) / 2
 
 
+def diffuse_fresnel_mean(nv, n: int = LUT_QUADRATURE) -> np.ndarray:
+    """C(v) = 1/pi int_hemisphere (1 - V.H)^5 (N.L) dL, H = normalize(L + V): the cosine-weighted
+    mean over light directions of Schlick's Fresnel weight, for a view at n.v (k,) -> (k,).
+    Gauss-Legendre in theta_l, the midpoint rule in phi_l (periodic and smooth)."""
+    nv = np.clip(np.atleast_1d(np.asarray(nv, np.float64)), 0.0, 1.0)
+    t, wt = _gauss(n, 0.0, np.pi / 2)
+    p = (np.arange(2 * n) + 0.5) * np.pi / (2 * n)  # [0, pi]: the integrand is even in phi
+    st, ct = np.sin(t)[:, None], np.cos(t)[:, None]
+    out = np.empty(len(nv))
+    for i, c in enumerate(nv):
+        vl = np.sqrt(1 - c * c) * st * np.cos(p)[None, :] + c * ct  # v = (sqrt(1 - c^2), 0, c)
+        vh = np.sqrt(np.maximum((1 + vl) / 2, 0.0))  # |l + v| / 2 = V.H
+        val = (1 - vh) ** 5 * ct * st  # dL = sin t dt dphi
+        out[i] = np.sum(wt[:, None] * val) * (np.pi / (2 * n)) * 2 / np.pi
+    return out
+
+
 def specular_albedo_terms(nv, roughness, n: int = LUT_QUADRATURE, chunk: int = 32) -> np.ndarray:
-    """Directional albedo of the specular lobe, int f_spec (n.l) dl, in three parts (k, 3):
+    """The split-sum terms (k, 3) = (A, B, C) at n.v, roughness (k,) (module docstring):
 
-        A = int D G (1 - Fc) / (4 nl nv) nl dl,  B = int D G Fc / (4 nl nv) nl dl,  Fc = (1 - v.h)^5
-        D = int D G F_dielectric(v.h) / (4 nl nv) nl dl
+        A = int Vis D (1 - w) nl dl,  B = int Vis D w nl dl,  C = diffuse_fresnel_mean(nv)
 
-    so that a Schlick lobe of F0 has albedo F0 A + B (Karis 2013, split sum) and the exact
-    dielectric lobe has D. Integrated over l by quadrature in the half-vector parametrisation
-    (dl = 4 (v.h) dh) through the GGX CDF, which follows the lobe at every roughness.
-    nv, roughness (k,) -> (k, 3)."""
+    A and B by quadrature in the half-vector parametrisation (dl = 4 (v.h) dh) through the GGX CDF,
+    which follows the lobe at every roughness."""
     nv = np.clip(np.atleast_1d(np.asarray(nv, np.float64)), 1e-4, 1.0)
     a = alpha(np.broadcast_to(roughness, nv.shape))
     x, wx = _gauss(n, 0.0, 1.0)
@@ -146,28 +250,29 @@ def specular_albedo_terms(nv, roughness, n: int = LUT_QUADRATURE, chunk: int = 3
     out = np.zeros((len(nv), 3))
     for s in range(0, len(nv), chunk):
         c, ai = nv[s : s + chunk, None, None], a[s : s + chunk, None, None]
-        # Sample cos t through the GGX CDF: cos^2 t = (1 - x) / (1 + (a^2 - 1) x), x in (0, 1);
-        # then D(h) cos t dh = dx dphi / (2 pi), and the integrand is smooth (Walter et al. 2007
-        # eq. 35-36). h = (sin t cos p, sin t sin p, cos t) around n = z; v = (sqrt(1 - c^2), 0, c).
+        # cos^2 t = (1 - x) / (1 + (a^2 - 1) x), x in (0, 1): D(h) cos t dh = dx dphi / (2 pi)
+        # (Walter et al. 2007 eq. 35-36). h = (sin t cos p, sin t sin p, cos t) around n = z;
+        # v = (sqrt(1 - c^2), 0, c); l = 2 (v.h) h - v.
         a2 = ai * ai
         ct = np.sqrt((1 - x[None, :, None]) / (1 + (a2 - 1) * x[None, :, None]))
         st = np.sqrt(np.maximum(1 - ct * ct, 0))
         vh = st * cp[None, None, :] * np.sqrt(1 - c * c) + ct * c
-        nl = 2 * vh * ct - c  # (2 (v.h) h - v).z
+        nl = 2 * vh * ct - c
         ok = (nl > 0) & (vh > 0)
-        # f nl dl with dl = 4 vh dh and D dh = dx dphi / (2 pi cos t):
-        g = smith_g1(nl, ai) * smith_g1(c, ai)
-        val = np.where(ok, g * vh / (c * ct) / (2 * np.pi), 0.0) * wts
-        fc = (1 - np.clip(vh, 0, 1)) ** 5
-        out[s : s + chunk, 0] = np.sum(val * (1 - fc), axis=(1, 2))
-        out[s : s + chunk, 1] = np.sum(val * fc, axis=(1, 2))
-        out[s : s + chunk, 2] = np.sum(val * fresnel_dielectric(vh), axis=(1, 2))
+        # Vis D nl dl = Vis nl 4 vh D dh = Vis nl 4 vh dx dphi / (2 pi cos t)
+        val = np.where(ok, smith_vis(nl, c, ai) * nl * 4 * vh / (2 * np.pi * ct), 0.0) * wts
+        w = fresnel_w(vh)
+        out[s : s + chunk, 0] = np.sum(val * (1 - w), axis=(1, 2))
+        out[s : s + chunk, 1] = np.sum(val * w, axis=(1, 2))
+    uniq, inv = np.unique(nv, return_inverse=True)
+    out[:, 2] = diffuse_fresnel_mean(uniq, n)[inv.ravel()]
     return out
 
 
 def specular_lut(size: int = SPEC_LUT_SIZE) -> np.ndarray:
-    """(size, size, 3) float32 table of (A, B, D) (specular_albedo_terms); row = roughness,
-    column = n.v, texel centres at (i + 0.5) / size (sampled with GL_LINEAR + CLAMP_TO_EDGE)."""
+    """(size, size, 3) float32 table of (A, B, C) (specular_albedo_terms); row = roughness,
+    column = n.v, texel centres at (i + 0.5) / size (sampled with GL_LINEAR + CLAMP_TO_EDGE).
+    C does not depend on roughness: every row holds the same values."""
     c = (np.arange(size) + 0.5) / size
     nv, r = np.meshgrid(c, c)  # [row j = roughness, column i = n.v]
     return specular_albedo_terms(nv.ravel(), r.ravel()).reshape(size, size, LUT_CHANNELS).astype(np.float32)
@@ -187,30 +292,48 @@ def lut_lookup(lut: np.ndarray, nv, roughness) -> np.ndarray:
     return top * (1 - fy) + bot * fy
 
 
-def combine_terms(terms: np.ndarray, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
-    """Specular albedo from (..., 3) (A, B, D): S = (1 - metallic) specular_factor D + metallic
-    (albedo A + B); albedo None (dielectric) -> (...,), (...,) -> (...,), (..., 3) -> (..., 3)."""
+def combine_terms(terms: np.ndarray, metallic=0.0, albedo=None, specular_factor=1.0,
+                  specular_color=1.0) -> np.ndarray:
+    """Specular albedo from (..., 3) (A, B, C): S = (1 - m) (f0_d A + k B) + m (albedo A + B);
+    albedo None (dielectric) -> (...,), (...,) -> (...,), (..., 3) -> (..., 3)."""
     m, albedo = _material(metallic, albedo)
-    k = _factor(specular_factor, albedo)
+    f0, f90 = _dielectric(specular_factor, specular_color, albedo)
     t = np.asarray(terms, np.float64)
+    if _rgb(albedo):
+        t = t[..., None, :]  # (..., 1, 3): each colour channel against (A, B, C)
+    s_d = f0 * t[..., 0] + f90 * t[..., 1]
     if albedo is None:
-        return k * t[..., 2]
-    if albedo.ndim and albedo.shape[-1] == 3:
-        t = t[..., None, :]  # (..., 1, 3): each colour channel against (A, B, D)
-    return (1.0 - m) * k * t[..., 2] + m * (albedo * t[..., 0] + t[..., 1])
+        return s_d
+    return (1.0 - m) * s_d + m * (albedo * t[..., 0] + t[..., 1])
+
+
+def combine_diffuse(terms: np.ndarray, metallic=0.0, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The diffuse base's weight under uniform light, (1 - m) (1 - max3(f0_d) (1 - C) - k C),
+    from (..., 3) (A, B, C) -> (...,)."""
+    c = np.asarray(terms, np.float64)[..., 2]
+    m, k = np.asarray(metallic, np.float64), np.asarray(specular_factor, np.float64)
+    return (1.0 - m) * (1.0 - max_dielectric_f0(k, specular_color) * (1.0 - c) - k * c)
 
 
 def specular_albedo(nv, roughness, metallic=0.0, albedo=None, lut: np.ndarray | None = None,
-                    specular_factor=1.0) -> np.ndarray:
-    """S(v) = int f_spec (n.l) dl for light from the whole hemisphere, from the (A, B, D) LUT
+                    specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """S(v) = int f_spec (n.l) dl for light from the whole hemisphere, from the (A, B, C) LUT
     (default specular_lut()); nv, roughness, specular_factor (...,); shapes as combine_terms."""
     terms = lut_lookup(specular_lut() if lut is None else lut, nv, roughness)
-    return combine_terms(terms, metallic, albedo, specular_factor)
+    return combine_terms(terms, metallic, albedo, specular_factor, specular_color)
+
+
+def diffuse_albedo_weight(nv, metallic=0.0, lut: np.ndarray | None = None, specular_factor=1.0,
+                          specular_color=1.0) -> np.ndarray:
+    """1/pi int (1 - m)(1 - max3 F_d) (n.l) dl: the diffuse base's share of uniform light at n.v,
+    from the LUT's C channel (roughness-free, so row 0 is read); (...,) -> (...,)."""
+    terms = lut_lookup(specular_lut() if lut is None else lut, nv, np.zeros(np.shape(nv)))
+    return combine_diffuse(terms, metallic, specular_factor, specular_color)
 
 
 @lru_cache(maxsize=1)
 def _hemispherical_table() -> tuple[np.ndarray, np.ndarray]:
-    """Roughness nodes (HEMI_TABLE_SIZE,) and 2 int_0^1 (A, B, D)(mu) mu dmu at each (.., 3), by
+    """Roughness nodes (HEMI_TABLE_SIZE,) and 2 int_0^1 (A, B, C)(mu) mu dmu at each (.., 3), by
     Gauss-Legendre over mu (HEMI_QUADRATURE) of specular_albedo_terms (HEMI_LUT_QUADRATURE per axis)."""
     r = np.linspace(0.0, 1.0, HEMI_TABLE_SIZE)
     mu, w = _gauss(HEMI_QUADRATURE, 0.0, 1.0)
@@ -221,16 +344,27 @@ def _hemispherical_table() -> tuple[np.ndarray, np.ndarray]:
     return r, table
 
 
-def hemispherical_albedo(roughness, metallic=0.0, albedo=None, specular_factor=1.0) -> np.ndarray:
-    """Specular albedo under cosine-weighted incidence, 2 int_0^1 S(mu) mu dmu: the fraction of
-    uniform irradiance the lobe reflects (by reciprocity, also the fraction of a Lambertian-
-    distributed incoming flux it sends back out). S is linear in (A, B, D), so their hemispherical
-    means are tabulated once per process over roughness (Gauss-Legendre over mu of the quadrature
-    of specular_albedo_terms, not the viewer's LUT; about 0.8 s) and interpolated linearly: within
-    2e-4 relative of the direct integral, at any number of distinct roughnesses.
-    roughness (k,); metallic, specular_factor scalar or (k,); albedo None, (k,) or (k, 3) / (3,) ->
-    (k,) or (k, 3)."""
+def _hemispherical_terms(roughness) -> np.ndarray:
     r = np.clip(np.atleast_1d(np.asarray(roughness, np.float64)), 0.0, 1.0)
     nodes, table = _hemispherical_table()
-    hemi = np.stack([np.interp(r, nodes, table[:, c]) for c in range(LUT_CHANNELS)], -1)
-    return combine_terms(hemi, metallic, albedo, specular_factor)
+    return np.stack([np.interp(r, nodes, table[:, c]) for c in range(LUT_CHANNELS)], -1)
+
+
+def hemispherical_albedo(roughness, metallic=0.0, albedo=None, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """Specular albedo under cosine-weighted incidence, 2 int_0^1 S(mu) mu dmu: the fraction of
+    uniform irradiance the specular layer reflects (by reciprocity, also the fraction of a
+    Lambertian-distributed incoming flux it sends back out). S is linear in (A, B), so their
+    hemispherical means are tabulated once per process over roughness (Gauss-Legendre over mu of
+    the quadrature of specular_albedo_terms, not the viewer's LUT; about 1 s) and interpolated
+    linearly. roughness (k,); metallic, specular_factor scalar or (k,); albedo None, (k,) or
+    (k, 3) / (3,) -> (k,) or (k, 3)."""
+    return combine_terms(_hemispherical_terms(roughness), metallic, albedo, specular_factor, specular_color)
+
+
+def hemispherical_diffuse(metallic=0.0, albedo=None, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """The diffuse base's share of cosine-weighted incidence, (1 - m)(1 - max3(f0_d)(1 - C_h) - k C_h)
+    with C_h = 2 int C(mu) mu dmu, times the albedo when given: metallic, specular_factor (k,) or
+    scalar, albedo (k, 3) / (3,) -> (k,) or (k, 3)."""
+    terms = _hemispherical_terms(0.5)[0]
+    w = combine_diffuse(terms, metallic, specular_factor, specular_color)
+    return w if albedo is None else np.asarray(w)[..., None] * np.asarray(albedo, np.float64)

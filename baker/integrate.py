@@ -186,21 +186,26 @@ def triangle_materials(tris: Triangles, materials: list[Material], taps: int | N
 
 
 def bounce_albedo(tris: Triangles, materials: list[Material], seed: int = 0) -> np.ndarray:
-    """(T, 3) fraction of irradiance a triangle sends on as (diffusely redistributed) radiance x pi:
-    the Lambert part (1 - metallic) albedo plus the specular lobe's hemispherical albedo (baker/brdf.py),
-    whose dielectric part scales with the material's KHR_materials_specular factor (0: the albedo alone).
+    """(T, 3) fraction of irradiance a triangle sends on as (diffusely redistributed) radiance x pi,
+    under cosine-weighted (diffuse-ish) incidence, with the surface model of baker/brdf.py (glTF 2.0
+    Appendix B + KHR_materials_specular): the diffuse base, the albedo weighted by the hemispherical
+    mean of (1 - metallic)(1 - max3 F_d) (brdf.hemispherical_diffuse), plus the specular layer's
+    hemispherical albedo (brdf.hemispherical_albedo). specularFactor 0 on a dielectric leaves the
+    albedo alone; the metal part has no diffuse base.
 
     The bake's bounces are diffuse: the glossy part is bounced as if it were diffuse. That keeps
-    its energy (a varnished floor sends ~5% more light on than its base colour says, which the
-    path-traced reference sees) but not its direction."""
+    its energy (the path-traced reference sees it) but not its direction."""
     from baker import brdf
 
     albedo, rough, metal = triangle_materials(tris, materials, seed=seed)
-    factor = np.array([getattr(m, "specular", 1.0) for m in materials] or [1.0], np.float64)[tris.material]
-    spec = np.asarray(brdf.hemispherical_albedo(rough, metal, albedo, factor), np.float64)
+    mats = materials or [None]
+    factor = np.array([getattr(m, "specular", 1.0) for m in mats], np.float64)[tris.material]
+    colour = np.array([np.broadcast_to(getattr(m, "specular_color", 1.0), 3) for m in mats], np.float64)[tris.material]
+    spec = np.asarray(brdf.hemispherical_albedo(rough, metal, albedo, factor, colour), np.float64)
     if spec.ndim == 1:
         spec = spec[:, None]
-    return ((1 - metal)[:, None] * albedo + spec).astype(np.float32)
+    base = brdf.hemispherical_diffuse(metal.astype(np.float64), albedo.astype(np.float64), factor, colour)
+    return (base + spec).astype(np.float32)
 
 
 def bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:

@@ -1,6 +1,7 @@
-"""baker/brdf.py on its own: the exact dielectric Fresnel, the (A, B, D) directional-albedo table
-and the hemispherical albedo, each against an independent form (Snell + the Fresnel equations;
-Monte Carlo over the hemisphere of random directions evaluated through brdf.specular).
+"""baker/brdf.py's tables on their own: the (A, B, C) split-sum table and the hemispherical means
+the baker bounces, each against Monte Carlo over the hemisphere of random directions evaluated
+through the pointwise model (brdf.specular, brdf.diffuse; tests/test_brdf_appendix_b.py holds
+those to glTF 2.0 Appendix B).
 
 The Monte Carlo draws light directions from an even mixture of the cosine distribution and the
 GGX half-vector distribution (defensive sampling: the pdf is the mixture's, so the estimator is
@@ -18,15 +19,6 @@ import pytest
 from baker import brdf
 
 MC_SAMPLES = 1 << 18  # per estimate
-
-
-def fresnel_snell(cos_i, eta: float) -> np.ndarray:
-    """The Fresnel equations through Snell's law (Hecht, Optics, 4.42-4.43): (Rs + Rp) / 2."""
-    ci = np.asarray(cos_i, np.float64)
-    ct = np.sqrt(1.0 - (1.0 - ci * ci) / (eta * eta))
-    rs = (ci - eta * ct) / (ci + eta * ct)
-    rp = (eta * ci - ct) / (eta * ci + ct)
-    return 0.5 * (rs * rs + rp * rp)
 
 
 def cosine_directions(rng, n: int) -> np.ndarray:
@@ -50,7 +42,8 @@ def mixture_directions(rng, v, a: float, n: int) -> tuple[np.ndarray, np.ndarray
     hv /= np.maximum(np.linalg.norm(hv, axis=-1, keepdims=True), 1e-12)
     vh = np.sum(v * hv, -1)
     p_ggx = np.where(vh > 0, brdf.ggx_d(hv[:, 2], a) * hv[:, 2] / (4 * np.maximum(vh, 1e-12)), 0.0)
-    return wi, 0.5 * np.maximum(wi[:, 2], 0.0) / np.pi + 0.5 * p_ggx
+    # a light direction below the surface (f = 0 there) may have pdf 0: keep 0 / pdf finite
+    return wi, np.maximum(0.5 * np.maximum(wi[:, 2], 0.0) / np.pi + 0.5 * p_ggx, 1e-300)
 
 
 def assert_mc(mc: np.ndarray, want: float, what: str) -> None:
@@ -60,26 +53,14 @@ def assert_mc(mc: np.ndarray, want: float, what: str) -> None:
 
 
 # ---------------------------------------------------------------- Fresnel
-def test_fresnel_dielectric_limits_and_the_fresnel_equations():
-    assert brdf.fresnel_dielectric(1.0) == pytest.approx(brdf.DIELECTRIC_F0, rel=1e-12)
-    assert brdf.DIELECTRIC_F0 == pytest.approx(0.04, rel=1e-12)
-    assert brdf.fresnel_dielectric(0.0) == pytest.approx(1.0, rel=1e-12)
-    c = np.linspace(1e-3, 1.0, 500)
-    for eta in (1.33, 1.5, 2.4):
-        np.testing.assert_allclose(brdf.fresnel_dielectric(c, eta), fresnel_snell(c, eta), rtol=1e-10)
-    f = brdf.fresnel_dielectric(c)
-    assert np.all(np.diff(f) < 0)  # unpolarised external reflection rises monotonically toward grazing
-    assert brdf.fresnel_dielectric(0.5) == pytest.approx(0.0892, abs=1e-4)  # 60 degrees; Schlick gives 0.070
-    np.testing.assert_array_equal(brdf.fresnel_dielectric([-0.5, 1.5]), brdf.fresnel_dielectric([0.0, 1.0]))
-
-
 def test_fresnel_mixes_the_dielectric_and_the_metal():
-    c = np.linspace(0, 1, 11)
+    c = np.linspace(-1, 1, 21)
     albedo = np.array([0.9, 0.6, 0.2])
-    np.testing.assert_allclose(brdf.fresnel(c), brdf.fresnel_dielectric(c))
-    np.testing.assert_allclose(brdf.fresnel(c, 1.0, albedo), brdf.fresnel_schlick(c[:, None], albedo))
+    w = (1 - np.abs(c)) ** 5
+    np.testing.assert_allclose(brdf.fresnel(c), 0.04 + 0.96 * w, rtol=1e-12)
+    np.testing.assert_allclose(brdf.fresnel(c, 1.0, albedo), albedo + (1 - albedo) * w[:, None], rtol=1e-12)
     half = brdf.fresnel(c, 0.5, albedo)
-    np.testing.assert_allclose(half, 0.5 * brdf.fresnel_dielectric(c)[:, None] + 0.5 * brdf.fresnel_schlick(c[:, None], albedo))
+    np.testing.assert_allclose(half, 0.5 * (0.04 + 0.96 * w[:, None]) + 0.5 * (albedo + (1 - albedo) * w[:, None]))
     with pytest.raises(ValueError, match="albedo"):
         brdf.fresnel(c, 0.5)
 
@@ -91,56 +72,66 @@ def test_specular_is_the_lobe_times_the_fresnel():
     h = (wi + v) / np.linalg.norm(wi + v, axis=-1, keepdims=True)
     vh = np.sum(v * h, -1)
     r, m, albedo = rng.uniform(0, 1, 200), rng.uniform(0, 1, 200), rng.uniform(0, 1, (200, 3))
-    lobe = brdf.specular(n, wi, v, r) / brdf.fresnel_dielectric(vh)  # the Fresnel-free D G / (4 nl nv)
+    lobe = brdf.specular_brdf(n, wi, v, r)
     np.testing.assert_allclose(brdf.specular(n, wi, v, r, m, albedo), lobe[:, None] * brdf.fresnel(vh, m, albedo),
                                rtol=1e-12)
     np.testing.assert_allclose(brdf.specular(n, wi, v, r, m, albedo), brdf.specular(n, v, wi, r, m, albedo), rtol=1e-12)
 
 
-# ---------------------------------------------------------------- directional albedo table
-@pytest.mark.parametrize("i_nv, i_r", [(4, 12), (16, 15), (28, 22), (20, 31)])
+# ---------------------------------------------------------------- the split-sum table
+@pytest.mark.parametrize("i_nv, i_r", [(4, 12), (16, 15), (28, 22), (20, 31), (1, 3)])
 def test_lut_matches_monte_carlo_directional_albedo(i_nv, i_r):
     # Texel centres, where the bilinear lookup returns the stored quadrature exactly.
     lut = brdf.specular_lut()
     nv, r = (i_nv + 0.5) / brdf.SPEC_LUT_SIZE, (i_r + 0.5) / brdf.SPEC_LUT_SIZE
-    a, b, d = brdf.lut_lookup(lut, nv, r)
+    a, b, c = brdf.lut_lookup(lut, nv, r)
     rng = np.random.default_rng(100 + i_nv)
     v = np.array([np.sqrt(1 - nv * nv), 0.0, nv])
     n = np.array([0.0, 0.0, 1.0])
     wi, pdf = mixture_directions(rng, v, float(brdf.alpha(r)), MC_SAMPLES)
-    # estimator f nl / pdf, f from brdf.specular (not the table's quadrature)
-    dielectric = brdf.specular(n, wi, v, r) * np.maximum(wi[:, 2], 0.0) / pdf
-    assert_mc(dielectric, d, f"D at n.v {nv:.3f}, roughness {r:.3f}")
+    # estimator f nl / pdf, f from brdf.specular_brdf (not the table's quadrature)
+    unit_f = brdf.specular_brdf(n, wi, v, r) * np.maximum(wi[:, 2], 0.0) / pdf
     h = (wi + v) / np.linalg.norm(wi + v, axis=-1, keepdims=True)
-    fc = (1 - np.clip(h @ v, 0, 1)) ** 5
-    unit_f = dielectric / brdf.fresnel_dielectric(h @ v)
-    assert_mc(unit_f * (1 - fc), a, "A")
-    assert_mc(unit_f * fc, b, "B")
-    # and the combination the shaders use
+    w = (1 - np.clip(h @ v, 0, 1)) ** 5
+    assert_mc(unit_f * (1 - w), a, f"A at n.v {nv:.3f}, roughness {r:.3f}")
+    assert_mc(unit_f * w, b, "B")
+    # C = 1/pi int w nl dl: cosine-distributed light directions, estimator w
+    cos_l = cosine_directions(rng, MC_SAMPLES)
+    h = (cos_l + v) / np.linalg.norm(cos_l + v, axis=-1, keepdims=True)
+    assert_mc((1 - np.clip(h @ v, 0, 1)) ** 5, c, "C")
+    # and the combinations the shaders use
     albedo = np.array([0.9, 0.5, 0.1])
     s = brdf.specular_albedo(nv, r, 0.4, albedo, lut)
-    np.testing.assert_allclose(s, 0.6 * d + 0.4 * (albedo * a + b), rtol=1e-6)
+    np.testing.assert_allclose(s, 0.6 * (0.04 * a + b) + 0.4 * (albedo * a + b), rtol=1e-6)
+    np.testing.assert_allclose(brdf.diffuse_albedo_weight(nv, 0.4, lut), 0.6 * (1 - 0.04 * (1 - c) - c), rtol=1e-6)
+
+
+def test_diffuse_fresnel_mean_closed_form_at_normal_incidence():
+    # v = n: v.h = cos(theta / 2) = s, cos theta = 2 s^2 - 1, so C(1) = 2 int_{1/sqrt2}^1 (1 - s)^5
+    # (2 s^2 - 1) 4 s ds, a polynomial integral (exact with numpy's polynomial class)
+    p = np.polynomial.Polynomial
+    poly = 8 * p([1, -1]) ** 5 * p([-1, 0, 2]) * p([0, 1])
+    antider = poly.integ()
+    want = antider(1.0) - antider(1 / np.sqrt(2))
+    assert brdf.diffuse_fresnel_mean([1.0])[0] == pytest.approx(want, rel=1e-9)
+    # and it falls from grazing (light from the far side, v.h -> 0) to normal incidence
+    c = brdf.diffuse_fresnel_mean(np.linspace(0, 1, 33))
+    assert np.all(np.diff(c) < 0) and c[0] < 0.03
 
 
 def test_lut_layout_and_channels():
     lut = brdf.specular_lut()
     assert lut.shape == (brdf.SPEC_LUT_SIZE, brdf.SPEC_LUT_SIZE, brdf.LUT_CHANNELS) and lut.dtype == np.float32
-    assert np.all(lut >= 0) and np.all(lut.sum(-1) < 2.0)
-    # 0.04 <= F_dielectric <= 1, so D lies between 0.04 and 1 times the F = 1 albedo A + B
-    unit_f = lut[..., 0] + lut[..., 1]
-    assert np.all(lut[..., 2] >= brdf.DIELECTRIC_F0 * unit_f) and np.all(lut[..., 2] <= unit_f)
-    # exact Fresnel lies above Schlick's at mid angles (0.089 vs 0.070 at 60 degrees), below it
-    # toward grazing (cos < 0.27): the directional albedo follows, at grazing n.v only for smooth
-    # lobes (roughness < 1/4), whose half vectors stay near v
-    schlick = brdf.DIELECTRIC_F0 * lut[..., 0] + lut[..., 1]
-    assert np.all(lut[:, 16:, 2] > schlick[:, 16:]) and np.all(lut[:8, :2, 2] < schlick[:8, :2])
+    assert np.all(lut >= 0)
+    assert np.all(lut[..., 0] + lut[..., 1] <= 1.0 + 1e-5)  # single scattering loses energy, never makes it
+    np.testing.assert_array_equal(lut[..., 2], np.broadcast_to(lut[0, :, 2], lut.shape[:2]))  # C: rows equal
     # rows are roughness, columns n.v
     j, i = 5, 20
     want = brdf.specular_albedo_terms([(i + 0.5) / brdf.SPEC_LUT_SIZE], [(j + 0.5) / brdf.SPEC_LUT_SIZE])[0]
     np.testing.assert_allclose(lut[j, i], want, rtol=1e-6)
 
 
-# ---------------------------------------------------------------- hemispherical albedo
+# ---------------------------------------------------------------- hemispherical means
 @pytest.mark.parametrize("roughness, metallic", [(0.35, 0.0), (0.7, 0.0), (0.5, 0.6)])
 def test_hemispherical_albedo_matches_monte_carlo(roughness, metallic):
     # 2 int S(mu) mu dmu = 1 / pi int int f nl nv dl dv: v cosine-weighted (pdf nv / pi), then l
@@ -161,9 +152,12 @@ def test_hemispherical_albedo_matches_monte_carlo(roughness, metallic):
         assert got.shape == (1, 3)
         for c in range(3):
             assert_mc(mc[:, c], got[0, c], f"hemispherical albedo, roughness {roughness}, channel {c}")
+    # the diffuse base under the same incidence, through brdf.diffuse (albedo 1)
+    base = brdf.diffuse(n, wi, v, np.ones(3), metallic)[:, 0] * weight
+    assert_mc(base, float(brdf.hemispherical_diffuse(metallic)), "hemispherical diffuse")
 
 
-def test_hemispherical_albedo_shapes_and_the_lut():
+def test_hemispherical_albedo_shapes():
     r = np.array([0.045, 0.3, 0.3, 1.0, 0.6])
     dielectric = brdf.hemispherical_albedo(r)
     assert dielectric.shape == (5,) and dielectric[1] == dielectric[2]
@@ -180,28 +174,29 @@ def test_hemispherical_albedo_shapes_and_the_lut():
     rs = np.array([0.05, 0.137, 0.52, 0.911])
     terms = brdf.specular_albedo_terms(np.tile(mu, 4), np.repeat(rs, len(mu))).reshape(4, len(mu), 3)
     direct = 2 * np.einsum("m,kmc->kc", w * mu, terms)
-    np.testing.assert_allclose(brdf.hemispherical_albedo(rs), direct[:, 2], rtol=2e-4)
-    grey_metal = np.repeat(0.5 * direct[:, :1] + direct[:, 1:2], 3, -1)
-    np.testing.assert_allclose(brdf.hemispherical_albedo(rs, 1.0, np.full(3, 0.5)), grey_metal, rtol=2e-4)
-    # the same integral through the viewer's table: its clamped first column (n.v < 1 / 64) and
-    # bilinear steps cost up to 4.5 % (roughness 1), so the baker integrates directly
-    mu, w = np.polynomial.legendre.leggauss(64)
-    mu, w = (mu + 1) / 2, w / 2
-    lut = brdf.specular_lut()
-    via_lut = [2 * np.sum(w * mu * brdf.specular_albedo(mu, np.full(64, x), lut=lut)) for x in r[1:]]
-    np.testing.assert_allclose(via_lut, dielectric[1:], rtol=0.05)
+    np.testing.assert_allclose(brdf.hemispherical_albedo(rs), 0.04 * direct[:, 0] + direct[:, 1], rtol=2e-4)
+    # energy: fresnel_mix weighs the base by 1 - F(v.h), which is not energy conserving (Appendix B,
+    # "Coupling Diffuse and Specular Reflection" says so): a white smooth dielectric reflects ~4 %
+    # more than it receives; the rough lobe's Smith loss brings it below 1
+    total = brdf.hemispherical_diffuse() + dielectric
+    assert 1.04 < total[0] < 1.045 and total[3] < 1.0 and np.all(total > 0.97)
 
 
 # ---------------------------------------------------------------- KHR_materials_specular
-def test_specular_factor_scales_the_dielectric_fresnel_only():
+def test_specular_factor_and_colour_set_the_dielectric_fresnel_only():
     rng = np.random.default_rng(31)
     c = rng.uniform(0, 1, 50)
+    w = (1 - c) ** 5
     albedo, m, k = rng.uniform(0, 1, (50, 3)), rng.uniform(0, 1, 50), rng.uniform(0, 1, 50)
-    np.testing.assert_allclose(brdf.fresnel(c, specular_factor=k), k * brdf.fresnel_dielectric(c), rtol=1e-12)
-    want = (1 - m[:, None]) * k[:, None] * brdf.fresnel_dielectric(c)[:, None] + m[:, None] * brdf.fresnel_schlick(
-        c[:, None], albedo)
-    np.testing.assert_allclose(brdf.fresnel(c, m, albedo, k), want, rtol=1e-12)
+    colour = rng.uniform(0, 40, (50, 3))
+    f0 = np.minimum(0.04 * colour, 1.0) * k[:, None]  # the extension's dielectric_f0, clamped before k
+    f_d = f0 + (k[:, None] - f0) * w[:, None]
+    np.testing.assert_allclose(brdf.fresnel(c, 0.0, np.ones((50, 3)), k, colour), f_d, rtol=1e-12)
+    want = (1 - m[:, None]) * f_d + m[:, None] * (albedo + (1 - albedo) * w[:, None])
+    np.testing.assert_allclose(brdf.fresnel(c, m, albedo, k, colour), want, rtol=1e-12)
+    np.testing.assert_allclose(brdf.diffuse_weight(c, m, k, colour), (1 - m) * (1 - f_d.max(1)), rtol=1e-12)
     r = rng.uniform(0, 1, 50)
+
     def directional(r, m=0.0, a=None, k=1.0):
         return brdf.specular_albedo(c, r, m, a, specular_factor=k)
 
@@ -213,7 +208,7 @@ def test_specular_factor_scales_the_dielectric_fresnel_only():
         np.testing.assert_array_equal(f(r, 1.0, albedo, 0.0), metal)  # metals ignore the factor
 
 
-def test_bounce_albedo_of_a_specular_zero_material_is_its_albedo():
+def test_bounce_albedo_follows_the_model():
     from baker.geometry import Triangles
     from baker.integrate import bounce_albedo
     from baker.scene import Material
@@ -229,8 +224,11 @@ def test_bounce_albedo_of_a_specular_zero_material_is_its_albedo():
                      uv0=zeros, uv1=zeros, material=np.arange(t, dtype=np.int32),
                      face_normal=np.ones((t, 3), np.float32), area=np.ones(t, np.float32), closed=np.zeros(t, bool))
     got = bounce_albedo(tris, mats)
-    np.testing.assert_array_equal(got[0], colour.astype(np.float32))  # exactly: no specular energy
+    np.testing.assert_array_equal(got[0], colour.astype(np.float32))  # exactly: no specular layer, weight 1
     spec = brdf.hemispherical_albedo([0.3])[0]
-    np.testing.assert_allclose(got[1], colour + 0.5 * spec, rtol=1e-6)
-    np.testing.assert_allclose(got[2], colour + spec, rtol=1e-6)
-    np.testing.assert_allclose(got[3], brdf.hemispherical_albedo([0.3], 1.0, colour)[0], rtol=1e-6)  # metal: unchanged
+    base = float(brdf.hemispherical_diffuse())  # 1 - 0.04 (1 - C_h) - C_h
+    c_h = (1 - 0.04 - base) / 0.96
+    assert 0 < c_h < 0.01
+    np.testing.assert_allclose(got[1], colour * (1 - 0.5 * (0.04 * (1 - c_h) + c_h)) + 0.5 * spec, rtol=1e-6)
+    np.testing.assert_allclose(got[2], colour * base + spec, rtol=1e-6)
+    np.testing.assert_allclose(got[3], brdf.hemispherical_albedo([0.3], 1.0, colour)[0], rtol=1e-6)  # metal: no base

@@ -44,15 +44,20 @@ void main()
     vec4 i3 = texelFetch(u_in3, p, 0), i4 = texelFetch(u_in4, p, 0), i5 = texelFetch(u_in5, p, 0);
     vec4 i6 = texelFetch(u_in6, p, 0);
     // i0 = (n0, roughness), i1 = (n, metallic), i2 = v, i3 = (albedo, specular factor), i4 = E or a,
-    // i5 = c, i6 = d
-    Surface s = make_surface(i0.xyz, i1.xyz, i2.xyz, i3.rgb, i0.w, i1.w, i3.a);
+    // i5 = c, i6 = d, (i4.w, i5.w, i6.w) = specular colour
+    vec3 spec_color = vec3(i4.w, i5.w, i6.w);
+    Surface s = make_surface(i0.xyz, i1.xyz, i2.xyz, i3.rgb, i0.w, i1.w, i3.a, spec_color);
+    vec3 f0_d = dielectric_f0(i3.a, spec_color);
     vec3 r;
 #if defined PROBE_SPECULAR
-    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i1.w, i3.rgb, i3.a);
+    r = brdf_specular(i1.xyz, i6.xyz, i2.xyz, i0.w, i1.w, i3.rgb, f0_d, i3.a);
 #elif defined PROBE_FRESNEL
-    r = vec3(fresnel_dielectric(i2.x, DIELECTRIC_IOR), fresnel(i2.x, i1.w, i3.rgb, i3.a).gb);
+    r = vec3(fresnel_w(i2.x), fresnel(i2.x, i1.w, i3.rgb, f0_d, i3.a).gb);
+#elif defined PROBE_DIFFUSE_WEIGHT
+    r = vec3(diffuse_weight(i2.x, i1.w, f0_d, i3.a), diffuse_light_weight(s, i6.xyz),
+             diffuse_ambient_weight(s, ambient_terms(s, u_spec_lut)));
 #elif defined PROBE_SPEC_ALBEDO
-    r = specular_albedo(u_spec_lut, i2.x, i0.w, i1.w, i3.rgb, i3.a);
+    r = specular_albedo(split_sum_terms(u_spec_lut, i2.x, i0.w), i1.w, i3.rgb, f0_d, i3.a);
 #elif defined PROBE_PERTURB
     r = perturb_normal(i0.xyz, i5, i4.rgb, i6.w);
 #elif defined PROBE_DECODE
@@ -128,12 +133,14 @@ def samples(seed: int) -> dict[str, np.ndarray]:
         "n0": n0, "n": n, "v": toward(rng, n, 0.9), "d": toward(rng, n0, 1.0),
         "albedo": rng.uniform(0, 1, (N, 3)), "roughness": rng.uniform(0.15, 1.0, N), "metallic": rng.uniform(0, 1, N),
         "e": rng.uniform(0, 3, (N, 3)), "c": rng.uniform(0, 3, (N, 3)), "specular": np.ones(N),
+        "specular_color": np.ones((N, 3)),
     }.items()}
 
 
 def surface_inputs(s: dict) -> list[np.ndarray]:
+    sc = s["specular_color"]
     return [np.c_[s["n0"], s["roughness"]], np.c_[s["n"], s["metallic"]], s["v"], np.c_[s["albedo"], s["specular"]],
-            s["e"], s["c"], s["d"]]
+            np.c_[s["e"], sc[:, 0]], np.c_[s["c"], sc[:, 1]], np.c_[s["d"], sc[:, 2]]]
 
 
 def assert_close_per_value(gl, want, rel: float, floor: float = 1e-2, what: str = "") -> None:
@@ -166,11 +173,30 @@ def test_glsl_ggx_specular_matches_viewer_brdf(probe):
 def test_glsl_fresnel_matches_twin(probe):
     rng = np.random.default_rng(13)
     s = samples(13)
-    c = f32(np.r_[0.0, 1.0, np.linspace(0, 1, 62), rng.uniform(-0.2, 1.2, N - 64)])  # clamped outside [0, 1]
+    c = f32(np.r_[0.0, 1.0, np.linspace(0, 1, 62), rng.uniform(-1.2, 1.2, N - 64)])  # |v.h|, clamped at 1
     s["v"][:, 0] = c
+    s["specular"][N // 2:] = f32(rng.uniform(0, 1, N // 2))
+    s["specular_color"][N // 2:] = f32(rng.uniform(0, 30, (N // 2, 3)))  # min(0.04 c, 1) clamps above 25
     gl = probe("FRESNEL", surface_inputs(s))
-    assert_close(gl[:, 0], brdf.fresnel_dielectric(c), rel=1e-5, what="F_dielectric")
-    assert_close(gl[:, 1:], brdf.fresnel(c, s["metallic"], s["albedo"])[:, 1:], rel=1e-5, what="F")
+    assert_close(gl[:, 0], brdf.fresnel_w(c), rel=1e-5, what="fresnel_w")
+    want = brdf.fresnel(c, s["metallic"], s["albedo"], s["specular"], s["specular_color"])
+    assert_close(gl[:, 1:], want[:, 1:], rel=1e-5, what="F")
+
+
+def test_glsl_diffuse_weights_match_twin(probe):
+    rng = np.random.default_rng(14)
+    s = samples(14)
+    c = f32(rng.uniform(-1.0, 1.0, N))
+    s["v"][:, 0] = c
+    s["specular"][N // 2:] = f32(rng.uniform(0, 1, N // 2))
+    s["specular_color"][N // 2:] = f32(rng.uniform(0, 30, (N // 2, 3)))
+    gl = probe("DIFFUSE_WEIGHT", surface_inputs(s))
+    k, sc, m = s["specular"], s["specular_color"], s["metallic"]
+    assert_close(gl[:, 0], brdf.diffuse_weight(c, m, k, sc), rel=1e-5, what="diffuse_weight")
+    assert_close(gl[:, 1], shading.diffuse_light_weight(s["n"], s["d"], s["v"], m, k, sc), rel=1e-5, what="W(d)")
+    # GL_LINEAR weights are fixed point on llvmpipe (8 bits): ~1/256 of a texel step of C
+    assert_close(gl[:, 2], shading.diffuse_ambient_weight(s["n"], s["v"], m, s["roughness"], k, sc), rel=1e-4,
+                 what="W_amb")
 
 
 def test_glsl_specular_albedo_lut_lookup(probe):
@@ -316,15 +342,19 @@ def test_uniform_light_flat_sh_ad_agree():
     np.testing.assert_allclose(ad, flat, rtol=1e-5)
 
 
-def test_dominant_without_normal_map_is_the_flat_diffuse():
-    # n = n0: the (0.5 + 0.5 n.d) / (0.5 + 0.5 n0.d) ratio is 1, diffuse = kd / pi E0
+def test_dominant_without_normal_map_is_the_weighted_diffuse():
+    # n = n0: the (0.5 + 0.5 n.d) / (0.5 + 0.5 n0.d) ratio is 1, diffuse = W(d) albedo / pi E0 with
+    # W(d) = 1 - F_schlick(v.h; 0.04) for a dielectric (Appendix B's fresnel_mix base weight)
     rng = np.random.default_rng(12)
     n = unit(rng, 100)
     d = unit(rng, 100)
     e = rng.uniform(0, 2, (100, 3))
     albedo = rng.uniform(0, 1, (100, 3))
-    got = shading.shade_dominant(albedo, np.zeros(100), np.ones(100), n, n, -n, e, d)  # v below: no specular
-    np.testing.assert_allclose(got, albedo / np.pi * e, rtol=1e-12)
+    v = -n  # v below: no specular
+    got = shading.shade_dominant(albedo, np.zeros(100), np.ones(100), n, n, v, e, d)
+    h = (d + v) / np.linalg.norm(d + v, axis=1, keepdims=True)
+    w = 1 - (0.04 + 0.96 * (1 - np.abs(np.sum(v * h, 1))) ** 5)
+    np.testing.assert_allclose(got, w[:, None] * albedo / np.pi * e, rtol=1e-12)
 
 
 def test_storage_claims():
@@ -354,17 +384,19 @@ def test_fixture_maps_light_from_plus_x():
 
 
 # ---------------------------------------------------------------- KHR_materials_specular
-@pytest.mark.parametrize("factor", [0.0, 0.5])
-def test_glsl_specular_factor_matches_twin(probe, factor):
-    # The factor scales the dielectric lobe in every piece and mode (metals keep theirs, as the
-    # extension says): the GLSL against the twins, a third of the samples pure dielectrics.
+@pytest.mark.parametrize("factor, colour", [(0.0, False), (0.5, False), (0.7, True)])
+def test_glsl_specular_factor_matches_twin(probe, factor, colour):
+    # The factor (and the colour) set the dielectric layer in every piece and mode (metals keep
+    # theirs, as the extension says): the GLSL against the twins, a third of the samples pure dielectrics.
     s = samples(20)
     s["specular"][:] = factor
+    if colour:
+        s["specular_color"][:] = f32(np.random.default_rng(22).uniform(0, 40, (N, 3)))
     s["metallic"][: N // 3] = 0.0
     albedo, metallic, r = _material(s)
-    k = {"specular_factor": s["specular"]}
+    k = {"specular_factor": s["specular"], "specular_color": s["specular_color"]}
     gl = probe("SPECULAR", surface_inputs(s))
-    want = brdf.specular(s["n"], s["d"], s["v"], r, metallic, albedo, s["specular"])
+    want = brdf.specular(s["n"], s["d"], s["v"], r, metallic, albedo, s["specular"], s["specular_color"])
     rel = np.abs(gl - want) / np.maximum(np.abs(want), 1e-3)
     assert rel.max() < 2e-3, f"specular: max relative error {rel.max():.2e}"
     if factor == 0.0:
@@ -382,13 +414,13 @@ def test_glsl_specular_factor_matches_twin(probe, factor):
     nv = f32(np.clip(np.sum(s["n"] * s["v"], 1), 0, 1))
     s["v"][:, 0] = nv
     gl = probe("SPEC_ALBEDO", surface_inputs(s))
-    assert_close(gl, brdf.specular_albedo(nv, r, metallic, albedo, shading.spec_lut(), s["specular"]),
-                 rel=3e-3, what="S(v)")
+    assert_close(gl, brdf.specular_albedo(nv, r, metallic, albedo, shading.spec_lut(), s["specular"],
+                                          s["specular_color"]), rel=3e-3, what="S(v)")
 
 
 def test_specular_factor_scales_the_dielectric_lobe_linearly():
-    # shade(k) = shade(0) + k (shade(1) - shade(0)) in every mode; for a dielectric shade(0) is the
-    # Lambert term alone; a metal's lobe is the same whatever k.
+    # shade(k) = shade(0) + k (shade(1) - shade(0)) in every mode (F_d and max3 F_d are linear in k);
+    # for a dielectric shade(0) is the Lambert term alone; a metal's lobe is the same whatever k.
     rng = np.random.default_rng(21)
     k = 100
     n = unit(rng, k)
@@ -406,7 +438,6 @@ def test_specular_factor_scales_the_dielectric_lobe_linearly():
         for name, shade in modes.items():
             s0, s1 = shade(0.0), shade(1.0)
             np.testing.assert_allclose(shade(0.3), s0 + 0.3 * (s1 - s0), rtol=1e-12, atol=1e-14, err_msg=name)
-            assert np.all(s1 >= s0 - 1e-15), name
     kd = albedo / np.pi
     np.testing.assert_allclose(shading.shade_flat(albedo, np.zeros(k), r, n, v, e, specular_factor=0.0), kd * e,
                                rtol=1e-12)

@@ -1,21 +1,26 @@
 """Shading modes from the lightmaps: the numpy twins of shaders/include/shading.glsl.
 
-Every mode writes linear radiance = diffuse + specular (+ emission, added by the caller):
+Every mode writes linear radiance = diffuse + specular (+ emission, added by the caller), with the
+surface model of baker/brdf.py (glTF 2.0 Appendix B + KHR_materials_specular):
 
-  kd = (1 - metallic) albedo, spec(l) = f_spec(n, l, v) max(0, n.l) (baker/brdf.py: exact dielectric
-  Fresnel x specular_factor, Schlick toward the albedo for metals), S(v) = the specular directional
-  albedo (1 - metallic) specular_factor D + metallic (albedo A + B) from the (n.v, roughness) ->
-  (A, B, D) LUT. Every mode takes the material as (albedo, metallic, roughness) and a keyword
-  specular_factor (KHR_materials_specular, default 1; 0 = pure Lambert for a dielectric), like
-  make_surface in the GLSL.
+  spec(l) = f_spec(n, l, v) max(0, n.l), the specular layer ((1 - m) F_d + m F_m) Vis D;
+  W(l) = (1 - m)(1 - max3 F_d(v.h)), h = normalize(l + v): the diffuse base's weight for light along
+  l (exact for a delta light);
+  (A, B, C) = the (n.v, roughness) LUT: S(v) = (1 - m)(f0_d A + k B) + m (albedo A + B) the specular
+  albedo and W_amb(v) = (1 - m)(1 - max3(f0_d)(1 - C) - k C) the diffuse base's share, both under
+  uniform light (C = the cosine-weighted mean of (1 - v.h)^5 over the hemisphere).
+Every mode takes the material as (albedo, metallic, roughness) and keywords specular_factor k and
+specular_color c (KHR_materials_specular, default 1; k = 0 = pure Lambert for a dielectric), like
+make_surface in the GLSL.
 
-  flat           E = irradiance map (at the geometric normal: no normal mapping, n = n0)
-                 diffuse = kd / pi E, specular = E / pi S(v) (E taken as uniform ambient radiance)
-  sh             diffuse = kd / pi max(0, E_SH(n)), specular = S(v) max(0, sum h_l L_lm Y_lm(R))
+  flat           E = irradiance map (at the geometric normal: no normal mapping, n = n0), taken as
+                 uniform ambient radiance E / pi: (W_amb albedo + S(v)) E / pi
+  sh             diffuse = W_amb albedo / pi max(0, E_SH(n)), specular = S(v) max(0, sum h_l L_lm Y_lm(R))
   dominant       Unity-style directional lightmap: E0 = irradiance map, d = direction map,
-                 diffuse = kd / pi E0 (0.5 + 0.5 n.d) / max(0.5 + 0.5 n0.d, 1e-4),
+                 diffuse = W(d) albedo / pi E0 (0.5 + 0.5 n.d) / max(0.5 + 0.5 n0.d, 1e-4),
                  specular = E0 / max(n0.d, 0.1) spec(d)
-  ad             the talk's pair: diffuse = kd / pi (pi a + c max(0, n.d)), specular = c spec(d) + a S(v)
+  ad             the talk's pair: ambient part (W_amb albedo + S(v)) a, directional part
+                 W(d) albedo / pi c max(0, n.d) + c spec(d)
   ad-unfiltered  the same with the pair fitted along the unfiltered direction
 
 Shapes: vectors (..., 3), scalars (...,); colours (..., 3). Everything is float64 here; the GLSL
@@ -77,7 +82,7 @@ def check_mode(mode: str) -> str:
 
 @lru_cache(maxsize=1)
 def spec_lut() -> np.ndarray:
-    """baker.brdf.specular_lut() (A, B, D), computed once per process (about 0.5 s); read-only."""
+    """baker.brdf.specular_lut() (A, B, C), computed once per process (about 0.5 s); read-only."""
     lut = brdf.specular_lut()
     lut.setflags(write=False)
     return lut
@@ -94,11 +99,6 @@ def _normalize(v, fallback, eps: float = 1e-12) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- surface
-def diffuse_colour(albedo, metallic) -> np.ndarray:
-    """glTF metallic-roughness: kd = (1 - metallic) albedo; albedo (..., 3), metallic (...,) -> (..., 3)."""
-    return (1.0 - np.asarray(metallic, np.float64)[..., None]) * np.asarray(albedo, np.float64)
-
-
 def clamp_roughness(roughness) -> np.ndarray:
     return np.clip(np.asarray(roughness, np.float64), brdf.MIN_ROUGHNESS, 1.0)
 
@@ -131,19 +131,34 @@ def encode_direction(d) -> np.ndarray:
     return np.clip(np.round((np.asarray(d, np.float64) * 0.5 + 0.5) * 255.0), 0, 255).astype(np.uint8)
 
 
-def specular_light(n, light, v, albedo, metallic, roughness, specular_factor=1.0) -> np.ndarray:
+def specular_light(n, light, v, albedo, metallic, roughness, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
     """spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance from the
     direction `light` (..., 3)."""
     r = clamp_roughness(roughness)
-    f = brdf.specular(n, light, v, r, metallic, albedo, specular_factor)
+    f = brdf.specular(n, light, v, r, metallic, albedo, specular_factor, specular_color)
     return f * np.maximum(_dot(n, light), 0.0)[..., None]
 
 
-def specular_ambient(n, v, albedo, metallic, roughness, specular_factor=1.0) -> np.ndarray:
+def diffuse_light_weight(n, light, v, metallic, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """W(l) = (1 - m)(1 - max3 F_d(v.h)), h = normalize(l + v) (n where l = -v): (...,)."""
+    h = _normalize(np.asarray(light, np.float64) + v, n)
+    return brdf.diffuse_weight(_dot(v, h), metallic, specular_factor, specular_color)
+
+
+def ambient_terms(n, v, roughness) -> np.ndarray:
+    """The LUT's (A, B, C) at n.v clamped to [0, 1] and the clamped roughness: (..., 3)."""
+    return brdf.lut_lookup(spec_lut(), np.clip(_dot(n, v), 0.0, 1.0), clamp_roughness(roughness))
+
+
+def specular_ambient(n, v, albedo, metallic, roughness, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
     """S(v): specular directional albedo at n.v clamped to [0, 1], from the LUT (..., 3)."""
-    nv = np.clip(_dot(n, v), 0.0, 1.0)
-    return brdf.specular_albedo(nv, clamp_roughness(roughness), metallic, np.asarray(albedo, np.float64), spec_lut(),
-                                specular_factor)
+    return brdf.combine_terms(ambient_terms(n, v, roughness), metallic, np.asarray(albedo, np.float64),
+                              specular_factor, specular_color)
+
+
+def diffuse_ambient_weight(n, v, metallic, roughness, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
+    """W_amb(v): the diffuse base's share of uniform light, from the LUT's C (...,)."""
+    return brdf.combine_diffuse(ambient_terms(n, v, roughness), metallic, specular_factor, specular_color)
 
 
 # ---------------------------------------------------------------- SH specular
@@ -178,41 +193,53 @@ def reflect(i, n) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- the modes
-# albedo (..., 3), metallic, roughness and specular_factor (...,): the material, as make_surface takes it.
-def shade_flat(albedo, metallic, roughness, n, v, irradiance, *, specular_factor=1.0) -> np.ndarray:
+# albedo (..., 3), metallic, roughness, specular_factor (...,) and specular_color scalar or (..., 3):
+# the material, as make_surface takes it.
+def _ambient(albedo, metallic, roughness, n, v, k, c) -> tuple[np.ndarray, np.ndarray]:
+    """(W_amb albedo, S(v)), each (..., 3)."""
+    w = diffuse_ambient_weight(n, v, metallic, roughness, k, c)
+    return w[..., None] * np.asarray(albedo, np.float64), specular_ambient(n, v, albedo, metallic, roughness, k, c)
+
+
+def shade_flat(albedo, metallic, roughness, n, v, irradiance, *, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
     e = np.asarray(irradiance, np.float64)
-    spec = specular_ambient(n, v, albedo, metallic, roughness, specular_factor)
-    return diffuse_colour(albedo, metallic) / np.pi * e + e / np.pi * spec
+    dif, spec = _ambient(albedo, metallic, roughness, n, v, specular_factor, specular_color)
+    return (dif + spec) / np.pi * e
 
 
-def shade_sh(albedo, metallic, roughness, n, v, coeffs, *, specular_factor=1.0) -> np.ndarray:
+def shade_sh(albedo, metallic, roughness, n, v, coeffs, *, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
     e = np.maximum(sh.irradiance(np.asarray(coeffs, np.float64), n), 0.0)
     lobe = sh_lobe_radiance(coeffs, reflect(-v, n), roughness)
-    spec = specular_ambient(n, v, albedo, metallic, roughness, specular_factor) * lobe
-    return diffuse_colour(albedo, metallic) / np.pi * e + spec
+    dif, spec = _ambient(albedo, metallic, roughness, n, v, specular_factor, specular_color)
+    return dif / np.pi * e + spec * lobe
 
 
-def shade_dominant(albedo, metallic, roughness, n, n0, v, irradiance, d, *, specular_factor=1.0) -> np.ndarray:
+def shade_dominant(albedo, metallic, roughness, n, n0, v, irradiance, d, *, specular_factor=1.0,
+                   specular_color=1.0) -> np.ndarray:
     e = np.asarray(irradiance, np.float64)
     wrap = (0.5 + 0.5 * _dot(n, d)) / np.maximum(0.5 + 0.5 * _dot(n0, d), DOMINANT_MIN_WRAP)
-    spec = specular_light(n, d, v, albedo, metallic, roughness, specular_factor)
+    spec = specular_light(n, d, v, albedo, metallic, roughness, specular_factor, specular_color)
     spec = e / np.maximum(_dot(n0, d), DOMINANT_MIN_NDOTL)[..., None] * spec
-    return diffuse_colour(albedo, metallic) / np.pi * e * wrap[..., None] + spec
+    w = diffuse_light_weight(n, d, v, metallic, specular_factor, specular_color)
+    return (w * wrap)[..., None] * np.asarray(albedo, np.float64) / np.pi * e + spec
 
 
-def ad_parts(albedo, metallic, roughness, n, v, ambient, directional, d, *,
-             specular_factor=1.0) -> tuple[np.ndarray, np.ndarray]:
-    """The ad pair's ambient part kd a + a S(v) and directional part kd / pi c max(0, n.d) + c spec(d),
-    each (..., 3): the occluder passes dim them separately; shade_ad is their sum."""
+def ad_parts(albedo, metallic, roughness, n, v, ambient, directional, d, *, specular_factor=1.0,
+             specular_color=1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The ad pair's ambient part (W_amb albedo + S(v)) a and directional part
+    W(d) albedo / pi c max(0, n.d) + c spec(d), each (..., 3): the occluder passes dim them
+    separately; shade_ad is their sum."""
     a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
-    kd = diffuse_colour(albedo, metallic)
-    lit_ambient = kd * a + a * specular_ambient(n, v, albedo, metallic, roughness, specular_factor)
-    lit_directional = (kd / np.pi * c * np.maximum(_dot(n, d), 0.0)[..., None]
-                       + c * specular_light(n, d, v, albedo, metallic, roughness, specular_factor))
+    dif, spec = _ambient(albedo, metallic, roughness, n, v, specular_factor, specular_color)
+    lit_ambient = (dif + spec) * a
+    w = diffuse_light_weight(n, d, v, metallic, specular_factor, specular_color) * np.maximum(_dot(n, d), 0.0)
+    lit_directional = (w[..., None] * np.asarray(albedo, np.float64) / np.pi * c
+                       + c * specular_light(n, d, v, albedo, metallic, roughness, specular_factor, specular_color))
     return lit_ambient, lit_directional
 
 
-def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d, *, specular_factor=1.0) -> np.ndarray:
+def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d, *, specular_factor=1.0,
+             specular_color=1.0) -> np.ndarray:
     lit_ambient, lit_directional = ad_parts(albedo, metallic, roughness, n, v, ambient, directional, d,
-                                            specular_factor=specular_factor)
+                                            specular_factor=specular_factor, specular_color=specular_color)
     return lit_ambient + lit_directional

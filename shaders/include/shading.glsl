@@ -1,6 +1,8 @@
 // Shading modes from the lightmaps; the numpy twin is viewer/shading.py (formulas and the list
 // of modes in its docstring), tests/test_shading.py renders one against the other.
-// Each shade_* returns linear radiance diffuse + specular (emission is the caller's).
+// Each shade_* returns linear radiance diffuse + specular (emission is the caller's). The diffuse base
+// carries Appendix B's 1 - max3(F_d) weight: exact, with h = normalize(d + v), for light along d;
+// its cosine-weighted mean over the hemisphere (the LUT's C) for the ambient (uniform) part.
 #ifndef SHADING_GLSL
 #define SHADING_GLSL
 
@@ -19,25 +21,32 @@ struct Surface {
     vec3 n0;          // interpolated vertex normal, unit
     vec3 n;           // normal-mapped normal, unit
     vec3 v;           // unit vector to the eye
-    vec3 albedo;      // base colour: the metal's Schlick F0
-    vec3 kd;          // (1 - metallic) albedo
+    vec3 albedo;      // base colour: the diffuse colour and the metal's F0
     float metallic;   // in [0, 1]
     float roughness;  // perceptual, clamped to [MIN_ROUGHNESS, 1]
-    float specular;   // KHR_materials_specular specularFactor in [0, 1]: scales the dielectric lobe
+    vec3 f0_d;        // the dielectric layer's F0, min(0.04 specularColor, 1) specular (KHR_materials_specular)
+    float f90_d;      // and its F90, specularFactor (1 without the extension; 0 = pure Lambert)
 };
 
-Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, float metallic, float specular)
+Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, float metallic, float specular,
+                     vec3 specular_color)
 {
     Surface s;
     s.n0 = n0;
     s.n = n;
     s.v = v;
     s.albedo = albedo;
-    s.kd = (1.0 - metallic) * albedo;
     s.metallic = metallic;
     s.roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
-    s.specular = specular;
+    s.f0_d = dielectric_f0(specular, specular_color);
+    s.f90_d = specular;
     return s;
+}
+
+// Without specularColorFactor (white).
+Surface make_surface(vec3 n0, vec3 n, vec3 v, vec3 albedo, float roughness, float metallic, float specular)
+{
+    return make_surface(n0, n, v, albedo, roughness, metallic, specular, vec3(1.0));
 }
 
 // Tangent-space normal map (glTF: +X = +u, +Y = +v): m = (2 texel - 1) (scale, scale, 1),
@@ -65,13 +74,33 @@ vec3 decode_direction(vec3 rgb, vec3 fallback)
 // spec(l) = f_spec(n, l, v) max(0, n.l): reflected radiance per unit irradiance arriving along l.
 vec3 specular_light(Surface s, vec3 l)
 {
-    return brdf_specular(s.n, l, s.v, s.roughness, s.metallic, s.albedo, s.specular) * max(dot(s.n, l), 0.0);
+    return brdf_specular(s.n, l, s.v, s.roughness, s.metallic, s.albedo, s.f0_d, s.f90_d) * max(dot(s.n, l), 0.0);
 }
 
-// S(v): the reflectance of the specular lobe under uniform light.
-vec3 specular_ambient(Surface s, sampler2D lut)
+// The diffuse base's weight for light along l: (1 - metallic) (1 - max3 F_d(v.h)), h = normalize(l + v).
+float diffuse_light_weight(Surface s, vec3 l)
 {
-    return specular_albedo(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness, s.metallic, s.albedo, s.specular);
+    vec3 hv = l + s.v;
+    float len = length(hv);
+    vec3 h = len > 1e-12 ? hv / len : s.n;
+    return diffuse_weight(dot(s.v, h), s.metallic, s.f0_d, s.f90_d);
+}
+
+vec3 ambient_terms(Surface s, sampler2D lut)
+{
+    return split_sum_terms(lut, clamp(dot(s.n, s.v), 0.0, 1.0), s.roughness);
+}
+
+// S(v): the reflectance of the specular layer under uniform light.
+vec3 specular_ambient(Surface s, vec3 abc)
+{
+    return specular_albedo(abc, s.metallic, s.albedo, s.f0_d, s.f90_d);
+}
+
+// The diffuse base's share of uniform light.
+float diffuse_ambient_weight(Surface s, vec3 abc)
+{
+    return diffuse_albedo_weight(abc, s.metallic, s.f0_d, s.f90_d);
 }
 
 // Phong exponent matching GGX alpha: s = max(2 / alpha^2 - 2, 0); per-band SH attenuation of the
@@ -94,7 +123,8 @@ vec3 sh_lobe_radiance(vec3 L[9], vec3 r, float roughness)
 
 vec3 shade_flat(Surface s, vec3 irradiance, sampler2D lut)
 {
-    return s.kd / PI * irradiance + irradiance / PI * specular_ambient(s, lut);
+    vec3 abc = ambient_terms(s, lut);
+    return (diffuse_ambient_weight(s, abc) * s.albedo + specular_ambient(s, abc)) / PI * irradiance;
 }
 
 // Diffuse irradiance at n and the specular lobe around r = reflect(-v, n) in one pass (sh_eval2).
@@ -102,24 +132,28 @@ vec3 shade_sh(Surface s, vec3 L[9], sampler2D lut)
 {
     vec3 e, lobe;
     sh_eval2(L, s.n, SH_A_HAT, reflect(-s.v, s.n), phong_sh_bands(s.roughness), e, lobe);
-    return s.kd / PI * max(e, vec3(0.0)) + specular_ambient(s, lut) * max(lobe, vec3(0.0));
+    vec3 abc = ambient_terms(s, lut);
+    return diffuse_ambient_weight(s, abc) * s.albedo / PI * max(e, vec3(0.0)) + specular_ambient(s, abc) * max(lobe, vec3(0.0));
 }
 
 vec3 shade_dominant(Surface s, vec3 irradiance, vec3 d)
 {
     float wrap = (0.5 + 0.5 * dot(s.n, d)) / max(0.5 + 0.5 * dot(s.n0, d), DOMINANT_MIN_WRAP);
     vec3 spec = irradiance / max(dot(s.n0, d), DOMINANT_MIN_NDOTL) * specular_light(s, d);
-    return s.kd / PI * irradiance * wrap + spec;
+    return diffuse_light_weight(s, d) * s.albedo / PI * irradiance * wrap + spec;
 }
 
 // The ad pair's two parts, which the occluder passes dim separately (the ambient part by the
 // occluders' share of the hemisphere, the directional part by their share of the cone around d):
-// ambient = kd a + a S(v), directional = kd / pi c max(0, n.d) + c spec(d); shade_ad = their sum.
+// ambient = W_amb albedo a + a S(v), directional = W(d) albedo / pi c max(0, n.d) + c spec(d);
+// shade_ad = their sum.
 void ad_parts(Surface s, vec3 ambient, vec3 directional, vec3 d, sampler2D lut, out vec3 lit_ambient,
               out vec3 lit_directional)
 {
-    lit_ambient = s.kd * ambient + ambient * specular_ambient(s, lut);
-    lit_directional = s.kd / PI * directional * max(dot(s.n, d), 0.0) + directional * specular_light(s, d);
+    vec3 abc = ambient_terms(s, lut);
+    lit_ambient = (diffuse_ambient_weight(s, abc) * s.albedo + specular_ambient(s, abc)) * ambient;
+    lit_directional = diffuse_light_weight(s, d) * s.albedo / PI * directional * max(dot(s.n, d), 0.0)
+                      + directional * specular_light(s, d);
 }
 
 vec3 shade_ad(Surface s, vec3 ambient, vec3 directional, vec3 d, sampler2D lut)
