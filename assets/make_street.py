@@ -48,7 +48,9 @@ OVERLAP = 0.03  # metres solids reach into what they rest on or abut
 STOREY = 3.2  # metres between floor levels of the facades
 MODULE_W = 2.0  # width of a facade module, metres
 MODULE_D = 0.4  # depth of a facade module, metres
-PAD_UV = 0.04  # TEXCOORD_1 gap between charts and to the border (2+ texels at 56 px and up)
+# TEXCOORD_1 gap between charts and to the border, UV units: baker/lightmapuv.py needs 2-4 texels
+# between charts; 0.08 passes its check from 5 texels/m up (34 px; 68 px at the scene's 10)
+PAD_UV = 0.08
 
 SUN_DIRECTION = [0.45, 0.65, 0.6]  # towards the sun: high in the south-east, behind the fence
 SUN_IRRADIANCE = [3.0, 2.8, 2.5]
