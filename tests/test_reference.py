@@ -122,10 +122,18 @@ def test_envmap_lookup_matches_mitsuba():
                                   [-0.02, -1, 0.01], [1e-4, 0.3, -1], [-1e-4, 0.3, -1]]])
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     ours = envmap_eval(img, dirs)
-    for d, expect in zip(dirs, ours, strict=True):
-        si = dr.zeros(mi.SurfaceInteraction3f)
-        si.wi = mi.Vector3f(*(-d))
-        np.testing.assert_allclose(np.array(env.eval(si)), expect, rtol=1e-4, atol=1e-5)
+    if reference.variant() == "scalar_rgb":
+        got = []
+        for d in dirs:
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.wi = mi.Vector3f(*(float(c) for c in -d))
+            got.append(np.array(env.eval(si)))
+        got = np.array(got)
+    else:
+        si = dr.zeros(mi.SurfaceInteraction3f, len(dirs))
+        si.wi = mi.Vector3f(np.ascontiguousarray(-dirs.T, np.float32))
+        got = np.array(env.eval(si)).T
+    np.testing.assert_allclose(got, ours, rtol=1e-4, atol=1e-5)
 
 
 def test_mapping_orientation():
@@ -289,7 +297,9 @@ def test_texture_orientation(tmp_path):
     """uv (0, 0) is the quad's bottom-left corner and row 0 of our texture is v = 0, so the
     texture's v < 0.5, u < 0.5 quadrant (red) must appear at the bottom-left of the image."""
     factor = np.array([1.0, 0.5, 0.25])
-    mat = Material("tex", factor, np.zeros(3), base_color_texture=quadrant_texture())
+    # specularFactor 0: Lambert exactly, so each quadrant shows its colour (Appendix B's layer
+    # would add its share of the sky and take 4 % off the base)
+    mat = Material("tex", factor, np.zeros(3), base_color_texture=quadrant_texture(), specular=0.0)
     one = np.ones(3)
     scene = make_scene(tmp_path, [quad([0, 0, 0], [1, 0, 0], [0, 1, 0])], [mat], sky=Sky(one, one.copy()))
     cam = Camera("front", np.array([0.0, 0.0, 4.0]), np.zeros(3), 2 * math.degrees(math.atan(1.0 / 4.0)))
@@ -305,7 +315,8 @@ def _write_textured_gltf(folder: Path) -> None:
     tex = quadrant_texture(8)
     png = folder / "quad.png"
     Image.fromarray((np.flipud(tex) * 255).astype(np.uint8)).save(png)  # file row 0 = top = v > 0.5
-    material = {"name": "tex", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0}}
+    material = {"name": "tex", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0},
+                "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}}  # Lambert exactly
     write_quad_gltf(folder, material, ["quad.png"], f"fov_y_deg = {2 * math.degrees(math.atan(1.0 / 4.0))}\n")
 
 

@@ -1,9 +1,10 @@
 """Mitsuba 3 ground truth for the viewer's images (DESIGN.md §5 "How we measure").
 
 The same geometry, materials, lights, sun, sky and camera as the baker and the viewer see, path
-traced with Mitsuba's `scalar_rgb` variant (full global illumination, `MAX_DEPTH` bounces).
-This is the only module that imports Mitsuba, and it does so lazily: importing this module is
-free, and the rest of the project runs without Mitsuba installed.
+traced by Mitsuba (full global illumination, `MAX_DEPTH` bounces) in its `llvm_ad_rgb` variant on
+Debian's LLVM 19 (`LIBLLVM`), or `scalar_rgb` where that cannot load (`variant()` says which ran;
+the cache key holds it). This is the only module that imports Mitsuba, and it does so lazily:
+importing this module is free, and the rest of the project runs without Mitsuba installed.
 
 Conventions, each pinned by a test in tests/test_reference.py:
 - Images are (h, w, 3) float32 linear radiance, row 0 = top of the image.
@@ -18,23 +19,16 @@ Conventions, each pinned by a test in tests/test_reference.py:
   (periodic), row y sits at v = y / (H - 1) (row 0 = +Y, the last row = -Y); the map is
   interpolated bilinearly. `envmap_eval` is a numpy twin of that lookup, which lets us scale the
   sun disk so that the irradiance on a surface facing the sun equals `Sun.irradiance` exactly.
-- Materials: the viewer's surface model (baker/brdf.py), one-sided as every Mitsuba BSDF is:
-  f = (1 - metallic) albedo / pi + GGX specular (alpha = max(roughness, MIN_ROUGHNESS)^2,
-  separable Smith G1 G1, exact unpolarised Fresnel of IOR 1.5 for dielectrics), rendered as
-  `blendbsdf` (weight 0.5) of `diffuse` with reflectance 2 (1 - metallic) albedo and
-  `roughconductor` (ggx, eta = baker.brdf.DIELECTRIC_IOR, k 0, specular_reflectance 2): the factors 2
-  undo the blend's halves, so f is the sum. Colours above 1 are only accepted from `raw` bitmaps,
-  so every reflectance is one (1 x 1 for a constant). A conductor with k = 0 evaluates exactly the
-  dielectric Fresnel the model uses, so for metallic = 0 the two are one lobe (tests/test_reference.py
-  measures a lone sphere within 0.15 %). A textured roughness
-  becomes a bitmap of alpha, which Mitsuba filters as alpha and the viewer as roughness (equal at
-  texel centres). metallic > 0 is approximate: its specular is (1 - m) x the dielectric lobe +
-  m x albedo x a lobe with F = 1, where the model's metal part has Schlick's F toward the albedo
-  (albedo + (1 - albedo) (1 - v.h)^5: the grazing rise is dropped here).
-  KHR_materials_specular's factor k (Material.specular) scales the dielectric lobe:
-  specular_reflectance 2 k; k = 0 on a dielectric is a plain `diffuse` of the albedo, no blend,
-  exactly what `mitsuba.cornell_box()` uses (a metal keeps its lobe: the blend stays, the
-  dielectric part with reflectance 0).
+- Materials: glTF 2.0 Appendix B with KHR_materials_specular, exactly, through the Python BSDF
+  plugin viewer/gltf_bsdf.py ("gltf_appendix_b"), which transcribes the numpy oracle baker/brdf.py
+  (Mitsuba's built-ins are not Appendix B: `principled` was 5.5 % off, `roughplastic` 38 %).
+  One-sided, as every Mitsuba BSDF is. Its textures: the base colour (factor x texture) and
+  (roughness, metallic) (factors x texture) as raw bilinear bitmaps, which Mitsuba filters as the
+  viewer does, alpha = max(roughness, MIN_ROUGHNESS)^2 taken per lookup like the viewer's; COLOR_0
+  (Mesh.colors, RGB) multiplies the base colour through a "vertex_color" mesh attribute. A material
+  with neither a specular layer (specularFactor 0) nor metal, and no COLOR_0, is Lambert exactly and
+  renders as Mitsuba's own `diffuse` (as `mitsuba.cornell_box()` has it): same function, faster.
+  Colours above 1 are only accepted from `raw` bitmaps, so every texture is one (1 x 1 for a constant).
 - Normal maps: a `normalmap` BSDF around the above, given c' = ((2c - 1) (s, s, 1) + 1) / 2 (s the
   glTF normal scale) as a raw bitmap, which Mitsuba filters, maps to 2c' - 1 and normalises: the
   viewer's normalize((2c - 1) (s, s, 1)) exactly. Mitsuba reads the map in `si.sh_frame`: X along
@@ -59,11 +53,14 @@ from typing import Any
 
 import numpy as np
 
-from baker.brdf import DIELECTRIC_IOR, MIN_ROUGHNESS
+from baker.brdf import dielectric_f0
 from baker.scene import Camera, Light, Material, Mesh, Scene, Sky, Sun
+from viewer import gltf_bsdf
 from viewer.imageio import read_exr, write_exr
 
-REFERENCE_VERSION = 2  # bump when the rendered image for the same inputs changes
+REFERENCE_VERSION = 3  # bump when the rendered image for the same inputs changes (3: Appendix B plugin)
+LIBLLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"  # Debian's LLVM 19; llvm_ad_rgb crashes on 15/16
+MAX_LANES = 1 << 25  # samples per Mitsuba render call (the wavefront); more spp go in several passes
 MAX_DEPTH = 64  # path length limit; ground truth is full global illumination
 SAMPLER = "multijitter"  # stratified per dimension: ~1.7x lower rel_mae than "independent" at equal spp
 ENV_WIDTH_SKY = 256  # lat-long width (pixels) when there is no sun: the sky is smooth
@@ -75,13 +72,49 @@ SUN_QUADRATURE = 8  # per axis, midpoint sub-samples per envmap cell for the sun
 ENV_ROW_BLOCK = 256  # envmap rows evaluated at once (bounds memory for 8k maps)
 
 
+_variant: str | None = None
+
+
+def _llvm_usable() -> bool:
+    import os
+
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return True
+    if Path(LIBLLVM).is_file():
+        os.environ["DRJIT_LIBLLVM_PATH"] = LIBLLVM  # read when Dr.Jit first starts its LLVM backend
+        return True
+    return False
+
+
 def _mitsuba():
-    """Import Mitsuba and select the only variant we use (it runs on any x86 CPU)."""
+    """Import Mitsuba and select our variant: llvm_ad_rgb (the Python BSDF plugin runs vectorised
+    there), or scalar_rgb where no usable LLVM is installed (`variant()` says which ran)."""
+    global _variant
     import mitsuba as mi
 
-    if mi.variant() != "scalar_rgb":
-        mi.set_variant("scalar_rgb")
+    if _variant is None:
+        _variant = "scalar_rgb"
+        if _llvm_usable():
+            try:
+                mi.set_variant("llvm_ad_rgb")
+                import drjit as dr
+
+                dr.eval(dr.llvm.Float(1.0) + 1.0)  # starts the LLVM backend: fails here if it cannot load
+                _variant = "llvm_ad_rgb"
+            except Exception as e:  # noqa: BLE001 - any failure to start LLVM means the fallback
+                print(f"reference: llvm_ad_rgb unavailable ({e}); using scalar_rgb (slow with the BSDF plugin)",
+                      file=sys.stderr)
+    if mi.variant() != _variant:
+        mi.set_variant(_variant)
     return mi
+
+
+def variant() -> str:
+    """The Mitsuba variant the references render with: the one selected, or before Mitsuba is
+    imported the one it will try (llvm_ad_rgb where an LLVM is found). Imports nothing."""
+    if _variant is not None:
+        return _variant
+    return "llvm_ad_rgb" if _llvm_usable() else "scalar_rgb"
 
 
 # ---------------------------------------------------------------- environment map
@@ -238,13 +271,6 @@ def _bitmap(mi, data: np.ndarray) -> dict:
             "wrap_mode": "repeat"}
 
 
-def _resample_nearest(tex: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """(H, W, C) -> (h, w, C): the texel under each target texel's centre (same uv square)."""
-    rows = np.minimum(((np.arange(shape[0]) + 0.5) * tex.shape[0] / shape[0]).astype(int), tex.shape[0] - 1)
-    cols = np.minimum(((np.arange(shape[1]) + 0.5) * tex.shape[1] / shape[1]).astype(int), tex.shape[1] - 1)
-    return tex[rows][:, cols]
-
-
 def material_maps(material: Material, has_uv: bool) -> dict[str, np.ndarray | float]:
     """The viewer's surface model of `material` as arrays: "albedo" (H, W, 3) or (3,) linear
     base colour, "roughness" and "metallic" (H, W) or float (factor x texture), "normal" (H, W, 3)
@@ -270,36 +296,34 @@ def material_maps(material: Material, has_uv: bool) -> dict[str, np.ndarray | fl
     return {"albedo": albedo, "roughness": rough, "metallic": metal, "normal": normal}
 
 
-def _bsdf(mi, material: Material, has_uv: bool):
-    """Mitsuba BSDF of the viewer's surface model (module docstring, "Materials")."""
+def dielectric_layer(material: Material) -> tuple[np.ndarray, float]:
+    """KHR_materials_specular's (f0_d (3,), f90_d) of `material`: min(0.04 specularColor, 1) specular
+    and specular (baker.brdf.dielectric_f0); specularColor is read when the Material carries one."""
+    k = float(material.specular)
+    colour = np.broadcast_to(np.asarray(getattr(material, "specular_color", 1.0), np.float64), 3)
+    return np.asarray(dielectric_f0(k, colour), np.float64), k
+
+
+def _bsdf(mi, material: Material, has_uv: bool, vertex_color: bool = False):
+    """Mitsuba BSDF of the surface model (module docstring, "Materials"): the gltf_appendix_b
+    plugin, in a normalmap wrapper when the material has a normal map."""
     maps = material_maps(material, has_uv)
     albedo = np.asarray(maps["albedo"], np.float64)
     albedo = albedo if albedo.ndim == 3 else albedo[None, None, :]
-    metal = np.asarray(maps["metallic"], np.float64)
-    metal_varies = metal.ndim == 2 and float(np.ptp(metal)) > 0.0
-    if metal_varies:  # on the albedo's grid, or the metallic map's if the albedo is constant
-        grid = albedo.shape[:2] if albedo.shape[:2] != (1, 1) else metal.shape
-        one_minus_m = 1.0 - _resample_nearest(metal[..., None], grid)
-    else:
-        one_minus_m = 1.0 - float(np.mean(metal))
-    alpha = np.maximum(maps["roughness"], MIN_ROUGHNESS) ** 2
-    alpha_tex: dict | float = float(alpha) if np.ndim(alpha) == 0 else _bitmap(mi, alpha[..., None])
-    k = float(material.specular)
-    is_metal = metal_varies or float(np.mean(metal)) > 0.0
+    rough, metal = (np.asarray(maps[k], np.float64) for k in ("roughness", "metallic"))
+    f0, f90 = dielectric_layer(material)
     bsdf: dict
-    if k == 0.0 and not is_metal:  # pure Lambert: Mitsuba's own diffuse, as cornell_box() has it
+    if f90 == 0.0 and not np.any(metal > 0.0) and not vertex_color:
+        # no specular layer and no metal: Appendix B is Lambert exactly, Mitsuba's own `diffuse`
+        # (what mitsuba.cornell_box() uses), which is faster than the plugin
         bsdf = {"type": "diffuse", "reflectance": _bitmap(mi, albedo)}
     else:
-        specular: dict = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex,
-                          "eta": DIELECTRIC_IOR, "k": 0.0, "specular_reflectance": 2.0 * k}
-        if is_metal:  # approximate (module docstring)
-            metal_lobe = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha_tex, "material": "none",
-                          "specular_reflectance": _bitmap(mi, 2.0 * albedo)}
-            weight = _bitmap(mi, metal[..., None]) if metal_varies else float(np.mean(metal))
-            specular = {"type": "blendbsdf", "weight": weight, "dielectric": specular, "metal": metal_lobe}
-        bsdf = {"type": "blendbsdf", "weight": 0.5,
-                "diffuse": {"type": "diffuse", "reflectance": _bitmap(mi, 2.0 * albedo * one_minus_m)},
-                "specular": specular}
+        shape = np.broadcast_shapes(rough.shape, metal.shape)
+        rm = np.zeros((*shape, 3)) if shape else np.zeros((1, 1, 3))
+        rm[..., 0], rm[..., 1] = rough, metal
+        bsdf = {"type": gltf_bsdf.register(mi), "base_color": _bitmap(mi, albedo),
+                "roughness_metallic": _bitmap(mi, rm), "f0_r": float(f0[0]), "f0_g": float(f0[1]),
+                "f0_b": float(f0[2]), "f90": f90, "vertex_color": bool(vertex_color)}
     if maps["normal"] is not None:
         bsdf = {"type": "normalmap", "normalmap": _bitmap(mi, (maps["normal"] + 1.0) / 2.0),
                 "use_shadowing_function": False, "flip_invalid_normals": True, "bsdf": bsdf}
@@ -325,7 +349,8 @@ def _safe_normals(mesh: Mesh) -> np.ndarray:
 
 def _mesh(mi, mesh: Mesh, material: Material, name: str):
     props = mi.Properties()
-    props["bsdf"] = _bsdf(mi, material, mesh.uv0 is not None)
+    colors = getattr(mesh, "colors", None)
+    props["bsdf"] = _bsdf(mi, material, mesh.uv0 is not None, colors is not None)
     if np.any(np.asarray(material.emission) > 0):
         props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(material.emission)})
     has_uv = mesh.uv0 is not None
@@ -338,6 +363,8 @@ def _mesh(mi, mesh: Mesh, material: Material, name: str):
     if has_uv:
         params["vertex_texcoords"] = np.ascontiguousarray(mesh.uv0, np.float32).ravel()
     params.update()
+    if colors is not None:  # COLOR_0's RGB multiplies the base colour (the plugin reads it)
+        m.add_attribute("vertex_color", 3, np.ascontiguousarray(np.asarray(colors)[:, :3], np.float32).ravel())
     return m
 
 
@@ -484,7 +511,7 @@ def _scene_digest(scene: Scene) -> str:
     (bake settings, occluders, comments in scene.toml) never throw away minutes of rendering."""
     h = hashlib.sha256()
     for m in scene.meshes:
-        for a in (m.positions, m.normals, m.indices, m.uv0):
+        for a in (m.positions, m.normals, m.indices, m.uv0, getattr(m, "colors", None)):
             if a is not None:
                 h.update(np.ascontiguousarray(a).tobytes())
         h.update(str(m.material).encode())
@@ -492,6 +519,9 @@ def _scene_digest(scene: Scene) -> str:
         factors = (float(mat.roughness), float(mat.metallic), float(mat.normal_scale))
         if mat.specular != 1.0:  # only then: the digests (and cached renders) from before it stay valid
             factors += (float(mat.specular),)
+        colour = getattr(mat, "specular_color", None)
+        if colour is not None and np.any(np.asarray(colour) != 1.0):
+            factors += tuple(float(c) for c in np.broadcast_to(colour, 3))
         h.update(repr(factors).encode())
         for a in (mat.base_color, mat.emission, mat.base_color_texture, mat.normal_texture,
                   mat.metallic_roughness_texture):
@@ -515,7 +545,7 @@ def cache_key(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, see
         "scene": _scene_digest(scene),
         "camera": [list(map(float, camera.position)), list(map(float, camera.target)), float(camera.fov_y_deg)],
         "size": [int(size[0]), int(size[1])], "spp": int(spp), "seed": int(seed), "max_depth": int(max_depth),
-        "sampler": SAMPLER, "version": REFERENCE_VERSION,
+        "sampler": SAMPLER, "version": REFERENCE_VERSION, "variant": variant(),
     }
     if occluders is not None and len(occluders):  # only then: the keys of plain renders stay
         fields["occluders"] = hashlib.sha256(np.ascontiguousarray(occluders, np.float32)[:, :7].tobytes()).hexdigest()
@@ -526,6 +556,27 @@ def cache_key(scene: Scene, camera: Camera, size: tuple[int, int], spp: int, see
 
 def default_cache_dir(scene: Scene) -> Path:
     return scene.path.parent / f"{scene.name}.reference"
+
+
+def render_passes(size: tuple[int, int], spp: int) -> int:
+    """How many render calls `spp` samples per pixel take: the fewest that divide spp and keep each
+    call's wavefront (w h spp / passes) within MAX_LANES (the LLVM variant holds it in memory)."""
+    total = int(size[0]) * int(size[1]) * int(spp)
+    for p in range(1, spp + 1):
+        if spp % p == 0 and total // p <= MAX_LANES:
+            return p
+    return spp
+
+
+def _render_passes(mi, mscene, size: tuple[int, int], spp: int, seed: int) -> np.ndarray:
+    """The mean of render_passes() renders of spp / passes samples each, seeds seed * passes + i
+    (one render, seed `seed`, when it fits)."""
+    passes = render_passes(size, spp)
+    acc = np.zeros((int(size[1]), int(size[0]), 3), np.float64)
+    for i in range(passes):
+        s = seed if passes == 1 else seed * passes + i
+        acc += np.asarray(mi.render(mscene, spp=spp // passes, seed=s), np.float32)[..., :3]
+    return (acc / passes).astype(np.float32)
 
 
 def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, int] | None = None,
@@ -551,7 +602,7 @@ def render_reference_timed(scene: Scene, camera: Camera | str, size: tuple[int, 
     t1 = time.perf_counter()
     if verbose:
         print(f"reference: mitsuba {size[0]}x{size[1]} @ {spp} spp (seed {seed}) ...", file=sys.stderr, flush=True)
-    img = np.asarray(mi.render(mscene, spp=spp, seed=seed), np.float32)[..., :3].copy()
+    img = _render_passes(mi, mscene, size, spp, seed)
     seconds = time.perf_counter() - t1
     bad = ~np.isfinite(img)
     if bad.any():  # never hand NaN on; say so, as it points at broken input geometry
@@ -616,7 +667,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     w, h = args.size or scene.render_size
     rate = w * h * args.spp / max(nf["seconds"][0], 1e-9) / 1e6
-    print(f"{scene.name}/{args.camera} {w}x{h} @ {args.spp} spp ({SAMPLER}): "
+    print(f"{scene.name}/{args.camera} {w}x{h} @ {args.spp} spp ({SAMPLER}, {variant()}): "
           f"{nf['seconds'][0]:.1f} s + {nf['seconds'][1]:.1f} s ({rate:.2f} Msamples/s on the first); "
           f"noise floor between seeds: rel_mae {nf['rel_mae']:.4f}, rel_mse {nf['rel_mse']:.2e}, "
           f"FLIP {nf['flip_mean']:.4f}")
