@@ -10,8 +10,8 @@ artists' files have and ours never had:
 
   * materials without a `name`; metallicFactor 0 written on every dielectric, as exporters do,
     and absent (the glTF default, 1) on the one genuinely metal part, the lamp posts' iron;
-  * box pieces (wall modules, window and door frames, cornices, posts, crates, lamp posts, the
-    ground slab) without NORMAL: glTF 2.0 §3.7.2.1 says the client computes flat normals. The
+  * box pieces (wall modules, window and door frames, cornices, posts, crates, lamp posts) and
+    the ground quad without NORMAL: glTF 2.0 §3.7.2.1 says the client computes flat normals. The
     untextured ones share 8 vertices per box, so a loader that does not split them shades them
     like spheres;
   * a picket fence and two shrubs as quads with an RGBA texture: alphaMode MASK, alphaCutoff 0.5,
@@ -49,8 +49,8 @@ STOREY = 3.2  # metres between floor levels of the facades
 MODULE_W = 2.0  # width of a facade module, metres
 MODULE_D = 0.4  # depth of a facade module, metres
 # TEXCOORD_1 gap between charts and to the border, UV units: baker/lightmapuv.py needs 2-4 texels
-# between charts; 0.08 passes its check from 5 texels/m up (34 px; 68 px at the scene's 10)
-PAD_UV = 0.08
+# between charts; 0.1 passes its check from 4 texels/m (draft, 35 px) up (70 px at the scene's 8)
+PAD_UV = 0.1
 
 SUN_DIRECTION = [0.45, 0.65, 0.6]  # towards the sun: high in the south-east, behind the fence
 SUN_IRRADIANCE = [3.0, 2.8, 2.5]
@@ -398,12 +398,10 @@ def build() -> tuple[Writer, dict]:
     m_leaves = w.material(texture=t_leaves, roughness=0.9, mask=True)
     m_wall = w.material(texture=t_cobble, color=(1.3, 1.25, 1.2), roughness=0.9)
 
-    # ground slab: 20 m x 20 m, 0.3 m thick; UV0 in [0, 1] over the top, tiled 10x by the transform
+    # ground: one 20 m x 20 m quad without NORMAL (a slab's hidden underside would only cost
+    # texels); UV0 in [0, 1] over it, image up = -z, tiled 10x by KHR_texture_transform
     ground = Prim(m_ground, textured=True)
-    ground.box((-10, -0.3, -10), (10, 0.0, 10), tile=20.0)
-    P0 = ground.UV
-    for k, uv in enumerate(P0):
-        P0[k] = uv - uv.min(0)  # each face's UV from 0: the top face covers [0, 1]^2
+    ground._add([[-10, 0, 10], [10, 0, 10], [10, 0, -10], [-10, 0, -10]], [[0, 1], [1, 1], [1, 0], [0, 0]])
     walk = Prim(m_curb, textured=False)
     walk.box((-6.4, -OVERLAP, -6.05), (10.0, 0.12, -4.6))
     walk.box((-6.05, -OVERLAP, -6.05), (-4.6, 0.15, 10.0))  # a higher kerb: no coplanar tops
@@ -536,7 +534,7 @@ def build() -> tuple[Writer, dict]:
         "geometry": "street.glb",
         "sun": {"direction": SUN_DIRECTION, "irradiance": SUN_IRRADIANCE, "angular_diameter_deg": 1.0},
         "sky": {"radiance": SKY_RADIANCE},
-        "bake": {"texel_density": 10.0, "samples": 256, "bounces": 6, "lightmap_uv": "auto"},
+        "bake": {"texel_density": 8.0, "samples": 256, "bounces": 6, "lightmap_uv": "auto"},
         "render": {"size": [320, 240], "exposure": 1.0},
         "camera": [
             {"name": "street", "position": [7.5, 1.7, 7.0], "target": [-2.0, 1.2, -3.0], "fov_y_deg": 60.0},
