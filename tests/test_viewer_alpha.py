@@ -302,3 +302,72 @@ def test_bad_alpha_inputs_are_one_line_errors(ctx):
     scene, bake = layered_scene(lambert(FG), fg)
     with pytest.raises(DirlightError, match="COLOR_0"):
         SceneResources(ctx, scene, bake)
+
+
+# ---------------------------------------------------------------- through a glTF file
+def _write_gltf(path: Path, alpha_img: np.ndarray, color0, clockwise: bool, double_sided: bool) -> None:
+    """A hand-written .gltf: one quad at z = 0 filling FACING's view, TEXCOORD_0 with glTF's v down
+    (image row 0 at the quad's top), an RGBA PNG (white, alpha_img) as base colour texture (data
+    URI), a constant COLOR_0, MASK at 0.5, pure Lambert (metallic 0, specularFactor 0)."""
+    import base64
+    import io
+    import json
+
+    from PIL import Image
+
+    rgba = np.dstack([np.full(alpha_img.shape + (3,), 255, np.uint8), (alpha_img * 255).astype(np.uint8)])
+    png = io.BytesIO()
+    Image.fromarray(rgba, "RGBA").save(png, format="PNG")
+    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
+    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)  # glTF: v = 0 at the image's top row
+    col = np.tile(np.asarray(color0, np.float32), (4, 1))
+    idx = np.array([0, 2, 1, 0, 3, 2] if clockwise else [0, 1, 2, 0, 2, 3], np.uint16)
+    blobs = [pos.tobytes(), uv.tobytes(), col.tobytes(), idx.tobytes()]
+    offsets = np.cumsum([0] + [len(b) for b in blobs])
+    data = b"".join(blobs)
+    views = [{"buffer": 0, "byteOffset": int(offsets[k]), "byteLength": len(b)} for k, b in enumerate(blobs)]
+    doc = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "extensionsUsed": ["KHR_materials_specular"],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1, "COLOR_0": 2}, "indices": 3,
+                                    "material": 0}]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [*FG, 1.0], "metallicFactor": 0.0,
+                                                "baseColorTexture": {"index": 0}},
+                       "alphaMode": "MASK", "doubleSided": double_sided,
+                       "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}}],
+        "textures": [{"source": 0}],
+        "images": [{"uri": "data:image/png;base64," + base64.b64encode(png.getvalue()).decode()}],
+        "buffers": [{"byteLength": len(data), "uri": "data:application/octet-stream;base64,"
+                     + base64.b64encode(data).decode()}],
+        "bufferViews": views,
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, -1, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC4"},
+            {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"}],
+    }
+    path.write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize(("clockwise", "double_sided"), [(False, False), (True, False), (True, True)])
+def test_gltf_mask_color_0_and_sidedness_through_the_loader(ctx, tmp_path, clockwise, double_sided):
+    # The loader's arrays into the viewer: an alpha pattern that is not symmetric (image pixel
+    # (r, c) opaque where c > r, so the top right of the quad is solid), COLOR_0 tinting it, and a
+    # quad wound clockwise (facing away) that only doubleSided draws.
+    from baker.scene import load_geometry
+
+    n = 8
+    r, c = np.mgrid[:n, :n]
+    alpha_img = (c > r).astype(np.float32)
+    color0 = (0.5, 1.0, 0.25, 1.0)
+    _write_gltf(tmp_path / "quad.gltf", alpha_img, color0, clockwise, double_sided)
+    meshes, mats, _ = load_geometry(tmp_path / "quad.gltf")
+    assert len(meshes) == 1 and mats[0].alpha_mode == "MASK" and mats[0].double_sided == double_sided
+    meshes.append(quad((0, 0, -1), (3, 0, 0), (0, 3, 0), 1, "back"))
+    scene = make_scene(meshes, [mats[0], lambert(BG, "background")], [FACING], size=(SIZE, SIZE))
+    bake = make_bake(scene, [constant_sh(L_FG), constant_sh(L_BG)])
+    i, j = np.mgrid[:SIZE, :SIZE]  # image rows from the top, columns
+    solid = alpha_img[(2 * i + 1) * n // (2 * SIZE), (2 * j + 1) * n // (2 * SIZE)] > 0.5  # the PNG's row 0 at the top
+    drawn = solid & (not clockwise or double_sided)
+    want = np.where(drawn[..., None], FG * np.array(color0[:3]) * L_FG, BG * L_BG)
+    check_image(render(ctx, scene, bake), want, tmp_path, "gltf")
