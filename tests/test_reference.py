@@ -1,11 +1,12 @@
 """The Mitsuba reference's radiometry, orientation and material contracts (viewer/reference.py).
 
-Closed forms pin the units: an albedo-1 plane under a uniform sky L shows L (1 + its specular
-albedo); under the sun it shows E cos(theta) (1 / pi + f_spec); under a point light I at height d
-it shows I / d^2 (1 / pi + f_spec). The specular terms are the viewer's GGX (baker/brdf.py), whose
-dielectric Fresnel is the exact one of IOR 1.5 that Mitsuba evaluates. Orientation tests pin
-which way the camera, the envmap, texture V and the normal map's axes run; the sphere tests pin
-the material mapping against the viewer's surface model.
+Closed forms pin the units: an albedo-1 plane under a uniform sky L shows L (W_amb + S), its
+diffuse base's and specular layer's shares of uniform light; under the sun it shows E cos(theta)
+f(l, v); under a point light I at height d it shows I / d^2 f(l, v). f is glTF 2.0 Appendix B
+(baker/brdf.py), which the reference's BSDF plugin (viewer/gltf_bsdf.py) transcribes; the
+expectations here come from quadratures written in this file or from baker.brdf's pointwise f.
+Orientation tests pin which way the camera, the envmap, texture V and the normal map's axes run;
+the sphere tests pin the material mapping against the surface model.
 """
 
 from __future__ import annotations
@@ -32,14 +33,14 @@ from viewer.reference import (  # noqa: E402
     uv_to_direction,
 )
 
-WHITE = Material("white", np.ones(3), np.zeros(3))  # roughness 1: Lambert + a weak GGX lobe
+WHITE = Material("white", np.ones(3), np.zeros(3))  # roughness 1: Appendix B's dielectric, albedo 1
 
 
 # ---------------------------------------------------------------- the surface model in numpy
 def specular_reflected(nv, roughness, radiance=None, n: int = 64) -> np.ndarray:
     """int L(l) f_spec(l, v) (n.l) dl over the hemisphere around n = +z, v = (sin, 0, nv), for the
-    dielectric lobe of baker.brdf: the quadrature of baker.brdf.specular_albedo_terms (half
-    vectors through the GGX CDF) with any radiance(wl (..., 3) local) (default 1: the D channel).
+    dielectric layer of baker.brdf (Schlick F of f0 0.04 x Vis D): a quadrature over half vectors
+    through the GGX CDF written here, with any radiance(wl (..., 3) local) (default 1).
     nv (k,) -> (k,)."""
     nv = np.clip(np.atleast_1d(np.asarray(nv, np.float64)), 1e-4, 1.0)
     a = float(brdf.alpha(roughness))
@@ -56,12 +57,38 @@ def specular_reflected(nv, roughness, radiance=None, n: int = 64) -> np.ndarray:
         vh = h @ v
         wl = 2 * vh[..., None] * h - v
         ok = (wl[..., 2] > 0) & (vh > 0)
-        val = brdf.smith_g1(wl[..., 2], a) * brdf.smith_g1(c, a) * vh / (c * ct[:, None]) / (2 * np.pi)
-        val = np.where(ok, val * brdf.fresnel_dielectric(vh), 0.0)
+        # f nl dl = Vis D F nl 4 (v.h) dh, D dh = dx dphi / (2 pi cos t)
+        val = brdf.smith_vis(wl[..., 2], c, a) * wl[..., 2] * 4 * vh / (2 * np.pi * ct[:, None])
+        val = np.where(ok, val * (0.04 + 0.96 * (1 - np.clip(vh, 0, 1)) ** 5), 0.0)
         if radiance is not None:
             val = val * radiance(wl)
         out[i] = np.sum(wx[:, None] * wp[None, :] * val)
     return out
+
+
+def diffuse_reflected(nv, radiance=None, n: int = 64) -> np.ndarray:
+    """1/pi int L(l) (1 - F(v.h)) (n.l) dl, F Schlick of f0 0.04: what the diffuse base of a white
+    dielectric reflects of radiance(wl (..., 3) local) (default 1); theta Gauss-Legendre, phi
+    midpoint. nv (k,) -> (k,)."""
+    t, wt = np.polynomial.legendre.leggauss(n)
+    t, wt = (t + 1) * np.pi / 4, wt * np.pi / 4
+    p = (np.arange(4 * n) + 0.5) * 2 * np.pi / (4 * n)
+    wl = np.stack([np.sin(t)[:, None] * np.cos(p), np.sin(t)[:, None] * np.sin(p),
+                   np.broadcast_to(np.cos(t)[:, None], (n, 4 * n))], -1)
+    out = []
+    for c in np.atleast_1d(np.asarray(nv, np.float64)):
+        v = np.array([math.sqrt(1 - c * c), 0.0, c])
+        vh = np.sqrt((1 + wl @ v) / 2)
+        val = (1 - (0.04 + 0.96 * (1 - vh) ** 5)) * wl[..., 2] * np.sin(t)[:, None] / np.pi
+        if radiance is not None:
+            val = val * radiance(wl)
+        out.append(np.sum(wt[:, None] * val) * 2 * np.pi / (4 * n))
+    return np.array(out)
+
+
+def white(n, light, v) -> float:
+    """f(l, v) of WHITE (albedo 1, roughness 1, dielectric): baker.brdf's whole material."""
+    return float(brdf.evaluate(np.asarray(n, np.float64), np.asarray(light, np.float64), v, np.ones(3), 1.0)[0])
 
 
 def view_dir(cam: Camera, point) -> np.ndarray:
@@ -182,23 +209,25 @@ def test_uniform_sky_lit_plane_shows_sky_radiance(tmp_path):
     sky_l = np.array([0.5, 1.0, 2.0])
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sky=Sky(sky_l, sky_l.copy()))
     cam = facing_camera([0, 0, 0], [0, 1, 0])
-    spec = specular_reflected(view_dir(cam, [0, 0, 0])[1], 1.0)[0]  # ~0.04
+    nv = view_dir(cam, [0, 0, 0])[1]
+    shares = diffuse_reflected(nv)[0] + specular_reflected(nv, 1.0)[0]  # ~0.96 + ~0.03
     img = render(scene, cam)
-    np.testing.assert_allclose(img.mean(axis=(0, 1)), sky_l * (1.0 + spec), rtol=0.005)
+    np.testing.assert_allclose(img.mean(axis=(0, 1)), sky_l * shares, rtol=0.005)
 
 
 def test_gradient_sky_lit_plane(tmp_path):
-    """Upward plane under L = h + (z - h) cos(theta): E = pi h + (2 pi / 3)(z - h), so the albedo-1
-    plane shows h + 2 (z - h) / 3 (only the upper hemisphere is seen), plus the specular lobe's
-    share of the sky (by quadrature)."""
+    """Upward plane under L = h + (z - h) cos(theta) (only the upper hemisphere is seen): the
+    albedo-1 plane shows the diffuse base's and the specular layer's shares of that sky (by
+    quadrature; without the 1 - F weight the base alone would be h + 2 (z - h) / 3)."""
     zenith, horizon = np.array([0.2, 0.4, 1.0]), np.array([1.0, 0.8, 0.6])
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sky=Sky(zenith, horizon))
     cam = facing_camera([0, 0, 0], [0, 1, 0])
     nv = view_dir(cam, [0, 0, 0])[1]
-    spec_h = specular_reflected(nv, 1.0)[0]
-    spec_z = specular_reflected(nv, 1.0, radiance=lambda wl: np.maximum(wl[..., 2], 0.0))[0]  # local z = world y
+    cos = lambda wl: np.maximum(wl[..., 2], 0.0)  # noqa: E731 - local z = world y
+    share_h = diffuse_reflected(nv)[0] + specular_reflected(nv, 1.0)[0]
+    share_z = diffuse_reflected(nv, radiance=cos)[0] + specular_reflected(nv, 1.0, radiance=cos)[0]
     img = render(scene, cam)
-    expect = horizon + 2 * (zenith - horizon) / 3 + horizon * spec_h + (zenith - horizon) * spec_z
+    expect = horizon * share_h + (zenith - horizon) * share_z
     np.testing.assert_allclose(img.mean(axis=(0, 1)), expect, rtol=0.005)
 
 
@@ -207,15 +236,15 @@ def test_sun_lit_plane_closed_form(tmp_path):
     sun = Sun(np.array([0.0, math.sin(elevation), math.cos(elevation)]), np.array([3.0, 2.0, 1.0]), 0.53)
     scene = make_scene(tmp_path, [plane([0, 1, 0])], [WHITE], sun=sun)
     cam = facing_camera([0, 0, 0], [0, 1, 0])
-    f = 1.0 / math.pi + brdf.specular([0, 1, 0], sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
+    f = white([0, 1, 0], sun.direction, view_dir(cam, [0, 0, 0]))
     img = render(scene, cam)
     np.testing.assert_allclose(img.mean(axis=(0, 1)), sun.irradiance * math.sin(elevation) * f, rtol=0.01)
 
 
 @pytest.mark.parametrize("mirror", [None, 0, 2])
 def test_sun_direction_on_tilted_planes(tmp_path, mirror):
-    """A plane facing the sun gets E/pi; planes facing the sun's mirror image in x or z get
-    E (n.s)/pi: this pins which way the envmap is oriented, not only how bright it is."""
+    """A plane facing the sun gets E f; planes facing the sun's mirror image in x or z get
+    E (n.s) f: this pins which way the envmap is oriented, not only how bright it is."""
     s = np.array([0.3, 0.8, 0.2]) / np.linalg.norm([0.3, 0.8, 0.2])
     n = s.copy()
     if mirror is not None:
@@ -224,7 +253,7 @@ def test_sun_direction_on_tilted_planes(tmp_path, mirror):
     scene = make_scene(tmp_path, [plane(n)], [WHITE], sun=sun)
     cam = facing_camera([0, 0, 0], n)
     img = render(scene, cam, size=(16, 16), spp=32)
-    f = 1.0 / math.pi + brdf.specular(n, s, view_dir(cam, [0, 0, 0]), 1.0)
+    f = white(n, s, view_dir(cam, [0, 0, 0]))
     assert img[..., 0].mean() == pytest.approx(float(n @ s) * f, rel=0.01)
 
 
@@ -237,7 +266,7 @@ def test_point_and_spot_light_closed_form(tmp_path, kind):
     cam = facing_camera([0, 0, 0], [0, 1, 0], dist=0.2, fov=2.0)
     img = render(scene, cam, size=(8, 8), spp=32)
     # the view covers ~7 mm around the foot of the light: cos^3 falloff < 1e-5
-    f = 1.0 / math.pi + brdf.specular([0, 1, 0], [0, 1, 0], view_dir(cam, [0, 0, 0]), 1.0)
+    f = white([0, 1, 0], [0, 1, 0], view_dir(cam, [0, 0, 0]))
     np.testing.assert_allclose(img.mean(axis=(0, 1)), intensity * f / (d * d), rtol=0.01)
 
 
@@ -391,12 +420,12 @@ def test_empty_scene_and_degenerate_normals(tmp_path):
 
 
 # ---------------------------------------------------------------- the material mapping
-def test_dielectric_ior_gives_the_viewers_f0():
-    assert reference.DIELECTRIC_IOR == brdf.DIELECTRIC_IOR  # the roughconductor's eta is the model's
-    assert brdf.fresnel_dielectric(1.0, reference.DIELECTRIC_IOR) == pytest.approx(brdf.DIELECTRIC_F0, rel=1e-9)
-    assert ((reference.DIELECTRIC_IOR - 1) / (reference.DIELECTRIC_IOR + 1)) ** 2 == pytest.approx(0.04)
-    np.testing.assert_allclose(specular_reflected([0.3, 0.7], 0.5),
-                               brdf.specular_albedo_terms([0.3, 0.7], [0.5, 0.5])[:, 2], rtol=1e-12)
+def test_quadratures_here_agree_with_the_model_tables():
+    # fresnel_mix's f0 for ior 1.5, and this file's quadratures against baker.brdf's (A, B, C)
+    assert ((1 - brdf.DIELECTRIC_IOR) / (1 + brdf.DIELECTRIC_IOR)) ** 2 == pytest.approx(brdf.DIELECTRIC_F0)
+    terms = brdf.specular_albedo_terms([0.3, 0.7], [0.5, 0.5])
+    np.testing.assert_allclose(specular_reflected([0.3, 0.7], 0.5), 0.04 * terms[:, 0] + terms[:, 1], rtol=1e-9)
+    np.testing.assert_allclose(diffuse_reflected([0.3, 0.7]), 1 - 0.04 * (1 - terms[:, 2]) - terms[:, 2], rtol=1e-6)
 
 
 SPHERE_SIZE, SPHERE_SUB = 48, 4  # image pixels per side; sub-pixel rays per axis for the expectation
@@ -456,34 +485,34 @@ def ring_errors(img, expect, px) -> list[tuple[float, float, float]]:
     return out
 
 
-@pytest.mark.parametrize("roughness", [0.2, 0.6])
-def test_sphere_under_white_sky_matches_the_viewers_surface_model(tmp_path, roughness):
-    """Albedo 0.5 under a uniform sky of radiance 1 reflects 0.5 + the specular albedo at n.v.
+def sky_shares(nv, roughness, albedo=0.5, k=1.0) -> np.ndarray:
+    """albedo W_amb + S of a dielectric under a uniform sky of radiance 1, at each n.v (...,) (this
+    file's quadratures on a 200-point n.v grid, interpolated), with specularFactor k."""
+    grid = np.linspace(0.0, 1.0, 201)[1:]
+    dif, spec = diffuse_reflected(grid), specular_reflected(grid, roughness)
+    # k scales F_d (f0 and f90), so the base keeps 1 - k (1 - W_amb) and the layer reflects k S
+    return albedo * (1 - k * (1 - np.interp(nv, grid, dif))) + k * np.interp(nv, grid, spec)
 
-    The expectation is baker.brdf itself (its directional albedo D, by quadrature; and the
-    viewer's own 32 x 32 table). Measured (256 spp): per ring of n.v our mapping agrees with the
-    model to 0.15 % (roughness 0.2) and 0.08 % (0.6), per pixel on average to 0.08 % and 0.03 %
-    (worst pixel 6 %: 256 spp noise); the viewer's table moves a ring by under 0.02 %. Before the
-    model took the exact dielectric Fresnel (Schlick, printed below for the record) the rings read
-    up to 3.2 % brighter at n.v 0.4-0.6 (roughness 0.2; 1.4 % on average per pixel). The naive
-    choices printed below are off by far more: roughplastic 9 % (roughness 0.2) to 39 % (0.6)
-    darker on average, principled up to ~4 % in a ring."""
+
+@pytest.mark.parametrize("roughness", [0.2, 0.6])
+def test_sphere_under_white_sky_matches_the_surface_model(tmp_path, roughness):
+    """Albedo 0.5 under a uniform sky of radiance 1 reflects 0.5 W_amb(n.v) + S(n.v) (Appendix B:
+    the base weighted by 1 - F(v.h), the layer's albedo; this file's quadratures, and the viewer's
+    own 32 x 32 table). The naive choices printed below are Mitsuba's built-ins, measured, not asserted."""
     mi = reference._mitsuba()
     one = np.ones(3)
     sky = Sky(one, one.copy())
     px = sphere_pixels()
-    grid = np.linspace(0.0, 1.0, 201)[1:]
-    model = 0.5 + np.interp(px["nv"], grid, brdf.specular_albedo_terms(grid, np.full(200, roughness))[:, 2]).mean(axis=-1)
+    model = sky_shares(px["nv"], roughness).mean(axis=-1)
     nv = np.clip(px["nv"], 0, 1)
-    viewer = 0.5 + brdf.specular_albedo(nv, roughness, lut=brdf.specular_lut()).mean(axis=-1)
-    ab = brdf.lut_lookup(brdf.specular_lut(64), nv, roughness)  # the old Schlick model, F0 A + B
-    schlick = 0.5 + (brdf.DIELECTRIC_F0 * ab[..., 0] + ab[..., 1]).mean(axis=-1)
+    lut = brdf.specular_lut()
+    viewer = (0.5 * brdf.diffuse_albedo_weight(nv, 0.0, lut) + brdf.specular_albedo(nv, roughness, lut=lut)).mean(-1)
 
     mat = Material("m", np.full(3, 0.5), np.zeros(3), roughness=roughness)
     img = render_sphere(tmp_path, reference._bsdf(mi, mat, True), sky=sky)
     inside = px["inside"]
     rel = img[inside] / model[inside] - 1.0
-    rings = {name: ring_errors(img, e, px) for name, e in (("model", model), ("viewer", viewer), ("schlick", schlick))}
+    rings = {name: ring_errors(img, e, px) for name, e in (("model", model), ("viewer", viewer))}
     print(f"\nroughness {roughness}: ours vs baker.brdf per pixel mean {rel.mean():+.4f}, worst {np.abs(rel).max():.4f}; "
           + "; ".join(f"per n.v ring vs {k} {[(lo, round(e, 4)) for lo, _, e in r]}" for k, r in rings.items()))
     assert len(rings["model"]) >= 4
@@ -508,7 +537,7 @@ def test_sphere_under_white_sky_matches_the_viewers_surface_model(tmp_path, roug
 def test_specular_factor_maps_to_diffuse_or_a_scaled_lobe(tmp_path):
     """KHR_materials_specular: factor 0 is Mitsuba's plain `diffuse` of the albedo (what
     mitsuba.cornell_box() uses; the same image, sample for sample) and under a white sky shows
-    albedo x L; factor 0.5 shows albedo + 0.5 x the specular albedo at n.v (roughness 0.4)."""
+    albedo x L; factor 0.5 halves both the layer and the base's loss to it (roughness 0.4)."""
     mi = reference._mitsuba()
     one = np.ones(3)
     sky = Sky(one, one.copy())
@@ -516,7 +545,7 @@ def test_specular_factor_maps_to_diffuse_or_a_scaled_lobe(tmp_path):
     inside = px["inside"]
     lambert = Material("m", np.full(3, 0.5), np.zeros(3), roughness=0.4, specular=0.0)
     bsdf = reference._bsdf(mi, lambert, True)
-    assert "SmoothDiffuse" in str(bsdf) and "Blend" not in str(bsdf) and "Conductor" not in str(bsdf)
+    assert "SmoothDiffuse" in str(bsdf) and "GltfAppendixB" not in str(bsdf)
     img = render_sphere(tmp_path, bsdf, sky=sky)
     plain = render_sphere(tmp_path, mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5] * 3}}),
                           sky=sky)
@@ -525,21 +554,21 @@ def test_specular_factor_maps_to_diffuse_or_a_scaled_lobe(tmp_path):
     print(f"\nspecular 0: per pixel mean {rel.mean():+.5f}, worst {np.abs(rel).max():.4f}")
     assert abs(float(rel.mean())) < 0.002 and float(np.abs(rel).max()) < 0.05  # 256 spp noise
 
-    grid = np.linspace(0.0, 1.0, 201)[1:]
-    spec = np.interp(px["nv"], grid, brdf.specular_albedo_terms(grid, np.full(200, 0.4))[:, 2]).mean(axis=-1)
     half = Material("m", np.full(3, 0.5), np.zeros(3), roughness=0.4, specular=0.5)
-    img = render_sphere(tmp_path, reference._bsdf(mi, half, True), sky=sky)
-    rings = ring_errors(img, 0.5 + 0.5 * spec, px)
+    bsdf = reference._bsdf(mi, half, True)
+    assert "GltfAppendixB" in str(bsdf) and "f90 = 0.5" in str(bsdf)
+    img = render_sphere(tmp_path, bsdf, sky=sky)
+    rings = ring_errors(img, sky_shares(px["nv"], 0.4, k=0.5).mean(axis=-1), px)
     print(f"specular 0.5: per n.v ring {[(lo, round(e, 4)) for lo, _, e in rings]}")
     assert len(rings) >= 4 and all(abs(e) < 0.01 for _, _, e in rings), rings
-    full = ring_errors(img, 0.5 + spec, px)  # the unscaled lobe is measurably brighter
+    full = ring_errors(img, sky_shares(px["nv"], 0.4).mean(axis=-1), px)  # the unscaled layer is measurably brighter
     assert min(-e for _, _, e in full) > 0.005, full
 
 
 @pytest.mark.parametrize("roughness, textured", [(0.3, False), (0.5, True)])
 def test_sphere_highlight_under_the_sun(tmp_path, roughness, textured):
     """A black sphere (albedo 0: specular only) under a sun shows E (n.l) f_spec(n, l, v): the
-    lobe's shape pins alpha = roughness^2 and the separable Smith G, and `textured` the roughness
+    lobe's shape pins alpha = roughness^2 and the height-correlated Smith Vis, and `textured` the roughness
     read from a metallic-roughness texture's G channel (factor 1 x texel)."""
     mi = reference._mitsuba()
     s = np.array([0.6, 0.5, 0.8]) / np.linalg.norm([0.6, 0.5, 0.8])
@@ -576,8 +605,8 @@ def constant_normal_map(n) -> np.ndarray:
 @pytest.mark.parametrize("axis, scale", [("u", 1.0), ("v", 1.0), ("u", 0.5)])
 def test_normal_map_orientation_in_mitsuba(tmp_path, axis, scale):
     """A floor whose normal map tilts by 25 degrees towards +u (or +v), under a sun from that side
-    at 35 degrees elevation, is lit by sin(35 + 25) / pi, and with the mirrored map by
-    sin(35 - 25) / pi (both plus the weak roughness-1 lobe): the map's +X is +u and +Y is +v of our
+    at 35 degrees elevation, is lit by sin(35 + 25) f, and with the mirrored map by
+    sin(35 - 25) f (f the whole material at the tilted normal): the map's +X is +u and +Y is +v of our
     (v up) uv0, in Mitsuba's frame (dp/du, n x dp/du) as in MikkTSpace with w = +1. glTF's scale
     multiplies X and Y before normalising."""
     tilt, elevation = math.radians(25.0), math.radians(35.0)
@@ -597,7 +626,7 @@ def test_normal_map_orientation_in_mitsuba(tmp_path, axis, scale):
         ts = t * [scale, scale, 1.0]
         ts /= np.linalg.norm(ts)
         n_world = (ts[0] if axis == "u" else ts[1]) * side + ts[2] * np.array([0.0, 1.0, 0.0])
-        f = 1.0 / math.pi + brdf.specular(n_world, sun.direction, view_dir(cam, [0, 0, 0]), 1.0)
+        f = white(n_world, sun.direction, view_dir(cam, [0, 0, 0]))
         values[sign] = (float(img[..., 0].mean()), float(n_world @ sun.direction) * f)
     for sign, (got, expect) in values.items():
         assert got == pytest.approx(expect, rel=0.01), f"tilt {'+-'[sign < 0]}{axis}"
