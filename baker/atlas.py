@@ -1,4 +1,27 @@
-"""Lightmap UVs: every mesh of the scene charted and packed into one xatlas atlas.
+"""Lightmap UVs: the artist's TEXCOORD_1 where it is a valid layout, xatlas charts elsewhere, in
+one atlas.
+
+[bake] lightmap_uv (BakeConfig.lightmap_uv): "generate" charts every mesh with xatlas;
+"TEXCOORD_1" uses every mesh's TEXCOORD_1 and stops with one line naming the mesh and the reason
+where one has none or it is not valid; "auto" uses TEXCOORD_1 where valid and xatlas for the rest,
+with one line why for each mesh whose TEXCOORD_1 it could not use. Validity (baker/lightmapuv.py)
+is checked at the resolution the texel density implies: R x R texels, R = density
+sqrt(world area / UV area).
+
+Layout groups, tried in order: all meshes with TEXCOORD_1 as one layout (the file's layout used
+as is: the meshes do not overlap each other); else the meshes whose charts run into each other
+(primitives of one glTF mesh split by material: an edge with the same position and UV on both
+sides), one layout per group; else each mesh alone (the usual export: each mesh its own [0, 1]
+layout, and every instance of a mesh the same one). Each group keeps its layout as one rigid
+block, scaled only, so the artist's charts, their padding and their texel alignment stay as
+drawn; the meshes left for xatlas are charted and packed by xatlas as before (one more block).
+The blocks are packed into one atlas by shelves at integer texel offsets. xatlas could not do this
+packing itself: xatlas.Atlas.add_mesh(uvs=...) with ChartOptions.use_input_mesh_uvs takes the
+input UVs for every mesh of the atlas or none, re-packs each UV island on its own (moved and
+rotated: not the artist's layout), and add_uv_mesh cannot be mixed with 3D meshes in one atlas.
+A block's box is every texel within Chebyshev distance < 2 of its triangles (their bilinear
+footprint and the dilation ring around it, lightmapuv's padding rule), so boxes side by side
+leave the bilinear padding between the blocks; a lone block is the atlas as it is.
 
 xatlas 0.0.11's task scheduler loses a wakeup at shutdown: its destructor sets a worker's flag and
 notifies the worker's condition variable without holding the worker's mutex, so a worker that has
@@ -13,9 +36,11 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from baker import lightmapuv
 from baker.bakefolder import AtlasMesh
 from baker.errors import DirlightError
 from baker.scene import Mesh
@@ -24,6 +49,9 @@ PADDING = 2  # texels between charts: bilinear lookups never reach another chart
 MAX_SIZE = 4096  # texels; a larger atlas means the texel density is too high for the scene
 SETTLE_TIMEOUT = 5.0  # seconds to wait for xatlas's worker threads to fall asleep before freeing the atlas
 TASKS = "/proc/self/task"
+MODES = ("auto", "generate", "TEXCOORD_1")  # [bake] lightmap_uv (baker.scene.LIGHTMAP_UV_MODES)
+BOX_HALF = 2.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it
+MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
 
 
 def _threads() -> set[int]:
@@ -54,12 +82,187 @@ def _settle(workers: set[int]) -> bool:
     return True
 
 
-def build_atlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
-    """Chart and pack all meshes at `texel_density` texels per metre.
+def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate",
+                log=None) -> tuple[list[AtlasMesh], tuple[int, int]]:
+    """Chart and pack all meshes at `texel_density` texels per metre (module doc for `mode`).
 
-    Returns one AtlasMesh per input mesh (vertex mapping, triangles, uv1 in [0, 1]) and the
-    atlas size (W, H) in texels.
-    """
+    Returns one AtlasMesh per input mesh (vertex mapping, triangles, uv1 in [0, 1], source
+    "TEXCOORD_1" or "xatlas" and, for xatlas where the mesh had a TEXCOORD_1, why) and the atlas
+    size (W, H) in texels. log: where the auto mode's lines go (None: nowhere)."""
+    if mode not in MODES:
+        raise DirlightError(f"lightmap_uv must be one of {', '.join(MODES)}, got {mode!r}")
+    if mode == "generate" or not any(m.uv1 is not None for m in meshes):
+        if mode == "TEXCOORD_1" and meshes:
+            raise DirlightError(f"mesh '{meshes[0].name}' has no TEXCOORD_1 (lightmap_uv = \"TEXCOORD_1\"; "
+                                f"\"auto\" charts such meshes with xatlas)")
+        return _xatlas(meshes, texel_density)
+    groups, reasons = artist_groups(meshes, texel_density)
+    if mode == "TEXCOORD_1" and reasons:
+        i = min(reasons)
+        raise DirlightError(f"mesh '{meshes[i].name}': {reasons[i]} (lightmap_uv = \"TEXCOORD_1\"; "
+                            f"\"auto\" charts such meshes with xatlas)")
+    rest = [i for i in range(len(meshes)) if not any(i in g.members for g in groups)]
+    blocks = [(g.box, g.size) for g in groups]
+    if rest:
+        generated, xsize = _xatlas([meshes[i] for i in rest], texel_density)
+        xuv = np.concatenate([a.uv1[a.indices].reshape(-1, 2) for a in generated]).astype(np.float64)
+        blocks.append((_box(xuv.reshape(-1, 3, 2), xsize), xsize))
+    offsets, size = pack([(hx - lx + 1, hy - ly + 1) for (lx, ly, hx, hy), _ in blocks])
+    if len(blocks) == 1:  # a lone layout is the atlas as it is
+        offsets, size = [(blocks[0][0][0], blocks[0][0][1])], blocks[0][1]
+    if max(size) > MAX_SIZE:
+        raise DirlightError(f"lightmap would be {size[0]}x{size[1]} texels (max {MAX_SIZE}); lower --texel-density")
+    out: list[AtlasMesh | None] = [None] * len(meshes)
+    for g, (ox, oy) in zip(groups, offsets, strict=False):
+        for i in g.members:
+            m = meshes[i]
+            out[i] = AtlasMesh(np.arange(len(m.uv1), dtype=np.int32), m.indices.astype(np.int32),
+                               _place(m.uv1, g.size, g.box, (ox, oy), size), source="TEXCOORD_1")
+    if rest:
+        ox, oy = offsets[-1]
+        for i, a in zip(rest, generated, strict=True):
+            out[i] = AtlasMesh(a.vmap, a.indices, _place(a.uv1, xsize, blocks[-1][0], (ox, oy), size),
+                               source="xatlas", reason=reasons.get(i, "no TEXCOORD_1"))
+    if log is not None:
+        _report(meshes, out, groups, reasons, size, log)
+    return out, size  # type: ignore[return-value]
+
+
+@dataclass
+class Group:
+    """Meshes laid out together in one TEXCOORD_1 layout: members (mesh indices), the layout's
+    texel grid size (R, R) and its box (lx, ly, hx, hy), inclusive texel-centre bounds."""
+
+    members: list[int]
+    size: tuple[int, int]
+    box: tuple[int, int, int, int]
+    verdict: lightmapuv.Verdict
+
+
+def _corners(m: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    return m.positions[m.indices].astype(np.float64), m.uv1[m.indices].astype(np.float64)
+
+
+def _try(meshes: list[Mesh], members: list[int], texel_density: float) -> Group | lightmapuv.Verdict:
+    """The members' TEXCOORD_1 as one layout: a Group when valid, else the failed verdict."""
+    pos, uv = (np.concatenate(a) for a in zip(*(_corners(meshes[i]) for i in members), strict=True))
+    r = lightmapuv.resolution(pos, uv, texel_density)
+    if r > MAX_SIZE:
+        return lightmapuv.Verdict(False, f"needs {r}x{r} texels at {texel_density:g} texels/m (max {MAX_SIZE})", (r, r))
+    v = lightmapuv.check(pos, uv, (r, r), texel_density)
+    if not v.ok:
+        return v
+    return Group(list(members), (r, r), _box(uv, (r, r)), v)
+
+
+def artist_groups(meshes: list[Mesh], texel_density: float) -> tuple[list[Group], dict[int, str]]:
+    """The TEXCOORD_1 layouts that are valid (module doc: all together, then meshes joined by
+    charts, then one by one) and, for every mesh with a TEXCOORD_1 left out, the reason."""
+    have = [i for i, m in enumerate(meshes) if m.uv1 is not None]
+    reasons = {i: "no TEXCOORD_1" for i, m in enumerate(meshes) if m.uv1 is None}
+    if len(have) > 1:
+        g = _try(meshes, have, texel_density)
+        if isinstance(g, Group):
+            return [g], reasons
+    groups = []
+    for members in _joined(meshes, have):
+        g = _try(meshes, members, texel_density) if len(members) > 1 else None
+        if isinstance(g, Group):
+            groups.append(g)
+            continue
+        for i in members:
+            g = _try(meshes, [i], texel_density)
+            if isinstance(g, Group):
+                groups.append(g)
+            else:
+                reasons[i] = f"TEXCOORD_1 is not a valid lightmap layout: {g.reason}"
+    return groups, reasons
+
+
+def _joined(meshes: list[Mesh], have: list[int]) -> list[list[int]]:
+    """The meshes of `have` in groups whose UV charts run into each other (lightmapuv.charts
+    across meshes), each group sorted; singletons for the rest."""
+    if len(have) < 2:
+        return [[i] for i in have]
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    pos, uv = (np.concatenate(a) for a in zip(*(_corners(meshes[i]) for i in have), strict=True))
+    owner = np.repeat(np.arange(len(have)), [len(meshes[i].indices) for i in have])
+    ok = np.isfinite(uv).all(axis=(1, 2))
+    chart, n, _ = lightmapuv.charts(pos[ok], uv[ok])
+    link = coo_matrix((np.ones(int(ok.sum())), (owner[ok], chart)), shape=(len(have), n)).tocsr()
+    k, comp = connected_components(link @ link.T, directed=False)
+    return [[have[j] for j in np.flatnonzero(comp == c)] for c in range(k)]
+
+
+def _box(uv: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int, int]:
+    """Texel centres within Chebyshev distance < BOX_HALF of the triangles uv (T, 3, 2) on a
+    (W, H) grid -> inclusive bounds (lx, ly, hx, hy)."""
+    x = uv.reshape(-1, 2) * np.asarray(size, np.float64) - 0.5
+    lo = np.floor(x.min(0) - BOX_HALF).astype(int) + 1
+    hi = np.ceil(x.max(0) + BOX_HALF).astype(int) - 1
+    return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
+
+
+def _place(uv: np.ndarray, grid: tuple[int, int], box: tuple[int, int, int, int], offset: tuple[int, int],
+           size: tuple[int, int]) -> np.ndarray:
+    """A block's UVs on its own (W, H) grid -> atlas UVs: texel centre (lx, ly) of its box lands on
+    atlas texel offset; a translation by whole texels and a scale, nothing else."""
+    g, b, o, s = (np.asarray(a, np.float64) for a in (grid, box[:2], offset, size))
+    return ((uv.astype(np.float64) * g - b + o) / s).astype(np.float32)
+
+
+def pack(sizes: list[tuple[int, int]]) -> tuple[list[tuple[int, int]], tuple[int, int]]:
+    """Rectangles (w, h) in texels -> their offsets and the atlas size (W, H): shelves filled
+    tallest first, at the shelf width of the smallest atlas among a few widths."""
+    if not sizes:
+        return [], (1, 1)
+    order = sorted(range(len(sizes)), key=lambda i: (-sizes[i][1], -sizes[i][0]))
+    widest = max(w for w, _ in sizes)
+    area = sum(w * h for w, h in sizes)
+    widths = {widest, sum(w for w, _ in sizes)} | {max(widest, int(np.ceil(np.sqrt(area) * f)))
+                                                   for f in np.linspace(0.8, 2.0, 25)}
+    best = None
+    for width in sorted(widths):
+        offsets, x, y, shelf, used_w = {}, 0, 0, 0, 0
+        for i in order:
+            w, h = sizes[i]
+            if x + w > width:
+                x, y, shelf = 0, y + shelf, 0
+            offsets[i] = (x, y)
+            x += w
+            shelf = max(shelf, h)
+            used_w = max(used_w, x)
+        size = (used_w, y + shelf)
+        rank = (max(size) > MAX_SIZE, size[0] * size[1], max(size))
+        if best is None or rank < best[0]:
+            best = (rank, [offsets[i] for i in range(len(sizes))], size)
+    return best[1], best[2]
+
+
+def uv_sources(meshes: list[Mesh], atlas: list[AtlasMesh]) -> list[dict]:
+    """Per mesh, for the bake manifest: its name, where its lightmap UV came from ("TEXCOORD_1"
+    or "xatlas") and, for xatlas, why its TEXCOORD_1 was not used."""
+    return [{"mesh": m.name, "source": a.source, **({"reason": a.reason} if a.reason else {})}
+            for m, a in zip(meshes, atlas, strict=True)]
+
+
+def _report(meshes, out, groups, reasons, size, log) -> None:
+    """The auto mode's lines: why each mesh with a TEXCOORD_1 got xatlas, and what went where."""
+    why = [i for i, a in enumerate(out) if a.source == "xatlas" and meshes[i].uv1 is not None]
+    for i in why[:MAX_NOTES]:
+        log(f"lightmap UV: mesh '{meshes[i].name}' charted by xatlas: {reasons[i]}")
+    if len(why) > MAX_NOTES:
+        log(f"lightmap UV: {len(why) - MAX_NOTES} more meshes with an invalid TEXCOORD_1 charted by xatlas")
+    n_art = sum(len(g.members) for g in groups)
+    used = sum(g.verdict.texels for g in groups)
+    log(f"lightmap UV: {n_art} of {len(meshes)} meshes on their TEXCOORD_1 ({len(groups)} layouts, "
+        f"{used} texels), {len(meshes) - n_art} charted by xatlas; atlas {size[0]}x{size[1]}")
+
+
+def _xatlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+    """Every mesh charted and packed by xatlas."""
     import xatlas
 
     before = _threads()

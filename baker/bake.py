@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from baker import directional, integrate, probes, props, seams, sh
-from baker.atlas import build_atlas
+from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
@@ -58,6 +58,7 @@ class BakeConfig:
     probe_samples: int = 1024  # sphere rays per probe: 4 x samples by default (a sphere is two hemispheres; probes are few)
     prop_resolution: int = props.DEFAULT_RESOLUTION  # cells along the longest axis of each prop's occlusion grid
     prop_rays: int = props.DEFAULT_RAYS  # sphere rays per prop-grid cell
+    lightmap_uv: str = "auto"  # scene [bake] lightmap_uv: "auto" | "generate" | "TEXCOORD_1" (baker/atlas.py)
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -73,7 +74,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                    fit: str | None = None, stitch: bool = True, stitch_lambda: float | None = None,
                    stitch_density: float | None = None, probe_spacing: float | None = None,
                    probe_samples: int | None = None, prop_resolution: int | None = None,
-                   prop_rays: int | None = None) -> BakeConfig:
+                   prop_rays: int | None = None, lightmap_uv: str | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -94,6 +95,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         probe_spacing=float(b.probe_spacing if probe_spacing is None else probe_spacing),
         prop_resolution=int(prop_resolution or props.DEFAULT_RESOLUTION),
         prop_rays=int(prop_rays or props.DEFAULT_RAYS),
+        lightmap_uv=str(lightmap_uv or b.lightmap_uv),
         workers=int(workers or min(2, os.cpu_count() or 1)),
     )
     cfg.probe_samples = int(probe_samples or max(64, 4 * cfg.samples))  # follows the resolved samples
@@ -221,9 +223,9 @@ def scene_eps(scene: Scene) -> float:
     return float(max(1e-4, 2e-4 * np.linalg.norm(hi - lo)))
 
 
-def prepare(scene: Scene, cfg: BakeConfig) -> tuple[list, tuple[int, int], integrate.Work]:
+def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, int], integrate.Work]:
     """Atlas, its size (W, H) and the integration context: everything before the first ray."""
-    atlas, size = build_atlas(scene.meshes, cfg.texel_density)
+    atlas, size = build_atlas(scene.meshes, cfg.texel_density, cfg.lightmap_uv, log=log)
     tris = flatten(scene, atlas)
     texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
     if len(texels) == 0:
@@ -249,7 +251,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         log(f"bake is current: {folder}")
         return folder
     t0 = time.perf_counter()
-    atlas, size, work = prepare(scene, cfg)
+    atlas, size, work = prepare(scene, cfg, log)
     tris, texels = work.tris, work.texels
     t_setup = time.perf_counter() - t0
     albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
@@ -321,7 +323,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
         "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
-        "props": prop_stats,
+        "props": prop_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
     }
     manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}

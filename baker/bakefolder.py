@@ -52,6 +52,8 @@ class AtlasMesh:
     vmap: np.ndarray  # (k,) int32 index into Scene.meshes[i] vertices
     indices: np.ndarray  # (m, 3) int32 into the atlas vertices
     uv1: np.ndarray  # (k, 2) float32 lightmap UV
+    source: str = "xatlas"  # where uv1 came from: "TEXCOORD_1" (the artist's, placed) or "xatlas"
+    reason: str = ""  # for xatlas: why the mesh's TEXCOORD_1 was not used (not stored in atlas.npz)
 
 
 @dataclass
