@@ -371,3 +371,41 @@ def test_gltf_mask_color_0_and_sidedness_through_the_loader(ctx, tmp_path, clock
     drawn = solid & (not clockwise or double_sided)
     want = np.where(drawn[..., None], FG * np.array(color0[:3]) * L_FG, BG * L_BG)
     check_image(render(ctx, scene, bake), want, tmp_path, "gltf")
+
+
+def test_the_atlas_keeps_every_triangles_winding():
+    # The viewer culls by the winding of the atlas triangles it draws (AtlasMesh.indices through
+    # vmap), so charting must keep each triangle facing where its vertex normals point.
+    from conftest import box
+
+    from baker.atlas import build_atlas
+
+    meshes = [box((0, 0.5, 0), (0.5, 0.5, 0.5), 0), quad((0, 0, 0), (0, 0, -2), (2, 0, 0), 0, "floor"),
+              quad((1, 1, 1), (0.3, 0.4, 0), (0, 0, 1.2), 0, "tilted")]
+    atlas, _ = build_atlas(meshes, texel_density=8.0)
+    for mesh, a in zip(meshes, atlas, strict=True):
+        p = mesh.positions[a.vmap][a.indices].astype(np.float64)
+        face = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        vertex = mesh.normals[a.vmap][a.indices].sum(1)
+        assert len(face) == len(mesh.indices)
+        assert (np.sum(face * vertex, -1) > 0).all(), mesh.name
+
+
+@pytest.mark.parametrize("coverage", [0.1, 0.3, 0.5, 0.77])
+def test_blend_shot_is_the_blend_of_its_16th(ctx, coverage):
+    # A shot at ssaa 4 box-filters each 4 x 4 dither block into one pixel: every pixel is the
+    # blend at the coverage rounded to k/16 (round(16 c) of the thresholds (b + 0.5)/16 lie below
+    # c); at ssaa 3 the blocks straddle pixels, the mean over the image stays that blend.
+    from viewer.shot import render_linear
+
+    front = lambert(FG, "glass")
+    front.alpha_mode, front.alpha = "BLEND", coverage
+    scene, bake = layered_scene(front, size=96)
+    kept = np.round(16 * coverage) / 16
+    want = kept * FG * L_FG + (1 - kept) * BG * L_BG
+    span = np.abs(FG * L_FG - BG * L_BG)
+    img4 = render_linear(scene, bake, FACING, size=(96, 96), ssaa=4, ctx=ctx)
+    np.testing.assert_allclose(img4, np.broadcast_to(want, img4.shape), rtol=RTOL, atol=1e-6)
+    img3 = render_linear(scene, bake, FACING, size=(96, 96), ssaa=3, ctx=ctx)
+    np.testing.assert_allclose(img3.reshape(-1, 3).mean(0), want, rtol=RTOL)
+    assert (np.abs(img3 - want) / span).max() < 0.3  # the pattern's residue, measured 0.06-0.26

@@ -19,9 +19,13 @@ Materials (glTF 2.0 §3.9.4, §3.9.5), per draw:
                      aligned 4x4 block keeps round(16 coverage) pixels and its mean is the blend
                      coverage x surface + (1 - coverage) x background, to 1/32 in coverage; no
                      sorting, and it works in the deferred path, whose G-buffer holds one surface
-                     per pixel. The price: a visible 4-pixel pattern at ssaa 1 (a shot's box filter
-                     averages it out), and what shows through is lit as seen, not attenuated in
-                     colour (a tinted glass stays untinted).
+                     per pixel. The price: a visible 4-pixel pattern at ssaa 1, averaged out by a
+                     shot's box filter exactly at ssaa 4 (a pixel's worst error 1-2% of
+                     |front - behind| from the 1/16 steps), to 6-26% at ssaa 3; the image mean is
+                     off by the rounding of coverage to k/16 (0.5 exact, 0.3 -> 5/16: 3.5% of the
+                     radiance in the measured case, 0.1 -> 2/16: 16%); and what shows through is
+                     not tinted by the surface (coloured glass stays uncoloured). Measured at 96 px
+                     in tests/test_viewer_alpha.py::test_blend_shot_is_the_blend_of_its_16th.
 MASK and BLEND draws use the ALPHA_TEST program variants: in the depth pre-pass, whose holes the
 EQUAL test then keeps out of the lighting (and the G-buffer, the direction target the occluder
 passes read included); without the pre-pass in the lighting programs themselves. Holes follow the
