@@ -52,7 +52,7 @@ MODULE_D = 0.4  # depth of a facade module, metres
 # between charts; 0.1 passes its check from 4 texels/m (draft, 35 px) up (70 px at the scene's 8)
 PAD_UV = 0.1
 
-SUN_DIRECTION = [0.45, 0.65, 0.6]  # towards the sun: high in the south-east, behind the fence
+SUN_DIRECTION = [-0.5, 0.6, 0.5]  # towards the sun: south-west; the west facade is in shade and shades the street
 SUN_IRRADIANCE = [3.0, 2.8, 2.5]
 SKY_RADIANCE = [0.25, 0.32, 0.45]
 
