@@ -78,7 +78,8 @@ def register(mi) -> str:
             h = dr.normalize(wi + wo)
             nh, vh = mi.Frame3f.cos_theta(h), dr.dot(wi, h)
             a2 = a * a
-            t = nh * nh * (a2 - 1.0) + 1.0
+            # (n.h)^2 (a^2 - 1) + 1 written as (n.h)^2 a^2 + |n x h|^2: float32 keeps the sharp peak
+            t = nh * nh * a2 + (h.x * h.x + h.y * h.y)
             d = dr.select(nh > 0, a2 / (math.pi * t * t), 0.0)
             den = cos_i * dr.sqrt(a2 + (1.0 - a2) * cos_o * cos_o) + cos_o * dr.sqrt(a2 + (1.0 - a2) * cos_i * cos_i)
             vis = 0.5 / dr.maximum(den, 1e-16)
