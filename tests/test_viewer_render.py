@@ -1,7 +1,8 @@
 """The lighting pass and the sky into the linear target: exact values, orientation, lightmap layout.
 
 Exact values include the specular: under uniform light every mode but "dominant" adds L S(v), the
-specular directional albedo (viewer/shading.py), which `uniform_specular` evaluates per pixel.
+specular directional albedo (viewer/shading.py), which `uniform_specular` evaluates per pixel, and
+weighs the albedo by W_amb(v), the diffuse base's share (glTF Appendix B's 1 - F), `uniform_base`.
 """
 
 from __future__ import annotations
@@ -39,6 +40,15 @@ def uniform_specular(cam: Camera, size, ssaa: int, normal=(0.0, 0.0, 1.0), rough
     return box_downsample(s.astype(np.float32), ssaa) if ssaa > 1 else s
 
 
+def uniform_base(cam: Camera, size, ssaa: int, normal=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """(h, w, 1) W_amb(v) of a dielectric plane with `normal` filling the view, box-filtered."""
+    w, h = size
+    rays = pixel_rays(View.from_camera(cam), (w * ssaa, h * ssaa))
+    nv = np.clip(-rays @ np.asarray(normal, np.float64), 0.0, 1.0)
+    b = brdf.diffuse_albedo_weight(nv, 0.0, spec_lut())[..., None]
+    return box_downsample(b.astype(np.float32), ssaa) if ssaa > 1 else b
+
+
 LUT_RTOL = 6e-4  # the maps are half floats (2^-11 relative) and GL_LINEAR weighs the LUT in fixed point
 
 
@@ -50,9 +60,9 @@ def test_constant_sh_gives_albedo_times_radiance(ctx):
     assert img.shape == (12, 16, 3) and img.dtype == np.float32
     # E = pi L for constant radiance, so albedo / pi * E = albedo * L (up to Y00's rounding).
     e = sh.irradiance(bake.sh[0, 0].astype(np.float64), np.array([0.0, 0.0, 1.0]))
-    want = albedo / np.pi * e + emission
-    assert np.allclose(want, albedo * radiance + emission, rtol=5e-6)
-    want = want + radiance * uniform_specular(FACING, (16, 12), 2)
+    want = albedo / np.pi * e
+    assert np.allclose(want, albedo * radiance, rtol=5e-6)
+    want = want * uniform_base(FACING, (16, 12), 2) + emission + radiance * uniform_specular(FACING, (16, 12), 2)
     np.testing.assert_allclose(img, want, rtol=LUT_RTOL, atol=1e-7)
     # The same in every mode that treats uniform light as uniform (not "dominant": it is all sun).
     for mode in ("flat", "sh", "ad-unfiltered"):
@@ -76,7 +86,8 @@ def test_specular_zero_renders_pure_lambert(ctx, mode):
     # exact up to the maps' half floats (unit roundoff 2^-11; measured 1.6e-4) and Y00's rounding (5e-6)
     np.testing.assert_allclose(img[:, :8], np.broadcast_to(albedo * radiance, (16, 8, 3)), rtol=6e-4)
     if mode != "dominant":  # (its lobe follows the direction map, not the uniform light)
-        want = albedo * radiance + radiance * uniform_specular(FACING, (16, 16), 1)[:, 8:]
+        want = (albedo * radiance * uniform_base(FACING, (16, 16), 1)[:, 8:]
+                + radiance * uniform_specular(FACING, (16, 16), 1)[:, 8:])
         np.testing.assert_allclose(img[:, 8:], want, rtol=LUT_RTOL)
 
 
@@ -87,7 +98,8 @@ def test_texture_times_factor_and_texture_rows(ctx):
     scene = screen_quad_scene(1.0, [material(factor, texture=tex)])
     img = render_linear(scene, make_bake(scene, [constant_sh((1, 1, 1))]), FACING, size=(2, 2), ssaa=1, ctx=ctx)
     # Image row 0 is the top (v = 0.75: texture row 1); half-float texture storage.
-    np.testing.assert_allclose(img, factor * tex[::-1] + uniform_specular(FACING, (2, 2), 1), rtol=2e-3)
+    np.testing.assert_allclose(img, factor * tex[::-1] * uniform_base(FACING, (2, 2), 1)
+                               + uniform_specular(FACING, (2, 2), 1), rtol=2e-3)
 
 
 @pytest.mark.parametrize("mode", ["ad", "sh", "flat"])
@@ -105,7 +117,7 @@ def test_lightmap_texel_centres_and_rows(ctx, mode):
                 maps=sh_maps(lm, scene.meshes[0].normals[0]))
     img = render_linear(scene, bake, FACING, size=(w, h), ssaa=1, ctx=ctx, mode=mode)
     want = (np.arange(w * h).reshape(h, w) + 1) * 0.1  # = radiance: albedo 1
-    want = want * (1 + uniform_specular(FACING, (w, h), 1)[::-1, :, 0])
+    want = want * (uniform_base(FACING, (w, h), 1) + uniform_specular(FACING, (w, h), 1))[::-1, :, 0]
     np.testing.assert_allclose(img[::-1, :, 0], want, rtol=LUT_RTOL)
 
 
@@ -153,11 +165,11 @@ def test_ssaa_box_filters_edges(ctx):
     # A quad edge through a pixel column: ssaa 4 gives the covered fraction, ssaa 1 a hard edge.
     scene = make_scene([quad((-5.0, 0, 0), (5.0, 0, 0), (0, 5, 0), 0)], [material((1, 1, 1))], [FACING])
     bake = make_bake(scene, [constant_sh((1, 1, 1))])
-    # Divided by the covered value 1 + S(v) (albedo 1, radiance 1) per sample: coverage remains.
-    spec_hard = uniform_specular(FACING, (9, 9), 1)[..., 0]
-    hard = render_linear(scene, bake, FACING, size=(9, 9), ssaa=1, ctx=ctx)[..., 0] / (1 + spec_hard)
+    # Divided by the covered value W_amb(v) + S(v) (albedo 1, radiance 1) per sample: coverage remains.
+    spec_hard = (uniform_base(FACING, (9, 9), 1) + uniform_specular(FACING, (9, 9), 1))[..., 0]
+    hard = render_linear(scene, bake, FACING, size=(9, 9), ssaa=1, ctx=ctx)[..., 0] / spec_hard
     soft = render_linear(scene, bake, FACING, size=(9, 9), ssaa=4, ctx=ctx)[..., 0]
-    full = 1 + uniform_specular(FACING, (9, 9), 4)[..., 0]
+    full = (uniform_base(FACING, (9, 9), 4) + uniform_specular(FACING, (9, 9), 4))[..., 0]
     assert set(np.unique(hard.round(3))) <= {0.0, 1.0}
     # The edge x = 0 sits in the middle of column 4: half covered (S(v) varies by < 1e-3 across it).
     np.testing.assert_allclose(soft[:, 4] / full[:, 4], 0.5, atol=1e-3)
