@@ -13,15 +13,17 @@ as is: the meshes do not overlap each other); else the meshes whose charts run i
 (primitives of one glTF mesh split by material: an edge with the same position and UV on both
 sides), one layout per group; else each mesh alone (the usual export: each mesh its own [0, 1]
 layout, and every instance of a mesh the same one). Each group keeps its layout as one rigid
-block, scaled only, so the artist's charts, their padding and their texel alignment stay as
-drawn; the meshes left for xatlas are charted and packed by xatlas as before (one more block).
-The blocks are packed into one atlas by shelves at integer texel offsets. xatlas could not do this
-packing itself: xatlas.Atlas.add_mesh(uvs=...) with ChartOptions.use_input_mesh_uvs takes the
-input UVs for every mesh of the atlas or none, re-packs each UV island on its own (moved and
-rotated: not the artist's layout), and add_uv_mesh cannot be mixed with 3D meshes in one atlas.
-A block's box is every texel within Chebyshev distance < 2 of its triangles (their bilinear
-footprint and the dilation ring around it, lightmapuv's padding rule), so boxes side by side
-leave the bilinear padding between the blocks; a lone block is the atlas as it is.
+block, scaled only to its R, so the artist's charts, their padding and their texel alignment stay
+as drawn. xatlas packs the blocks together with its charts of the other meshes: each block enters
+as a placeholder, a flat rectangle one texel larger than the block's box (the texels within
+Chebyshev distance < 1 of its triangles: everything its bilinear lookups read); xatlas puts the
+rectangle's corners on texel centres and turns or mirrors it in 90 degree steps, and the block
+follows that rigid motion onto whole texels, with xatlas's own padding around it, the same as
+between its charts. A lone layout with nothing else is the atlas as it is. xatlas cannot take the
+layouts directly: Atlas.add_mesh(uvs=...) with ChartOptions.use_input_mesh_uvs applies to every
+mesh of an atlas or none and re-packs each UV island on its own (on two islands of one mesh:
+each moved by a fraction of a texel and one scaled 30 vs 26.7 texels per unit along u and v, so
+neither the artist's layout nor its texel grid), and add_uv_mesh cannot be mixed with 3D meshes.
 
 xatlas 0.0.11's task scheduler loses a wakeup at shutdown: its destructor sets a worker's flag and
 notifies the worker's condition variable without holding the worker's mutex, so a worker that has
@@ -50,7 +52,7 @@ MAX_SIZE = 4096  # texels; a larger atlas means the texel density is too high fo
 SETTLE_TIMEOUT = 5.0  # seconds to wait for xatlas's worker threads to fall asleep before freeing the atlas
 TASKS = "/proc/self/task"
 MODES = ("auto", "generate", "TEXCOORD_1")  # [bake] lightmap_uv (baker.scene.LIGHTMAP_UV_MODES)
-BOX_HALF = 2.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it
+BOX_HALF = 1.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it (its footprint)
 MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
 
 
@@ -102,30 +104,54 @@ def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate"
         raise DirlightError(f"mesh '{meshes[i].name}': {reasons[i]} (lightmap_uv = \"TEXCOORD_1\"; "
                             f"\"auto\" charts such meshes with xatlas)")
     rest = [i for i in range(len(meshes)) if not any(i in g.members for g in groups)]
-    blocks = [(g.box, g.size) for g in groups]
-    if rest:
-        generated, xsize = _xatlas([meshes[i] for i in rest], texel_density)
-        xuv = np.concatenate([a.uv1[a.indices].reshape(-1, 2) for a in generated]).astype(np.float64)
-        blocks.append((_box(xuv.reshape(-1, 3, 2), xsize), xsize))
-    offsets, size = pack([(hx - lx + 1, hy - ly + 1) for (lx, ly, hx, hy), _ in blocks])
-    if len(blocks) == 1:  # a lone layout is the atlas as it is
-        offsets, size = [(blocks[0][0][0], blocks[0][0][1])], blocks[0][1]
-    if max(size) > MAX_SIZE:
-        raise DirlightError(f"lightmap would be {size[0]}x{size[1]} texels (max {MAX_SIZE}); lower --texel-density")
     out: list[AtlasMesh | None] = [None] * len(meshes)
-    for g, (ox, oy) in zip(groups, offsets, strict=False):
+    if len(groups) == 1 and not rest:  # a lone layout is the atlas as it is
+        g = groups[0]
+        size = g.size
+        transforms = [(np.eye(2), np.zeros(2))]
+    else:  # xatlas packs its charts of the rest and one placeholder rectangle per layout
+        generated, size = _xatlas([meshes[i] for i in rest] + [_placeholder(g, texel_density) for g in groups],
+                                  texel_density)
+        transforms = [_block_transform(a, g, size) for a, g in zip(generated[len(rest):], groups, strict=True)]
+        for i, a in zip(rest, generated, strict=False):
+            out[i] = AtlasMesh(a.vmap, a.indices, a.uv1, source="xatlas", reason=reasons.get(i, "no TEXCOORD_1"))
+    for g, (rot, origin) in zip(groups, transforms, strict=True):
         for i in g.members:
             m = meshes[i]
             out[i] = AtlasMesh(np.arange(len(m.uv1), dtype=np.int32), m.indices.astype(np.int32),
-                               _place(m.uv1, g.size, g.box, (ox, oy), size), source="TEXCOORD_1")
-    if rest:
-        ox, oy = offsets[-1]
-        for i, a in zip(rest, generated, strict=True):
-            out[i] = AtlasMesh(a.vmap, a.indices, _place(a.uv1, xsize, blocks[-1][0], (ox, oy), size),
-                               source="xatlas", reason=reasons.get(i, "no TEXCOORD_1"))
+                               _place(m.uv1, g, rot, origin, size), source="TEXCOORD_1")
     if log is not None:
         _report(meshes, out, groups, reasons, size, log)
     return out, size  # type: ignore[return-value]
+
+
+def _placeholder(g: Group, texel_density: float) -> Mesh:
+    """A flat rectangle one texel larger than the layout's box along each side at texel_density:
+    xatlas packs it as one chart (its corners land on texel centres: half-integer texel edges), the
+    layout goes inside it, and xatlas's own padding surrounds it."""
+    bw, bh = g.box[2] - g.box[0] + 2, g.box[3] - g.box[1] + 2  # box texels + 1
+    p = np.float32([[0, 0, 0], [bw, 0, 0], [bw, bh, 0], [0, bh, 0]]) / np.float32(texel_density)
+    return Mesh(name="layout", positions=p, normals=np.float32([[0, 0, 1]] * 4), indices=np.int32([[0, 1, 2], [0, 2, 3]]),
+                material=0)
+
+
+def _block_transform(a: AtlasMesh, g: Group, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Where xatlas put a layout's placeholder -> (rot (2, 2), origin (2,)): atlas texel edge
+    coordinates = origin + rot (layout texel edge coordinates), rot a signed permutation (xatlas
+    turns and mirrors charts in steps of 90 degrees) and origin whole texels, so the layout's texel
+    grid lands on the atlas's. The layout's box (edges lx .. hx + 1) sits half a texel inside the
+    placeholder, whose corners xatlas puts on texel centres."""
+    e = {int(v): a.uv1[k].astype(np.float64) * size for k, v in enumerate(a.vmap)}
+    bw, bh = g.box[2] - g.box[0] + 2, g.box[3] - g.box[1] + 2
+    if sorted(e) != [0, 1, 2, 3]:
+        raise DirlightError("xatlas split a TEXCOORD_1 layout's placeholder (internal); use lightmap_uv = \"generate\"")
+    rot = np.column_stack([(e[1] - e[0]) / bw, (e[3] - e[0]) / bh])
+    origin = e[0] + np.round(rot) @ (0.5 - np.array(g.box[:2], np.float64))
+    if (not np.allclose(rot, np.round(rot), atol=1e-3) or abs(np.linalg.det(np.round(rot))) != 1
+            or not np.allclose(origin, np.round(origin), atol=1e-2)):
+        raise DirlightError("xatlas scaled or moved a TEXCOORD_1 layout off the texel grid (internal); "
+                            "use lightmap_uv = \"generate\"")
+    return np.round(rot), np.round(origin)
 
 
 @dataclass
@@ -205,40 +231,11 @@ def _box(uv: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int, int]:
     return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
 
 
-def _place(uv: np.ndarray, grid: tuple[int, int], box: tuple[int, int, int, int], offset: tuple[int, int],
-           size: tuple[int, int]) -> np.ndarray:
-    """A block's UVs on its own (W, H) grid -> atlas UVs: texel centre (lx, ly) of its box lands on
-    atlas texel offset; a translation by whole texels and a scale, nothing else."""
-    g, b, o, s = (np.asarray(a, np.float64) for a in (grid, box[:2], offset, size))
-    return ((uv.astype(np.float64) * g - b + o) / s).astype(np.float32)
-
-
-def pack(sizes: list[tuple[int, int]]) -> tuple[list[tuple[int, int]], tuple[int, int]]:
-    """Rectangles (w, h) in texels -> their offsets and the atlas size (W, H): shelves filled
-    tallest first, at the shelf width of the smallest atlas among a few widths."""
-    if not sizes:
-        return [], (1, 1)
-    order = sorted(range(len(sizes)), key=lambda i: (-sizes[i][1], -sizes[i][0]))
-    widest = max(w for w, _ in sizes)
-    area = sum(w * h for w, h in sizes)
-    widths = {widest, sum(w for w, _ in sizes)} | {max(widest, int(np.ceil(np.sqrt(area) * f)))
-                                                   for f in np.linspace(0.8, 2.0, 25)}
-    best = None
-    for width in sorted(widths):
-        offsets, x, y, shelf, used_w = {}, 0, 0, 0, 0
-        for i in order:
-            w, h = sizes[i]
-            if x + w > width:
-                x, y, shelf = 0, y + shelf, 0
-            offsets[i] = (x, y)
-            x += w
-            shelf = max(shelf, h)
-            used_w = max(used_w, x)
-        size = (used_w, y + shelf)
-        rank = (max(size) > MAX_SIZE, size[0] * size[1], max(size))
-        if best is None or rank < best[0]:
-            best = (rank, [offsets[i] for i in range(len(sizes))], size)
-    return best[1], best[2]
+def _place(uv: np.ndarray, g: Group, rot: np.ndarray, origin: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A layout's UVs (k, 2) on its own (R, R) grid -> atlas UVs: turned or mirrored in steps of
+    90 degrees, moved by whole texels, scaled; nothing else (_block_transform)."""
+    edges = uv.astype(np.float64) * np.asarray(g.size, np.float64)
+    return ((origin + edges @ rot.T) / np.asarray(size, np.float64)).astype(np.float32)
 
 
 def uv_sources(meshes: list[Mesh], atlas: list[AtlasMesh]) -> list[dict]:

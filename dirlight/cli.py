@@ -38,6 +38,9 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
                         "(default), the same unconstrained, or SH coefficients")
     p.add_argument("--prop-resolution", type=int,
                    help="cells along the longest axis of each prop's occlusion grid (default 32)")
+    p.add_argument("--lightmap-uv", choices=["auto", "generate", "TEXCOORD_1"],
+                   help="lightmap UVs: the meshes' TEXCOORD_1 where valid, else xatlas (auto), xatlas for all "
+                        "(generate), or TEXCOORD_1 for all (default: the scene's [bake] lightmap_uv, auto)")
     p.add_argument("--bake-dir" if not out else "--out", dest="out", type=Path,
                    help="bake folder (default: NAME.bake beside the scene)")
 
@@ -228,7 +231,8 @@ def ensure_bake(scene, args) -> Path:
                          args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False),
                          filter_sigma=args.filter_sigma, direction_sigma=args.direction_sigma, fit=args.fit,
                          stitch=not args.no_stitch, stitch_lambda=args.stitch_lambda,
-                         prop_resolution=getattr(args, "prop_resolution", None))
+                         prop_resolution=getattr(args, "prop_resolution", None),
+                         lightmap_uv=getattr(args, "lightmap_uv", None))
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
                 log=lambda m: print(m, file=sys.stderr))
 

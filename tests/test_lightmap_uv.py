@@ -172,15 +172,21 @@ def test_a_valid_layout_is_used_exactly():
 
 
 def _transform(uv_file, uv_atlas, size):
-    """The packing transform: atlas texels = file UV s + t per axis, fitted; -> s, t, residual."""
-    s, t, res = [], [], 0.0
-    for k in range(2):
-        a = np.column_stack([uv_file[:, k], np.ones(len(uv_file))]).astype(np.float64)
-        coef, *_ = np.linalg.lstsq(a, uv_atlas[:, k].astype(np.float64) * size[k], rcond=None)
-        s.append(coef[0])
-        t.append(coef[1])
-        res = max(res, float(np.abs(a @ coef - uv_atlas[:, k] * size[k]).max()))
-    return np.array(s), np.array(t), res
+    """The packing transform, fitted: atlas texel edges = M (file UV) + t -> M (2, 2), t (2,), residual."""
+    a = np.column_stack([uv_file, np.ones(len(uv_file))]).astype(np.float64)
+    coef, *_ = np.linalg.lstsq(a, uv_atlas.astype(np.float64) * size, rcond=None)
+    return coef[:2].T, coef[2], float(np.abs(a @ coef - uv_atlas * np.asarray(size)).max())
+
+
+def assert_rigid(uv_file, uv_atlas, size, r):
+    """The layout is only scaled by its R, turned or mirrored in 90 degree steps and moved by
+    whole texels (so its texel grid lands on the atlas's)."""
+    m, t, res = _transform(uv_file, uv_atlas, size)
+    assert res < 1e-3
+    p = m / r
+    np.testing.assert_allclose(p, np.round(p), atol=1e-4)
+    assert abs(np.linalg.det(np.round(p))) == 1
+    np.testing.assert_allclose(t, np.round(t), atol=1e-3)
 
 
 def test_each_mesh_its_own_layout_packed_as_rigid_blocks_at_its_density():
@@ -195,10 +201,7 @@ def test_each_mesh_its_own_layout_packed_as_rigid_blocks_at_its_density():
     atlas, size = build_atlas([a, b], density, "TEXCOORD_1")
     assert [x.source for x in atlas] == ["TEXCOORD_1", "TEXCOORD_1"]
     for m, x, r in ((a, atlas[0], r_a), (b, atlas[1], r_b)):
-        s, t, res = _transform(m.uv1, x.uv1, size)
-        np.testing.assert_allclose(s, [r, r], atol=1e-3)  # the same scale along u and v: R texels per unit
-        np.testing.assert_allclose(t, np.round(t), atol=1e-3)  # whole texels
-        assert res < 1e-3
+        assert_rigid(m.uv1, x.uv1, size, r)
     # the blocks do not overlap, and the packed atlas is itself a valid layout at its size
     pos = np.concatenate([m.positions[m.indices] for m in (a, b)])
     uv = np.concatenate([x.uv1[x.indices] for x in atlas])
@@ -214,9 +217,9 @@ def test_charts_that_span_meshes_stay_one_layout():
     right = grid("right", [((1, 0, 1, 1), (0.5, 0.3, 0.4, 0.4))], n=4)
     other = grid("other", [((0, 5, 1, 1), (0.2, 0.2, 0.6, 0.6))], n=2)  # overlaps both in UV: its own block
     atlas, size = build_atlas([left, right, other], 10.0, "TEXCOORD_1")
-    s1, t1, _ = _transform(left.uv1, atlas[0].uv1, size)
-    s2, t2, _ = _transform(right.uv1, atlas[1].uv1, size)
-    np.testing.assert_allclose(s1, s2, atol=1e-4)
+    m1, t1, _ = _transform(left.uv1, atlas[0].uv1, size)
+    m2, t2, _ = _transform(right.uv1, atlas[1].uv1, size)
+    np.testing.assert_allclose(m1, m2, atol=1e-4)
     np.testing.assert_allclose(t1, t2, atol=1e-4)
     scene = SimpleNamespace(meshes=[left, right], materials=[Material("m", np.ones(3, np.float32), np.zeros(3, np.float32))])
     tris = flatten(scene, atlas[:2])
@@ -236,10 +239,7 @@ def test_auto_mixes_artist_blocks_and_xatlas_charts_and_says_why():
     why = [s for s in lines if "'stacked'" in s]
     assert len(why) == 1 and "overlapping" in why[0] and "\n" not in why[0]
     assert not any("'pair'" in s or "'plain'" in s for s in lines)
-    s, t, res = _transform(good.uv1, atlas[0].uv1, size)
-    r = math.ceil(8 * math.sqrt(2 / 0.18))
-    np.testing.assert_allclose(s, [r, r], atol=1e-3)
-    np.testing.assert_allclose(t, np.round(t), atol=1e-3)
+    assert_rigid(good.uv1, atlas[0].uv1, size, math.ceil(8 * math.sqrt(2 / 0.18)))
     meshes = [good, bad, plain]
     pos = np.concatenate([m.positions[a.vmap][a.indices] for m, a in zip(meshes, atlas, strict=True)])
     uv = np.concatenate([a.uv1[a.indices] for a in atlas])
@@ -275,7 +275,9 @@ def test_generate_ignores_texcoord_1():
 def test_a_tiny_bake_on_an_artist_layout(tmp_path):
     """A 4 x 4 m floor under a uniform sky, its TEXCOORD_1 two charts (the halves x < 0, x > 0)
     with a UV seam down the middle: the bake uses the layout as drawn, stitches the seam and
-    bakes E = pi L everywhere on it (every ray escapes)."""
+    bakes E = pi L everywhere on it (every ray escapes). 256 samples: the gather shares one
+    stratified set of directions per chunk, whose quadrature error at 8 samples is -17.5% on
+    every texel alike (on xatlas UVs too)."""
     from scenegen import quad, write_scene
 
     from baker.bake import bake, resolve_config
@@ -304,6 +306,9 @@ def test_a_tiny_bake_on_an_artist_layout(tmp_path):
     np.testing.assert_allclose(b.atlas[0].uv1, m.uv1, atol=1e-6)
     assert b.manifest["settings"]["lightmap_uv"] == "TEXCOORD_1"
     assert b.manifest["stats"]["lightmap_uv"] == [{"mesh": "floor", "source": "TEXCOORD_1"}]
+    from baker.post import chart_labels
+
+    assert chart_labels(b.valid).max() == 2  # the artist's two charts stay apart: the filters see two charts
     st = b.manifest["stats"]["seams"]
     assert st["seam_edges"] == 4 and st["creases"] == 0  # the 4 grid edges along x = 0, coplanar
     t = np.linspace(-1.9, 1.9, 9)
@@ -313,3 +318,18 @@ def test_a_tiny_bake_on_an_artist_layout(tmp_path):
     assert np.abs(e / (np.pi * L) - 1).max() < 0.01
     # the mode is part of the bake key: another mode is another bake
     assert resolve_config(scene, "draft", lightmap_uv="generate").key("h") != cfg.key("h")
+
+
+def test_the_cli_flag_stops_with_one_line_where_a_mesh_has_no_texcoord_1(tmp_path, capsys):
+    from scenegen import quad, write_scene
+
+    from dirlight.cli import main
+
+    path = write_scene(tmp_path / "plain", {"ground": quad([0, 0, 0], [2, 2], 1, "ground")},
+                       '[sky]\nradiance = [0.5, 0.5, 0.5]\n[bake]\ntexel_density = 2\nsamples = 4\nbounces = 0\n'
+                       '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')
+    code = main(["bake", str(path), "--workers", "1", "--lightmap-uv", "TEXCOORD_1"])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert code == 2
+    assert len(err) == 1 and "has no TEXCOORD_1" in err[0]
+    assert not (tmp_path / "plain" / "plain.bake").exists()
