@@ -29,7 +29,7 @@ def hemisphere(rng, n: int) -> np.ndarray:
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def spec_text(n, l, v, base, roughness, metallic, specular=1.0, specular_color=(1.0, 1.0, 1.0)):
+def spec_text(n, wl, v, base, roughness, metallic, specular=1.0, specular_color=(1.0, 1.0, 1.0)):
     """Appendix B's listing, with the KHR_materials_specular changes, as written (N = +z here):
 
         fresnel_w = (1 - abs(VdotH))^5
@@ -43,8 +43,8 @@ def spec_text(n, l, v, base, roughness, metallic, specular=1.0, specular_color=(
         material = mix(dielectric_brdf, metal_brdf, metallic)
     """
     alpha = max(roughness, brdf.MIN_ROUGHNESS) ** 2
-    h = (l + v) / np.linalg.norm(l + v, axis=-1, keepdims=True)
-    nl, nv, nh, vh, hl = (np.sum(a * b, -1) for a, b in ((n, l), (n, v), (n, h), (v, h), (h, l)))
+    h = (wl + v) / np.linalg.norm(wl + v, axis=-1, keepdims=True)
+    nl, nv, nh, vh, hl = (np.sum(a * b, -1) for a, b in ((n, wl), (n, v), (n, h), (v, h), (h, wl)))
     chi = lambda x: (x > 0).astype(np.float64)  # noqa: E731
     d = alpha**2 * chi(nh) / (np.pi * (nh**2 * (alpha**2 - 1) + 1) ** 2)
     g = (2 * abs(nl) * abs(nv) * chi(hl) * chi(vh)
@@ -65,14 +65,14 @@ def spec_text(n, l, v, base, roughness, metallic, specular=1.0, specular_color=(
 def test_oracle_is_the_specification_text(roughness, metallic, specular, colour):
     rng = np.random.default_rng(RNG_SEED)
     n = np.array([0.0, 0.0, 1.0])
-    l, v = hemisphere(rng, 4000), hemisphere(rng, 4000)
+    wl, v = hemisphere(rng, 4000), hemisphere(rng, 4000)
     base = rng.uniform(0, 1, (4000, 3))
-    want = spec_text(n, l, v, base, roughness, metallic, specular, colour)
-    got = brdf.evaluate(n, l, v, base, roughness, metallic, specular, np.asarray(colour))
+    want = spec_text(n, wl, v, base, roughness, metallic, specular, colour)
+    got = brdf.evaluate(n, wl, v, base, roughness, metallic, specular, np.asarray(colour))
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(brdf.evaluate(n, v, l, base, roughness, metallic, specular, np.asarray(colour)), got,
+    np.testing.assert_allclose(brdf.evaluate(n, v, wl, base, roughness, metallic, specular, np.asarray(colour)), got,
                                rtol=1e-10, atol=1e-12)  # reciprocal
-    below = l * [1, 1, -1]
+    below = wl * [1, 1, -1]
     assert not brdf.evaluate(n, below, v, base, roughness, metallic).any()  # one-sided
 
 
