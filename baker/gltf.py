@@ -14,8 +14,9 @@ silent or unusual, each because the specification says so:
   transpose (non-uniform scale).
 - A primitive without a material uses the default material: baseColor 1, metallic 1, roughness 1.
 - Points and lines (modes 0-3) are neither drawn nor baked: skipped, with one warning line per file.
-- KHR_texture_transform (uv' = offset + R(rotation) S(scale) uv, R as in the extension's GLSL:
-  u' = cos u - sin v, v' = sin u + cos v) is applied to the coordinates of the base colour texture
+- KHR_texture_transform (uv' = offset + R(rotation) S(scale) uv with u' = cos u + sin v,
+  v' = -sin u + cos v: the sign that makes the extension's own example, offset [0, 1], rotation
+  pi/2, scale 0.5, select "the lower left quadrant"; three.js and the Khronos sample viewer agree) is applied to the coordinates of the base colour texture
   (uv0). All of a material's textures share uv0: a texture of the same material that asks for
   another set or transform is sampled with the base colour's, and a warning line says so.
 - emissiveTexture is not sampled per texel: emission = emissiveFactor x the texture's mean (one
@@ -465,7 +466,7 @@ def _texture_ref(r: _Reader, info, where: str) -> TextureRef | None:
         rot = float(tt.get("rotation", 0.0))
         sx, sy = tt.get("scale", [1.0, 1.0])
         c, s = math.cos(rot), math.sin(rot)
-        m = np.array([[1, 0, ox], [0, 1, oy], [0, 0, 1]]) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ \
+        m = np.array([[1, 0, ox], [0, 1, oy], [0, 0, 1]]) @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) @ \
             np.diag([sx, sy, 1.0])
         texcoord = tt.get("texCoord", texcoord)
     if isinstance(texcoord, bool) or not isinstance(texcoord, int) or texcoord < 0:
@@ -609,6 +610,12 @@ def to_material(g: Gltf, raw: RawMaterial | None):
     spec_ext = ext.get("KHR_materials_specular", {})
     if not isinstance(spec_ext, dict):
         raise DirlightError(f"{where} KHR_materials_specular must be an object, got {spec_ext!r}")
+    # f0_d = min(0.04 specularColorFactor, 1) specularFactor: the colour may exceed 1
+    specular_color = _factors(spec_ext.get("specularColorFactor", [1.0, 1.0, 1.0]), 3,
+                              f"{where} specularColorFactor")
+    unsampled = [k for k in ("specularTexture", "specularColorTexture") if k in spec_ext]
+    if unsampled:
+        warn(f"{where}: KHR_materials_specular {' and '.join(unsampled)} ignored (read as 1; its factors apply)")
     alpha_mode = mj.get("alphaMode", "OPAQUE")
     if alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
         raise DirlightError(f"{where} alphaMode must be OPAQUE, MASK or BLEND, got {alpha_mode!r}")
@@ -644,6 +651,7 @@ def to_material(g: Gltf, raw: RawMaterial | None):
         # glTF: roughness in G, metallic in B (R is free, often occlusion)
         metallic_roughness_texture=None if mr is None else np.ascontiguousarray(mr[..., 1:3]),
         specular=_number(spec_ext.get("specularFactor", 1.0), f"{where} specularFactor", 0.0, 1.0),
+        specular_color=specular_color,
         alpha_mode=alpha_mode,
         alpha_cutoff=_number(mj.get("alphaCutoff", 0.5), f"{where} alphaCutoff", 0.0),
         alpha=float(color[3]),
