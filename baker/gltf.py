@@ -611,8 +611,11 @@ def to_material(g: Gltf, raw: RawMaterial | None):
     if not isinstance(spec_ext, dict):
         raise DirlightError(f"{where} KHR_materials_specular must be an object, got {spec_ext!r}")
     # f0_d = min(0.04 specularColorFactor, 1) specularFactor: the colour may exceed 1
-    specular_color = _factors(spec_ext.get("specularColorFactor", [1.0, 1.0, 1.0]), 3,
-                              f"{where} specularColorFactor")
+    raw_color = spec_ext.get("specularColorFactor", [1.0, 1.0, 1.0])
+    if not isinstance(raw_color, list) or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in raw_color):
+        # JSON numbers only: np.asarray in _factors alone would take "1" or true
+        raise DirlightError(f"{where} specularColorFactor must be 3 non-negative numbers, got {raw_color!r}")
+    specular_color = _factors(raw_color, 3, f"{where} specularColorFactor")
     unsampled = [k for k in ("specularTexture", "specularColorTexture") if k in spec_ext]
     if unsampled:
         warn(f"{where}: KHR_materials_specular {' and '.join(unsampled)} ignored (read as 1; its factors apply)")

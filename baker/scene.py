@@ -32,8 +32,9 @@ class Material:
     +Y along +v of uv0 (v up), Z out of the surface.
     specular is KHR_materials_specular's specularFactor: it scales the dielectric specular lobe
     (0 = pure Lambert, as `mitsuba.cornell_box()`'s `diffuse`); the metal lobe ignores it, as the
-    extension says. Its specularTexture, specularColorFactor and specularColorTexture are ignored
-    (read as 1: the dielectric F0 stays 0.04).
+    extension says. specular_color is its specularColorFactor: the dielectric layer's
+    f0 = min(0.04 x specular_color, 1) x specular, f90 = specular. specularTexture and
+    specularColorTexture are not sampled (read as 1; the loader warns).
     """
 
     name: str
@@ -46,6 +47,8 @@ class Material:
     normal_scale: float = 1.0  # glTF normalTexture.scale: multiplies the map's X and Y
     metallic_roughness_texture: np.ndarray | None = None  # (H, W, 2) (roughness, metallic) = (G, B)
     specular: float = 1.0  # KHR_materials_specular specularFactor in [0, 1]
+    # (3,) KHR_materials_specular specularColorFactor, linear RGB >= 0 (may exceed 1)
+    specular_color: np.ndarray = field(default_factory=lambda: np.ones(3))
     # glTF alpha (§3.9.4): coverage = alpha x alpha_texture(uv0) x COLOR_0.a (Mesh.colors)
     alpha_mode: str = "OPAQUE"  # "OPAQUE" | "MASK" (coverage < alpha_cutoff is a hole) | "BLEND"
     alpha_cutoff: float = 0.5  # glTF alphaCutoff, used by MASK only
