@@ -347,10 +347,53 @@ def _safe_normals(mesh: Mesh) -> np.ndarray:
     return np.ascontiguousarray(nrm, np.float32)
 
 
+MASK_UPSAMPLE = 4  # per axis: the alpha texture is bilinearly upsampled this much before MASK's threshold
+
+
+def _upsample_bilinear(a: np.ndarray, k: int) -> np.ndarray:
+    """(H, W) -> (k H, k W): bilinear between texel centres (edge texels clamped), as a GL lookup
+    at each new texel's centre."""
+    def axis(n: int):
+        x = np.clip((np.arange(k * n) + 0.5) / k - 0.5, 0.0, n - 1.0)
+        i0 = np.minimum(np.floor(x).astype(int), n - 1)
+        return i0, np.minimum(i0 + 1, n - 1), x - i0
+    r0, r1, fy = axis(a.shape[0])
+    c0, c1, fx = axis(a.shape[1])
+    rows = a[r0] * (1 - fy)[:, None] + a[r1] * fy[:, None]
+    return rows[:, c0] * (1 - fx) + rows[:, c1] * fx
+
+
+def _alpha_sides(mi, bsdf, material: Material, has_uv: bool):
+    """glTF alpha and sidedness around a BSDF (issue #12). doubleSided -> `twosided`: the back
+    shades as the front with the normal flipped, as the viewer does. MASK -> `mask` with opacity 1
+    where alpha x alpha_texture >= alphaCutoff, thresholded on the texture upsampled MASK_UPSAMPLE x
+    bilinearly (the viewer thresholds its bilinear lookup) and read nearest. BLEND -> `mask` with
+    opacity = coverage: Mitsuba's stochastic pass-through has the mean of the viewer's screen
+    door. COLOR_0's alpha is not applied (ignored here); without uv0 the alpha texture's mean is."""
+    if material.double_sided:
+        bsdf = mi.load_dict({"type": "twosided", "bsdf": bsdf})
+    mode = getattr(material, "alpha_mode", "OPAQUE")
+    if mode == "OPAQUE":
+        return bsdf
+    tex = material.alpha_texture
+    a = np.ones((1, 1)) if tex is None else np.asarray(tex, np.float64)
+    if not has_uv:
+        a = np.full((1, 1), float(a.mean()))
+    cov = float(material.alpha) * a
+    if mode == "MASK":
+        up = cov if cov.shape == (1, 1) else _upsample_bilinear(cov, MASK_UPSAMPLE)
+        opacity = {**_bitmap(mi, (up >= material.alpha_cutoff).astype(np.float32)[..., None]),
+                   "filter_type": "nearest"}
+    else:
+        opacity = _bitmap(mi, np.clip(cov, 0.0, 1.0)[..., None])
+    return mi.load_dict({"type": "mask", "opacity": opacity, "bsdf": bsdf})
+
+
 def _mesh(mi, mesh: Mesh, material: Material, name: str):
     props = mi.Properties()
     colors = getattr(mesh, "colors", None)
-    props["bsdf"] = _bsdf(mi, material, mesh.uv0 is not None, colors is not None)
+    props["bsdf"] = _alpha_sides(mi, _bsdf(mi, material, mesh.uv0 is not None, colors is not None), material,
+                                 mesh.uv0 is not None)
     if np.any(np.asarray(material.emission) > 0):
         props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(material.emission)})
     has_uv = mesh.uv0 is not None
@@ -526,6 +569,11 @@ def _scene_digest(scene: Scene) -> str:
         for a in (mat.base_color, mat.emission, mat.base_color_texture, mat.normal_texture,
                   mat.metallic_roughness_texture):
             h.update(b"-" if a is None else np.ascontiguousarray(a, np.float32).tobytes())
+        mode = getattr(mat, "alpha_mode", "OPAQUE")
+        if mode != "OPAQUE" or getattr(mat, "double_sided", False):  # only then: older digests stay
+            h.update(repr((mode, float(mat.alpha_cutoff), float(mat.alpha), bool(mat.double_sided))).encode())
+            if mode != "OPAQUE" and mat.alpha_texture is not None:
+                h.update(np.ascontiguousarray(mat.alpha_texture, np.float32).tobytes())
     for li in scene.lights:
         h.update(repr((li.kind, li.position.tolist(), li.direction.tolist(), li.intensity.tolist(),
                        li.inner_cone, li.outer_cone)).encode())
