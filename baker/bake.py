@@ -23,9 +23,9 @@ from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
-from baker.post import chart_filter, chart_labels, dilate, to_map
+from baker.post import chart_filter, dilate, to_map
 from baker.scene import Scene
-from baker.texels import rasterize
+from baker.texels import filter_labels, push_out_of_walls, rasterize
 
 BAKER_VERSION = 9  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
@@ -213,7 +213,8 @@ def _filter_gather(g: integrate.Result, texels, size, valid_map, labels, normal_
         return g
     n = len(texels)
     packed = np.concatenate([g.sh.reshape(n, 27), g.irradiance], 1)
-    blurred = chart_filter(to_map(packed, texels.index, size), valid_map, labels, normal_map, sigma)
+    blurred = chart_filter(to_map(packed, texels.index, size), valid_map, labels, normal_map, sigma,
+                           order=2)
     flat = blurred.reshape(-1, 30)[texels.index]
     return integrate.Result(flat[:, :27].reshape(n, 9, 3).copy(), flat[:, 27:].copy(), g.backface)
 
@@ -228,6 +229,7 @@ def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, i
     atlas, size = build_atlas(scene.meshes, cfg.texel_density, cfg.lightmap_uv, log=log)
     tris = flatten(scene, atlas)
     texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
+    texels = push_out_of_walls(tris, texels, scene_eps(scene), cfg.seed)  # open geometry: no leaks (texels.py)
     if len(texels) == 0:
         raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
     work = integrate.Work(
@@ -255,7 +257,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     tris, texels = work.tris, work.texels
     t_setup = time.perf_counter() - t0
     albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
-    labels = chart_labels(to_map(np.ones(len(texels), bool), texels.index, size).astype(bool))
+    labels = filter_labels(texels, size)  # the charts, cut along pushed texels (texels.py)
     normal_map = to_map(texels.normal, texels.index, size)
     n = len(texels)
     n_chunks = -(-n // CHUNK_TEXELS)

@@ -8,6 +8,7 @@ import numpy as np
 
 from baker.bakefolder import AtlasMesh
 from baker.scene import Scene
+from baker.tracer import Cutout
 
 
 @dataclass
@@ -17,7 +18,9 @@ class Triangles:
     positions (T, 3, 3) f32, normals (T, 3, 3) f32 shading normals per corner,
     uv0 (T, 3, 2) f32 texture coordinates (zeros where a mesh has none),
     uv1 (T, 3, 2) f32 lightmap UV, material (T,) int32, face_normal (T, 3) f32 unit,
-    area (T,) f32 in m^2.
+    area (T,) f32 in m^2, closed (T,) bool (its mesh is a closed solid: back faces are inside it),
+    double_sided (T,) bool (glTF doubleSided: the back is a surface too; None: all one-sided),
+    cutout: the alpha of MASK / BLEND materials for the tracer (None: every triangle opaque).
     """
 
     positions: np.ndarray
@@ -28,6 +31,15 @@ class Triangles:
     face_normal: np.ndarray
     area: np.ndarray
     closed: np.ndarray
+    double_sided: np.ndarray | None = None
+    cutout: Cutout | None = None
+
+    @property
+    def one_sided(self) -> np.ndarray:
+        """(T,) bool: triangles whose back is no surface (glTF doubleSided false)."""
+        if self.double_sided is None:
+            return np.ones(len(self), bool)
+        return ~self.double_sided
 
     def __len__(self) -> int:
         return len(self.material)
@@ -50,7 +62,7 @@ def is_closed(positions: np.ndarray, indices: np.ndarray) -> bool:
 
 
 def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
-    pos, nrm, uv0, uv1, mat, closed = [], [], [], [], [], []
+    pos, nrm, uv0, uv1, mat, closed, alpha = [], [], [], [], [], [], []
     for mesh, am in zip(scene.meshes, atlas, strict=True):
         tri = am.indices
         src = am.vmap[tri]  # (m, 3) source vertex of every corner
@@ -60,6 +72,8 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
         uv1.append(am.uv1[tri])
         mat.append(np.full(len(tri), mesh.material, np.int32))
         closed.append(np.full(len(tri), is_closed(mesh.positions, mesh.indices)))
+        colors = getattr(mesh, "colors", None)
+        alpha.append(colors[src, 3] if colors is not None else np.ones(tri.shape, np.float32))
     p = np.concatenate(pos).astype(np.float32)
     cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     length = np.linalg.norm(cross, axis=1)
@@ -73,4 +87,8 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
         face_normal=face_n.astype(np.float32),
         area=(0.5 * length).astype(np.float32),
         closed=np.concatenate(closed),
+        double_sided=np.array([bool(getattr(m, "double_sided", False)) for m in scene.materials] or [False])[
+            np.concatenate(mat)],
+        cutout=Cutout.of(scene.materials, np.concatenate(mat), np.concatenate(uv0).astype(np.float32),
+                         np.concatenate(alpha).astype(np.float32)),
     )

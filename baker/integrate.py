@@ -21,7 +21,7 @@ from baker import kernels, sh
 from baker.geometry import Triangles
 from baker.sampling import frame, stratified, to_world, uniform_cone, uniform_hemisphere
 from baker.scene import Light, Material, Sky, Sun
-from baker.texels import Texels
+from baker.texels import PUSH_RADIUS, Texels, texel_world_size
 from baker.tracer import Tracer
 
 BACKFACE_REJECT = 0.1  # a texel whose gather rays see more back faces than this is inside geometry
@@ -42,11 +42,54 @@ class Work:
     eps: float  # ray origin offset along the face normal, metres
     seed: int
     tracer: Tracer | None = None
+    _near: np.ndarray | None = None
+    _push: tuple | None = None
+    _axes: tuple | None = None
 
     def get_tracer(self) -> Tracer:
         if self.tracer is None:
-            self.tracer = Tracer(self.tris.positions)
+            self.tracer = Tracer(self.tris.positions, self.tris.cutout)
         return self.tracer
+
+    def push_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The pushed texels for shade_gather: push_id (H, W) int32 (a (0, 0) map when none),
+        wall (P, 4) f32, donor (P,) int64 flat lightmap index (baker.texels.push_out)."""
+        if self._push is None:
+            tx = self.texels
+            if tx.pushed is None or not tx.pushed.any() or tx.donor is None or tx.wall is None:
+                self._push = (np.zeros((0, 0), np.int32), np.zeros((0, 4), np.float32), np.zeros(0, np.int64))
+            else:
+                w, h = tx.size
+                ids = np.nonzero(tx.pushed)[0]
+                pid = np.full(h * w, -1, np.int32)
+                pid[tx.index[ids]] = np.arange(len(ids), dtype=np.int32)
+                self._push = (pid.reshape(h, w), np.ascontiguousarray(tx.wall[ids], np.float32),
+                              np.ascontiguousarray(tx.donor[ids], np.int64))
+        return self._push
+
+    def texel_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T, 3) world step of one lightmap texel along u and along v on each triangle (zero on
+        triangles degenerate in the lightmap)."""
+        if self._axes is None:
+            w, h = self.texels.size
+            p = self.tris.positions.astype(np.float64)
+            uv = self.tris.uv1.astype(np.float64) * [w, h]
+            e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], 2)  # (T, 3, 2)
+            m = np.stack([uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]], 2)  # (T, 2, 2): columns = uv edges
+            det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] * m[:, 1, 0]
+            ok = np.abs(det) > 1e-12
+            inv = np.zeros_like(m)
+            inv[ok] = np.linalg.inv(m[ok])
+            axes = np.einsum("tcj,tji->tci", e, inv)  # (T, 3, 2): dP/du, dP/dv
+            self._axes = (axes[:, :, 0].astype(np.float32), axes[:, :, 1].astype(np.float32))
+        return self._axes
+
+    def near(self, sl: slice) -> np.ndarray:
+        """(n,) metres: a one-sided back face this close to texels[sl] means the texel is inside
+        or behind geometry (PUSH_RADIUS lightmap texels of its triangle)."""
+        if self._near is None:
+            self._near = (PUSH_RADIUS * texel_world_size(self.tris, self.texels.size)).astype(np.float32)
+        return self._near[self.texels.triangle[sl]]
 
 
 @dataclass
@@ -94,7 +137,7 @@ def direct(w: Work, sl: slice, chunk: int) -> Result:
         cos_max = math.cos(half)
         local = uniform_cone(stratified(rng, n, k), cos_max)
         dirs = to_world(local, np.broadcast_to(w.sun.direction, (n, 3)).copy())
-        vis = ~tr.occluded(np.repeat(o, k, 0), dirs.reshape(-1, 3)).reshape(n, k)
+        vis = ~tr.occluded(_footprint_origins(w, sl, o, rng, k), dirs.reshape(-1, 3)).reshape(n, k)
         # uniform in the cone: E_sun = L pi sin^2(half) -> weight per sample 2 / (1 + cos_max) / k
         add(dirs, vis * (2 / (1 + cos_max) / k), w.sun.irradiance)
 
@@ -126,6 +169,25 @@ def direct(w: Work, sl: slice, chunk: int) -> Result:
         weight = (vis * np.maximum(cos_l, 0) / d2 * area / k).reshape(n, k)
         add(dirs.reshape(n, k, 3), weight, le.reshape(n, k, 3))
     return Result(out_sh.astype(np.float32), out_e.astype(np.float32))
+
+
+def _footprint_origins(w: Work, sl: slice, o: np.ndarray, rng: np.random.Generator, k: int) -> np.ndarray:
+    """(n*k, 3) shadow-ray origins spread over each texel's square (stratified, in its triangle's
+    plane along the lightmap axes), so a texel holds the sun's mean over its footprint rather than
+    its value at one point: a sharp shadow edge through a texel then bakes the lit fraction, and
+    the bilinear lookup of a sunlit patch keeps the patch's energy (a point sample on the edge
+    line is lit or not by chance, half a texel row of patch too much or too little). An origin
+    that the sample itself cannot see (the square reaches through a wall or floor) falls back to
+    the sample: the footprint never looks past geometry."""
+    tr = w.get_tracer()
+    n = len(o)
+    du, dv = w.texel_axes()
+    tri = w.texels.triangle[sl]
+    ab = stratified(rng, n, k) - 0.5  # (n, k, 2) in texels
+    jitter = (ab[..., 0:1] * du[tri][:, None] + ab[..., 1:2] * dv[tri][:, None]).reshape(-1, 3)
+    base = np.repeat(o, k, 0)
+    blocked = tr.occluded(base, jitter, np.full(len(base), 1.0 + 1e-3))
+    return base + jitter * ~blocked[:, None]
 
 
 def _punctual_falloff(light: Light, dirs: np.ndarray, dist: np.ndarray) -> np.ndarray:
@@ -269,7 +331,9 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     hor = np.zeros(3, np.float32) if sky is None else sky.horizon.astype(np.float32)
     ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl]).astype(np.float32)
     ex = np.zeros((0, 0, 3), np.float32) if exitant is None else np.ascontiguousarray(exitant, np.float32)
-    acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], flat,
-                                         w.tris.face_normal, w.tris.closed, w.tris.uv1, ex, zen, hor,
-                                         sky is not None, ng_local, local, proj_t, rot, k)
+    push_id, push_wall, push_donor = w.push_maps()
+    acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], hits["tfar"], o, flat,
+                                         w.tris.face_normal, w.tris.closed, w.tris.one_sided, w.near(sl), w.tris.uv1,
+                                         ex, push_id, push_wall, push_donor, zen, hor, sky is not None, ng_local,
+                                         local, proj_t, rot, k)
     return Result(np.ascontiguousarray(acc[:, :, :9].transpose(0, 2, 1)), acc[:, :, 9].copy(), backface)

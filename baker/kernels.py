@@ -8,14 +8,21 @@ import numpy as np
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
-def shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, sky_zenith, sky_horizon, has_sky,
-                 ng_local, local, proj_t, rot, k):
+def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1, exitant,
+                 push_id, push_wall, push_donor, sky_zenith, sky_horizon, has_sky, ng_local, local, proj_t, rot, k):
     """Incident radiance of one gather pass's rays, projected per texel.
 
-    geom (n*k,) embree geomID (-1 = miss), prim (n*k,) hit triangle; closed (T,) bool, back faces
-    of closed meshes count towards the backface fraction (open ones are just dark); u, v (n*k,) embree barycentrics; dirs (n*k, 3) world
+    geom (n*k,) embree geomID (-1 = miss), prim (n*k,) hit triangle, tfar (n*k,) hit distance;
+    a back face is black (the back of a one-sided surface is no surface; the back of a
+    double-sided one is, but its light is not baked: integrate.py) and counts towards the
+    backface fraction when its mesh is closed (closed (T,) bool: the texel is inside a solid) or
+    when it is one-sided (one_sided (T,) bool) and nearer than near (n,) metres (the texel is
+    behind or inside open geometry); u, v (n*k,) embree barycentrics; origins, dirs (n*k, 3) world
     ray directions; face_normal (T, 3); uv1 (T, 3, 2); exitant (H, W, 3) diffuse exitant radiance
-    or a (0, 0, 3) array in pass 0; sky zenith/horizon (3,); ng_local (n, 3) face normal in each
+    or a (0, 0, 3) array in pass 0; push_id (H, W) int32 the pushed texels' rows in push_wall
+    (P, 4) and push_donor (P,) (baker.texels.push_out; -1 or a (0, 0) map: none): a hit behind
+    a pushed texel's wall (push_wall[j, :3] . p < push_wall[j, 3]) reads its donor texel (flat
+    index into exitant) instead; sky zenith/horizon (3,); ng_local (n, 3) face normal in each
     texel's frame; local (k, 3) the pattern; proj_t (10, k) the pattern's SH basis and cos(theta)
     times the estimator weight; rot (n, 9, 9) each texel's SH rotation from its frame to world.
     Rays below the face plane, on back faces, or missing with no sky carry nothing. Returns
@@ -49,8 +56,8 @@ def shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, sky_
             else:
                 fn = face_normal[p]
                 if fn[0] * dirs[i, 0] + fn[1] * dirs[i, 1] + fn[2] * dirs[i, 2] >= 0:
-                    if closed[p]:
-                        nb += 1  # the back of a solid: the texel may sit inside it
+                    if closed[p] or (one_sided[p] and tfar[i] < near[t]):
+                        nb += 1  # the back of a solid, or of a wall right beside: the texel is inside or behind it
                     continue
                 if h == 0:
                     continue
@@ -69,9 +76,19 @@ def shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, sky_
                 w01 = fx * (1 - fy)
                 w10 = (1 - fx) * fy
                 w11 = fx * fy
-                r = w00 * exitant[ya, xa, 0] + w01 * exitant[ya, xb, 0] + w10 * exitant[yb, xa, 0] + w11 * exitant[yb, xb, 0]
-                g = w00 * exitant[ya, xa, 1] + w01 * exitant[ya, xb, 1] + w10 * exitant[yb, xa, 1] + w11 * exitant[yb, xb, 1]
-                b = w00 * exitant[ya, xa, 2] + w01 * exitant[ya, xb, 2] + w10 * exitant[yb, xa, 2] + w11 * exitant[yb, xb, 2]
+                if push_id.shape[0] == 0:
+                    r = w00 * exitant[ya, xa, 0] + w01 * exitant[ya, xb, 0] + w10 * exitant[yb, xa, 0] + w11 * exitant[yb, xb, 0]
+                    g = w00 * exitant[ya, xa, 1] + w01 * exitant[ya, xb, 1] + w10 * exitant[yb, xa, 1] + w11 * exitant[yb, xb, 1]
+                    b = w00 * exitant[ya, xa, 2] + w01 * exitant[ya, xb, 2] + w10 * exitant[yb, xa, 2] + w11 * exitant[yb, xb, 2]
+                else:
+                    px = origins[i, 0] + dirs[i, 0] * tfar[i]
+                    py = origins[i, 1] + dirs[i, 1] * tfar[i]
+                    pz = origins[i, 2] + dirs[i, 2] * tfar[i]
+                    for ty, tx, wt in ((ya, xa, w00), (ya, xb, w01), (yb, xa, w10), (yb, xb, w11)):
+                        sy, sx = _behind_wall(push_id, push_wall, push_donor, ty, tx, px, py, pz, w)
+                        r += wt * exitant[sy, sx, 0]
+                        g += wt * exitant[sy, sx, 1]
+                        b += wt * exitant[sy, sx, 2]
             rad[0, s] = r
             rad[1, s] = g
             rad[2, s] = b
@@ -91,6 +108,17 @@ def shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, sky_
             acc[t, c, 9] = local_acc[c, 9]
         back[t] = nb / k
     return acc, back
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _behind_wall(push_id, push_wall, push_donor, y, x, px, py, pz, w):
+    """The texel a hit at p reads for lightmap tap (y, x): its donor when the tap was pushed out
+    from behind a wall and p lies behind that wall, else the tap itself."""
+    j = push_id[y, x]
+    if j >= 0 and push_donor[j] >= 0:
+        if push_wall[j, 0] * px + push_wall[j, 1] * py + push_wall[j, 2] * pz < push_wall[j, 3]:
+            return push_donor[j] // w, push_donor[j] % w
+    return y, x
 
 
 @numba.njit(cache=True, nogil=True)

@@ -56,12 +56,20 @@ def chart_labels(covered: np.ndarray) -> np.ndarray:
 
 
 def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals: np.ndarray,
-                 sigma: float, normal_power: float = 8.0) -> np.ndarray:
+                 sigma: float, normal_power: float = 8.0, order: int = 0) -> np.ndarray:
     """Cross-bilateral Gaussian blur of a lightmap, within each chart only.
 
     img (H, W, C), valid (H, W) bool, labels (H, W) chart ids, normals (H, W, 3) unit. Texel j
     contributes to texel i with weight g(|i - j|; sigma) max(0, n_i . n_j)^normal_power when both
     are valid and in one chart, so creases inside a chart stay sharp. sigma in texels; 0 = off.
+    order 0: the weighted mean. order 2: the value at i of the weighted least-squares quadratic
+    a + b . d + d' C d / 2 over the same window (local polynomial regression, Cleveland & Loader
+    1996): a weighted mean of the same texels, with weights that are exact for quadratics. Near a
+    chart's border the mean's window is one-sided and reads the texels further in: in a room's
+    corner, where irradiance falls steeply towards the corner, +25% (tests/test_leaks.py's room);
+    a symmetric window cancels that but still reads the curvature of a falloff (-7%); the
+    quadratic does neither. Where the quadratic is ill-posed (a chart 1-2 texels wide) the mean
+    stands.
     """
     if sigma <= 0:
         return img
@@ -73,20 +81,52 @@ def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals
     pv = np.pad(valid, pad)
     pl = np.pad(labels, pad, constant_values=-1)
     pn = np.pad(normals, pad + [(0, 0)])
+    offsets = [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1)
+               if np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)) >= 1e-3]
+
+    def weight(dy: int, dx: int) -> tuple[tuple[slice, slice], np.ndarray]:
+        g = np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma))
+        sl = (slice(r + dy, r + dy + h), slice(r + dx, r + dx + w))
+        wt = g * (pv[sl] & (pl[sl] == labels))
+        if dx or dy:
+            wt = wt * np.maximum(np.einsum("hwc,hwc->hw", pn[sl], normals), 0) ** normal_power
+        return sl, wt
+
+    lead = None
+    if order == 2:  # first row of the inverse normal matrix: the regression's weights per basis term
+        ok = valid
+        k = np.nonzero(ok.ravel())[0]
+        gram = np.zeros((len(k), 6, 6))
+        for dy, dx in offsets:
+            _, wt = weight(dy, dx)
+            phi = np.array([1.0, dx, dy, dx * dx, dx * dy, dy * dy])
+            gram += wt.ravel()[k][:, None, None] * np.outer(phi, phi)
+        scale = np.array([1.0, 1 / sigma, 1 / sigma, 1 / sigma**2, 1 / sigma**2, 1 / sigma**2])
+        g_s = gram * scale[:, None] * scale[None]  # unit-free, for the condition test
+        well = np.linalg.cond(g_s) < 1e4
+        lead_k = np.zeros((len(k), 6))
+        if well.any():
+            e1 = np.broadcast_to(np.eye(6)[:, :1], (int(well.sum()), 6, 1))
+            lead_k[well] = np.linalg.solve(g_s[well], e1)[..., 0] * scale  # G^-1 e1 = first row (G symmetric)
+        lead = np.zeros((h * w, 6))
+        lead[k] = lead_k
+        lead = lead.reshape(h, w, 6)
+        quad = np.zeros((h, w), bool)
+        quad.ravel()[k[well]] = True
     acc = np.zeros((h, w, c), np.float64)
     wsum = np.zeros((h, w), np.float64)
-    for dy in range(-r, r + 1):
-        for dx in range(-r, r + 1):
-            g = np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma))
-            if g < 1e-3:
-                continue
-            sl = (slice(r + dy, r + dy + h), slice(r + dx, r + dx + w))
-            wt = g * (pv[sl] & (pl[sl] == labels))
-            if dx or dy:
-                wt = wt * np.maximum(np.einsum("hwc,hwc->hw", pn[sl], normals), 0) ** normal_power
-            acc += wt[..., None] * pi[sl]
-            wsum += wt
+    acc_q = np.zeros((h, w, c), np.float64) if lead is not None else None
+    for dy, dx in offsets:
+        sl, wt = weight(dy, dx)
+        acc += wt[..., None] * pi[sl]
+        wsum += wt
+        if lead is not None:
+            phi = np.array([1.0, dx, dy, dx * dx, dx * dy, dy * dy])
+            acc_q += (wt * (lead @ phi))[..., None] * pi[sl]
     out = img.copy()
     ok = valid & (wsum > 0)
     out[ok] = (acc[ok] / wsum[ok][:, None]).astype(img.dtype)
+    if lead is not None:
+        q = ok & quad
+        out[q] = acc_q[q].astype(img.dtype)
     return out

@@ -3,6 +3,17 @@
 A texel is claimed by the triangle nearest to its centre (distance 0 when the centre is inside).
 Texels that a triangle only partly covers still get a sample: the closest point of the triangle
 to the texel centre, so lightmap edges are baked where bilinear lookups will read them.
+
+Open geometry (issue #12): real levels are one-sided quads, walls stood on a floor that runs
+under them, ceilings that overhang, walls that run past each other at corners. A texel whose
+sample lies just behind such a wall (the floor's strip under and outside it, the end of a wall
+past a corner) would bake the outside's light, and the bilinear lookups and the gather filter of
+the texels beside it, inside, would read it. `push_out` moves every sample that sees the back of
+a one-sided surface within PUSH_RADIUS texels, along its own surface's plane, to just in front of
+that surface (Godot's lightmapper and ands/lightmapper treat such texels the same way: the light
+a texel holds is the light of the side its neighbours are on). The outside strip then holds the
+inside's light: it is seen from outside only where the wall's back is seen, which the viewer
+culls, and it is at most PUSH_RADIUS texels wide.
 """
 
 from __future__ import annotations
@@ -14,6 +25,10 @@ import numpy as np
 from baker.geometry import Triangles
 
 COVER_RADIUS = 0.7072  # texels: a texel square overlaps a triangle within sqrt(2)/2 of its centre
+PUSH_RADIUS = 1.5  # texels: samples this close to the back of a one-sided surface move in front of it
+PUSH_DIRECTIONS = 16  # probe rays per sample: 8 in its plane, 8 tilted PUSH_TILT_DEG off it
+PUSH_TILT_DEG = 20.0  # degrees above the plane of the tilted probe rays
+PUSH_ROUNDS = 3  # a sample behind two walls (an outside corner) crosses one per round
 
 
 @dataclass
@@ -28,6 +43,12 @@ class Texels:
     triangle: np.ndarray
     inside: np.ndarray
     size: tuple[int, int]
+    pushed: np.ndarray | None = None  # (N,) bool: moved in front of a one-sided surface (push_out)
+    # for bounce rays that land behind the wall, on the pushed texel's own side (push_out):
+    # wall (N, 4) f32 the plane a . p = b (a its unit normal, towards its front) of the first wall crossed,
+    # donor (N,) int64 flat lightmap index of an unpushed texel on that side (-1: none)
+    wall: np.ndarray | None = None
+    donor: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.index)
@@ -116,3 +137,147 @@ def rasterize(tris: Triangles, size: tuple[int, int], inset: float = 0.0) -> Tex
         index=flat, position=pos.astype(np.float32), normal=nrm.astype(np.float32),
         face_normal=fn.astype(np.float32), triangle=tri.astype(np.int32), inside=dist == 0, size=size,
     )
+
+
+def texel_world_size(tris: Triangles, size: tuple[int, int]) -> np.ndarray:
+    """(T,) metres per lightmap texel on each triangle: sqrt(world area / lightmap area in texels)."""
+    w, h = size
+    d = (tris.uv1[:, 1:] - tris.uv1[:, :1]).astype(np.float64) * [w, h]
+    uv_area = 0.5 * np.abs(d[:, 0, 0] * d[:, 1, 1] - d[:, 0, 1] * d[:, 1, 0])
+    return np.sqrt(tris.area.astype(np.float64) / np.maximum(uv_area, 1e-12)).astype(np.float32)
+
+
+def _plane_directions(normal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(n, PUSH_DIRECTIONS, 3) unit directions: half of them evenly round each normal's plane
+    (turned by a random angle per sample), half tilted PUSH_TILT_DEG towards the normal."""
+    from baker.sampling import frame
+
+    t, b = frame(normal.astype(np.float64))
+    k = PUSH_DIRECTIONS // 2
+    phi = rng.random(len(normal))[:, None] * 2 * np.pi + np.arange(k)[None] * (2 * np.pi / k)
+    ring = np.cos(phi)[..., None] * t[:, None] + np.sin(phi)[..., None] * b[:, None]  # (n, k, 3)
+    tilt = np.radians(PUSH_TILT_DEG)
+    up = ring * np.cos(tilt) + normal[:, None].astype(np.float64) * np.sin(tilt)
+    return np.concatenate([ring, up], 1)
+
+
+def push_out(tracer, tris: Triangles, texels: Texels, eps: float, texel_size: np.ndarray, one_sided: np.ndarray,
+             seed: int = 0) -> Texels:
+    """Move the samples that lie behind one-sided surfaces in front of them (module docstring).
+
+    tracer: baker.tracer.Tracer of tris; eps the bake's ray offset (m); texel_size (T,) metres per
+    texel of each triangle (texel_world_size); one_sided (T,) bool: triangles whose back is not a
+    surface (glTF doubleSided false). Each round casts PUSH_DIRECTIONS rays from every sample
+    (offset eps along its face normal, started 2 eps behind it so that a wall through the sample
+    counts) up to PUSH_RADIUS texels along its plane; the nearest hit on
+    a one-sided back face moves the sample along the ray's in-plane direction to 4 eps past it.
+    Returns a copy with the new positions, `pushed`, and for each pushed sample the wall it first
+    crossed and a donor: bounce rays that hit the lightmap behind that wall read the donor's
+    light instead of the pushed texel's (kernels.shade_gather), so the outside strip still sends
+    the outside's light on (a window looks out onto the sunlit ground right at the wall's foot).
+    The texel's original position is texels.position, the returned one the pushed one."""
+    rng = np.random.default_rng([seed, 7])
+    pos = texels.position.astype(np.float64).copy()
+    fn = texels.face_normal.astype(np.float64)
+    radius = PUSH_RADIUS * texel_size[texels.triangle].astype(np.float64)
+    pushed = np.zeros(len(texels), bool)
+    wall = np.zeros((len(texels), 4))
+    todo = np.arange(len(texels))
+    for _ in range(PUSH_ROUNDS):
+        if len(todo) == 0:
+            break
+        n, k = len(todo), PUSH_DIRECTIONS
+        dirs = _plane_directions(fn[todo], rng)  # (n, k, 3)
+        along = np.sqrt(np.maximum(1 - np.einsum("nkc,nc->nk", dirs, fn[todo]) ** 2, 1e-12))  # in-plane length
+        reach = radius[todo][:, None] / along  # ray length whose in-plane part is the radius
+        # each ray starts 2 eps behind the sample, so that a wall through the sample itself is seen
+        flat = dirs.reshape(-1, 3)
+        o = np.repeat(pos[todo] + fn[todo] * eps, k, 0) - flat * (2 * eps)
+        hits = tracer.intersect(o, flat)
+        prim = np.where(hits["geomID"] >= 0, hits["primID"], -1)
+        t = np.where(prim >= 0, hits["tfar"] - 2 * eps, np.inf).reshape(n, k)
+        p = np.maximum(prim, 0)
+        back = (prim >= 0) & one_sided[p] & (np.einsum("mc,mc->m", tris.face_normal[p], flat) > 0)
+        t = np.where(back.reshape(n, k) & (t < reach), np.maximum(t, 0), np.inf)
+        plane = t * along  # in-plane distance to a back face
+        best = np.argmin(plane, 1)
+        rows = np.arange(n)
+        dist = plane[rows, best]
+        hit = np.isfinite(dist)
+        if not hit.any():
+            break
+        sel = todo[hit]
+        d = dirs[np.nonzero(hit)[0], best[hit]]
+        d_plane = d - np.einsum("nc,nc->n", d, fn[sel])[:, None] * fn[sel]
+        d_plane /= np.linalg.norm(d_plane, axis=1, keepdims=True)
+        first = ~pushed[sel]
+        if first.any():  # the wall crossed first: its plane, its normal towards its front
+            f = sel[first]
+            wn = tris.face_normal[p.reshape(n, k)[rows, best][hit][first]].astype(np.float64)
+            at = pos[f] + fn[f] * eps + d[first] * t[rows, best][hit][first][:, None]
+            wall[f, :3] = wn
+            wall[f, 3] = np.einsum("nc,nc->n", wn, at)
+        pos[sel] += d_plane * (dist[hit] + 4 * eps)[:, None]
+        pushed[sel] = True
+        todo = sel
+    donor = _donors(texels, pushed, wall, radius, eps)
+    return Texels(index=texels.index, position=pos.astype(np.float32), normal=texels.normal,
+                  face_normal=texels.face_normal, triangle=texels.triangle, inside=texels.inside,
+                  size=texels.size, pushed=pushed, wall=wall.astype(np.float32), donor=donor)
+
+
+DONOR_CANDIDATES = 16  # nearest unpushed samples looked at for a pushed sample's donor
+
+
+def _donors(texels: Texels, pushed: np.ndarray, wall: np.ndarray, radius: np.ndarray, eps: float) -> np.ndarray:
+    """(N,) flat lightmap index of each pushed sample's donor: the unpushed sample nearest to its
+    original position that lies in its plane, on the original side of the wall and within
+    2 PUSH_RADIUS texels (-1: none, and everywhere for unpushed samples)."""
+    from scipy.spatial import cKDTree
+
+    donor = np.full(len(texels), -1, np.int64)
+    ids = np.nonzero(pushed)[0]
+    rest = np.nonzero(~pushed)[0]
+    if len(ids) == 0 or len(rest) == 0:
+        return donor
+    orig = texels.position[ids].astype(np.float64)
+    tree = cKDTree(texels.position[rest].astype(np.float64))
+    k = min(DONOR_CANDIDATES, len(rest))
+    dist, cand = tree.query(orig, k=k)
+    dist, cand = dist.reshape(len(ids), k), rest[cand.reshape(len(ids), k)]
+    q = texels.position[cand].astype(np.float64)  # (P, k, 3)
+    fn = texels.face_normal[ids].astype(np.float64)
+    coplanar = (np.einsum("pkc,pc->pk", texels.face_normal[cand].astype(np.float64), fn) > 0.999) & (
+        np.abs(np.einsum("pkc,pc->pk", q - orig[:, None], fn)) < 4 * eps)
+    behind = np.einsum("pkc,pc->pk", q, wall[ids, :3]) < wall[ids, 3:4]
+    ok = coplanar & behind & (dist < 2 * radius[ids][:, None])
+    first = np.argmax(ok, 1)
+    has = ok[np.arange(len(ids)), first]
+    donor[ids[has]] = texels.index[cand[np.arange(len(ids)), first][has]]
+    return donor
+
+
+def push_out_of_walls(tris: Triangles, texels: Texels, eps: float, seed: int = 0) -> Texels:
+    """push_out with a tracer of its own (the bake's workers build theirs after the fork)."""
+    from baker.tracer import Tracer
+
+    if not tris.one_sided.any():
+        return texels
+    tracer = Tracer(tris.positions, tris.cutout)
+    return push_out(tracer, tris, texels, eps, texel_world_size(tris, texels.size), tris.one_sided, seed)
+
+
+def filter_labels(texels: Texels, size: tuple[int, int]) -> np.ndarray:
+    """(H, W) int32 the regions the lightmap filters may blur within (0 = no texel): the charts,
+    cut where push_out moved samples. The pushed band holds the light of the wall's front side and
+    the texels beyond it the back side's: each is its own region, so the filters (a few texels
+    wide, wider than the band) do not carry the outside's light across the wall."""
+    from baker.post import chart_labels, to_map
+
+    covered = to_map(np.ones(len(texels), bool), texels.index, size).astype(bool)
+    if texels.pushed is None or not texels.pushed.any():
+        return chart_labels(covered)
+    pushed = to_map(texels.pushed, texels.index, size).astype(bool)
+    rest = chart_labels(covered & ~pushed)
+    band = chart_labels(pushed)
+    return np.where(pushed, band + rest.max(), rest).astype(np.int32)

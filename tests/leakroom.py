@@ -32,9 +32,13 @@ HALF = 2.0  # m, half the room's width (x and z)
 HEIGHT = 2.5  # m
 OVERLAP = 0.15  # m, walls past the corners and the ceiling past the walls
 GROUND = 4.5  # m, half the ground quad's width
-WINDOW = (-1.2, 1.2, 0.7, 2.1)  # x0, x1, y0, y1 of the hole in the wall at z = -HALF
+WINDOW = (-1.5, 1.5, 0.7, 2.1)  # x0, x1, y0, y1 of the hole in the wall at z = -HALF
 ALBEDO = {"ground": 0.5, "wall": 0.6, "ceiling": 0.7}
-SUN_DIR = np.array([0.3, 0.55, -0.78]) / np.linalg.norm([0.3, 0.55, -0.78])  # towards the sun
+# towards the sun: through the window onto the floor only, the patch's edges (x = +-1.5,
+# z = -2 + y / 1.4 for the window's y0, y1) half-way between the 1 m comparison blocks' lines, so
+# that the lightmap's blur of a sharp sun edge (a texel, the sun-layer issue's territory, not a
+# leak) stays inside a block
+SUN_DIR = np.array([0.0, 1.4, -1.0]) / np.linalg.norm([0.0, 1.4, -1.0])
 SUN_E = 3.0  # W/m^2 on a surface facing the sun
 SKY_L = 0.25  # W/(m^2 sr), uniform
 BOUNCES = 3

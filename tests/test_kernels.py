@@ -48,8 +48,14 @@ def test_shade_gather_matches_numpy():
     weight = np.float32(2 * np.pi / k)
     proj_t = np.ascontiguousarray((np.concatenate([sh.basis(local), local[:, 2:3]], 1) * weight).T, np.float32)
     closed = rng.random(tris_n) < 0.7
-    acc, back = kernels.shade_gather(geom, prim, u, v, dirs, face_normal, closed, uv1, exitant, zen, hor, True,
-                                     ng_local, local, proj_t, sh.rotation_matrices(frames), k)
+    one_sided = rng.random(tris_n) < 0.5
+    tfar = (rng.random(n * k) * 2).astype(np.float32)
+    near = (rng.random(n) + 0.5).astype(np.float32)
+    origins = np.repeat(pos, k, 0).astype(np.float32)
+    none = (np.zeros((0, 0), np.int32), np.zeros((0, 4), np.float32), np.zeros(0, np.int64))
+    acc, back = kernels.shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1,
+                                     exitant, *none, zen, hor, True, ng_local, local, proj_t,
+                                     sh.rotation_matrices(frames), k)
     # numpy reference: world-space basis per ray (the kernel rotates per texel instead)
     hit = geom >= 0
     rad = np.where(hit[:, None], 0.0, hor + (zen - hor) * np.clip(dirs[:, 1:2], 0, 1))
@@ -62,7 +68,8 @@ def test_shade_gather_matches_numpy():
     rad = rad.reshape(n, k, 3)
     expect_sh = np.einsum("nkj,nkc->njc", sh.basis(dirs.reshape(n, k, 3)), rad) * weight
     expect_e = np.einsum("k,nkc->nc", local[:, 2], rad) * weight
-    backfaces = (hit & ~front & ~below & closed[prim]).reshape(n, k).sum(1) / k
+    inside = closed[prim] | (one_sided[prim] & (tfar < np.repeat(near, k)))
+    backfaces = (hit & ~front & ~below & inside).reshape(n, k).sum(1) / k
     assert np.allclose(acc[:, :, :9].transpose(0, 2, 1), expect_sh, atol=1e-5)
     assert np.allclose(acc[:, :, 9], expect_e, atol=1e-5)
     assert np.allclose(back, backfaces)
