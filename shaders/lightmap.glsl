@@ -64,6 +64,7 @@ uniform sampler2D u_metallic_roughness;  // (roughness, metallic) in RG; 1x1 whi
 uniform float u_roughness;               // glTF roughnessFactor
 uniform float u_metallic;                // glTF metallicFactor
 uniform float u_specular;                // KHR_materials_specular specularFactor (1 without it)
+uniform vec3 u_specular_color;           // and its specularColorFactor, linear (white without it)
 uniform sampler2D u_spec_lut;            // baker.brdf.specular_lut(): RGB32F (A, B, D)
 #if !defined MODE_FLAT
 uniform sampler2D u_normal_texture;      // tangent space in [0, 1]; 1x1 (0.5, 0.5, 1) when none
@@ -116,7 +117,8 @@ void main()
     vec3 v = normalize(u_eye - v_position);
     vec3 albedo = u_base_color * base.rgb * v_color.rgb;
     vec2 rm = texture(u_metallic_roughness, v_uv0).rg;
-    Surface s = make_surface(n0, n, v, albedo, u_roughness * rm.x, u_metallic * rm.y, u_specular);
+    Surface s = make_surface(n0, n, v, albedo, u_roughness * rm.x, u_metallic * rm.y, u_specular,
+                             u_specular_color);
     // flat and sh are all ambient part, dominant all directional (viewer/shading.py)
     vec3 lit_ambient = vec3(0.0), lit_directional = vec3(0.0), d = n;
 #if defined MODE_FLAT

@@ -18,7 +18,7 @@ layer per coefficient; unpacked by sh_lightmap_coeffs in shaders/include/sh.glsl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import moderngl
@@ -59,6 +59,8 @@ class GpuMaterial:
     metallic: float  # glTF metallicFactor
     normal_scale: float  # glTF normalTexture.scale
     specular: float = 1.0  # KHR_materials_specular specularFactor (scales the dielectric lobe)
+    # (3,) its specularColorFactor, linear: f0_d = min(0.04 specular_color, 1) specular
+    specular_color: np.ndarray = field(default_factory=lambda: np.ones(3, np.float32))
     alpha_mode: str = "OPAQUE"  # glTF alphaMode: OPAQUE ignores alpha; MASK and BLEND discard (LightmapPass)
     alpha_cutoff: float = 0.5  # glTF alphaCutoff (MASK)
     alpha: float = 1.0  # baseColorFactor[3]
@@ -167,6 +169,14 @@ def _image_texture(ctx: moderngl.Context, mat: Material, img: np.ndarray | None,
     return tex
 
 
+def _specular_color(mat: Material) -> np.ndarray:
+    """(3,) float32 KHR_materials_specular specularColorFactor (white for a Material without one)."""
+    c = np.asarray(getattr(mat, "specular_color", (1.0, 1.0, 1.0)), np.float64)
+    if c.shape != (3,) or not np.isfinite(c).all() or (c < 0).any():
+        raise DirlightError(f"material '{mat.name}': specular_color must be 3 non-negative numbers, got {c.tolist()}")
+    return c.astype(np.float32)
+
+
 def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
     mode = str(getattr(mat, "alpha_mode", "OPAQUE"))
     if mode not in ALPHA_MODES:
@@ -180,6 +190,7 @@ def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
                                           "metallic-roughness", 2, (1.0, 1.0)),
         roughness=float(getattr(mat, "roughness", 1.0)), metallic=float(getattr(mat, "metallic", 0.0)),
         normal_scale=float(getattr(mat, "normal_scale", 1.0)), specular=float(getattr(mat, "specular", 1.0)),
+        specular_color=_specular_color(mat),
         alpha_mode=mode, alpha_cutoff=float(getattr(mat, "alpha_cutoff", 0.5)),
         alpha=float(getattr(mat, "alpha", 1.0)), double_sided=bool(getattr(mat, "double_sided", False)),
     )

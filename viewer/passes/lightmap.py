@@ -203,7 +203,8 @@ class LightmapPass:
             mat.texture.use(BASE_COLOR_UNIT)
             mat.metallic_roughness.use(METALLIC_ROUGHNESS_UNIT)
             values = {"u_base_color": mat.base_color, "u_emission": mat.emission,
-                      "u_roughness": mat.roughness, "u_metallic": mat.metallic, "u_specular": mat.specular}
+                      "u_roughness": mat.roughness, "u_metallic": mat.metallic, "u_specular": mat.specular,
+                      "u_specular_color": mat.specular_color}
             if uses_normal:
                 mat.normal_texture.use(NORMAL_UNIT)
                 values["u_normal_scale"] = mat.normal_scale
