@@ -742,6 +742,41 @@ def check_loader(folder: Path) -> int:
     return bad
 
 
+def _grid4(im: np.ndarray) -> np.ndarray:
+    """(H, W) -> (4, 4) means over a 4 x 4 grid of blocks of H/4 x W/4 pixels."""
+    h, w = (im.shape[0] // 4) * 4, (im.shape[1] // 4) * 4
+    return im[:h, :w].reshape(4, h // 4, 4, w // 4).mean(axis=(1, 3))
+
+
+def table(folders: list[Path]) -> int:
+    """Markdown rows from `dirlight compare --outdir FOLDER` results (one camera per folder): the
+    metrics compare wrote, plus the mean luminance ratio ours / reference and the worst 4x4-block
+    ratios on a 4 x 4 grid of image blocks (H/4 x W/4 pixels each; (row, col) from the top-left)."""
+    import sys
+
+    sys.path.insert(0, str(HERE.parent))
+    from viewer.imageio import read_exr
+    from viewer.metrics import luminance
+
+    print("| camera | bake (samples, bounces, texels/m) | ref spp | mean ours/ref | rel. MAE | rel. MAE 4x4 "
+          "| rel. MSE | FLIP | grid-block ratio min / max (row, col) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for folder in folders:
+        for js in sorted(Path(folder).glob("*.json")):
+            r = json.loads(js.read_text())
+            stem = str(js)[:-len(".json")]
+            ours = luminance(read_exr(Path(stem + ".ours.exr"))[0])
+            ref = luminance(read_exr(Path(stem + ".ref.exr"))[0])
+            ratio = _grid4(ours) / np.maximum(_grid4(ref), 1e-12)
+            lo, hi = np.unravel_index(ratio.argmin(), ratio.shape), np.unravel_index(ratio.argmax(), ratio.shape)
+            b = r["bake_settings"]
+            print(f"| {r['camera']} | {b['samples']}, {b['bounces']}, {b['texel_density']:g} | {r['spp']} "
+                  f"| {ours.mean() / ref.mean():.4f} | {r['rel_mae']:.4f} | {r['rel_mae_block4']:.4f} "
+                  f"| {r['rel_mse']:.5f} | {r['flip_mean']:.4f} "
+                  f"| {ratio.min():.3f} at {tuple(map(int, lo))} / {ratio.max():.3f} at {tuple(map(int, hi))} |")
+    return 0
+
+
 def main() -> int:
     import argparse
 
@@ -749,7 +784,11 @@ def main() -> int:
     ap.add_argument("--preview", type=Path, help="also write quick Mitsuba renders of each camera here")
     ap.add_argument("--check", action="store_true",
                     help="only compare the project's loader with this script's own reading of the file")
+    ap.add_argument("--table", type=Path, nargs="+", metavar="FOLDER",
+                    help="only print accuracy rows from `dirlight compare --outdir FOLDER` results")
     args = ap.parse_args()
+    if args.table:
+        return table(args.table)
     if args.check:
         return 1 if check_loader(OUT_DIR) else 0
     w, doc = build()
