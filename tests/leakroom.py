@@ -296,3 +296,64 @@ def summary(c: dict) -> str:
         e, s, blk = c[f"worst_{kind}"]
         lines.append(f"worst {kind}: {e:+.1%} ({s} #{blk})")
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- the cached reference
+REFERENCE_SPP = 16384  # cosine rays per point: ~0.5% noise on a block of 16 points
+REFERENCE_FILE = Path(__file__).parent / "data" / "leakroom_reference.npz"
+
+
+def reference_key(points: np.ndarray, spp: int) -> str:
+    """Everything the reference depends on: the description, the points, the estimator."""
+    desc = [(q.name, q.corners.round(9).tolist(), q.material) for q in quads()]
+    h = hashlib.sha256(repr((desc, ALBEDO, SUN_DIR.round(12).tolist(), SUN_E, SKY_L, BOUNCES, spp, 1)).encode())
+    h.update(np.ascontiguousarray(points, np.float64).round(9).tobytes())
+    return h.hexdigest()
+
+
+def cached_reference(regs: list[Region], spp: int = REFERENCE_SPP) -> tuple[list[np.ndarray], bool]:
+    """The path-traced irradiance at every region's points, from REFERENCE_FILE when its key
+    matches, else rendered with Mitsuba (~40 s on 2 cores) and stored -> (per region, rendered)."""
+    points = np.concatenate([r.points for r in regs])
+    normals = np.concatenate([np.tile(r.normal, (len(r.points), 1)) for r in regs])
+    key = reference_key(points, spp)
+    rendered = False
+    try:
+        with np.load(REFERENCE_FILE) as z:
+            e = z["irradiance"] if str(z["key"]) == key else None
+    except (OSError, KeyError):
+        e = None
+    if e is None:
+        e = reference_irradiance(points, normals, spp, seed=5)
+        REFERENCE_FILE.parent.mkdir(exist_ok=True)
+        np.savez(REFERENCE_FILE, key=key, irradiance=e.astype(np.float64))
+        rendered = True
+    return np.split(e, np.cumsum([len(r.points) for r in regs])[:-1]), rendered
+
+
+def diff_image(baked: list[np.ndarray], ref: list[np.ndarray], regs: list[Region], path: Path) -> Path:
+    """baked / reference - 1 on each surface's 16 x 16 block points (one tile per surface, left
+    to right floor, ceiling, walls; red brighter, blue darker, full colour at +-10%), 8x enlarged."""
+    from PIL import Image
+
+    names = [s[0] for s in interior_surfaces()]
+    tiles = []
+    for name in names:
+        tile = np.full((GRID, GRID), np.nan)
+        for bk, rf, r in zip(baked, ref, regs, strict=True):
+            if r.surface != name or r.kind != "block":
+                continue
+            _, _, o, eu, ev = next(s for s in interior_surfaces() if s[0] == name)
+            rel = r.points - o
+            s = np.clip((rel @ eu / (eu @ eu) * GRID).astype(int), 0, GRID - 1)
+            t = np.clip((rel @ ev / (ev @ ev) * GRID).astype(int), 0, GRID - 1)
+            tile[GRID - 1 - t, s] = bk / rf - 1
+        tiles.append(np.pad(tile, ((0, 0), (0, 1)), constant_values=np.nan))
+    err = np.concatenate(tiles, 1)
+    x = np.clip(np.nan_to_num(err) / 0.1, -1, 1)
+    rgb = np.stack([1 - np.maximum(-x, 0), 1 - np.abs(x), 1 - np.maximum(x, 0)], -1)
+    rgb[np.isnan(err)] = 0
+    img = Image.fromarray((rgb * 255).astype(np.uint8)).resize((err.shape[1] * 8, err.shape[0] * 8), Image.NEAREST)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    img.save(path)
+    return path

@@ -1,4 +1,5 @@
-"""No light through walls: a closed dark box on a sunlit floor, and a wall lit on one side."""
+"""No light through walls: a closed dark box on a sunlit floor, a wall lit on one side, and a
+room of one-sided quads lit through its window against a path-traced reference (tests/leakroom.py)."""
 
 from __future__ import annotations
 
@@ -65,3 +66,29 @@ def test_wall_lit_on_one_side_has_a_dark_side(tmp_path):
     assert np.abs(dark).max() < 1e-3 * lit.min()
     assert np.abs(base).max() < 1e-3 * lit.min()
     assert np.abs(lit_base / (3.0 * sun[1]) - 1).max() < 0.02
+
+
+def test_room_of_one_sided_quads_matches_the_path_traced_reference(tmp_path):
+    """The room of tests/leakroom.py (floor running under the walls, walls past the corners, an
+    overhanging ceiling, a window, sunlit ground outside), baked, against Mitsuba's irradiance at
+    the same points, built from the same description. Before issue #12's leak handling: mean
+    +10.8%, worst 4x4 block +59%, worst corner square +196%, worst 2.5 cm edge strip +148%."""
+    import leakroom
+
+    regs = leakroom.regions()
+    ref, rendered = leakroom.cached_reference(regs)
+    scene = leakroom.baker_scene(samples=1024)
+    folder = bake(scene, resolve_config(scene, workers=2), out=tmp_path / "leakroom.bake", log=lambda m: None)
+    baked = leakroom.baked_irradiance(scene, folder, regs)
+    c = leakroom.compare(baked, ref, regs)
+    report = leakroom.summary(c)
+    ok = (abs(c["mean_error"]) < 0.03 and abs(c["worst_block"][0]) < 0.03 and abs(c["worst_corner"][0]) < 0.05
+          and abs(c["worst_edge"][0]) < 0.15)
+    if not ok:
+        report += f"\ndiff image: {leakroom.diff_image(baked, ref, regs, tmp_path / 'leakroom_error.png')}"
+    print(report + ("\n(reference rendered and stored)" if rendered else ""))
+    # the room's mean and every 1 m block (4 x 4 per surface: corners included) within 3%; the
+    # 0.3 m squares in the corners within 5% and the 2.5 cm strips along every edge within 15%
+    # (a fifth of a texel from the wall at 8 texels/m: what bilinear lookups of a steep falloff
+    # can do; the leaks were +150% there)
+    assert ok, report
