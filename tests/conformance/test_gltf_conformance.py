@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 from cases import CASES
+from fixtures import conformance_dir, load_case  # noqa: F401  (pytest fixtures)
 from matching import attribute_problems, match_meshes, material_problems
 
 NAMES = sorted(CASES)

@@ -1,4 +1,5 @@
-"""Fixtures of the glTF conformance suite: each case written once per session into its own
+"""Fixtures of the glTF conformance suite (imported by its tests; not a conftest.py, whose module
+name would shadow tests/conftest.py for `from conftest import ...`): each case written once per session into its own
 folder and loaded once through baker.scene.load_geometry (what it raised, if it raised)."""
 
 from __future__ import annotations
