@@ -18,7 +18,8 @@ silent or unusual, each because the specification says so:
   v' = -sin u + cos v: the sign that makes the extension's own example, offset [0, 1], rotation
   pi/2, scale 0.5, select "the lower left quadrant"; three.js and the Khronos sample viewer
   agree) is applied to the coordinates of the base colour texture (uv0). All of a material's
-  textures share uv0: a texture of the same material that asks for another set or transform is sampled with the base colour's, and a warning line says so.
+  textures share uv0: a texture of the same material that asks for another set or transform is
+  sampled with the base colour's, and a warning line says so.
 - KHR_materials_specular: specularFactor and specularColorFactor are read; specularTexture and
   specularColorTexture are not sampled (one warning line; the factors still apply).
 - emissiveTexture is not sampled per texel: emission = emissiveFactor x the texture's mean (one
