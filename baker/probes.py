@@ -206,7 +206,7 @@ class ProbeWork:
 
     def get_tracer(self) -> Tracer:
         if self.tracer is None:
-            self.tracer = Tracer(self.tris.positions)
+            self.tracer = Tracer(self.tris.positions, self.tris.cutout)  # alpha holes, as the texels' rays
         return self.tracer
 
 
