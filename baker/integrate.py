@@ -7,6 +7,29 @@ Light paths, per texel:
           albedo/pi x the irradiance that the previous pass stored at the hit's lightmap texel.
 Pass 0 gathers only the sky; pass k adds the k-th diffuse bounce, so `bounces` = B needs B + 1
 gather passes over the same irradiance map (the classic iterative lightmap gather).
+
+Surfaces seen from behind (issue #12):
+  one-sided (glTF doubleSided false)  the back is no surface: a gather ray that hits it carries
+          nothing (black, absorbing) and every ray stops there (opaque to shadow rays too): never
+          the front's light. A back face hit within PUSH_RADIUS texels (or of a closed mesh, at
+          any distance) counts towards the texel's backface fraction (> BACKFACE_REJECT: the
+          texel is inside or behind geometry, rejected and filled from its neighbours), after
+          baker/texels.push_out has moved the samples that lie just behind walls in front of them.
+          The Mitsuba reference's one-sided `diffuse` does the same (black, opaque).
+  double-sided  the back is a real, opaque surface, and the viewer shades it with the flipped
+          normal from the same texel. One texel holds one side's light: its SH is gathered over
+          the front hemisphere, so at the flipped normal it reads (nearly) nothing, and a bounce
+          ray that hits the back reads nothing either (black), consistently. That under-lights a
+          leaf lit from behind (its back side's bounce is lost), but never shows a wall's sunlit
+          front through its back, which matters because many exporters mark every material
+          double-sided. Its back faces do not count as inside (no push-out, no rejection).
+          Baking the back side (a second hemisphere per double-sided texel and a back exitant map
+          for the bounces) is the way to light such leaves; not done.
+Alpha: every ray goes through baker.tracer.Tracer, which passes MASK holes and BLEND's stochastic
+transmission (its docstring); a texel on a cut-out part of a surface is baked like any other (a
+point in the air: what its opaque neighbours see there, which is what a bilinear lookup at the
+cut's edge should read) and stays valid, so dilation and filters need no special case.
+The sun's shadow rays start spread over each texel's footprint (_footprint_origins).
 All functions here are pure given a `Work` context; `baker.bake` runs them on worker processes.
 """
 
@@ -83,6 +106,11 @@ class Work:
             axes = np.einsum("tcj,tji->tci", e, inv)  # (T, 3, 2): dP/du, dP/dv
             self._axes = (axes[:, :, 0].astype(np.float32), axes[:, :, 1].astype(np.float32))
         return self._axes
+
+    def footprint_reach(self) -> np.ndarray:
+        """(T,) metres: how far a texel's square reaches from its centre at most, per triangle."""
+        du, dv = self.texel_axes()
+        return 0.5 * (np.linalg.norm(du, axis=1) + np.linalg.norm(dv, axis=1))
 
     def near(self, sl: slice) -> np.ndarray:
         """(n,) metres: a one-sided back face this close to texels[sl] means the texel is inside
@@ -178,15 +206,23 @@ def _footprint_origins(w: Work, sl: slice, o: np.ndarray, rng: np.random.Generat
     the bilinear lookup of a sunlit patch keeps the patch's energy (a point sample on the edge
     line is lit or not by chance, half a texel row of patch too much or too little). An origin
     that the sample itself cannot see (the square reaches through a wall or floor) falls back to
-    the sample: the footprint never looks past geometry."""
+    the sample: the footprint never looks past geometry. Only texels whose footprint reaches
+    past their push_out clearance (Texels.clearance) pay that visibility ray."""
     tr = w.get_tracer()
     n = len(o)
     du, dv = w.texel_axes()
     tri = w.texels.triangle[sl]
-    ab = stratified(rng, n, k) - 0.5  # (n, k, 2) in texels
+    ab = (stratified(rng, n, k) - 0.5).astype(np.float32)  # (n, k, 2) in texels
     jitter = (ab[..., 0:1] * du[tri][:, None] + ab[..., 1:2] * dv[tri][:, None]).reshape(-1, 3)
-    base = np.repeat(o, k, 0)
-    blocked = tr.occluded(base, jitter, np.full(len(base), 1.0 + 1e-3))
+    base = np.repeat(o.astype(np.float32), k, 0)
+    # only footprints that may reach a surface need the test (push_out's clearance, when known)
+    reach = w.footprint_reach()[tri] + w.eps
+    clear = w.texels.clearance
+    test = np.ones(n, bool) if clear is None else clear[sl] <= reach
+    rows = np.nonzero(np.repeat(test, k))[0]
+    blocked = np.zeros(len(base), bool)
+    if len(rows):
+        blocked[rows] = tr.occluded(base[rows], jitter[rows], np.full(len(rows), 1.0 + 1e-3))
     return base + jitter * ~blocked[:, None]
 
 

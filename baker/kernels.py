@@ -76,11 +76,12 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
                 w01 = fx * (1 - fy)
                 w10 = (1 - fx) * fy
                 w11 = fx * fy
-                if push_id.shape[0] == 0:
+                if push_id.shape[0] == 0 or (push_id[ya, xa] < 0 and push_id[ya, xb] < 0 and push_id[yb, xa] < 0
+                                             and push_id[yb, xb] < 0):
                     r = w00 * exitant[ya, xa, 0] + w01 * exitant[ya, xb, 0] + w10 * exitant[yb, xa, 0] + w11 * exitant[yb, xb, 0]
                     g = w00 * exitant[ya, xa, 1] + w01 * exitant[ya, xb, 1] + w10 * exitant[yb, xa, 1] + w11 * exitant[yb, xb, 1]
                     b = w00 * exitant[ya, xa, 2] + w01 * exitant[ya, xb, 2] + w10 * exitant[yb, xa, 2] + w11 * exitant[yb, xb, 2]
-                else:
+                else:  # a tap was pushed out from behind a wall: the hit may lie behind it
                     px = origins[i, 0] + dirs[i, 0] * tfar[i]
                     py = origins[i, 1] + dirs[i, 1] * tfar[i]
                     pz = origins[i, 2] + dirs[i, 2] * tfar[i]

@@ -92,41 +92,62 @@ def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals
             wt = wt * np.maximum(np.einsum("hwc,hwc->hw", pn[sl], normals), 0) ** normal_power
         return sl, wt
 
-    lead = None
-    if order == 2:  # first row of the inverse normal matrix: the regression's weights per basis term
-        ok = valid
-        k = np.nonzero(ok.ravel())[0]
-        gram = np.zeros((len(k), 6, 6))
+    out = img.copy()
+    if order == 2:
+        lead, quad, wsum = _quadratic_weights(valid, labels, normals, sigma, normal_power, offsets, weight)
+        safe = np.where(wsum > 0, wsum, 1.0)
+        acc = np.zeros((h, w, c), np.float64)
         for dy, dx in offsets:
-            _, wt = weight(dy, dx)
+            sl, wt = weight(dy, dx)
             phi = np.array([1.0, dx, dy, dx * dx, dx * dy, dy * dy])
-            gram += wt.ravel()[k][:, None, None] * np.outer(phi, phi)
-        scale = np.array([1.0, 1 / sigma, 1 / sigma, 1 / sigma**2, 1 / sigma**2, 1 / sigma**2])
-        g_s = gram * scale[:, None] * scale[None]  # unit-free, for the condition test
-        well = np.linalg.cond(g_s) < 1e4
-        lead_k = np.zeros((len(k), 6))
-        if well.any():
-            e1 = np.broadcast_to(np.eye(6)[:, :1], (int(well.sum()), 6, 1))
-            lead_k[well] = np.linalg.solve(g_s[well], e1)[..., 0] * scale  # G^-1 e1 = first row (G symmetric)
-        lead = np.zeros((h * w, 6))
-        lead[k] = lead_k
-        lead = lead.reshape(h, w, 6)
-        quad = np.zeros((h, w), bool)
-        quad.ravel()[k[well]] = True
+            acc += np.where(quad, wt * (lead @ phi), wt / safe)[..., None] * pi[sl]
+        ok = valid & (wsum > 0)
+        out[ok] = acc[ok].astype(img.dtype)
+        return out
     acc = np.zeros((h, w, c), np.float64)
     wsum = np.zeros((h, w), np.float64)
-    acc_q = np.zeros((h, w, c), np.float64) if lead is not None else None
     for dy, dx in offsets:
         sl, wt = weight(dy, dx)
         acc += wt[..., None] * pi[sl]
         wsum += wt
-        if lead is not None:
-            phi = np.array([1.0, dx, dy, dx * dx, dx * dy, dy * dy])
-            acc_q += (wt * (lead @ phi))[..., None] * pi[sl]
-    out = img.copy()
     ok = valid & (wsum > 0)
     out[ok] = (acc[ok] / wsum[ok][:, None]).astype(img.dtype)
-    if lead is not None:
-        q = ok & quad
-        out[q] = acc_q[q].astype(img.dtype)
     return out
+
+
+_QUADRATIC_CACHE: dict = {}  # the last map's regression weights: a bake filters every pass over the same charts
+
+
+def _quadratic_weights(valid, labels, normals, sigma, normal_power, offsets, weight):
+    """(lead (H, W, 6), quad (H, W) bool, wsum (H, W)): per texel the first row of the inverse
+    normal matrix of the quadratic fit over its window (the weight of texel j is
+    w_j lead . phi(j - i)), where that fit is well-posed, and the window's weight sum."""
+    import hashlib
+
+    h, w = valid.shape
+    key = (hashlib.sha1(np.ascontiguousarray(valid).tobytes() + np.ascontiguousarray(labels).tobytes()
+                        + np.ascontiguousarray(normals).tobytes()).hexdigest(), float(sigma), float(normal_power))
+    if _QUADRATIC_CACHE.get("key") == key:
+        return _QUADRATIC_CACHE["value"]
+    k = np.nonzero(valid.ravel())[0]
+    gram = np.zeros((len(k), 6, 6))
+    wsum = np.zeros((h, w))
+    for dy, dx in offsets:
+        _, wt = weight(dy, dx)
+        wsum += wt
+        phi = np.array([1.0, dx, dy, dx * dx, dx * dy, dy * dy])
+        gram += wt.ravel()[k][:, None, None] * np.outer(phi, phi)
+    scale = np.array([1.0, 1 / sigma, 1 / sigma, 1 / sigma**2, 1 / sigma**2, 1 / sigma**2])
+    g_s = gram * scale[:, None] * scale[None]  # unit-free, for the condition test
+    eig = np.linalg.eigvalsh(g_s)
+    well = (eig[:, 0] > 1e-4 * np.maximum(eig[:, -1], 1e-30)) & (eig[:, 0] > 0)
+    lead = np.zeros((h * w, 6))
+    if well.any():
+        e1 = np.broadcast_to(np.eye(6)[:, :1], (int(well.sum()), 6, 1))
+        lead[k[well]] = np.linalg.solve(g_s[well], e1)[..., 0] * scale  # G^-1 e1: its first row (G symmetric)
+    quad = np.zeros(h * w, bool)
+    quad[k[well]] = True
+    value = (lead.reshape(h, w, 6), quad.reshape(h, w), wsum)
+    _QUADRATIC_CACHE.clear()
+    _QUADRATIC_CACHE.update(key=key, value=value)
+    return value

@@ -49,6 +49,9 @@ class Texels:
     # donor (N,) int64 flat lightmap index of an unpushed texel on that side (-1: none)
     wall: np.ndarray | None = None
     donor: np.ndarray | None = None
+    # (N,) f32 metres along the sample's plane to the nearest surface its push_out rays saw (inf:
+    # none within PUSH_RADIUS texels; None: not probed): a texel footprint inside it is clear
+    clearance: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.index)
@@ -171,7 +174,7 @@ def push_out(tracer, tris: Triangles, texels: Texels, eps: float, texel_size: np
     (offset eps along its face normal, started 2 eps behind it so that a wall through the sample
     counts) up to PUSH_RADIUS texels along its plane; the nearest hit on
     a one-sided back face moves the sample along the ray's in-plane direction to 4 eps past it.
-    Returns a copy with the new positions, `pushed`, and for each pushed sample the wall it first
+    Returns a copy with the new positions, `pushed`, `clearance`, and for each pushed sample the wall it first
     crossed and a donor: bounce rays that hit the lightmap behind that wall read the donor's
     light instead of the pushed texel's (kernels.shade_gather), so the outside strip still sends
     the outside's light on (a window looks out onto the sunlit ground right at the wall's foot).
@@ -182,6 +185,7 @@ def push_out(tracer, tris: Triangles, texels: Texels, eps: float, texel_size: np
     radius = PUSH_RADIUS * texel_size[texels.triangle].astype(np.float64)
     pushed = np.zeros(len(texels), bool)
     wall = np.zeros((len(texels), 4))
+    clearance = np.full(len(texels), np.inf)
     todo = np.arange(len(texels))
     for _ in range(PUSH_ROUNDS):
         if len(todo) == 0:
@@ -196,6 +200,7 @@ def push_out(tracer, tris: Triangles, texels: Texels, eps: float, texel_size: np
         hits = tracer.intersect(o, flat)
         prim = np.where(hits["geomID"] >= 0, hits["primID"], -1)
         t = np.where(prim >= 0, hits["tfar"] - 2 * eps, np.inf).reshape(n, k)
+        clearance[todo] = (np.maximum(t, 0) * along).min(1)  # to any surface, from where the sample now is
         p = np.maximum(prim, 0)
         back = (prim >= 0) & one_sided[p] & (np.einsum("mc,mc->m", tris.face_normal[p], flat) > 0)
         t = np.where(back.reshape(n, k) & (t < reach), np.maximum(t, 0), np.inf)
@@ -223,7 +228,8 @@ def push_out(tracer, tris: Triangles, texels: Texels, eps: float, texel_size: np
     donor = _donors(texels, pushed, wall, radius, eps)
     return Texels(index=texels.index, position=pos.astype(np.float32), normal=texels.normal,
                   face_normal=texels.face_normal, triangle=texels.triangle, inside=texels.inside,
-                  size=texels.size, pushed=pushed, wall=wall.astype(np.float32), donor=donor)
+                  size=texels.size, pushed=pushed, wall=wall.astype(np.float32), donor=donor,
+                  clearance=clearance.astype(np.float32))
 
 
 DONOR_CANDIDATES = 16  # nearest unpushed samples looked at for a pushed sample's donor
