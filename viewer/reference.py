@@ -389,6 +389,18 @@ def _alpha_sides(mi, bsdf, material: Material, has_uv: bool):
     return mi.load_dict({"type": "mask", "opacity": opacity, "bsdf": bsdf})
 
 
+def _has_alpha(scene: Scene) -> bool:
+    return any(getattr(m, "alpha_mode", "OPAQUE") != "OPAQUE" for m in scene.materials)
+
+
+def _integrator(scene: Scene) -> str:
+    """`path` tests its shadow rays with ray_test, for which a `mask` BSDF is opaque: the sun
+    through a fence's gaps would only arrive by BSDF samples hitting its disk (fireflies) and
+    shadows of cut-outs come out solid. `volpath` carries shadow rays through null (mask)
+    interactions, so it renders scenes with MASK or BLEND materials; same estimator otherwise."""
+    return "volpath" if _has_alpha(scene) else "path"
+
+
 def _mesh(mi, mesh: Mesh, material: Material, name: str):
     props = mi.Properties()
     colors = getattr(mesh, "colors", None)
@@ -520,7 +532,7 @@ def mitsuba_scene_dict(scene: Scene, camera: Camera, size: tuple[int, int], spp:
         raise ValueError(f"size {size} and spp {spp} must be positive")
     d: dict[str, Any] = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": int(max_depth)},
+        "integrator": {"type": _integrator(scene), "max_depth": int(max_depth)},
         "sensor": _sensor(mi, scene, camera, size, spp, seed),
     }
     for i, mesh in enumerate(scene.meshes):
@@ -571,7 +583,8 @@ def _scene_digest(scene: Scene) -> str:
             h.update(b"-" if a is None else np.ascontiguousarray(a, np.float32).tobytes())
         mode = getattr(mat, "alpha_mode", "OPAQUE")
         if mode != "OPAQUE" or getattr(mat, "double_sided", False):  # only then: older digests stay
-            h.update(repr((mode, float(mat.alpha_cutoff), float(mat.alpha), bool(mat.double_sided))).encode())
+            h.update(repr((mode, float(mat.alpha_cutoff), float(mat.alpha), bool(mat.double_sided),
+                           _integrator(scene))).encode())
             if mode != "OPAQUE" and mat.alpha_texture is not None:
                 h.update(np.ascontiguousarray(mat.alpha_texture, np.float32).tobytes())
     for li in scene.lights:
