@@ -158,8 +158,8 @@ class Tracer:
         surface that is not a hole, tfar measured from the ray's own origin."""
         assert self.cutout is not None
         geom, prim = hits["geomID"], hits["primID"]
-        live = np.nonzero(geom >= 0)[0]
-        step = self.hole_step / np.maximum(np.linalg.norm(d, axis=1), 1e-30)  # in units of |d|
+        live = np.nonzero(self.cutout.mode[np.maximum(prim, 0)] > 0)[0]  # hits on MASK / BLEND triangles
+        live = live[geom[live] >= 0]
         for layer in range(MAX_LAYERS):
             if len(live) == 0:
                 return
@@ -167,7 +167,8 @@ class Tracer:
             live = live[hole]
             if len(live) == 0:
                 return
-            t0 = hits["tfar"][live] + step[live]
+            step = self.hole_step / np.maximum(np.linalg.norm(d[live], axis=1), 1e-30)  # in units of |d|
+            t0 = hits["tfar"][live] + step
             oo = o[live] + d[live] * t0[:, None]
             if dists is None:
                 sub = self._scene.run(oo, d[live], output=1)
