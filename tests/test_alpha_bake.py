@@ -215,3 +215,80 @@ def test_push_out_moves_samples_behind_a_one_sided_wall_in_front_of_it():
             assert out.wall[0, :3].tolist() == pytest.approx([1, 0, 0]) and abs(out.wall[0, 3]) < 1e-6
         else:
             assert not out.pushed.any()
+
+
+def test_a_masked_gltf_canopy_shades_the_quadrant_its_texture_says(tmp_path):
+    """End to end through the glTF loader (pygltflib writes the file): an RGBA base colour
+    texture opaque only in its top-left quarter (glTF uv in [0, 0.5)^2, image row 0 = v 0), on a
+    canopy whose uv (0, 0) corner is at x = z = -1: under the sun overhead, only the floor's
+    x < 0, z < 0 quarter under the canopy is in shadow."""
+    rgba = np.full((8, 8, 4), 255, np.uint8)
+    rgba[:, :, 3] = 0
+    rgba[:4, :4, 3] = 255
+    up = [[0, 1, 0]] * 4
+    quads = [([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], None, 0),  # the floor
+             ([[-1, 1, -1], [1, 1, -1], [1, 1, 1], [-1, 1, 1]], [[0, 0], [1, 0], [1, 1], [0, 1]], 1)]  # the canopy
+    _write_glb(tmp_path / "scene.glb", quads, up, rgba)
+    (tmp_path / "scene.toml").write_text(
+        'geometry = "scene.glb"\n[sun]\ndirection = [0, 1, 0]\nirradiance = [2, 2, 2]\nangular_diameter_deg = 0.1\n'
+        "[bake]\ntexel_density = 8\nsamples = 16\nbounces = 0\n"
+        '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')
+    from baker.scene import load_scene
+
+    scene = load_scene(tmp_path / "scene.toml")
+    floor_mesh = next(i for i, m in enumerate(scene.meshes) if len(m.positions) and m.positions[:, 1].max() < 0.5)
+    folder = bake(scene, resolve_config(scene, workers=2), out=tmp_path / "b", log=lambda m: None)
+    t = np.linspace(0.2, 0.8, 4)
+    a, b = (v.ravel() for v in np.meshgrid(t, t))
+    for sx, sz, lit in ((-1, -1, False), (1, -1, True), (-1, 1, True), (1, 1, True)):
+        pts = np.column_stack([sx * a, np.zeros_like(a), sz * b])
+        e = irradiance_at(scene, read_bake(folder), floor_mesh, pts, [0, 1, 0]).mean(1)
+        assert np.allclose(e, SUN_E if lit else 0.0, atol=0.02 * SUN_E), (sx, sz, e)
+
+
+def _write_glb(path: Path, quads, normals, rgba: np.ndarray) -> None:
+    """pygltflib: one mesh per quad (positions (4, 3), TEXCOORD_0 or None, material), triangles
+    (0, 2, 1), (0, 3, 2); material 0 grey Lambert, 1 the same MASK 0.5 with `rgba` as its PNG
+    base colour texture."""
+    import io
+
+    import pygltflib as G
+    from PIL import Image
+
+    blob = bytearray()
+    views, accessors = [], []
+
+    def view(data: bytes, target=None) -> int:
+        blob.extend(b"\0" * (-len(blob) % 4))
+        views.append(G.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data), target=target))
+        blob.extend(data)
+        return len(views) - 1
+
+    def accessor(arr, kind, ctype=G.FLOAT, target=G.ARRAY_BUFFER, minmax=False) -> int:
+        arr = np.ascontiguousarray(arr, np.uint32 if ctype == G.UNSIGNED_INT else np.float32)
+        acc = G.Accessor(bufferView=view(arr.tobytes(), target), componentType=ctype, count=len(arr), type=kind)
+        if minmax:
+            acc.min, acc.max = arr.min(0).tolist(), arr.max(0).tolist()
+        accessors.append(acc)
+        return len(accessors) - 1
+
+    meshes = []
+    for pos, uv, material in quads:
+        attrs = G.Attributes(POSITION=accessor(pos, G.VEC3, minmax=True), NORMAL=accessor(normals, G.VEC3))
+        if uv is not None:
+            attrs.TEXCOORD_0 = accessor(uv, G.VEC2)
+        idx = accessor([0, 2, 1, 0, 3, 2], G.SCALAR, G.UNSIGNED_INT, G.ELEMENT_ARRAY_BUFFER)
+        meshes.append(G.Mesh(primitives=[G.Primitive(attributes=attrs, indices=idx, material=material)]))
+    buf = io.BytesIO()
+    Image.fromarray(rgba, "RGBA").save(buf, format="PNG")
+    image = G.Image(bufferView=view(buf.getvalue()), mimeType="image/png")
+    grey = G.PbrMetallicRoughness(baseColorFactor=[0.5, 0.5, 0.5, 1.0], metallicFactor=0.0)
+    masked = G.PbrMetallicRoughness(baseColorFactor=[0.5, 0.5, 0.5, 1.0], metallicFactor=0.0,
+                                    baseColorTexture=G.TextureInfo(index=0))
+    gltf = G.GLTF2(asset=G.Asset(version="2.0"), meshes=meshes, nodes=[G.Node(mesh=i) for i in range(len(meshes))],
+                   scenes=[G.Scene(nodes=list(range(len(meshes))))], scene=0, accessors=accessors, bufferViews=views,
+                   materials=[G.Material(pbrMetallicRoughness=grey),
+                              G.Material(pbrMetallicRoughness=masked, alphaMode="MASK", alphaCutoff=0.5)],
+                   images=[image], textures=[G.Texture(source=0)], buffers=[G.Buffer(byteLength=len(blob))])
+    gltf.set_binary_blob(bytes(blob))
+    gltf.save_binary(str(path))
