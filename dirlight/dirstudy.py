@@ -17,9 +17,8 @@ import numpy as np
 from baker.bake import BakeConfig, directional_maps, scene_eps
 from baker.bakefolder import Bake
 from baker.geometry import flatten
-from baker.post import chart_labels
 from baker.scene import Scene
-from baker.texels import rasterize
+from baker.texels import filter_labels, push_out_of_walls, rasterize
 
 
 def bake_texels(scene: Scene, bake: Bake):
@@ -27,7 +26,9 @@ def bake_texels(scene: Scene, bake: Bake):
     from baker.bake import EDGE_INSET as inset
 
     size = bake.size
-    texels = rasterize(flatten(scene, bake.atlas), size, inset=inset * scene_eps(scene))
+    tris = flatten(scene, bake.atlas)
+    texels = rasterize(tris, size, inset=inset * scene_eps(scene))
+    texels = push_out_of_walls(tris, texels, scene_eps(scene), int(bake.manifest.get("settings", {}).get("seed", 0)))
     w, h = size
     covered = np.zeros(h * w, bool)
     covered[texels.index] = True
@@ -35,7 +36,7 @@ def bake_texels(scene: Scene, bake: Bake):
     valid = bake.valid if bake.valid is not None else covered
     normal_map = np.zeros((h * w, 3), np.float32)
     normal_map[texels.index] = texels.normal
-    return texels, valid & covered, chart_labels(covered), normal_map.reshape(h, w, 3)
+    return texels, valid & covered, filter_labels(texels, size), normal_map.reshape(h, w, 3)
 
 
 def refit(scene: Scene, bake: Bake, direction_sigma: float, fit: str, prepared=None) -> tuple[Bake, dict]:
