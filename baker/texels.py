@@ -13,7 +13,12 @@ a one-sided surface within PUSH_RADIUS texels, along its own surface's plane, to
 that surface (Godot's lightmapper and ands/lightmapper treat such texels the same way: the light
 a texel holds is the light of the side its neighbours are on). The outside strip then holds the
 inside's light: it is seen from outside only where the wall's back is seen, which the viewer
-culls, and it is at most PUSH_RADIUS texels wide.
+culls, and it is at most PUSH_RADIUS texels wide. Bounce rays still see the outside's light
+there: a hit behind a pushed texel's wall reads its donor, the nearest unpushed texel on that
+side (kernels.shade_gather); without that, a window looking onto the sunlit ground at the wall's
+foot read 5% dark on the ceiling beside it. `filter_labels` keeps the gather filter from
+blurring across the pushed band, and push_out's clearance tells integrate which texels' sun
+footprints may reach a surface.
 """
 
 from __future__ import annotations
