@@ -748,6 +748,12 @@ def _grid4(im: np.ndarray) -> np.ndarray:
     return im[:h, :w].reshape(4, h // 4, 4, w // 4).mean(axis=(1, 3))
 
 
+def _noise(r: dict) -> str:
+    if "noise_floor_rel_mae" not in r:
+        return "-"
+    return f"{r['noise_floor_rel_mae']:.4f} / {r['noise_floor_rel_mae_block4']:.4f} / {r['noise_floor_flip']:.4f}"
+
+
 def table(folders: list[Path]) -> int:
     """Markdown rows from `dirlight compare --outdir FOLDER` results (one camera per folder): the
     metrics compare wrote, plus the mean luminance ratio ours / reference and the worst 4x4-block
@@ -759,8 +765,8 @@ def table(folders: list[Path]) -> int:
     from viewer.metrics import luminance
 
     print("| camera | bake (samples, bounces, texels/m) | ref spp | mean ours/ref | rel. MAE | rel. MAE 4x4 "
-          "| rel. MSE | FLIP | grid-block ratio min / max (row, col) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| rel. MSE | FLIP | grid-block ratio min / max (row, col) | ref. noise: MAE / MAE 4x4 / FLIP |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for folder in folders:
         for js in sorted(Path(folder).glob("*.json")):
             r = json.loads(js.read_text())
@@ -773,7 +779,8 @@ def table(folders: list[Path]) -> int:
             print(f"| {r['camera']} | {b['samples']}, {b['bounces']}, {b['texel_density']:g} | {r['spp']} "
                   f"| {ours.mean() / ref.mean():.4f} | {r['rel_mae']:.4f} | {r['rel_mae_block4']:.4f} "
                   f"| {r['rel_mse']:.5f} | {r['flip_mean']:.4f} "
-                  f"| {ratio.min():.3f} at {tuple(map(int, lo))} / {ratio.max():.3f} at {tuple(map(int, hi))} |")
+                  f"| {ratio.min():.3f} at {tuple(map(int, lo))} / {ratio.max():.3f} at {tuple(map(int, hi))} "
+                  f"| {_noise(r)} |")
     return 0
 
 
