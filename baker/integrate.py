@@ -42,7 +42,7 @@ import numpy as np
 
 from baker import kernels, sh
 from baker.geometry import Triangles
-from baker.sampling import frame, stratified, to_world, uniform_cone, uniform_hemisphere
+from baker.sampling import frame, stratified, to_world, uniform_cone
 from baker.scene import Light, Material, Sky, Sun
 from baker.texels import PUSH_RADIUS, Texels, texel_world_size
 from baker.tracer import Tracer
@@ -327,7 +327,7 @@ def bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 def _texel_frames(w: Work, sl: slice, rng: np.random.Generator) -> np.ndarray:
     """(n, 3, 3) rows (t, b, n): the shading-normal frame of each texel, turned by a random angle
-    about the normal so that texels sharing one local pattern still see different directions."""
+    about the normal (the strata of its pattern do not line up with the tangent frame)."""
     n_s = w.texels.normal[sl].astype(np.float32)
     t, b = frame(n_s)
     phi = rng.random(len(n_s), dtype=np.float32) * np.float32(2 * np.pi)
@@ -338,14 +338,27 @@ def _texel_frames(w: Work, sl: slice, rng: np.random.Generator) -> np.ndarray:
 def gather_rays(w: Work, sl: slice, chunk: int, bounce_pass: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The gather rays of texels[sl].
 
-    One stratified uniform-hemisphere pattern local (k, 3) per chunk, turned per texel: returns
-    origins (n*k, 3), world dirs (n, k, 3), frames (n, 3, 3) and the local pattern (k, 3).
+    Every texel has its own stratified uniform-hemisphere pattern: returns origins (n*k, 3),
+    world dirs (n, k, 3), frames (n, 3, 3) and the local patterns (n, k, 3). The pattern's
+    azimuths (one jittered row per stratum) are shared by the chunk and turned by each texel's
+    random frame; its cos(theta) are jittered per texel (kernels.gather_rays). Turning alone
+    is not enough: a chunk that shared the whole pattern gave every sample the same cos(theta) on
+    all of its texels, so the light that is symmetric about the normal (a uniform sky, the
+    zenith-horizon gradient on a floor) baked one pattern's error on all 1024 texels of a chunk,
+    which the gather filter cannot average out (a plane under a uniform sky, 8 samples, seed 0:
+    0.825 pi L on every texel, the next chunks 0.976 and 1.082: blocks; tests/test_gather_estimator.py).
+    With the cos(theta) jittered per texel, each texel's error given the shared azimuths has mean
+    zero and is independent of the others'.
     """
     rng = np.random.default_rng([w.seed, 2, bounce_pass, chunk])
-    local = uniform_hemisphere(stratified(rng, 1, w.samples)[0]).astype(np.float32)
+    n, k = len(w.texels.position[sl]), w.samples
+    phi = 2 * np.pi * stratified(rng, 1, k)[0, :, 1]  # u1 of the stratified layout: the azimuths
+    azimuth = np.ascontiguousarray(np.stack([np.cos(phi), np.sin(phi)], 1), np.float32)
+    jitter = rng.random((n, k), dtype=np.float32)  # cos(theta) within each sample's stratum
     frames = _texel_frames(w, sl, rng)
-    o, d = kernels.gather_rays(w.texels.position[sl], w.texels.face_normal[sl], frames, local, np.float32(w.eps))
-    return o, d.reshape(len(frames), w.samples, 3), frames, local
+    o, d, local = kernels.gather_rays(w.texels.position[sl], w.texels.face_normal[sl], frames, azimuth, jitter,
+                                      np.float32(w.eps))
+    return o, d.reshape(n, k, 3), frames, local
 
 
 def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray | None) -> Result:
@@ -355,21 +368,19 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     The per-ray work (radiance lookup, SH accumulation) is one compiled loop (baker.kernels).
     """
     tr = w.get_tracer()
-    o, dirs, frames, local = gather_rays(w, sl, chunk, bounce_pass)
+    o, dirs, frames, _ = gather_rays(w, sl, chunk, bounce_pass)
     n, k = dirs.shape[:2]
     flat = dirs.reshape(-1, 3)
     hits = tr.intersect(o, flat)
     weight = np.float32(2 * np.pi / k)  # uniform hemisphere pdf
-    proj_t = np.ascontiguousarray((np.concatenate([sh.basis(local), local[:, 2:3]], 1) * weight).T, np.float32)
-    rot = sh.rotation_matrices(frames)
     sky = w.sky
     zen = np.zeros(3, np.float32) if sky is None else sky.zenith.astype(np.float32)
     hor = np.zeros(3, np.float32) if sky is None else sky.horizon.astype(np.float32)
-    ng_local = np.einsum("nij,nj->ni", frames, w.texels.face_normal[sl]).astype(np.float32)
     ex = np.zeros((0, 0, 3), np.float32) if exitant is None else np.ascontiguousarray(exitant, np.float32)
     push_id, push_wall, push_donor = w.push_maps()
     acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], hits["tfar"], o, flat,
                                          w.tris.face_normal, w.tris.closed, w.tris.one_sided, w.near(sl), w.tris.uv1,
-                                         ex, push_id, push_wall, push_donor, zen, hor, sky is not None, ng_local,
-                                         local, proj_t, rot, k)
+                                         ex, push_id, push_wall, push_donor, zen, hor, sky is not None,
+                                         np.ascontiguousarray(w.texels.face_normal[sl], np.float32),
+                                         np.ascontiguousarray(frames[:, 2], np.float32), weight, k)
     return Result(np.ascontiguousarray(acc[:, :, :9].transpose(0, 2, 1)), acc[:, :, 9].copy(), backface)

@@ -9,7 +9,7 @@ import numpy as np
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
 def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1, exitant,
-                 push_id, push_wall, push_donor, sky_zenith, sky_horizon, has_sky, ng_local, local, proj_t, rot, k):
+                 push_id, push_wall, push_donor, sky_zenith, sky_horizon, has_sky, texel_face, texel_normal, weight, k):
     """Incident radiance of one gather pass's rays, projected per texel.
 
     geom (n*k,) embree geomID (-1 = miss), prim (n*k,) hit triangle, tfar (n*k,) hit distance;
@@ -22,9 +22,10 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     or a (0, 0, 3) array in pass 0; push_id (H, W) int32 the pushed texels' rows in push_wall
     (P, 4) and push_donor (P,) (baker.texels.push_out; -1 or a (0, 0) map: none): a hit behind
     a pushed texel's wall (push_wall[j, :3] . p < push_wall[j, 3]) reads its donor texel (flat
-    index into exitant) instead; sky zenith/horizon (3,); ng_local (n, 3) face normal in each
-    texel's frame; local (k, 3) the pattern; proj_t (10, k) the pattern's SH basis and cos(theta)
-    times the estimator weight; rot (n, 9, 9) each texel's SH rotation from its frame to world.
+    index into exitant) instead; sky zenith/horizon (3,); texel_face, texel_normal (n, 3) each
+    texel's face and shading normal; weight the estimator's weight per ray (2 pi / k for uniform
+    hemisphere rays). Every ray is projected onto the world-space SH basis of its own direction
+    and onto the cosine at the shading normal, so each texel may have its own pattern.
     Rays below the face plane, on back faces, or missing with no sky carry nothing. Returns
     acc (n, 3, 10): per channel the 9 world-space SH coefficients (DESIGN.md order) and the
     irradiance at the shading normal; backface fraction (n,).
@@ -34,13 +35,29 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     acc = np.zeros((n, 3, 10), np.float32)
     back = np.zeros(n, np.float32)
     rad = np.zeros((3, k), np.float32)  # one texel's rays, channel-major so the dot products vectorise
-    local_acc = np.zeros((3, 10), np.float32)
+    basis = np.zeros((10, k), np.float32)  # their 9 SH basis values (baker.sh.basis) and cos at the normal
+    c0, c1, c2, c3, c4 = np.float32(0.282095), np.float32(0.488603), np.float32(1.092548), np.float32(0.315392), np.float32(0.546274)
     for t in range(n):
         nb = 0
         rad[:] = 0
+        fx_, fy_, fz_ = texel_face[t, 0], texel_face[t, 1], texel_face[t, 2]
+        nx_, ny_, nz_ = texel_normal[t, 0], texel_normal[t, 1], texel_normal[t, 2]
+        for s in range(k):  # world-space basis of every ray's direction (branch-free: vectorises)
+            i = t * k + s
+            dx, dy, dz = dirs[i, 0], dirs[i, 1], dirs[i, 2]
+            basis[0, s] = c0
+            basis[1, s] = c1 * dy
+            basis[2, s] = c1 * dz
+            basis[3, s] = c1 * dx
+            basis[4, s] = c2 * dx * dy
+            basis[5, s] = c2 * dy * dz
+            basis[6, s] = c3 * (np.float32(3.0) * dz * dz - np.float32(1.0))
+            basis[7, s] = c2 * dx * dz
+            basis[8, s] = c4 * (dx * dx - dy * dy)
+            basis[9, s] = max(nx_ * dx + ny_ * dy + nz_ * dz, np.float32(0.0))
         for s in range(k):
             i = t * k + s
-            if ng_local[t, 0] * local[s, 0] + ng_local[t, 1] * local[s, 1] + ng_local[t, 2] * local[s, 2] <= 0:
+            if fx_ * dirs[i, 0] + fy_ * dirs[i, 1] + fz_ * dirs[i, 2] <= 0:
                 continue  # below the face plane: carries nothing
             p = prim[i] if geom[i] >= 0 else -1
             r = np.float32(0.0)
@@ -97,16 +114,8 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
             for j in range(10):
                 a = np.float32(0.0)
                 for s in range(k):
-                    a += proj_t[j, s] * rad[c, s]
-                local_acc[c, j] = a
-        # SH from the texel's frame to world: c_world = M c_local (M from baker.sh.rotation_matrices)
-        for c in range(3):
-            for i in range(9):
-                a = np.float32(0.0)
-                for j in range(9):
-                    a += rot[t, i, j] * local_acc[c, j]
-                acc[t, c, i] = a
-            acc[t, c, 9] = local_acc[c, 9]
+                    a += basis[j, s] * rad[c, s]
+                acc[t, c, j] = a * weight
         back[t] = nb / k
     return acc, back
 
@@ -122,23 +131,45 @@ def _behind_wall(push_id, push_wall, push_donor, y, x, px, py, pz, w):
     return y, x
 
 
-@numba.njit(cache=True, nogil=True)
-def gather_rays(position, face_normal, frames, local, eps):
-    """Rays of every texel through the turned local pattern: position, face_normal (n, 3),
-    frames (n, 3, 3) rows (t, b, n), local (k, 3) -> origins, dirs (n*k, 3) float32;
-    origins are offset by eps along the face normal."""
-    n, k = position.shape[0], local.shape[0]
+@numba.njit(cache=True, fastmath=True, nogil=True)
+def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
+    """Rays of every texel through its own stratified uniform-hemisphere pattern.
+
+    position, face_normal (n, 3), frames (n, 3, 3) rows (t, b, n), azimuth (k, 2) the
+    (cos, sin) of each sample's phi, shared by the chunk (each texel's frame turns it), jitter
+    (n, k) uniform in [0, 1) per texel -> origins, dirs (n*k, 3) float32 and the local
+    directions (n, k, 3). Sample s < gx gy (gx = floor(sqrt k), gy = k // gx; the layout of
+    baker.sampling.stratified) has cos(theta) = (s % gx + jitter) / gx, the rest cos(theta) =
+    jitter. Origins are offset by eps along the face normal."""
+    n, k = position.shape[0], jitter.shape[1]
+    gx = 1
+    while (gx + 1) * (gx + 1) <= k:
+        gx += 1
+    grid = gx * (k // gx)
+    base = np.zeros(k, np.float32)  # cos(theta) = base + scale x jitter: stratum s % gx, or all of [0, 1)
+    scale = np.ones(k, np.float32)
+    for s in range(grid):
+        base[s] = np.float32(s % gx) / np.float32(gx)
+        scale[s] = np.float32(1.0) / np.float32(gx)
     o = np.empty((n * k, 3), np.float32)
     d = np.empty((n * k, 3), np.float32)
+    local = np.empty((n, k, 3), np.float32)
     for t in range(n):
         ox = position[t, 0] + face_normal[t, 0] * eps
         oy = position[t, 1] + face_normal[t, 1] * eps
         oz = position[t, 2] + face_normal[t, 2] * eps
         for s in range(k):
+            z = min(base[s] + scale[s] * jitter[t, s], np.float32(1.0))
+            r = np.sqrt(max(np.float32(0.0), np.float32(1.0) - z * z))
+            lx = r * azimuth[s, 0]
+            ly = r * azimuth[s, 1]
+            local[t, s, 0] = lx
+            local[t, s, 1] = ly
+            local[t, s, 2] = z
             i = t * k + s
             o[i, 0] = ox
             o[i, 1] = oy
             o[i, 2] = oz
             for c in range(3):
-                d[i, c] = local[s, 0] * frames[t, 0, c] + local[s, 1] * frames[t, 1, c] + local[s, 2] * frames[t, 2, c]
-    return o, d
+                d[i, c] = lx * frames[t, 0, c] + ly * frames[t, 1, c] + z * frames[t, 2, c]
+    return o, d, local

@@ -15,28 +15,37 @@ def _setup(n=40, k=64, seed=0):
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     t, b = frame(normals)
     frames = np.stack([t, b, normals], 1).astype(np.float32)
-    local = uniform_hemisphere(stratified(rng, 1, k)[0]).astype(np.float32)
+    local = uniform_hemisphere(stratified(rng, n, k)).astype(np.float32)  # a pattern per texel
     pos = rng.normal(size=(n, 3)).astype(np.float32)
     return rng, normals, frames, local, pos
 
 
 def test_gather_rays_matches_numpy():
-    _, normals, frames, local, pos = _setup()
-    o, d = kernels.gather_rays(pos, normals, frames, local, np.float32(0.01))
-    k = len(local)
-    assert np.allclose(o, np.repeat(pos + 0.01 * normals, k, 0), atol=1e-6)
-    assert np.allclose(d.reshape(len(pos), k, 3), np.einsum("kj,njc->nkc", local, frames), atol=1e-6)
+    rng, normals, frames, _, pos = _setup()
+    n = len(pos)
+    for k in (30, 32):  # 5 x 6 strata (cos(theta) in column s % 5); 32: the same and a remainder of 2
+        phi = 2 * np.pi * rng.random(k)
+        azimuth = np.stack([np.cos(phi), np.sin(phi)], 1).astype(np.float32)
+        jitter = rng.random((n, k), dtype=np.float32)
+        o, d, local = kernels.gather_rays(pos, normals, frames, azimuth, jitter, np.float32(0.01))
+        s = np.arange(k)
+        z = np.where(s < 30, (s % 5 + jitter) / 5, jitter)  # sampling.stratified's layout
+        r = np.sqrt(1 - z * z)
+        expect = np.stack([r * azimuth[:, 0], r * azimuth[:, 1], z], -1)
+        assert np.allclose(local, expect, atol=1e-5)
+        assert np.allclose(o, np.repeat(pos + 0.01 * normals, k, 0), atol=1e-6)
+        assert np.allclose(d.reshape(n, k, 3), np.einsum("nkj,njc->nkc", expect, frames), atol=1e-5)
 
 
 def test_shade_gather_matches_numpy():
     rng, normals, frames, local, pos = _setup()
-    n, k = len(normals), len(local)
+    n, k = len(normals), local.shape[1]
     tris_n, h, w = 7, 5, 6
     face_normal = rng.normal(size=(tris_n, 3)).astype(np.float32)
     uv1 = rng.random((tris_n, 3, 2)).astype(np.float32)
     exitant = rng.random((h, w, 3)).astype(np.float32)
     zen, hor = np.array([0.2, 0.3, 0.9], np.float32), np.array([0.6, 0.5, 0.4], np.float32)
-    dirs = np.einsum("kj,njc->nkc", local, frames).reshape(-1, 3).astype(np.float32)
+    dirs = np.einsum("nkj,njc->nkc", local, frames).reshape(-1, 3).astype(np.float32)
     geom = np.where(rng.random(n * k) < 0.4, -1, 0).astype(np.int32)
     prim = rng.integers(0, tris_n, n * k).astype(np.int32)
     u = (rng.random(n * k) * 0.5).astype(np.float32)
@@ -44,9 +53,8 @@ def test_shade_gather_matches_numpy():
     face = rng.normal(size=(n, 3)).astype(np.float32)  # a face normal per texel, partly off the shading normal
     face = normals + 0.3 * face
     face /= np.linalg.norm(face, axis=1, keepdims=True)
-    ng_local = np.einsum("nij,nj->ni", frames, face).astype(np.float32)
+    face = face.astype(np.float32)
     weight = np.float32(2 * np.pi / k)
-    proj_t = np.ascontiguousarray((np.concatenate([sh.basis(local), local[:, 2:3]], 1) * weight).T, np.float32)
     closed = rng.random(tris_n) < 0.7
     one_sided = rng.random(tris_n) < 0.5
     tfar = (rng.random(n * k) * 2).astype(np.float32)
@@ -54,20 +62,19 @@ def test_shade_gather_matches_numpy():
     origins = np.repeat(pos, k, 0).astype(np.float32)
     none = (np.zeros((0, 0), np.int32), np.zeros((0, 4), np.float32), np.zeros(0, np.int64))
     acc, back = kernels.shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1,
-                                     exitant, *none, zen, hor, True, ng_local, local, proj_t,
-                                     sh.rotation_matrices(frames), k)
-    # numpy reference: world-space basis per ray (the kernel rotates per texel instead)
+                                     exitant, *none, zen, hor, True, face, normals, weight, k)
+    # numpy reference: world-space basis per ray
     hit = geom >= 0
     rad = np.where(hit[:, None], 0.0, hor + (zen - hor) * np.clip(dirs[:, 1:2], 0, 1))
     front = hit & (np.einsum("ij,ij->i", face_normal[prim], dirs) < 0)
     bary = np.stack([1 - u - v, u, v], 1)
     st = np.einsum("nk,nkc->nc", bary, uv1[prim])
     rad[front] = bilinear(exitant, st[front])
-    below = (ng_local @ local.T <= 0).ravel()
+    below = (np.einsum("nc,nkc->nk", face, dirs.reshape(n, k, 3)) <= 0).ravel()
     rad[below] = 0
     rad = rad.reshape(n, k, 3)
     expect_sh = np.einsum("nkj,nkc->njc", sh.basis(dirs.reshape(n, k, 3)), rad) * weight
-    expect_e = np.einsum("k,nkc->nc", local[:, 2], rad) * weight
+    expect_e = np.einsum("nk,nkc->nc", local[..., 2], rad) * weight
     inside = closed[prim] | (one_sided[prim] & (tfar < np.repeat(near, k)))
     backfaces = (hit & ~front & ~below & inside).reshape(n, k).sum(1) / k
     assert np.allclose(acc[:, :, :9].transpose(0, 2, 1), expect_sh, atol=1e-5)
