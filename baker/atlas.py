@@ -93,14 +93,17 @@ def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate"
     size (W, H) in texels. log: where the auto mode's lines go (None: nowhere)."""
     if mode not in MODES:
         raise DirlightError(f"lightmap_uv must be one of {', '.join(MODES)}, got {mode!r}")
+    # the back copies of double-sided meshes (baker/sides.py) have no TEXCOORD_1 of their own: the
+    # file's layout is the front's, so they are charted by xatlas in every mode
+    strict = [i for i, m in enumerate(meshes) if not getattr(m, "back", False)]
     if mode == "generate" or not any(m.uv1 is not None for m in meshes):
-        if mode == "TEXCOORD_1" and meshes:
-            raise DirlightError(f"mesh '{meshes[0].name}' has no TEXCOORD_1 (lightmap_uv = \"TEXCOORD_1\"; "
+        if mode == "TEXCOORD_1" and strict:
+            raise DirlightError(f"mesh '{meshes[strict[0]].name}' has no TEXCOORD_1 (lightmap_uv = \"TEXCOORD_1\"; "
                                 f"\"auto\" charts such meshes with xatlas)")
         return _xatlas(meshes, texel_density)
     groups, reasons = artist_groups(meshes, texel_density)
-    if mode == "TEXCOORD_1" and reasons:
-        i = min(reasons)
+    if mode == "TEXCOORD_1" and any(i in reasons for i in strict):
+        i = min(i for i in strict if i in reasons)
         raise DirlightError(f"mesh '{meshes[i].name}': {reasons[i]} (lightmap_uv = \"TEXCOORD_1\"; "
                             f"\"auto\" charts such meshes with xatlas)")
     rest = [i for i in range(len(meshes)) if not any(i in g.members for g in groups)]

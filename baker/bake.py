@@ -25,9 +25,10 @@ from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.post import chart_filter, dilate, to_map
 from baker.scene import Scene
+from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
-BAKER_VERSION = 11  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 12  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -225,7 +226,9 @@ def scene_eps(scene: Scene) -> float:
 
 
 def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, int], integrate.Work]:
-    """Atlas, its size (W, H) and the integration context: everything before the first ray."""
+    """Atlas, its size (W, H) and the integration context: everything before the first ray.
+    Double-sided meshes are split into their two sides first (baker.sides; idempotent)."""
+    scene = split_double_sided(scene)
     atlas, size = build_atlas(scene.meshes, cfg.texel_density, cfg.lightmap_uv, log=log)
     tris = flatten(scene, atlas)
     texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
@@ -253,6 +256,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         log(f"bake is current: {folder}")
         return folder
     t0 = time.perf_counter()
+    scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
     atlas, size, work = prepare(scene, cfg, log)
     tris, texels = work.tris, work.texels
     t_setup = time.perf_counter() - t0

@@ -16,15 +16,15 @@ Surfaces seen from behind (issue #12):
           texel is inside or behind geometry, rejected and filled from its neighbours), after
           baker/texels.push_out has moved the samples that lie just behind walls in front of them.
           The Mitsuba reference's one-sided `diffuse` does the same (black, opaque).
-  double-sided  the back is a real, opaque surface, and the viewer shades it with the flipped
-          normal from the same texel. One texel holds one side's light: its SH is gathered over
-          the front hemisphere, so at the flipped normal it reads (nearly) nothing, and a bounce
-          ray that hits the back reads nothing either (black), consistently. That under-lights a
-          leaf lit from behind (its back side's bounce is lost), but never shows a wall's sunlit
-          front through its back, which matters because many exporters mark every material
-          double-sided. Its back faces do not count as inside (no push-out, no rejection).
-          Baking the back side (a second hemisphere per double-sided texel and a back exitant map
-          for the bounces) is the way to light such leaves; not done.
+  double-sided  the back is a real, opaque surface with light of its own. baker/sides.py splits
+          every open double-sided mesh into a front and a back copy with texels each, gathered
+          over their own hemispheres; the tracer sees only the front copy (Triangles.traced), and
+          a gather or probe ray that hits its back reads the back copy's texels at the same point
+          (Triangles.twin_uv1): a leaf lit from behind bounces its back's light, and a wall's
+          sunlit front never shows through its back. A closed double-sided mesh (exporters mark
+          every material double-sided) is not split: its back is its inside, and a ray that hits
+          it reads nothing (black), as the back of a solid. Back faces of double-sided triangles
+          do not count as inside unless their mesh is closed (no push-out, no rejection).
 Alpha: every ray goes through baker.tracer.Tracer, which passes MASK holes and BLEND's stochastic
 transmission (its docstring); a texel on a cut-out part of a surface is baked like any other (a
 point in the air: what its opaque neighbours see there, which is what a bilinear lookup at the
@@ -71,7 +71,7 @@ class Work:
 
     def get_tracer(self) -> Tracer:
         if self.tracer is None:
-            self.tracer = Tracer(self.tris.positions, self.tris.cutout)
+            self.tracer = self.tris.tracer()
         return self.tracer
 
     def push_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -137,7 +137,10 @@ def _origins(w: Work, sl: slice) -> np.ndarray:
 def _emitters(w: Work) -> tuple[np.ndarray, np.ndarray]:
     """Emissive triangle ids and their area CDF (normalised)."""
     emis = np.array([m.emission.max() > 0 for m in w.materials] or [False])
-    ids = np.nonzero(emis[w.tris.material] & (w.tris.area > 0))[0]
+    emis = emis[w.tris.material] & (w.tris.area > 0)
+    if w.tris.back is not None:  # emitters emit from their front only, as before the split (baker/sides.py)
+        emis &= ~w.tris.back
+    ids = np.nonzero(emis)[0]
     cdf = np.cumsum(w.tris.area[ids].astype(np.float64))
     return ids, cdf / cdf[-1] if len(ids) else cdf
 
@@ -380,6 +383,7 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     push_id, push_wall, push_donor = w.push_maps()
     acc, backface = kernels.shade_gather(hits["geomID"], hits["primID"], hits["u"], hits["v"], hits["tfar"], o, flat,
                                          w.tris.face_normal, w.tris.closed, w.tris.one_sided, w.near(sl), w.tris.uv1,
+                                         *w.tris.back_uv1(),
                                          ex, push_id, push_wall, push_donor, zen, hor, sky is not None,
                                          np.ascontiguousarray(w.texels.face_normal[sl], np.float32),
                                          np.ascontiguousarray(frames[:, 2], np.float32), weight, k)

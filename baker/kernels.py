@@ -8,7 +8,7 @@ import numpy as np
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
-def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1, exitant,
+def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1, twin_uv1, has_twin, exitant,
                  push_id, push_wall, push_donor, sky_zenith, sky_horizon, has_sky, texel_face, texel_normal, weight, k):
     """Incident radiance of one gather pass's rays, projected per texel.
 
@@ -18,7 +18,9 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     backface fraction when its mesh is closed (closed (T,) bool: the texel is inside a solid) or
     when it is one-sided (one_sided (T,) bool) and nearer than near (n,) metres (the texel is
     behind or inside open geometry); u, v (n*k,) embree barycentrics; origins, dirs (n*k, 3) world
-    ray directions; face_normal (T, 3); uv1 (T, 3, 2); exitant (H, W, 3) diffuse exitant radiance
+    ray directions; face_normal (T, 3); uv1 (T, 3, 2); twin_uv1 (T, 3, 2), has_twin (T,): a back
+    face hit on a triangle with has_twin (a double-sided triangle split into two sides,
+    baker/sides.py) reads its back copy's texels at twin_uv1 instead of nothing; exitant (H, W, 3) diffuse exitant radiance
     or a (0, 0, 3) array in pass 0; push_id (H, W) int32 the pushed texels' rows in push_wall
     (P, 4) and push_donor (P,) (baker.texels.push_out; -1 or a (0, 0) map: none): a hit behind
     a pushed texel's wall (push_wall[j, :3] . p < push_wall[j, 3]) reads its donor texel (flat
@@ -72,15 +74,18 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
                 b = sky_horizon[2] + (sky_zenith[2] - sky_horizon[2]) * y
             else:
                 fn = face_normal[p]
+                tab = uv1
                 if fn[0] * dirs[i, 0] + fn[1] * dirs[i, 1] + fn[2] * dirs[i, 2] >= 0:
-                    if closed[p] or (one_sided[p] and tfar[i] < near[t]):
-                        nb += 1  # the back of a solid, or of a wall right beside: the texel is inside or behind it
-                    continue
+                    if not has_twin[p]:
+                        if closed[p] or (one_sided[p] and tfar[i] < near[t]):
+                            nb += 1  # the back of a solid, or of a wall right beside: the texel is inside or behind it
+                        continue
+                    tab = twin_uv1  # the back side of a split double-sided triangle: its own texels
                 if h == 0:
                     continue
                 a0 = np.float32(1.0) - u[i] - v[i]
-                x = (a0 * uv1[p, 0, 0] + u[i] * uv1[p, 1, 0] + v[i] * uv1[p, 2, 0]) * w - np.float32(0.5)
-                yy = (a0 * uv1[p, 0, 1] + u[i] * uv1[p, 1, 1] + v[i] * uv1[p, 2, 1]) * h - np.float32(0.5)
+                x = (a0 * tab[p, 0, 0] + u[i] * tab[p, 1, 0] + v[i] * tab[p, 2, 0]) * w - np.float32(0.5)
+                yy = (a0 * tab[p, 0, 1] + u[i] * tab[p, 1, 1] + v[i] * tab[p, 2, 1]) * h - np.float32(0.5)
                 x0 = np.int32(np.floor(x))
                 y0 = np.int32(np.floor(yy))
                 fx = x - x0

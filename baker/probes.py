@@ -206,7 +206,7 @@ class ProbeWork:
 
     def get_tracer(self) -> Tracer:
         if self.tracer is None:
-            self.tracer = Tracer(self.tris.positions, self.tris.cutout)  # alpha holes, as the texels' rays
+            self.tracer = self.tris.tracer()  # alpha holes, as the texels' rays
         return self.tracer
 
 
@@ -246,12 +246,14 @@ def trace(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple[np.ndarray,
     front = np.einsum("mc,mc->m", w.tris.face_normal[tri], flat[hit]) < 0
     back = np.zeros(n * k, bool)
     back[hit] = ~front & w.tris.closed[tri]
-    hit, tri = hit[front], tri[front]
+    twin_uv1, has_twin = w.tris.back_uv1()
+    seen = front | has_twin[tri]  # the back of a split double-sided triangle has texels of its own (baker/sides.py)
+    hit, tri, front = hit[seen], tri[seen], front[seen]
     if len(hit):
         u, v = hits["u"][hit], hits["v"][hit]
         bary = np.stack([1 - u - v, u, v], 1)[:, None]  # (m, 1, 3)
-        uv = np.matmul(bary, w.tris.uv1[tri])[:, 0]
-        nrm = np.matmul(bary, w.tris.normals[tri])[:, 0]
+        uv = np.matmul(bary, np.where(front[:, None, None], w.tris.uv1[tri], twin_uv1[tri]))[:, 0]
+        nrm = np.matmul(bary, w.tris.normals[tri])[:, 0] * np.where(front, 1, -1).astype(np.float32)[:, None]
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), np.float32(1e-12))
         hh, ww = w.sh_map.shape[:2]
         coeffs = bilinear(w.sh_map.reshape(hh, ww, -1), uv).reshape(-1, sh.N_COEFFS, 3)

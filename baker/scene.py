@@ -71,7 +71,9 @@ class Mesh:
     uv1 (n, 2) f32 or None: TEXCOORD_1 as the file has it, also v up: the artist's lightmap UV.
     tangents (n, 4) f32 or None: the file's TANGENT in world space (w the handedness, times the
     sign of the node's determinant); None where the file has none or no NORMAL.
-    colors (n, 4) f32 or None: COLOR_0 as linear RGBA (alpha 1 for a VEC3 attribute)."""
+    colors (n, 4) f32 or None: COLOR_0 as linear RGBA (alpha 1 for a VEC3 attribute).
+    twin, back: set only by baker.sides.split_double_sided: the index of the other side's mesh
+    (-1: none) and whether this is the back copy of a double-sided mesh."""
 
     name: str
     positions: np.ndarray
@@ -82,6 +84,8 @@ class Mesh:
     uv1: np.ndarray | None = None
     tangents: np.ndarray | None = None
     colors: np.ndarray | None = None
+    twin: int = -1
+    back: bool = False
 
 
 @dataclass

@@ -66,7 +66,10 @@ def find_seams(tris: Triangles, size: tuple[int, int]) -> Seams:
     if t == 0:
         return _empty()
     pos = tris.positions.reshape(-1, 3).astype(np.float64)
-    _, vid = np.unique(np.round(pos / WELD).astype(np.int64), axis=0, return_inverse=True)
+    key = np.round(pos / WELD).astype(np.int64)
+    if tris.back is not None:  # the two sides of a split double-sided mesh (baker/sides.py) are never welded
+        key = np.concatenate([key, np.repeat(tris.back, 3)[:, None].astype(np.int64)], 1)
+    _, vid = np.unique(key, axis=0, return_inverse=True)
     vid = vid.reshape(t, 3)
     corner = np.array([[0, 1], [1, 2], [2, 0]])
     e_tri = np.repeat(np.arange(t), 3)

@@ -270,11 +270,9 @@ def _donors(texels: Texels, pushed: np.ndarray, wall: np.ndarray, radius: np.nda
 
 def push_out_of_walls(tris: Triangles, texels: Texels, eps: float, seed: int = 0) -> Texels:
     """push_out with a tracer of its own (the bake's workers build theirs after the fork)."""
-    from baker.tracer import Tracer
-
     if not tris.one_sided.any():
         return texels
-    tracer = Tracer(tris.positions, tris.cutout)
+    tracer = tris.tracer()
     return push_out(tracer, tris, texels, eps, texel_world_size(tris, texels.size), tris.one_sided, seed)
 
 

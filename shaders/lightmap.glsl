@@ -106,7 +106,9 @@ void main()
     if (alpha_hole(u_alpha * base.a * v_color.a, u_alpha_cutoff, u_alpha_dither, gl_FragCoord.xy))
         discard;
 #endif
-    float side = gl_FrontFacing ? 1.0 : -1.0;  // -1 only on a double-sided material's back face
+    // -1 only on a double-sided material's back face: closed double-sided meshes and bakes made
+    // before baker/sides.py split open ones into two one-sided sides with texels each
+    float side = gl_FrontFacing ? 1.0 : -1.0;
     vec3 n0 = side * normalize(v_normal);
 #if defined MODE_FLAT
     vec3 n = n0;  // a flat lightmap stores irradiance at the geometric normal only

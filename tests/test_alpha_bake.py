@@ -126,11 +126,11 @@ def test_cutout_is_none_without_alpha():
 SUN_E = 2.0
 
 
-def _canopy_scene(material: Material, sky: bool = False):
+def _canopy_scene(material: Material, sky: bool = False, floor_albedo: float = 0.5):
     """A 6 x 6 m floor, a 2 x 2 m canopy (front up) 1 m above it with `material`, the sun overhead."""
     floor = _quad([-3, 0, 3], [3, 0, 3], [-3, 0, -3], "floor", 0)
     canopy = _quad([-1, 1, 1], [1, 1, 1], [-1, 1, -1], "canopy", 1, UV_QUAD)
-    return _scene([floor, canopy], [_material("floor", 0.5), material],
+    return _scene([floor, canopy], [_material("floor", floor_albedo), material],
                   sun=None if sky else Sun(direction=np.array([0.0, 1.0, 0.0]), irradiance=np.full(3, SUN_E),
                                            angular_diameter_deg=0.1),
                   sky=Sky(zenith=np.full(3, 0.5), horizon=np.full(3, 0.5)) if sky else None)
@@ -179,10 +179,11 @@ def test_sky_through_a_fully_cut_out_canopy_is_the_open_sky(tmp_path):
 @pytest.mark.parametrize("double_sided", [False, True])
 def test_the_back_of_a_lit_surface_sends_none_of_its_front_light(tmp_path, double_sided):
     """The canopy's front (up) is in full sun; the floor under it sees only its back. One-sided:
-    the back is no surface (black). Double-sided: the back is a surface, but one texel holds one
-    side's light (its front's), so its back is black to bounce rays too: never the front's light,
-    which would be 0.8 x 2 / pi x (the view factor, ~0.6 at the centre) ~ 0.3 W/m^2 here."""
-    scene = _canopy_scene(_material("c", 0.8, double_sided=double_sided))
+    the back is no surface (black). Double-sided: the back is a surface with texels of its own
+    (baker/sides.py), lit only by what reaches it from below; with a black floor nothing does, so
+    it must read black too: never the front's light, which would be 0.8 x 2 / pi x (the view
+    factor, ~0.6 at the centre) ~ 0.3 W/m^2 here. (tests/test_double_sided.py: a back that is lit.)"""
+    scene = _canopy_scene(_material("c", 0.8, double_sided=double_sided), floor_albedo=0.0 if double_sided else 0.5)
     scene.bake.bounces = 2
     folder = bake(scene, resolve_config(scene, workers=2, samples=64), out=tmp_path / "b", log=lambda m: None)
     e = _floor_under(scene, folder, half=0.4)

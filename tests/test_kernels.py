@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from baker import kernels, sh
 from baker.integrate import bilinear
@@ -37,7 +38,8 @@ def test_gather_rays_matches_numpy():
         assert np.allclose(d.reshape(n, k, 3), np.einsum("nkj,njc->nkc", expect, frames), atol=1e-5)
 
 
-def test_shade_gather_matches_numpy():
+@pytest.mark.parametrize("twins", [False, True])
+def test_shade_gather_matches_numpy(twins):
     rng, normals, frames, local, pos = _setup()
     n, k = len(normals), local.shape[1]
     tris_n, h, w = 7, 5, 6
@@ -61,8 +63,11 @@ def test_shade_gather_matches_numpy():
     near = (rng.random(n) + 0.5).astype(np.float32)
     origins = np.repeat(pos, k, 0).astype(np.float32)
     none = (np.zeros((0, 0), np.int32), np.zeros((0, 4), np.float32), np.zeros(0, np.int64))
+    # split double-sided triangles (baker/sides.py): their back faces read the back copy's texels
+    twin_uv1 = rng.random((tris_n, 3, 2)).astype(np.float32)
+    has_twin = (rng.random(tris_n) < 0.5) if twins else np.zeros(tris_n, bool)
     acc, back = kernels.shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1,
-                                     exitant, *none, zen, hor, True, face, normals, weight, k)
+                                     twin_uv1, has_twin, exitant, *none, zen, hor, True, face, normals, weight, k)
     # numpy reference: world-space basis per ray
     hit = geom >= 0
     rad = np.where(hit[:, None], 0.0, hor + (zen - hor) * np.clip(dirs[:, 1:2], 0, 1))
@@ -70,13 +75,16 @@ def test_shade_gather_matches_numpy():
     bary = np.stack([1 - u - v, u, v], 1)
     st = np.einsum("nk,nkc->nc", bary, uv1[prim])
     rad[front] = bilinear(exitant, st[front])
+    twin_back = hit & ~front & has_twin[prim]
+    assert not twins or twin_back.sum() > 20
+    rad[twin_back] = bilinear(exitant, np.einsum("nk,nkc->nc", bary, twin_uv1[prim])[twin_back])
     below = (np.einsum("nc,nkc->nk", face, dirs.reshape(n, k, 3)) <= 0).ravel()
     rad[below] = 0
     rad = rad.reshape(n, k, 3)
     expect_sh = np.einsum("nkj,nkc->njc", sh.basis(dirs.reshape(n, k, 3)), rad) * weight
     expect_e = np.einsum("nk,nkc->nc", local[..., 2], rad) * weight
     inside = closed[prim] | (one_sided[prim] & (tfar < np.repeat(near, k)))
-    backfaces = (hit & ~front & ~below & inside).reshape(n, k).sum(1) / k
+    backfaces = (hit & ~front & ~below & inside & ~has_twin[prim]).reshape(n, k).sum(1) / k
     assert np.allclose(acc[:, :, :9].transpose(0, 2, 1), expect_sh, atol=1e-5)
     assert np.allclose(acc[:, :, 9], expect_e, atol=1e-5)
     assert np.allclose(back, backfaces)

@@ -27,6 +27,7 @@ import numpy as np
 from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Material, Scene
+from baker.sides import for_atlas
 from viewer.shading import MODE_MAPS, check_mode, encode_direction, spec_lut
 from viewer.tangents import mesh_tangents
 
@@ -241,6 +242,7 @@ class SceneResources:
     """Uploads meshes and materials once, lightmaps on first use; `release()` frees every GL object."""
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto") -> None:
+        scene = for_atlas(scene, len(bake.atlas))  # as the bake did: each side of a double-sided mesh its own (culled) mesh
         check_bake(scene, bake)
         self.ctx = ctx
         self.bake = bake

@@ -1,0 +1,125 @@
+"""Double-sided surfaces get a lightmap side each (baker/sides.py, docs/leaks.md).
+
+A double-sided quad lit only from behind (the sun on its back side, nothing else in the scene):
+its back must bake and show the Lambert radiance albedo / pi x E_sun cos(theta) of the sun on the
+back; its front, which no light reaches, must be dark. Before the split the back read the front's
+texels, baked over the front hemisphere: black.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import make_scene, material, quad
+
+from baker.bake import bake, resolve_config
+from baker.bakefolder import read_bake
+from baker.geometry import flatten
+from baker.query import irradiance_at
+from baker.scene import Camera, Sun
+from baker.sides import split_double_sided
+from viewer.camera import View
+from viewer.renderer import Renderer
+
+ALBEDO = np.array([0.8, 0.6, 0.4])
+SUN_E = 3.0
+SUN_DIR = np.array([0.0, 0.5, -np.sqrt(0.75)])  # towards the sun: behind the quad (normal +z), 30 deg up
+COS = float(np.sqrt(0.75))  # cos(theta) of the sun on the back (normal -z)
+SIZE = 32
+BEHIND = Camera("behind", np.array([0.0, 0.0, -1.5]), np.array([0.0, 0.0, 0.0]), 60.0)
+FRONT = Camera("front", np.array([0.0, 0.0, 1.5]), np.array([0.0, 0.0, 0.0]), 60.0)
+TOL = 0.01  # relative: half-float maps (2^-11) and the sun cone's Monte Carlo (0.1 deg wide)
+
+
+def _scene(double_sided: bool = True):
+    m = material(ALBEDO, name="leaf")
+    m.specular = 0.0  # Lambert only: the closed form has no specular lobe
+    m.double_sided = double_sided
+    scene = make_scene([quad((0, 0, 0), (2, 0, 0), (0, 2, 0), 0, "leaf")], [m], [BEHIND, FRONT],
+                       size=(SIZE, SIZE))
+    scene.sun = Sun(direction=SUN_DIR, irradiance=np.full(3, SUN_E), angular_diameter_deg=0.1)
+    return scene
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    scene = _scene()
+    cfg = resolve_config(scene, workers=2, samples=16, bounces=1, texel_density=4.0)
+    folder = bake(scene, cfg, out=tmp_path_factory.mktemp("ds") / "b", log=lambda m: None)
+    return scene, read_bake(folder)
+
+
+def test_split_gives_the_back_its_own_mesh_and_one_sided_materials():
+    scene = _scene()
+    split = split_double_sided(scene)
+    assert len(split.meshes) == 2 and split.meshes[1].back and split.meshes[0].twin == 1
+    front, back = split.meshes
+    assert not split.materials[front.material].double_sided and front.material == back.material
+    np.testing.assert_array_equal(back.normals, -front.normals)
+    np.testing.assert_array_equal(back.indices, front.indices[:, [0, 2, 1]])
+    p = back.positions[back.indices]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    assert np.all(n[:, 2] < 0)  # the back copy's winding faces -z
+    assert split_double_sided(split) is split
+    one = _scene(double_sided=False)
+    assert split_double_sided(one) is one  # nothing double-sided: the scene itself, unchanged
+
+
+def test_the_back_bakes_the_sun_behind_and_the_front_nothing(baked):
+    scene, b = baked
+    split = split_double_sided(scene)
+    t = np.linspace(-1.5, 1.5, 7)
+    x, y = (a.ravel() for a in np.meshgrid(t, t))
+    pts = np.column_stack([x, y, np.zeros_like(x)])
+    e_back = irradiance_at(split, b, 1, pts, [0, 0, -1.0])
+    e_front = irradiance_at(split, b, 0, pts, [0, 0, 1.0])
+    np.testing.assert_allclose(e_back, SUN_E * COS, rtol=TOL)
+    assert np.abs(e_front).max() < 1e-3 * SUN_E
+
+
+def test_the_tracer_sees_one_surface_and_a_ray_from_behind_reads_the_back(baked):
+    scene, b = baked
+    tris = flatten(scene, b.atlas)
+    assert len(tris) == 4 and tris.traced == 2 and tris.back.tolist() == [False, False, True, True]
+    tr = tris.tracer()
+    hits = tr.intersect(np.array([[0.3, 0.2, -1.0]]), np.array([[0.0, 0.0, 1.0]]))
+    assert hits["geomID"][0] >= 0 and hits["primID"][0] < 2 and abs(hits["tfar"][0] - 1.0) < 1e-5
+
+
+def _render(ctx, scene, b, cam, mode):
+    r = Renderer(ctx, scene, b, mode=mode, shadows=False)
+    try:
+        frame = r.frame(View.from_camera(cam), (SIZE, SIZE))
+        r.render(frame, display=False)
+        return r.read_radiance()
+    finally:
+        r.release()
+
+
+@pytest.mark.parametrize("mode", ["sh", "ad", "flat"])
+def test_seen_from_behind_it_is_lit_and_from_the_front_dark(ctx, baked, mode):
+    scene, b = baked
+    want = ALBEDO / np.pi * SUN_E * COS  # Lambert: albedo / pi x E_sun cos(theta)
+    back = _render(ctx, scene, b, BEHIND, mode)
+    np.testing.assert_allclose(back, np.broadcast_to(want, back.shape), rtol=TOL)
+    front = _render(ctx, scene, b, FRONT, mode)
+    assert np.abs(front).max() < 1e-3 * want.max()
+
+
+def test_texcoord_1_mode_keeps_the_front_layout_and_charts_the_back():
+    """lightmap_uv = "TEXCOORD_1": the file's layout is the front's; the back copy, which has
+    none, is charted by xatlas instead of stopping the bake."""
+    from baker.atlas import build_atlas
+
+    scene = _scene()
+    scene.meshes[0].uv1 = (0.1 + 0.8 * scene.meshes[0].uv0).astype(np.float32)  # inside [0, 1] with a margin
+    split = split_double_sided(scene)
+    atlas, size = build_atlas(split.meshes, 4.0, "TEXCOORD_1")
+    assert [a.source for a in atlas] == ["TEXCOORD_1", "xatlas"]
+    tris = flatten(split, atlas)
+    w, h = size
+    # the two sides' charts do not overlap in the lightmap
+    front = tris.uv1[:2].reshape(-1, 2) * [w, h]
+    back = tris.uv1[2:].reshape(-1, 2) * [w, h]
+    assert front[:, 0].max() < back[:, 0].min() or back[:, 0].max() < front[:, 0].min() \
+        or front[:, 1].max() < back[:, 1].min() or back[:, 1].max() < front[:, 1].min()
