@@ -123,3 +123,33 @@ def test_texcoord_1_mode_keeps_the_front_layout_and_charts_the_back():
     back = tris.uv1[2:].reshape(-1, 2) * [w, h]
     assert front[:, 0].max() < back[:, 0].min() or back[:, 0].max() < front[:, 0].min() \
         or front[:, 1].max() < back[:, 1].min() or back[:, 1].max() < front[:, 1].min()
+
+
+def test_the_back_copy_reverses_the_normal_mapped_normal_as_the_flipped_path_did(ctx, tmp_path):
+    """The back copy carries the front's tangents negated (xyz and w): its normal-mapped normal is
+    the front's reversed (glTF 2.0 §3.9.5), what the viewer's flipped-normal path gave the back
+    face of an unsplit double-sided quad (tests/test_viewer_alpha.py). A 40 degree tilt toward +u
+    under SH light from a sun; each side's texels hold the same SH, so only the normal differs."""
+    from conftest import constant_sh, make_bake
+    from test_viewer_alpha import FG, L_BG, L_FG, away_quad, check_image, lambert, layered_scene, render
+
+    from baker import sh
+
+    t = np.radians(40.0)
+    texel = (np.array([np.sin(t), 0.0, np.cos(t)]) + 1) / 2
+    # the sun off both tangent axes, so a tilt toward -u would not read the same as toward +u
+    coeffs = constant_sh((0.05, 0.05, 0.05)) + sh.project_delta(np.array([0.48, 0.36, 0.8]), L_FG).astype(np.float32)
+    for mesh, n_geo in ((quad((0, 0, 0), (1, 0, 0), (0, 1, 0), 0), (0, 0, 1.0)), (away_quad(), (0, 0, -1.0))):
+        front = lambert(FG, "bumpy")
+        front.double_sided = True
+        front.normal_texture = np.tile(texel, (4, 4, 1)).astype(np.float32)
+        scene, _ = layered_scene(front, mesh)
+        split = split_double_sided(scene)
+        assert [m.back for m in split.meshes] == [False, False, True]
+        bake_ = make_bake(split, [coeffs, constant_sh(L_BG), coeffs])  # an atlas of the split scene
+        tangent = np.array([1.0, 0.0, 0.0]) if n_geo[2] > 0 else np.array([0.0, 1.0, 0.0])  # dp/du
+        n_front = np.sin(t) * tangent + np.cos(t) * np.array(n_geo)
+        n_seen = n_front if n_geo[2] > 0 else -n_front
+        want = np.broadcast_to(FG / np.pi * sh.irradiance(coeffs.astype(np.float64), n_seen), (16, 16, 3))
+        check_image(render(ctx, scene, bake_, mode="sh"), want, tmp_path, f"split_normal_map_side{n_geo[2]:+.0f}",
+                    rtol=3e-3)

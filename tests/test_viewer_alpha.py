@@ -249,7 +249,8 @@ def test_double_sided_back_face_reverses_the_normal_mapped_normal(ctx, tmp_path)
     # from a sun the back face shows albedo / pi x E(n_back).
     t = np.radians(40.0)
     texel = (np.array([np.sin(t), 0.0, np.cos(t)]) + 1) / 2
-    coeffs = constant_sh((0.05, 0.05, 0.05)) + sh.project_delta(np.array([0.6, 0.0, 0.8]), L_FG).astype(np.float32)
+    # the sun off both tangent axes (the away quad's dp/du is +y): a tilt toward -u must not read as +u
+    coeffs = constant_sh((0.05, 0.05, 0.05)) + sh.project_delta(np.array([0.48, 0.36, 0.8]), L_FG).astype(np.float32)
     for mesh, n_geo in ((quad((0, 0, 0), (1, 0, 0), (0, 1, 0), 0), (0, 0, 1.0)), (away_quad(), (0, 0, -1.0))):
         front = lambert(FG, "bumpy")
         front.double_sided = True
