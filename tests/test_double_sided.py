@@ -153,3 +153,43 @@ def test_the_back_copy_reverses_the_normal_mapped_normal_as_the_flipped_path_did
         want = np.broadcast_to(FG / np.pi * sh.irradiance(coeffs.astype(np.float64), n_seen), (16, 16, 3))
         check_image(render(ctx, scene, bake_, mode="sh"), want, tmp_path, f"split_normal_map_side{n_geo[2]:+.0f}",
                     rtol=3e-3)
+
+
+def _view_factor_parallel_square(half: float, h: float) -> float:
+    """A point facing a parallel square of half-width `half` centred `h` below it: the four
+    corner-rectangle view factors (Howell's catalogue, B-3: differential area to a parallel
+    rectangle over one corner)."""
+    a = b = half / h
+    qa, qb = np.sqrt(1 + a * a), np.sqrt(1 + b * b)
+    return 4 * (a / qa * np.arctan(b / qa) + b / qb * np.arctan(a / qb)) / (2 * np.pi)
+
+
+def test_a_bounce_ray_that_hits_the_back_reads_the_backs_light(tmp_path):
+    """A 20 x 20 m double-sided plane whose back faces up into the sun (30 deg above the horizon:
+    cos = 0.5 on the back), and a 1 x 1 m black one-sided receiver 2 m above it facing down, which
+    sees only the plane's back (its gather rays hit the traced front copy from behind). The back is
+    Lambertian with L = albedo / pi x E_sun cos, so the receiver's irradiance is L pi F, F the
+    view factor of the square. Before the split the back was black to bounce rays: 0.
+    Tolerance 2%: the receiver's own shadow on the plane (1 m^2 at 4 m, ~0.1% of F), the
+    hemisphere rays' noise over the receiver's 16 texels, half-float maps."""
+    plane_m = material((0.8, 0.8, 0.8), name="plane")
+    plane_m.specular = 0.0
+    plane_m.double_sided = True
+    recv_m = material((0.0, 0.0, 0.0), name="receiver")
+    recv_m.specular = 0.0
+    plane = quad((0, 0, 0), (10, 0, 0), (0, 0, 10), 0, "plane")  # u x v = -y: the front faces down
+    receiver = quad((0, 2, 0), (0.5, 0, 0), (0, 0, 0.5), 1, "receiver")  # faces down at y = 2
+    scene = make_scene([plane, receiver], [plane_m, recv_m], [FRONT])
+    sun = np.array([0.0, 0.5, np.sqrt(0.75)])  # 30 deg up, towards +z: cos 0.5 on the back (+y)
+    scene.sun = Sun(direction=sun, irradiance=np.full(3, SUN_E), angular_diameter_deg=0.1)
+    cfg = resolve_config(scene, workers=2, samples=256, bounces=1, texel_density=4.0)
+    b = read_bake(bake(scene, cfg, out=tmp_path / "b", log=lambda m: None))
+    split = split_double_sided(scene)
+    assert [m.back for m in split.meshes] == [False, False, True]
+    e_back = irradiance_at(split, b, 2, np.array([[3.0, 0.0, -3.0]]), [0, 1.0, 0])  # away from the receiver's shadow
+    np.testing.assert_allclose(e_back, SUN_E * 0.5, rtol=TOL)
+    t = np.linspace(-0.3, 0.3, 3)
+    x, z = (a.ravel() for a in np.meshgrid(t, t))
+    e = irradiance_at(split, b, 1, np.column_stack([x, np.full_like(x, 2.0), z]), [0, -1.0, 0])
+    want = 0.8 * SUN_E * 0.5 * _view_factor_parallel_square(10.0, 2.0)
+    np.testing.assert_allclose(e.mean(0), want, rtol=0.02)  # measured: -0.15%
