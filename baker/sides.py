@@ -18,9 +18,11 @@ the same point (Triangles.twin_uv1). Seams never join a front chart to a back ch
 
 A closed double-sided mesh (exporters mark whole scenes double-sided) is not split: the back of
 a solid is its inside, which nothing outside sees; it stays as it was (a double-sided surface
-whose back reads nothing). Scenes without other double-sided meshes come back unchanged (the same object), so their bakes do
-not change. The bake (baker.bake.prepare) and the viewer (viewer/resources.py) both call this on
-the loaded scene, so the atlas meshes of a bake match the meshes the viewer draws.
+whose back reads nothing, shaded by the viewer with the flipped normal). Scenes without other
+double-sided meshes come back unchanged (the same object), so their bakes do not change. The bake
+(baker.bake.prepare), flatten and the viewer (viewer/resources.py) all call this on the loaded
+scene (for_atlas: only where the atlas was made for the split scene), so the atlas meshes of a
+bake match the meshes the viewer draws. Double-sided emitters still emit from their front only.
 """
 
 from __future__ import annotations
