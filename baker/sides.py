@@ -53,7 +53,7 @@ def split_double_sided(scene: Scene) -> Scene:
     back copies come after all other meshes. Idempotent: a split scene is returned as it is."""
     if getattr(scene, "sides_split", False) or not has_double_sided(scene):
         return scene
-    from viewer.tangents import mesh_tangents  # numpy only: the viewer's tangents, negated for the back
+    from baker.tangents import mesh_tangents  # the tangents the viewer draws with, negated for the back
 
     materials = list(scene.materials)
     one_sided: dict[int, int] = {}

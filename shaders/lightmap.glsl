@@ -24,7 +24,7 @@ uniform mat4 u_view_proj;
 
 in vec3 in_position;  // world space: the scene loader has applied the node transforms
 in vec3 in_normal;
-in vec4 in_tangent;   // xyz = dp/du, w = handedness: B = cross(N, T) w = dp/dv (viewer/tangents.py)
+in vec4 in_tangent;   // xyz = dp/du, w = handedness: B = cross(N, T) w = dp/dv (baker/tangents.py)
 in vec2 in_texcoord_0;
 in vec2 in_texcoord_1;  // lightmap UV, v up
 in vec4 in_color_0;     // glTF COLOR_0, linear RGBA (white when the mesh has none)

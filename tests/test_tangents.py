@@ -1,4 +1,4 @@
-"""viewer.tangents: analytic tangent frames on shapes with a known uv parametrisation."""
+"""baker.tangents: analytic tangent frames on shapes with a known uv parametrisation."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 from conftest import box, quad
 
 from baker.scene import Mesh
-from viewer.tangents import compute_tangents, mesh_tangents
+from baker.tangents import compute_tangents, mesh_tangents
 
 
 def _frame_ok(t4: np.ndarray, normals: np.ndarray) -> None:

@@ -10,12 +10,12 @@ from conftest import demo_scene, make_scene, material, quad
 from baker import sh
 from baker.bakefolder import AtlasMesh, Bake
 from baker.scene import Camera
+from baker.tangents import compute_tangents
 from viewer import shading
 from viewer.camera import View, pixel_rays
 from viewer.renderer import Renderer
 from viewer.shading import MODES
 from viewer.shot import render_linear
-from viewer.tangents import compute_tangents
 
 FACING = Camera("facing", np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.0]), 90.0)
 W, H = 4, 2  # lightmap texels = normal-map texels = image pixels: every lookup hits a texel centre

@@ -28,8 +28,8 @@ from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Material, Scene
 from baker.sides import for_atlas
+from baker.tangents import mesh_tangents
 from viewer.shading import MODE_MAPS, check_mode, encode_direction, spec_lut
-from viewer.tangents import mesh_tangents
 
 # Interleaved vertex layout, attribute names after glTF: (name, float count).
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_tangent", 4), ("in_texcoord_0", 2),
