@@ -581,10 +581,8 @@ def _number(value, where: str, lo: float, hi: float = math.inf) -> float:
 
 
 def _factors(value, n: int, where: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value, np.float64)
-    except (TypeError, ValueError):
-        arr = np.zeros(0)
+    numbers = isinstance(value, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
+    arr = np.asarray(value, np.float64) if numbers else np.zeros(0)  # not "1" or true: JSON numbers only
     if arr.shape != (n,) or not np.isfinite(arr).all() or (arr < 0).any():
         raise DirlightError(f"{where} must be {n} non-negative numbers, got {value!r}")
     return arr
