@@ -97,6 +97,8 @@ def test_khr_materials_specular_factor(tmp_path, factor):
     ({"normalTexture": {"scale": "big"}}, ("glossy", "normalTexture.scale")),
     ({"normalTexture": {"scale": float("nan")}}, ("glossy", "normalTexture.scale")),
     ({"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5]}}, ("glossy", "baseColorFactor")),
+    ({"pbrMetallicRoughness": {"baseColorFactor": ["0.5", 0.5, 0.5, 1]}}, ("glossy", "baseColorFactor")),
+    ({"emissiveFactor": [True, 0, 0]}, ("glossy", "emissiveFactor")),
     ({"extensions": {"KHR_materials_specular": {"specularFactor": 1.5}}}, ("glossy", "specularFactor")),
     ({"extensions": {"KHR_materials_specular": {"specularFactor": -0.2}}}, ("glossy", "specularFactor")),
     ({"extensions": {"KHR_materials_specular": {"specularFactor": "none"}}}, ("glossy", "specularFactor")),
