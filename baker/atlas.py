@@ -37,6 +37,7 @@ sleeping worker is woken by the notify.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -54,6 +55,7 @@ TASKS = "/proc/self/task"
 MODES = ("auto", "generate", "TEXCOORD_1")  # [bake] lightmap_uv (baker.scene.LIGHTMAP_UV_MODES)
 BOX_HALF = 1.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it (its footprint)
 MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
+CHILD_TRIES = 4  # xatlas runs in a child process where Dr.Jit is loaded (_xatlas); tries before giving up
 
 
 def _threads() -> set[int]:
@@ -262,7 +264,60 @@ def _report(meshes, out, groups, reasons, size, log) -> None:
 
 
 def _xatlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
-    """Every mesh charted and packed by xatlas."""
+    """Every mesh charted and packed by xatlas; in a spawned child process when Mitsuba's Dr.Jit
+    is loaded in this one. Measured: after one llvm_ad_rgb render in the process, xatlas 0.0.11
+    segfaulted in Atlas.generate (a crash in a native thread) in 2 of 3 runs of 60 atlases of the
+    leak room, against 0 in 6 runs of 20 without Dr.Jit; `dirlight chart` and the test suite bake
+    after rendering references in one process. The child is not immune (2 of 60 children crashed
+    while the parent held Dr.Jit's threads: a timing race in xatlas, made likelier by load), so a
+    child killed by a signal is tried again, up to CHILD_TRIES times."""
+    if "drjit" in sys.modules:
+        return _xatlas_isolated(meshes, texel_density)
+    return _xatlas_here(meshes, texel_density)
+
+
+@dataclass
+class _Geometry:
+    """What xatlas reads of a Mesh, picklable for the child process."""
+
+    positions: np.ndarray
+    indices: np.ndarray
+    normals: np.ndarray
+
+
+def _xatlas_isolated(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+    """_xatlas_here in a fresh interpreter (not multiprocessing: that re-imports the caller's
+    __main__), the geometry in and the atlas or the DirlightError out as a pickle."""
+    import pickle
+    import subprocess
+
+    geometry = pickle.dumps(([_Geometry(m.positions, m.indices, m.normals) for m in meshes], texel_density))
+    for _ in range(CHILD_TRIES):  # a child killed by a signal (xatlas's crash) is tried again
+        r = subprocess.run([sys.executable, "-c", "import baker.atlas as a; a._child()"], input=geometry,
+                           capture_output=True)
+        if r.returncode >= 0:
+            break
+    if r.returncode != 0:
+        raise RuntimeError(f"xatlas child process failed ({r.returncode}): {r.stderr.decode(errors='replace')[-2000:]}")
+    ok, value = pickle.loads(r.stdout)
+    if not ok:
+        raise DirlightError(value)
+    return value
+
+
+def _child() -> None:
+    """The child of _xatlas_isolated: pickled (geometry, density) on stdin, (ok, result) on stdout."""
+    import pickle
+
+    geometry, density = pickle.loads(sys.stdin.buffer.read())
+    try:
+        out = (True, _xatlas_here(geometry, density))
+    except DirlightError as e:
+        out = (False, str(e))
+    sys.stdout.buffer.write(pickle.dumps(out))
+
+
+def _xatlas_here(meshes: list, texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
     import xatlas
 
     before = _threads()

@@ -81,8 +81,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
     q, b = QUALITY[quality], scene.bake
     cfg = BakeConfig(
         quality=quality,
-        texel_density=float(texel_density or b.texel_density * q["texel_density"]),
-        samples=int(samples or max(4, round(b.samples * q["samples"]))),
+        texel_density=float(b.texel_density * q["texel_density"] if texel_density is None else texel_density),
+        samples=int(max(4, round(b.samples * q["samples"])) if samples is None else samples),
         bounces=int(b.bounces if bounces is None else bounces),
         light_samples=max(1, round(b.light_samples * q["light_samples"])),
         seed=int(seed),
@@ -94,12 +94,12 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         stitch_lambda=float(b.stitch_lambda if stitch_lambda is None else stitch_lambda),
         stitch_density=BakeConfig.stitch_density if stitch_density is None else float(stitch_density),
         probe_spacing=float(b.probe_spacing if probe_spacing is None else probe_spacing),
-        prop_resolution=int(prop_resolution or props.DEFAULT_RESOLUTION),
-        prop_rays=int(prop_rays or props.DEFAULT_RAYS),
+        prop_resolution=int(props.DEFAULT_RESOLUTION if prop_resolution is None else prop_resolution),
+        prop_rays=int(props.DEFAULT_RAYS if prop_rays is None else prop_rays),
         lightmap_uv=str(lightmap_uv or b.lightmap_uv),
-        workers=int(workers or min(2, os.cpu_count() or 1)),
+        workers=int(min(2, os.cpu_count() or 1) if workers is None else workers),
     )
-    cfg.probe_samples = int(probe_samples or max(64, 4 * cfg.samples))  # follows the resolved samples
+    cfg.probe_samples = int(max(64, 4 * cfg.samples) if probe_samples is None else probe_samples)  # follows the resolved samples
     if cfg.fit not in directional.FITS:
         raise DirlightError(f"unknown fit '{cfg.fit}' ({', '.join(directional.FITS)})")
     if not (0 <= cfg.direction_sigma <= 16) or not (0 <= cfg.filter_sigma <= 16):
@@ -113,8 +113,13 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
     if not (2 <= cfg.prop_resolution <= 256) or not (16 <= cfg.prop_rays <= 1 << 16):
         raise DirlightError(f"prop resolution must be in [2, 256] cells and prop rays in [16, 65536], "
                             f"got {cfg.prop_resolution}, {cfg.prop_rays}")
-    if cfg.samples < 1 or cfg.bounces < 0 or cfg.texel_density <= 0 or cfg.workers < 1:
-        raise DirlightError(f"invalid bake settings: {cfg}")
+    for name, value, ok, want in (("samples", cfg.samples, 1 <= cfg.samples <= 1 << 16, "an integer in [1, 65536]"),
+                                   ("bounces", cfg.bounces, 0 <= cfg.bounces <= 64, "an integer in [0, 64]"),
+                                   ("texel density", cfg.texel_density, 0.01 <= cfg.texel_density <= 1000,
+                                    "in [0.01, 1000] texels/m"),
+                                   ("workers", cfg.workers, 1 <= cfg.workers <= 256, "an integer in [1, 256]")):
+        if not ok:  # 0 is not "the default" (issue #15): a zero asked for is refused, not replaced
+            raise DirlightError(f"bake {name} must be {want}, got {value}")
     return cfg
 
 

@@ -558,6 +558,9 @@ def load_scene(path: str | Path) -> Scene:
     if "geometry" not in doc or not isinstance(doc["geometry"], str):
         raise DirlightError(f"{path}: needs geometry = \"FILE.glb\"")
     geo_path = (path.parent / doc["geometry"]).resolve()
+    for key in ("sun", "sky", "bake", "render", "shadows"):  # `sun = 1` or `sky = "x"` are not tables
+        if key in doc and not isinstance(doc[key], dict):
+            raise DirlightError(f"{path}: [{key}] must be a table, got {key} = {doc[key]!r}")
     sun = _parse_sun(doc["sun"]) if "sun" in doc else None
     sky = _parse_sky(doc["sky"]) if "sky" in doc else None
     bake = _parse_bake(doc.get("bake", {}))

@@ -1,3 +1,4 @@
 from dirlight.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # guarded: a spawned child process re-imports this module as __mp_main__
+    raise SystemExit(main())

@@ -56,3 +56,14 @@ def test_many_atlases_in_a_row_never_hang():
     """) % str(__import__("pathlib").Path(__file__).parent)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "done" in out.stdout, out.stderr
+
+
+def test_the_child_process_atlas_equals_the_in_process_one():
+    """Where Dr.Jit is loaded, xatlas runs in a child interpreter (baker/atlas.py _xatlas): the
+    same charts and size as in this process."""
+    meshes = [_box_mesh(), _box_mesh()]
+    here, size_here = atlas._xatlas_here(meshes, 8.0)
+    child, size_child = atlas._xatlas_isolated(meshes, 8.0)
+    assert size_here == size_child
+    for a, b in zip(here, child, strict=True):
+        assert np.array_equal(a.vmap, b.vmap) and np.array_equal(a.indices, b.indices) and np.array_equal(a.uv1, b.uv1)

@@ -46,6 +46,13 @@ BREAKAGES = {
     "malformed_gltf": (lambda p: (p.parent / "scene.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage"), "malformed GLB"),
     "bad_value": (lambda p: p.write_text(p.read_text().replace("samples = 16", "samples = -4")), "bake.samples"),
     "no_geometry": (lambda p: (p.parent / "scene.glb").write_bytes(_empty_glb()), "no triangle geometry"),
+    "sun_not_a_table": (lambda p: p.write_text("sun = 1\n" + p.read_text()), "[sun] must be a table"),
+    "sky_not_a_table": (lambda p: p.write_text(p.read_text().replace("[sky]\nradiance = [0.5, 0.5, 0.5]\n", "")
+                                               .replace("[bake]", 'sky = "x"\n[bake]')), "[sky] must be a table"),
+    "bake_not_a_table": (lambda p: p.write_text(p.read_text().replace("[bake]\ntexel_density = 2\nsamples = 16\nbounces = 1\n",
+                                                                      "").replace("[sky]", "bake = 3\n[sky]")),
+                         "[bake] must be a table"),
+    "render_not_a_table": (lambda p: p.write_text('render = [320, 240]\n' + p.read_text()), "[render] must be a table"),
 }
 
 
@@ -113,6 +120,11 @@ def test_unknown_camera_is_one_line(baked, capsys, tmp_path, command):
     (["propstudy"], "no [[occluder]] kind = \"prop\""),
     (["bench", "--props"], "no [[occluder]] kind = \"prop\""),
     (["bake", "--prop-resolution", "1"], "prop resolution"),
+    (["bake", "--prop-resolution", "0"], "prop resolution"),
+    (["bake", "--samples", "0"], "bake samples must be"),  # 0 was read as "the default" (issue #15)
+    (["bake", "--texel-density", "0"], "bake texel density must be"),
+    (["bake", "--workers", "0"], "bake workers must be"),
+    (["bake", "--bounces", "-1"], "bake bounces must be"),
 ])
 def test_prop_commands_reject_bad_input_in_one_line(baked, capsys, args, message):
     path, folder, before = baked
