@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from baker.errors import DirlightError
+from baker.scene import Light, Material, Mesh, _num  # scene.py imports this module lazily: no cycle
 
 GLB_MAGIC = b"glTF"
 GLB_JSON, GLB_BIN = 0x4E4F534A, 0x004E4942
@@ -574,12 +575,6 @@ def _pixels(img) -> np.ndarray:
     return np.ascontiguousarray(np.flipud(arr))
 
 
-def _number(value, where: str, lo: float, hi: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
-        raise DirlightError(f"{where} must be a number in [{lo}, {hi}], got {value!r}")
-    return float(value)
-
-
 def _factors(value, n: int, where: str) -> np.ndarray:
     numbers = isinstance(value, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
     arr = np.asarray(value, np.float64) if numbers else np.zeros(0)  # not "1" or true: JSON numbers only
@@ -596,8 +591,6 @@ def to_material(g: Gltf, raw: RawMaterial | None):
     """RawMaterial (None: the glTF default material) -> baker.scene.Material, every absent factor
     at the specification's default (§3.9.2: baseColorFactor 1, metallicFactor 1, roughnessFactor 1,
     emissiveFactor 0, alphaMode OPAQUE, alphaCutoff 0.5, doubleSided false, normal scale 1)."""
-    from baker.scene import Material
-
     mj = raw.json if raw is not None else {}
     name = mj.get("name") if isinstance(mj.get("name"), str) and mj.get("name") else \
         ("default" if raw is None else f"material {raw.index}")
@@ -606,7 +599,7 @@ def to_material(g: Gltf, raw: RawMaterial | None):
     color = _factors(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4, f"{where} baseColorFactor")
     emissive = _factors(mj.get("emissiveFactor", [0.0, 0.0, 0.0]), 3, f"{where} emissiveFactor")
     ext = mj.get("extensions", {}) if isinstance(mj.get("extensions", {}), dict) else {}
-    strength = _number(ext.get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0),
+    strength = _num(ext.get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0),
                        f"{where} emissiveStrength", 0.0)
     spec_ext = ext.get("KHR_materials_specular", {})
     if not isinstance(spec_ext, dict):
@@ -646,18 +639,18 @@ def to_material(g: Gltf, raw: RawMaterial | None):
         name=name,
         base_color=color[:3],
         emission=emissive * strength,
-        roughness=_number(pbr.get("roughnessFactor", 1.0), f"{where} roughnessFactor", 0.0, 1.0),
-        metallic=_number(pbr.get("metallicFactor", 1.0), f"{where} metallicFactor", 0.0, 1.0),
+        roughness=_num(pbr.get("roughnessFactor", 1.0), f"{where} roughnessFactor", 0.0, 1.0),
+        metallic=_num(pbr.get("metallicFactor", 1.0), f"{where} metallicFactor", 0.0, 1.0),
         base_color_texture=None if base is None else srgb_to_linear(base[..., :3]).astype(np.float32),
         normal_texture=None if nt is None else np.ascontiguousarray(nt[..., :3]),
-        normal_scale=_number(normal_info.get("scale", 1.0) if isinstance(normal_info, dict) else None,
+        normal_scale=_num(normal_info.get("scale", 1.0) if isinstance(normal_info, dict) else None,
                              f"{where} normalTexture.scale", -1e3, 1e3),
         # glTF: roughness in G, metallic in B (R is free, often occlusion)
         metallic_roughness_texture=None if mr is None else np.ascontiguousarray(mr[..., 1:3]),
-        specular=_number(spec_ext.get("specularFactor", 1.0), f"{where} specularFactor", 0.0, 1.0),
+        specular=_num(spec_ext.get("specularFactor", 1.0), f"{where} specularFactor", 0.0, 1.0),
         specular_color=specular_color,
         alpha_mode=alpha_mode,
-        alpha_cutoff=_number(mj.get("alphaCutoff", 0.5), f"{where} alphaCutoff", 0.0),
+        alpha_cutoff=_num(mj.get("alphaCutoff", 0.5), f"{where} alphaCutoff", 0.0),
         alpha=float(color[3]),
         alpha_texture=alpha_tex,
         double_sided=bool(mj.get("doubleSided", False)),
@@ -692,8 +685,6 @@ def _uv0(g: Gltf, p: Primitive, raw: RawMaterial | None, warned: set) -> np.ndar
 
 
 def _light(g: Gltf, entry: dict):
-    from baker.scene import Light
-
     defs = g.json.get("extensions", {}).get("KHR_lights_punctual", {}).get("lights", [])
     li = entry["light"]
     if isinstance(li, bool) or not isinstance(li, int) or not 0 <= li < len(defs):
@@ -714,19 +705,17 @@ def _light(g: Gltf, entry: dict):
         kind=kind,
         position=m[:3, 3].copy(),
         direction=-axis / max(float(np.linalg.norm(axis)), 1e-12),
-        intensity=_factors(d.get("color", [1, 1, 1]), 3, f"{where} color") * _number(d.get("intensity", 1.0),
+        intensity=_factors(d.get("color", [1, 1, 1]), 3, f"{where} color") * _num(d.get("intensity", 1.0),
                                                                                        f"{where} intensity", 0.0),
-        range=_number(d.get("range", math.inf), f"{where} range", 0.0),
-        inner_cone=_number(spot.get("innerConeAngle", 0.0), f"{where} innerConeAngle", 0.0, math.pi / 2),
-        outer_cone=_number(spot.get("outerConeAngle", math.pi / 4), f"{where} outerConeAngle", 0.0, math.pi / 2),
+        range=_num(d.get("range", math.inf), f"{where} range", 0.0),
+        inner_cone=_num(spot.get("innerConeAngle", 0.0), f"{where} innerConeAngle", 0.0, math.pi / 2),
+        outer_cone=_num(spot.get("outerConeAngle", math.pi / 4), f"{where} outerConeAngle", 0.0, math.pi / 2),
     )
 
 
 def to_scene(g: Gltf):
     """Gltf -> (meshes, materials, lights) of baker.scene: one Mesh per node x triangle primitive,
     the materials the meshes use (in glTF index order, then the default material if used)."""
-    from baker.scene import Mesh
-
     used = sorted({p.material for p in g.primitives if p.material >= 0})
     slot = {gi: k for k, gi in enumerate(used)}
     materials = [to_material(g, g.materials[gi]) for gi in used]

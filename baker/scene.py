@@ -512,12 +512,6 @@ def _parse_render(t: dict) -> tuple[tuple[int, int], float]:
 
 
 # ---------------------------------------------------------------- glTF
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    from baker.gltf import srgb_to_linear as f
-
-    return f(c)
-
-
 def load_geometry_files(path: Path) -> tuple[list[Mesh], list[Material], list[Light], list[Path]]:
     """glTF file -> world-space meshes, materials, punctual lights (baker/gltf.py), and every file
     read (the .gltf, its .bin and images), for the scene's content hash."""
