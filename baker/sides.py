@@ -35,9 +35,10 @@ from baker.geometry import is_closed
 from baker.scene import Scene
 
 
-def has_double_sided(scene: Scene) -> bool:
-    return any(bool(getattr(scene.materials[m.material], "double_sided", False)) and not is_closed(m.positions, m.indices)
-               for m in scene.meshes)
+def open_double_sided(scene: Scene) -> set[int]:
+    """Indices of the meshes to split: double-sided material, not a closed solid."""
+    return {i for i, m in enumerate(scene.meshes)
+            if getattr(scene.materials[m.material], "double_sided", False) and not is_closed(m.positions, m.indices)}
 
 
 def for_atlas(scene: Scene, n_atlas: int) -> Scene:
@@ -51,7 +52,8 @@ def for_atlas(scene: Scene, n_atlas: int) -> Scene:
 def split_double_sided(scene: Scene) -> Scene:
     """`scene` with each double-sided mesh as a front and a back copy (module docstring); the
     back copies come after all other meshes. Idempotent: a split scene is returned as it is."""
-    if getattr(scene, "sides_split", False) or not has_double_sided(scene):
+    split = set() if getattr(scene, "sides_split", False) else open_double_sided(scene)
+    if not split:
         return scene
     from baker.tangents import mesh_tangents  # the tangents the viewer draws with, negated for the back
 
@@ -59,11 +61,11 @@ def split_double_sided(scene: Scene) -> Scene:
     one_sided: dict[int, int] = {}
     fronts, backs = [], []
     n = len(scene.meshes)
-    for mesh in scene.meshes:
-        mat = scene.materials[mesh.material]
-        if not getattr(mat, "double_sided", False) or is_closed(mesh.positions, mesh.indices):
+    for i, mesh in enumerate(scene.meshes):
+        if i not in split:
             fronts.append(mesh)
             continue
+        mat = scene.materials[mesh.material]
         if mesh.material not in one_sided:
             one_sided[mesh.material] = len(materials)
             materials.append(dataclasses.replace(mat, double_sided=False))
