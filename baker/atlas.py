@@ -40,13 +40,16 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from baker import lightmapuv
 from baker.bakefolder import AtlasMesh
 from baker.errors import DirlightError
 from baker.scene import Mesh
+
+if TYPE_CHECKING:
+    from baker import lightmapuv
 
 PADDING = 2  # texels between charts: bilinear lookups never reach another chart
 MAX_SIZE = 4096  # texels; a larger atlas means the texel density is too high for the scene
@@ -55,7 +58,7 @@ TASKS = "/proc/self/task"
 MODES = ("auto", "generate", "TEXCOORD_1")  # [bake] lightmap_uv (baker.scene.LIGHTMAP_UV_MODES)
 BOX_HALF = 1.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it (its footprint)
 MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
-CHILD_TRIES = 4  # xatlas runs in a child process where Dr.Jit is loaded (_xatlas); tries before giving up
+CHILD_TRIES = 4  # xatlas runs in a child process (_xatlas); tries before giving up
 
 
 def _threads() -> set[int]:
@@ -177,6 +180,8 @@ def _corners(m: Mesh) -> tuple[np.ndarray, np.ndarray]:
 def _try(meshes: list[Mesh], members: list[int], texel_density: float) -> Group | lightmapuv.Verdict:
     """The members' TEXCOORD_1 as one layout: a Group when valid, else the failed verdict."""
     pos, uv = (np.concatenate(a) for a in zip(*(_corners(meshes[i]) for i in members), strict=True))
+    from baker import lightmapuv  # numba: imported where used (the xatlas child never is)
+
     r = lightmapuv.resolution(pos, uv, texel_density)
     if r > MAX_SIZE:
         return lightmapuv.Verdict(False, f"needs {r}x{r} texels at {texel_density:g} texels/m (max {MAX_SIZE})", (r, r))
@@ -217,6 +222,8 @@ def _joined(meshes: list[Mesh], have: list[int]) -> list[list[int]]:
         return [[i] for i in have]
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
+
+    from baker import lightmapuv
 
     pos, uv = (np.concatenate(a) for a in zip(*(_corners(meshes[i]) for i in have), strict=True))
     owner = np.repeat(np.arange(len(have)), [len(meshes[i].indices) for i in have])
@@ -264,16 +271,14 @@ def _report(meshes, out, groups, reasons, size, log) -> None:
 
 
 def _xatlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
-    """Every mesh charted and packed by xatlas; in a spawned child process when Mitsuba's Dr.Jit
-    is loaded in this one. Measured: after one llvm_ad_rgb render in the process, xatlas 0.0.11
-    segfaulted in Atlas.generate (a crash in a native thread) in 2 of 3 runs of 60 atlases of the
-    leak room, against 0 in 6 runs of 20 without Dr.Jit; `dirlight chart` and the test suite bake
-    after rendering references in one process. The child is not immune (2 of 60 children crashed
-    while the parent held Dr.Jit's threads: a timing race in xatlas, made likelier by load), so a
-    child killed by a signal is tried again, up to CHILD_TRIES times."""
-    if "drjit" in sys.modules:
-        return _xatlas_isolated(meshes, texel_density)
-    return _xatlas_here(meshes, texel_density)
+    """Every mesh charted and packed by xatlas, in a child interpreter that is tried again if a
+    signal kills it. xatlas 0.0.11 segfaults now and then inside Atlas.generate (a crash in one of
+    its native threads: a timing race). Measured: after one Mitsuba llvm_ad_rgb render in the
+    process, 2 of 3 loops of 60 atlases of the leak room crashed and so did 2 of 3 full-suite
+    runs; without Dr.Jit, 0 of 6 loops of 20 and 0 of 40 fresh processes, but 1 of 6 runs of the
+    bake tests; children crashed too (2 of 60) while their parent held Dr.Jit's threads. A child
+    costs about 0.2 s per atlas."""
+    return _xatlas_isolated(meshes, texel_density)
 
 
 @dataclass
@@ -287,7 +292,8 @@ class _Geometry:
 
 def _xatlas_isolated(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
     """_xatlas_here in a fresh interpreter (not multiprocessing: that re-imports the caller's
-    __main__), the geometry in and the atlas or the DirlightError out as a pickle."""
+    __main__), the geometry in and the atlas or the DirlightError out as a pickle, up to
+    CHILD_TRIES times."""
     import pickle
     import subprocess
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,6 +43,7 @@ class Triangles:
     back: np.ndarray | None = None
     twin_uv1: np.ndarray | None = None
     has_twin: np.ndarray | None = None
+    _no_twins: tuple | None = field(default=None, repr=False, compare=False)
 
     def tracer(self) -> Tracer:
         """The Tracer of the traced triangles (all but the back copies of split double-sided meshes):
@@ -57,9 +58,12 @@ class Triangles:
         return Tracer(self.positions[:n], cut)
 
     def back_uv1(self) -> tuple[np.ndarray, np.ndarray]:
-        """(T, 3, 2) twin_uv1 and (T,) has_twin, zeros and False where nothing is split."""
+        """(T, 3, 2) twin_uv1 and (T,) has_twin, zeros and False where nothing is split (made once:
+        every gather chunk asks)."""
         if self.twin_uv1 is None or self.has_twin is None:
-            return np.zeros((len(self), 3, 2), np.float32), np.zeros(len(self), bool)
+            if self._no_twins is None:
+                self._no_twins = (np.zeros((len(self), 3, 2), np.float32), np.zeros(len(self), bool))
+            return self._no_twins
         return self.twin_uv1, self.has_twin
 
     @property

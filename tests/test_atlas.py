@@ -48,10 +48,10 @@ def test_many_atlases_in_a_row_never_hang():
         import sys
         sys.path.insert(0, %r)
         from test_atlas import _box_mesh
-        from baker.atlas import build_atlas
+        from baker.atlas import _xatlas_here  # in this process: the shutdown race is in-process
         mesh = _box_mesh()
         for _ in range(400):
-            build_atlas([mesh], 8.0)
+            _xatlas_here([mesh], 8.0)
         print("done")
     """) % str(__import__("pathlib").Path(__file__).parent)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -59,8 +59,8 @@ def test_many_atlases_in_a_row_never_hang():
 
 
 def test_the_child_process_atlas_equals_the_in_process_one():
-    """Where Dr.Jit is loaded, xatlas runs in a child interpreter (baker/atlas.py _xatlas): the
-    same charts and size as in this process."""
+    """xatlas runs in a child interpreter (baker/atlas.py _xatlas): the same charts and size as
+    in this process."""
     meshes = [_box_mesh(), _box_mesh()]
     here, size_here = atlas._xatlas_here(meshes, 8.0)
     child, size_child = atlas._xatlas_isolated(meshes, 8.0)
