@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, probes, props, seams, sh
+from baker import directional, integrate, probes, props, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -28,7 +28,7 @@ from baker.scene import Scene
 from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
-BAKER_VERSION = 12  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 13  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -125,7 +125,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
 
 _WORK: integrate.Work | None = None  # set in the parent before fork; inherited by the workers
 _SHARED: np.ndarray | None = None  # (H, W, 3) exitant radiance in shared memory, written by the parent
-_OUT: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # per-texel sh, irradiance, backface, shared
+_OUT: dict[str, np.ndarray] | None = None  # per-texel Result fields (integrate.Result), shared
 
 
 def _task(args: tuple) -> int:
@@ -141,11 +141,10 @@ def _task(args: tuple) -> int:
         res = integrate.direct(_WORK, sl, chunk)
     else:
         res = integrate.gather(_WORK, sl, chunk, pass_index, _SHARED if lit else None)
-    out_sh, out_e, out_back = _OUT
-    out_sh[sl] = res.sh
-    out_e[sl] = res.irradiance
-    if res.backface is not None:
-        out_back[sl] = res.backface
+    for name, out in _OUT.items():
+        value = getattr(res, name)
+        if value is not None:
+            out[sl] = value.reshape(out[sl].shape)
     return tr.rays_cast - before
 
 
@@ -171,7 +170,9 @@ class Workers:
         n = len(work.texels)
         _WORK = work
         _SHARED = _shared_array((h, w, 3))
-        _OUT = (_shared_array((n, 9, 3)), _shared_array((n, 3)), _shared_array((n,)))
+        _OUT = {"sh": _shared_array((n, 9, 3)), "irradiance": _shared_array((n, 3)), "backface": _shared_array((n,)),
+                "sun_sh": _shared_array((n, 9, 3)), "sun_e": _shared_array((n, 3)),
+                "sun_sub": _shared_array((n, sunmask.SUBDIV ** 2)), "sun_t": _shared_array((n,))}
         self.n = n
         self.pool = mp.get_context("fork").Pool(count, initializer=_ignore_sigint) if count > 1 else None
         warm = [("warm", 0, i, i, i, False) for i in range(count)]
@@ -188,15 +189,14 @@ class Workers:
         chunks = [(kind, pass_index, c, s, min(s + CHUNK_TEXELS, n), exitant is not None)
                   for c, s in enumerate(range(0, n, CHUNK_TEXELS))]
         assert _OUT is not None
-        for a in _OUT:
+        for a in _OUT.values():
             a[:] = 0
         rays = 0
         results = self.pool.imap_unordered(_task, chunks) if self.pool else map(_task, chunks)
         for r in results:
             rays += r
             progress.update(1)
-        sh_out, e, back = (a.copy() for a in _OUT)
-        return integrate.Result(sh_out, e, back), rays
+        return integrate.Result(**{k: a.copy() for k, a in _OUT.items()}), rays
 
     def close(self) -> None:
         global _WORK, _SHARED, _OUT
@@ -272,6 +272,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     n_chunks = -(-n // CHUNK_TEXELS)
     log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
         f"{cfg.samples} samples, {cfg.bounces} bounces, {cfg.workers} workers")
+    has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
     state = _load_checkpoint(ckpt, key)
     rays = 0
     t_trace = 0.0
@@ -284,6 +285,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             rays += r
             state = {"pass": -1, "direct_sh": d.sh, "direct_e": d.irradiance, "valid": None,
                      "sh": None, "e": None, "exitant": None}
+            if has_sun:
+                state.update({"sun_sh": d.sun_sh, "sun_e": d.sun_e, "sun_sub": d.sun_sub, "sun_t": d.sun_t})
         else:
             bar.update(n_chunks * (state["pass"] + 2))
             log(f"resuming after pass {state['pass']} from {ckpt}")
@@ -302,25 +305,42 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
                           "exitant": exitant_map})
             _save_checkpoint(ckpt, key, state)
     valid_map = to_map(state["valid"], texels.index, size).astype(bool)
-    coeffs = state["sh"]
-    if cfg.exact_normal:
-        coeffs = constrain_normal_irradiance(coeffs, texels.normal, state["e"])
-    sh_map, _ = dilate(to_map(coeffs, texels.index, size), valid_map)
-    irr_map, _ = dilate(to_map(state["e"], texels.index, size), valid_map)
+    # the talk's maps hold all the light; the sun layer's ("_nosun") all but the sun's direct light
+    variants = {"": (state["sh"], state["e"])}
+    if has_sun:
+        variants["_nosun"] = (state["sh"] - state["sun_sh"], state["e"] - state["sun_e"])
+    lit = {}
+    for suffix, (coeffs, e) in variants.items():
+        if cfg.exact_normal:
+            coeffs = constrain_normal_irradiance(coeffs, texels.normal, e)
+        lit["sh" + suffix], _ = dilate(to_map(coeffs, texels.index, size), valid_map)
+        lit["irradiance" + suffix], _ = dilate(to_map(e, texels.index, size), valid_map)
+    if has_sun:
+        lit["sun_mask"] = sun_mask_map(state, tris, texels, size, valid_map, labels, scene.sun)
     seam_stats: dict = {"enabled": False}
     if cfg.stitch:  # the SH and the irradiance first, so the fit reads seamless lighting
         system, seam_stats = seams.prepare(tris, size, cfg.stitch_lambda, cfg.stitch_density)
         seam_stats["enabled"] = True
-        out = seams.stitch_named(system, {"sh": sh_map, "irradiance": irr_map}, seam_stats)
-        sh_map, irr_map = out["sh"], out["irradiance"]
-        coeffs = sh_map.reshape(-1, 9, 3)[texels.index]
+        lit = seams.stitch_named(system, lit, seam_stats)
     t = time.perf_counter()
-    maps, dir_stats = directional_maps(coeffs, irr_map.reshape(-1, 3)[texels.index], texels, size, valid_map,
-                                       labels, normal_map, cfg)
+    maps: dict[str, np.ndarray] = {}
+    dir_stats: dict = {}
+    for suffix in variants:
+        coeffs = lit["sh" + suffix].reshape(-1, 9, 3)[texels.index]
+        fitted, st = directional_maps(coeffs, lit["irradiance" + suffix].reshape(-1, 3)[texels.index], texels, size,
+                                      valid_map, labels, normal_map, cfg)
+        if cfg.stitch:  # then the fitted maps (the fit is not linear: it reopens the seams a little)
+            fitted.update(seams.stitch_named(system, fitted, seam_stats))
+        maps.update({name + suffix: img for name, img in fitted.items()})
+        maps["irradiance" + suffix] = lit["irradiance" + suffix]
+        if suffix:
+            dir_stats["nosun"] = st
+        else:
+            dir_stats.update(st)
     dir_stats["seconds"] = round(time.perf_counter() - t, 3)
-    if cfg.stitch:  # then the fitted maps (the fit is not linear: it reopens the seams a little)
-        maps.update(seams.stitch_named(system, maps, seam_stats))
-    maps["irradiance"] = irr_map
+    sh_map = lit["sh"]
+    if has_sun:
+        maps["sun_mask"] = lit["sun_mask"]
     # the probes see the surfaces through the finished (stitched) SH map, so they come last
     n_probes = int(np.prod(probes.grid_layout(*scene.bounds(), cfg.probe_spacing)[2]))
     with tqdm(total=n_probes, desc="probes", unit="probe", leave=False, disable=None) as bar:
@@ -339,7 +359,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
     write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
-               prop_volumes=prop_volumes)
+               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"))
     shutil.rmtree(ckpt, ignore_errors=True)
     if rays:
         log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
@@ -372,6 +392,28 @@ def directional_maps(coeffs: np.ndarray, irradiance: np.ndarray, texels, size: t
     return maps, stats
 
 
+def sun_mask_map(state: dict, tris, texels, size: tuple[int, int], valid_map: np.ndarray, labels: np.ndarray,
+                 sun) -> np.ndarray:
+    """The sun layer's (H, W, 3) mask from the direct pass: V visibility, D signed distance to the
+    shadow boundary (texels), W penumbra width (texels), dilated (baker/sunmask.py)."""
+    from baker.texels import texel_world_size
+
+    sub = state["sun_sub"].astype(np.float64)
+    vis = np.nan_to_num(np.nanmean(sub, 1), nan=0.0)
+    sub = np.where(np.isfinite(sub), sub, vis[:, None])  # sub-cells without a ray (light_samples < SUBDIV^2)
+    dist = sunmask.signed_distance(sub, texels.index, size, labels)
+    n_dot_l = texels.face_normal.astype(np.float64) @ np.asarray(sun.direction, np.float64)
+    width = sunmask.penumbra_texels(state["sun_t"].astype(np.float64), n_dot_l,
+                                    texel_world_size(tris, size)[texels.triangle], sun.angular_diameter_deg)
+    has = np.isfinite(width)
+    w_map, _ = dilate(to_map(np.where(has, width, 0.0)[:, None].astype(np.float32), texels.index, size),
+                      to_map(has, texels.index, size).astype(bool) & valid_map)
+    width = np.nan_to_num(w_map.reshape(-1)[texels.index], nan=0.0)  # filled from neighbours; none near: 0
+    mask = np.stack([vis, dist, np.clip(width, 0, sunmask.PENUMBRA_RANGE)], 1).astype(np.float32)
+    out, _ = dilate(to_map(mask, texels.index, size), valid_map)
+    return out
+
+
 def constrain_normal_irradiance(coeffs: np.ndarray, normals: np.ndarray, e_exact: np.ndarray) -> np.ndarray:
     """Smallest change of each texel's SH (n, 9, 3) that makes its irradiance at the normal (n, 3)
     equal the cosine-weighted Monte Carlo estimate e_exact (n, 3).
@@ -399,7 +441,11 @@ def _load_checkpoint(ckpt: Path, key: str) -> dict | None:
         with np.load(ckpt / "state.npz") as z:
             if str(z["key"]) != key:
                 return None
-            return {"pass": int(z["pass"]), "direct_sh": z["direct_sh"], "direct_e": z["direct_e"],
-                    "valid": z["valid"], "sh": z["sh"], "e": z["e"], "exitant": z["exitant"]}
+            state = {"pass": int(z["pass"]), "direct_sh": z["direct_sh"], "direct_e": z["direct_e"],
+                     "valid": z["valid"], "sh": z["sh"], "e": z["e"], "exitant": z["exitant"]}
+            for name in ("sun_sh", "sun_e", "sun_sub", "sun_t"):
+                if name in z.files:
+                    state[name] = z[name]
+            return state
     except (OSError, KeyError, ValueError):
         return None

@@ -8,6 +8,10 @@ Layout of NAME.bake/:
   directional.exr R,G,B directional intensity c (irradiance c max(0, n.d))    } fitted along the
   direction.exr  X,Y,Z unit dominant light direction d, world space, filtered } filtered direction
   *_unfiltered.exr the same three fitted along the unfiltered direction (mode "ad-unfiltered")
+  *_nosun.exr    from format 5 on, in scenes with a sun: every map above (sh_l2 included) without
+                 the sun's direct light, for the sun layer (baker/sunmask.py)
+  sun_mask.exr   V, D, W: the sun's visibility, signed distance to the shadow boundary (texels)
+                 and penumbra width (texels) (baker/sunmask.py); with the _nosun maps
   atlas.npz      per mesh i: vmap_i (k,) int32 source vertex of each atlas vertex,
                  indices_i (m, 3) int32, uv1_i (k, 2) float32 lightmap UV in [0, 1], v up;
                  valid (H, W) uint8: texels that were baked (not padding, not rejected)
@@ -35,15 +39,19 @@ from baker import probes, props
 from baker.errors import DirlightError
 from baker.probes import ProbeGrid
 
-FORMAT_VERSION = 4
-# 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty)
-READABLE_FORMATS = (2, 3, FORMAT_VERSION)
+FORMAT_VERSION = 5
+# 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty);
+# 4: without the sun layer (no _nosun maps, no sun_mask: the viewer draws the talk's pair only)
+READABLE_FORMATS = (2, 3, 4, FORMAT_VERSION)
 CHANNELS = "RGB"
-MAPS = ("irradiance", "ambient", "directional", "direction",
-        "ambient_unfiltered", "directional_unfiltered", "direction_unfiltered")  # (H, W, 3) each
+PAIR_MAPS = ("irradiance", "ambient", "directional", "direction",
+              "ambient_unfiltered", "directional_unfiltered", "direction_unfiltered")
+MAPS = (*PAIR_MAPS, *(m + "_nosun" for m in PAIR_MAPS), "sun_mask")  # (H, W, 3) each
 
 
 def map_channels(name: str) -> str:
+    if name == "sun_mask":
+        return "VDW"
     return "XYZ" if name.startswith("direction") and not name.startswith("directional") else CHANNELS
 
 
@@ -66,6 +74,12 @@ class Bake:
     valid: np.ndarray | None = None  # (H, W) bool baked texels
     probes: ProbeGrid | None = None  # the SH probe grid; None in bakes from before format 3
     props: list[props.PropVolume] = field(default_factory=list)  # occlusion volumes, one per prop
+    sh_nosun: np.ndarray | None = None  # (H, W, 9, 3) the SH without the sun's direct light (format 5, a sun)
+
+    @property
+    def has_sun_layer(self) -> bool:
+        """Whether this bake holds the sun layer (its mask and the maps without the sun)."""
+        return "sun_mask" in self.maps
 
     @property
     def size(self) -> tuple[int, int]:
@@ -109,7 +123,8 @@ def sh_channels(sh: np.ndarray) -> dict[str, np.ndarray]:
 
 def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict,
                maps: dict[str, np.ndarray] | None = None, valid: np.ndarray | None = None,
-               probe_grid: ProbeGrid | None = None, prop_volumes: list | None = None) -> None:
+               probe_grid: ProbeGrid | None = None, prop_volumes: list | None = None,
+               sh_nosun: np.ndarray | None = None) -> None:
     """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake).
 
     sh (H, W, 9, 3); maps: MAPS names -> (H, W, 3); valid (H, W) bool; probe_grid -> probes.npz;
@@ -119,6 +134,8 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
     try:
         write_exr(tmp / "sh_l2.exr", sh_channels(sh))
+        if sh_nosun is not None:
+            write_exr(tmp / "sh_l2_nosun.exr", sh_channels(sh_nosun))
         for name, img in (maps or {}).items():
             if name not in MAPS or img.shape != sh.shape[:2] + (3,):
                 raise ValueError(f"bake map {name!r} has shape {img.shape}; expected one of {MAPS}, {sh.shape[:2] + (3,)}")
@@ -170,8 +187,8 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
         for name, digest in manifest["files"].items():
             if not (folder / name).is_file() or _sha256(folder / name) != digest:
                 raise DirlightError(f"{folder}: {name} is missing or does not match the manifest; rebake")
-    ch = read_exr(folder / "sh_l2.exr")
-    sh = np.stack([np.stack([ch[f"L{k}.{c}"] for c in CHANNELS], -1) for k in range(9)], 2)
+    sh = _read_sh(folder / "sh_l2.exr")
+    sh_nosun = _read_sh(folder / "sh_l2_nosun.exr") if (folder / "sh_l2_nosun.exr").is_file() else None
     with np.load(folder / "atlas.npz") as z:
         n = len([k for k in z.files if k.startswith("vmap_")])
         atlas = [AtlasMesh(z[f"vmap_{i}"], z[f"indices_{i}"], z[f"uv1_{i}"]) for i in range(n)]
@@ -193,5 +210,13 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
             volumes = props.read(folder / props.FILE)
         except (OSError, KeyError, ValueError) as e:
             raise DirlightError(f"{folder}: cannot read {props.FILE} ({e}); rebake") from None
-    return Bake(folder=folder, manifest=manifest, sh=sh.astype(np.float32), atlas=atlas, maps=maps, valid=valid,
-                probes=grid, props=volumes)
+    return Bake(folder=folder, manifest=manifest, sh=sh, atlas=atlas, maps=maps, valid=valid,
+                probes=grid, props=volumes, sh_nosun=sh_nosun)
+
+
+def _read_sh(path: Path) -> np.ndarray:
+    ch = read_exr(path)
+    try:
+        return np.stack([np.stack([ch[f"L{k}.{c}"] for c in CHANNELS], -1) for k in range(9)], 2).astype(np.float32)
+    except KeyError as e:
+        raise DirlightError(f"{path}: no channel {e} (not a dirlight SH map); rebake") from None

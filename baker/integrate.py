@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baker import kernels, sh
+from baker import kernels, sh, sunmask
 from baker.geometry import Triangles
 from baker.sampling import frame, stratified, to_world, uniform_cone
 from baker.scene import Light, Material, Sky, Sun
@@ -123,11 +123,18 @@ class Work:
 @dataclass
 class Result:
     """Per texel of a chunk: sh (n, 9, 3) radiance coefficients, irradiance (n, 3) at the shading
-    normal, backface (n,) fraction of gather rays that hit a back face."""
+    normal, backface (n,) fraction of gather rays that hit a back face. The direct pass also
+    returns the sun's share of sh and irradiance (sun_sh, sun_e: the sun layer leaves them out of
+    the maps), its visibility per sub-cell of the texel, sun_sub (n, SUBDIV^2), and sun_t (n,)
+    the mean distance of the blocked sun rays (NaN: none blocked) (baker/sunmask.py)."""
 
     sh: np.ndarray
     irradiance: np.ndarray
     backface: np.ndarray | None = None
+    sun_sh: np.ndarray | None = None
+    sun_e: np.ndarray | None = None
+    sun_sub: np.ndarray | None = None
+    sun_t: np.ndarray | None = None
 
 
 def _origins(w: Work, sl: slice) -> np.ndarray:
@@ -156,21 +163,35 @@ def direct(w: Work, sl: slice, chunk: int) -> Result:
     out_e = np.zeros((n, 3))
     k = w.light_samples
 
-    def add(dirs: np.ndarray, weight: np.ndarray, value: np.ndarray) -> None:
+    def add(dirs: np.ndarray, weight: np.ndarray, value: np.ndarray, into=(out_sh, out_e)) -> None:
         """dirs (n, k, 3) unit, weight (n, k) incl. visibility, value (3,) or (n, k, 3)."""
         above = np.einsum("nkc,nc->nk", dirs, n_g) > 0
         wv = (weight * above)[..., None] * value
-        out_sh[:] += np.einsum("nkj,nkc->njc", sh.basis(dirs), wv)
-        out_e[:] += np.einsum("nk,nkc->nc", np.maximum(np.einsum("nkc,nc->nk", dirs, n_s), 0), wv)
+        into[0][:] += np.einsum("nkj,nkc->njc", sh.basis(dirs), wv)
+        into[1][:] += np.einsum("nk,nkc->nc", np.maximum(np.einsum("nkc,nc->nk", dirs, n_s), 0), wv)
 
+    sun = None
     if w.sun is not None and w.sun.irradiance.max() > 0:
+        sun_sh, sun_e = np.zeros((n, 9, 3)), np.zeros((n, 3))
         half = math.radians(w.sun.angular_diameter_deg) / 2
         cos_max = math.cos(half)
+        # directions stratified over the disk, shuffled per texel against the sub-cells of the
+        # footprint the origins are spread over (every sub-cell sees the whole disk)
         local = uniform_cone(stratified(rng, n, k), cos_max)
+        local = np.take_along_axis(local, rng.permuted(np.tile(np.arange(k), (n, 1)), axis=1)[..., None], 1)
         dirs = to_world(local, np.broadcast_to(w.sun.direction, (n, 3)).copy())
-        vis = ~tr.occluded(_footprint_origins(w, sl, o, rng, k), dirs.reshape(-1, 3)).reshape(n, k)
+        offsets, cells = sunmask.subcell_offsets(rng, n, k)
+        hits = tr.intersect(_footprint_origins(w, sl, o, offsets), dirs.reshape(-1, 3))
+        blocked = (hits["geomID"] >= 0).reshape(n, k)
+        above = np.einsum("nkc,nc->nk", dirs, n_g) > 0
         # uniform in the cone: E_sun = L pi sin^2(half) -> weight per sample 2 / (1 + cos_max) / k
-        add(dirs, vis * (2 / (1 + cos_max) / k), w.sun.irradiance)
+        add(dirs, ~blocked * (2 / (1 + cos_max) / k), w.sun.irradiance, (sun_sh, sun_e))
+        out_sh += sun_sh
+        out_e += sun_e
+        t = np.where(blocked, hits["tfar"].reshape(n, k), 0.0)
+        with np.errstate(invalid="ignore"):
+            t_mean = t.sum(1) / blocked.sum(1)  # NaN where nothing blocked the sun
+        sun = (sun_sh, sun_e, sunmask.subcell_means((~blocked & above).astype(np.float64), cells), t_mean)
 
     for light in w.lights:
         to_l = light.position[None] - o
@@ -199,12 +220,15 @@ def direct(w: Work, sl: slice, chunk: int) -> Result:
         le = np.stack([m.emission for m in w.materials])[w.tris.material[pick]]
         weight = (vis * np.maximum(cos_l, 0) / d2 * area / k).reshape(n, k)
         add(dirs.reshape(n, k, 3), weight, le.reshape(n, k, 3))
-    return Result(out_sh.astype(np.float32), out_e.astype(np.float32))
+    if sun is None:
+        return Result(out_sh.astype(np.float32), out_e.astype(np.float32))
+    return Result(out_sh.astype(np.float32), out_e.astype(np.float32), None,
+                  *(np.asarray(a, np.float32) for a in sun))
 
 
-def _footprint_origins(w: Work, sl: slice, o: np.ndarray, rng: np.random.Generator, k: int) -> np.ndarray:
-    """(n*k, 3) shadow-ray origins spread over each texel's square (stratified, in its triangle's
-    plane along the lightmap axes), so a texel holds the sun's mean over its footprint rather than
+def _footprint_origins(w: Work, sl: slice, o: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(n*k, 3) shadow-ray origins spread over each texel's square (offsets (n, k, 2) in texels
+    from its centre, in its triangle's plane along the lightmap axes), so a texel holds the sun's mean over its footprint rather than
     its value at one point: a sharp shadow edge through a texel then bakes the lit fraction, and
     the bilinear lookup of a sunlit patch keeps the patch's energy (a point sample on the edge
     line is lit or not by chance, half a texel row of patch too much or too little). An origin
@@ -212,10 +236,10 @@ def _footprint_origins(w: Work, sl: slice, o: np.ndarray, rng: np.random.Generat
     the sample: the footprint never looks past geometry. Only texels whose footprint reaches
     past their push_out clearance (Texels.clearance) pay that visibility ray."""
     tr = w.get_tracer()
-    n = len(o)
+    n, k = offsets.shape[:2]
     du, dv = w.texel_axes()
     tri = w.texels.triangle[sl]
-    ab = (stratified(rng, n, k) - 0.5).astype(np.float32)  # (n, k, 2) in texels
+    ab = offsets.astype(np.float32)
     jitter = (ab[..., 0:1] * du[tri][:, None] + ab[..., 1:2] * dv[tri][:, None]).reshape(-1, 3)
     base = np.repeat(o.astype(np.float32), k, 0)
     # only footprints that may reach a surface need the test (push_out's clearance, when known)

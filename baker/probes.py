@@ -77,6 +77,10 @@ class ProbeGrid:
     spacing: np.ndarray
     sh: np.ndarray
     valid: np.ndarray
+    # the sun layer (issue #13): the sun's direct share of sh (nz, ny, nx, 9, 3) and its
+    # visibility from each probe (nz, ny, nx) in [0, 1]; None in scenes without a sun
+    sun_sh: np.ndarray | None = None
+    sun_visibility: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.origin = np.asarray(self.origin, np.float64).reshape(3)
@@ -89,6 +93,21 @@ class ProbeGrid:
             raise ValueError(f"probe valid must be {self.sh.shape[:3]}, got {self.valid.shape}")
         if not (np.all(self.spacing > 0) and np.all(np.isfinite(self.spacing)) and np.all(np.isfinite(self.origin))):
             raise ValueError(f"probe spacing must be finite and > 0, origin finite: {self.spacing}, {self.origin}")
+        if (self.sun_sh is None) != (self.sun_visibility is None):
+            raise ValueError("probe sun_sh and sun_visibility come together")
+        if self.sun_sh is not None:
+            self.sun_sh = np.asarray(self.sun_sh, np.float32)
+            self.sun_visibility = np.asarray(self.sun_visibility, np.float32)
+            if self.sun_sh.shape != self.sh.shape or self.sun_visibility.shape != self.sh.shape[:3]:
+                raise ValueError(f"probe sun layer shapes {self.sun_sh.shape}, {self.sun_visibility.shape} "
+                                 f"do not match sh {self.sh.shape}")
+
+    def layer(self, sun_layer: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """The SH the viewer uploads and the sun visibility beside it: with the sun layer the SH
+        without the sun's direct light (the viewer adds the sun per pixel), else all of it and None."""
+        if sun_layer and self.sun_sh is not None:
+            return self.sh - self.sun_sh, self.sun_visibility
+        return self.sh, None
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -225,6 +244,12 @@ def make_work(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: np.ndar
 def trace(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
     """Incident radiance at points (n, 3) projected to SH -> sh (n, 9, 3) float32, the fraction
     of sphere rays that hit a back face of a closed mesh (n,), and the rays cast."""
+    return trace_layers(w, points, chunk)[:3]
+
+
+def trace_layers(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple:
+    """trace() and the sun layer: + the sun's direct share of sh (n, 9, 3) and its visibility
+    from each point (n,) (zeros without a sun)."""
     from baker.integrate import _punctual_falloff, bilinear  # the compiled kernels: bake side only
 
     tr = w.get_tracer()
@@ -262,6 +287,7 @@ def trace(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple[np.ndarray,
     basis = sh.basis(dirs)  # (n, k, 9)
     out = np.matmul(basis.transpose(0, 2, 1), rad.reshape(n, k, 3)).astype(np.float64) * (4 * np.pi / k)
 
+    sun_sh, sun_vis = np.zeros_like(out), np.zeros(n)
     if w.sun is not None and w.sun.irradiance.max() > 0:
         cos_max = math.cos(math.radians(w.sun.angular_diameter_deg) / 2)
         m = w.light_samples
@@ -269,7 +295,9 @@ def trace(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple[np.ndarray,
         vis = ~tr.occluded(np.repeat(p, m, 0), sd.reshape(-1, 3)).reshape(n, m)
         # uniform in the cone: its radiance integral is E_sun 2 / (1 + cos_max) (integrate.direct)
         weight = vis * (2 / (1 + cos_max) / m)
-        out += np.einsum("nkj,nk->nj", sh.basis(sd), weight)[:, :, None] * w.sun.irradiance
+        sun_sh = np.einsum("nkj,nk->nj", sh.basis(sd), weight)[:, :, None] * w.sun.irradiance
+        sun_vis = vis.mean(1)
+        out += sun_sh
     for light in w.lights:
         to_l = light.position[None] - p
         d2 = np.maximum(np.einsum("nc,nc->n", to_l, to_l), 1e-12)
@@ -277,18 +305,18 @@ def trace(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple[np.ndarray,
         ld = to_l / dist[:, None]
         vis = ~tr.occluded(p, to_l, np.full(n, 1 - 1e-4))
         out += sh.basis(ld)[:, :, None] * (vis * _punctual_falloff(light, ld, dist) / d2)[:, None, None] * light.intensity
-    return out.astype(np.float32), back.reshape(n, k).mean(1), tr.rays_cast - before
+    return (out.astype(np.float32), back.reshape(n, k).mean(1), tr.rays_cast - before,
+            sun_sh.astype(np.float32), sun_vis.astype(np.float32))
 
 
 _WORK: ProbeWork | None = None  # set in the parent before fork; inherited by the workers
 _POINTS: np.ndarray | None = None
 
 
-def _task(args: tuple[int, int, int]) -> tuple[int, np.ndarray, np.ndarray, int]:
+def _task(args: tuple[int, int, int]) -> tuple:
     chunk, start, stop = args
     assert _WORK is not None and _POINTS is not None
-    out, back, rays = trace(_WORK, _POINTS[start:stop], chunk)
-    return start, out, back, rays
+    return (start, *trace_layers(_WORK, _POINTS[start:stop], chunk))
 
 
 def _ignore_sigint() -> None:
@@ -299,13 +327,16 @@ def _ignore_sigint() -> None:
 
 
 def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
-              parallel_rays: int = PARALLEL_RAYS) -> tuple[np.ndarray, np.ndarray, int]:
-    """trace() over points (n, 3) in chunks of CHUNK_PROBES, on `workers` forked processes when
-    there is more than one chunk and at least `parallel_rays` sphere rays; the result does not
-    depend on the worker count. progress(probes) is called as chunks finish."""
+              parallel_rays: int = PARALLEL_RAYS) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+    """trace_layers() over points (n, 3) in chunks of CHUNK_PROBES, on `workers` forked processes
+    when there is more than one chunk and at least `parallel_rays` sphere rays; the result does not
+    depend on the worker count. progress(probes) is called as chunks finish.
+    -> sh (n, 9, 3), backface fraction (n,), rays, sun_sh (n, 9, 3), sun visibility (n,)."""
     global _WORK, _POINTS
     n = len(points)
     out = np.zeros((n, sh.N_COEFFS, 3), np.float32)
+    sun_out = np.zeros((n, sh.N_COEFFS, 3), np.float32)
+    sun_vis = np.zeros(n, np.float32)
     back = np.zeros(n)
     tasks = [(c, s, min(s + CHUNK_PROBES, n)) for c, s in enumerate(range(0, n, CHUNK_PROBES))]
     _WORK, _POINTS = w, np.asarray(points, np.float64)
@@ -317,9 +348,11 @@ def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
         else:
             results = map(_task, tasks)
         rays = 0
-        for start, o, b, r in results:
+        for start, o, b, r, so, sv in results:
             out[start : start + len(o)] = o
             back[start : start + len(o)] = b
+            sun_out[start : start + len(o)] = so
+            sun_vis[start : start + len(o)] = sv
             rays += r
             if progress is not None:
                 progress(len(o))
@@ -328,7 +361,7 @@ def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
             pool.terminate()
             pool.join()
         _WORK = _POINTS = None
-    return out, back, rays
+    return out, back, rays, sun_out, sun_vis
 
 
 # ---------------------------------------------------------------- invalid probes
@@ -379,11 +412,15 @@ def bake_probes(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: np.nd
     work = make_work(scene, tris, sh_map, albedo, samples, light_samples, seed, tracer)
     nx, ny, nz = dims
     grid = ProbeGrid(origin, step, np.zeros((nz, ny, nx, sh.N_COEFFS, 3), np.float32), np.ones((nz, ny, nx), bool))
-    coeffs, back, rays = trace_all(work, grid.positions().reshape(-1, 3), workers, progress)
+    coeffs, back, rays, sun_coeffs, sun_vis = trace_all(work, grid.positions().reshape(-1, 3), workers, progress)
     from baker.integrate import BACKFACE_REJECT
 
     valid = (back < BACKFACE_REJECT).reshape(nz, ny, nx)
-    grid = ProbeGrid(origin, step, fill_invalid(coeffs.reshape(nz, ny, nx, sh.N_COEFFS, 3), valid), valid)
+    shape = (nz, ny, nx, sh.N_COEFFS, 3)
+    has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
+    grid = ProbeGrid(origin, step, fill_invalid(coeffs.reshape(shape), valid), valid,
+                     fill_invalid(sun_coeffs.reshape(shape), valid) if has_sun else None,
+                     fill_invalid(sun_vis.reshape(shape[:3]), valid) if has_sun else None)
     stats = {"count": grid.count, "invalid": int((~valid).sum()), "seconds": round(time.perf_counter() - t0, 3),
              "samples": int(samples), "rays": int(rays), "shape": list(dims), "spacing": [round(float(s), 6) for s in step]}
     return grid, stats
@@ -400,15 +437,18 @@ def summary(stats: dict) -> str:
 # ---------------------------------------------------------------- bake folder
 def write(path, grid: ProbeGrid) -> None:
     """The grid as probes.npz: origin (3,), spacing (3,), shape (3,) int32 (nx, ny, nz),
-    sh (nz, ny, nx, 9, 3) float32, valid (nz, ny, nx) bool."""
+    sh (nz, ny, nx, 9, 3) float32, valid (nz, ny, nx) bool; with a sun, sun_sh (nz, ny, nx, 9, 3)
+    and sun_visibility (nz, ny, nx) float32 (the sun layer)."""
+    sun = {} if grid.sun_sh is None else {"sun_sh": grid.sun_sh, "sun_visibility": grid.sun_visibility}
     np.savez_compressed(path, origin=grid.origin, spacing=grid.spacing, shape=np.array(grid.shape, np.int32),
-                        sh=grid.sh.astype(np.float32), valid=grid.valid)
+                        sh=grid.sh.astype(np.float32), valid=grid.valid, **sun)
 
 
 def read(path) -> ProbeGrid:
     """probes.npz -> ProbeGrid; ValueError when its arrays disagree."""
     with np.load(path) as z:
-        grid = ProbeGrid(z["origin"], z["spacing"], z["sh"], z["valid"])
+        sun = (z["sun_sh"], z["sun_visibility"]) if "sun_sh" in z.files else (None, None)
+        grid = ProbeGrid(z["origin"], z["spacing"], z["sh"], z["valid"], *sun)
         if tuple(int(s) for s in z["shape"]) != grid.shape:
             raise ValueError(f"probe shape {z['shape'].tolist()} does not match its sh {grid.sh.shape}")
     return grid

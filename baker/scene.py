@@ -106,6 +106,10 @@ class Sun:
     direction: np.ndarray  # (3,) unit, towards the sun
     irradiance: np.ndarray  # (3,) on a surface facing the sun
     angular_diameter_deg: float = 0.53
+    # the sun as a layer of its own (issue #13, baker/sunmask.py): the viewer's default; false is
+    # the talk's single pair. The bake holds both either way.
+    layer: bool = True
+    mask: str = "distance"  # the layer's mask encoding: "distance" or "visibility" (baker.sunmask.ENCODINGS)
 
 
 @dataclass
@@ -161,6 +165,14 @@ class Shadows:
     # the light cone's axis: "dominant" (each pixel's dominant direction from the lightmap, the
     # talk's way) or "sun" (the scene's sun direction everywhere: README "Rigid props")
     light: str = "dominant"
+    # the sun layer's cone around the sun, half-angle in degrees: None = the sun's angular radius;
+    # wider softens the characters' sun shadows (never narrower than the sun)
+    sun_cone_deg: float | None = None
+
+    def sun_cone_rad(self, sun) -> float:
+        """The occluders' cone around the sun: max(the sun's angular radius, sun_cone_deg)."""
+        radius = 0.5 * sun.angular_diameter_deg
+        return math.radians(max(radius, self.sun_cone_deg or 0.0))
 
 
 @dataclass(kw_only=True)
@@ -264,13 +276,13 @@ class Scene:
 
 # ---------------------------------------------------------------- scene.toml schema
 _TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows"}
-_SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg"}
+_SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg", "layer", "mask"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
 _BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "stitch_lambda", "probe_spacing", "lightmap_uv"}
 LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
 _RENDER_KEYS = {"size", "exposure"}
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
-_SHADOWS_KEYS = {"cone_deg", "influence", "method", "light"}
+_SHADOWS_KEYS = {"cone_deg", "influence", "method", "light", "sun_cone_deg"}
 _SHADOW_METHODS = ("exact", "approx")
 SHADOW_LIGHTS = ("dominant", "sun")
 _OCCLUDER_COMMON = {"kind", "path", "speed", "cone_deg", "influence"}
@@ -332,7 +344,21 @@ def _parse_sun(t: dict) -> Sun:
         direction=_unit(_vec(t["direction"], 3, "sun.direction"), "sun.direction"),
         irradiance=_vec(t["irradiance"], 3, "sun.irradiance", positive=True),
         angular_diameter_deg=_num(t.get("angular_diameter_deg", 0.53), "sun.angular_diameter_deg", 0.0, 30.0),
+        layer=_bool(t.get("layer", True), "sun.layer"),
+        mask=_choice(t.get("mask", "distance"), "sun.mask", ("distance", "visibility")),
     )
+
+
+def _bool(value, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise DirlightError(f"{where} must be true or false, got {value!r}")
+    return value
+
+
+def _choice(value, where: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise DirlightError(f"{where} must be one of {', '.join(allowed)}, got {value!r}")
+    return value
 
 
 def _parse_sky(t: dict) -> Sky:
@@ -401,10 +427,12 @@ def _parse_shadows(t: dict) -> Shadows:
     if light not in SHADOW_LIGHTS:
         raise DirlightError(f"shadows.light must be one of {', '.join(SHADOW_LIGHTS)}, got {light!r}")
     influence = t.get("influence")
+    sun_cone = t.get("sun_cone_deg")
     return Shadows(
         cone_deg=_num(t.get("cone_deg", d.cone_deg), "shadows.cone_deg", 0.0, 90.0),
         influence=None if influence is None else _positive(influence, "shadows.influence", MAX_INFLUENCE),
         method=method, light=light,
+        sun_cone_deg=None if sun_cone is None else _num(sun_cone, "shadows.sun_cone_deg", 0.0, 45.0),
     )
 
 

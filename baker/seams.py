@@ -390,7 +390,7 @@ def stitch_named(system: StitchSystem, maps: dict[str, np.ndarray], stats: dict)
         elif name == "sh":
             k = system.texels
             stats["sh_l00"] = seam_metrics(system, maps[name].reshape(-1, 9, 3)[k][:, 0], img.reshape(-1, 9, 3)[k][:, 0])
-        elif not name.endswith("_unfiltered"):
+        elif not name.endswith(("_unfiltered", "_nosun")) and name != "sun_mask":
             k = system.texels
             stats[name] = seam_metrics(system, maps[name].reshape(-1, 3)[k], img.reshape(-1, 3)[k])
     return out

@@ -38,6 +38,8 @@ void main()
 
 uniform sampler3D u_probes;  // include/probes.glsl
 uniform ProbeGrid u_grid;
+uniform vec3 u_sun_direction;   // the sun layer (viewer/passes/characters.py probe_setup)
+uniform vec3 u_sun_irradiance;  // 0 without it
 
 in vec3 v_position;
 in vec3 v_normal;
@@ -47,7 +49,7 @@ out vec4 f_radiance;
 
 void main()
 {
-    f_radiance = vec4(probe_diffuse(u_probes, u_grid, v_position, v_normal, vec3(v_albedo)), 1.0);
+    f_radiance = vec4(probe_diffuse(u_probes, u_grid, v_position, v_normal, vec3(v_albedo), u_sun_direction, u_sun_irradiance), 1.0);
 }
 
 #endif

@@ -10,7 +10,10 @@ void main() { gl_Position = vec4(fullscreen_position(gl_VertexID), 0.0, 1.0); }
 #elif defined FRAGMENT_SHADER
 uniform sampler2D u_ambient;
 uniform sampler2D u_directional;
-uniform sampler2D u_visibility;  // r: ambient, g: directional visibility
+uniform sampler2D u_visibility;  // r: ambient, g: directional, b: sun visibility
+#if defined SUN_LAYER
+uniform sampler2D u_sun;         // the sun layer's masked radiance
+#endif
 
 out vec4 f_radiance;
 
@@ -31,20 +34,20 @@ float view_depth(ivec2 px)
 // how close the depth of each sample's G-buffer texel (the first of its block, as the occluder
 // pass evaluated it) is to the pixel's own (shadows do not bleed across depth edges); where none
 // is close, the nearest in depth.
-vec2 upsampled_visibility(ivec2 px)
+vec3 upsampled_visibility(ivec2 px)
 {
     ivec2 low = textureSize(u_visibility, 0), full = textureSize(u_depth, 0);
     vec2 c = (vec2(px) + 0.5) / float(u_scale) - 0.5;
     ivec2 base = ivec2(floor(c));
     vec2 f = c - vec2(base);
     float z = view_depth(px);
-    vec2 sum = vec2(0.0), nearest = vec2(1.0);
+    vec3 sum = vec3(0.0), nearest = vec3(1.0);
     float wsum = 0.0, best = 1e30;
     for (int k = 0; k < 4; ++k) {
         ivec2 o = ivec2(k & 1, k >> 1);
         ivec2 t = clamp(base + o, ivec2(0), low - 1);
         float dz = abs(view_depth(min(t * u_scale, full - 1)) - z) / z;
-        vec2 v = texelFetch(u_visibility, t, 0).rg;
+        vec3 v = texelFetch(u_visibility, t, 0).rgb;
         float wb = (o.x == 1 ? f.x : 1.0 - f.x) * (o.y == 1 ? f.y : 1.0 - f.y);
         float w = wb * exp(-(dz / DEPTH_SIGMA) * (dz / DEPTH_SIGMA));
         sum += w * v;
@@ -62,11 +65,15 @@ void main()
 {
     ivec2 px = ivec2(gl_FragCoord.xy);
 #if defined UPSAMPLE
-    vec2 vis = upsampled_visibility(px);
+    vec3 vis = upsampled_visibility(px);
 #else
-    vec2 vis = texelFetch(u_visibility, px, 0).rg;
+    vec3 vis = texelFetch(u_visibility, px, 0).rgb;
 #endif
-    f_radiance = vec4(texelFetch(u_ambient, px, 0).rgb * vis.r + texelFetch(u_directional, px, 0).rgb * vis.g, 0.0);
+    vec3 radiance = texelFetch(u_ambient, px, 0).rgb * vis.r + texelFetch(u_directional, px, 0).rgb * vis.g;
+#if defined SUN_LAYER
+    radiance += texelFetch(u_sun, px, 0).rgb * vis.b;
+#endif
+    f_radiance = vec4(radiance, 0.0);
 }
 
 #endif

@@ -11,6 +11,10 @@
 // toward the viewer (n0, T and B, as the glTF sample viewer does). With ALPHA_TEST (MASK and
 // BLEND materials drawn without the depth pre-pass) the material's holes are discarded
 // (include/alpha.glsl); after the pre-pass the EQUAL depth test already leaves them out.
+// With SUN_LAYER (issue #13) the maps are the ones without the sun's direct light and the sun is
+// shaded here per pixel times its baked mask (include/sun.glsl; SUN_DISTANCE picks the encoding);
+// in the deferred path into a G-buffer target of its own, which the occluders dim by the cone
+// around the sun.
 #include "include/common.glsl"
 
 #if !defined MODE_FLAT && !defined MODE_SH && !defined MODE_DOMINANT && !defined MODE_AD
@@ -71,6 +75,13 @@ uniform sampler2D u_normal_texture;      // tangent space in [0, 1]; 1x1 (0.5, 0
 uniform float u_normal_scale;            // glTF normalTexture.scale
 #endif
 
+#if defined SUN_LAYER
+#include "include/sun.glsl"
+uniform sampler2D u_sun_mask;            // baker/sunmask.py, in the encoding SUN_DISTANCE picks
+uniform vec3 u_sun_direction;            // unit, towards the sun
+uniform vec3 u_sun_irradiance;           // on a surface facing the sun
+#endif
+
 #if defined MODE_FLAT
 uniform sampler2D u_irradiance;
 #elif defined MODE_SH
@@ -97,6 +108,9 @@ layout(location = 1) out vec4 f_ambient;
 layout(location = 2) out vec4 f_directional;
 layout(location = 3) out vec4 f_normal;     // n (normal-mapped), 1
 layout(location = 4) out vec4 f_direction;  // the direction the directional part comes from, 1
+#if defined SUN_LAYER
+layout(location = 5) out vec4 f_sun;        // the sun layer's radiance, masked, 1
+#endif
 #endif
 
 void main()
@@ -138,14 +152,21 @@ void main()
     vec3 directional = vec3(ambient.a, texture(u_directional, v_uv1).rg);  // (c.g, c.b)
     ad_parts(s, ambient.rgb, directional, d, u_spec_lut, lit_ambient, lit_directional);
 #endif
+    vec3 lit_sun = vec3(0.0);
+#if defined SUN_LAYER
+    lit_sun = sun_light(s, u_sun_direction, u_sun_irradiance) * sun_mask(u_sun_mask, v_uv1);
+#endif
 #if defined DEFERRED
     f_radiance = vec4(u_emission, 1.0);
     f_ambient = vec4(lit_ambient, 1.0);
     f_directional = vec4(lit_directional, 1.0);
     f_normal = vec4(n, 1.0);
     f_direction = vec4(d, 1.0);
+#if defined SUN_LAYER
+    f_sun = vec4(lit_sun, 1.0);
+#endif
 #else
-    f_radiance = vec4(lit_ambient + lit_directional + u_emission, 1.0);
+    f_radiance = vec4(lit_ambient + lit_directional + lit_sun + u_emission, 1.0);
 #endif
 }
 

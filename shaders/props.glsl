@@ -7,6 +7,7 @@
 // the half-angle 1 - 2 f) and multiplies the visibility target by
 //   ambient:     1 - fade x cone_ao(n', axis, cos)   (cosine-weighted sky share of the cone)
 //   directional: 1 - fade x (1 - cone_directional_visibility(d', axis, cos, light cone))
+//   sun:         the same with the cone around the sun (the sun layer, u_sun.w > 0; else 1)
 // fade: the influence fade of the spheres, from the distance to the prop's box (0 at the margin).
 // A point inside the prop (occupancy > 0.5, trilinear) is fully occluded.
 // Numpy twin: baker/props.py sample + cone_of, baker/occlusion.py cone_ao,
@@ -54,6 +55,7 @@ uniform vec2 u_size;            // the G-buffer's size
 uniform int u_scale;            // the visibility target is 1/u_scale of it
 uniform int u_method;           // OCC_EXACT or OCC_APPROX
 uniform vec4 u_light;           // w = 1: this world direction is the light cone's axis ([shadows] light = "sun")
+uniform vec4 u_sun;             // the sun layer: xyz towards the sun, w its cone's half-angle (rad); w <= 0: off
 
 out vec4 f_visibility;
 
@@ -69,7 +71,7 @@ void main()
         discard;  // x 1
     vec3 uvw = ((q - u_origin) / u_spacing + 0.5) / u_cells;
     if (texture(u_inside, uvw).r > 0.5) {
-        f_visibility = vec4(0.0, 0.0, 1.0, 1.0);
+        f_visibility = vec4(0.0, 0.0, 0.0, 1.0);
         return;
     }
     vec4 c = texture(u_cone, uvw);
@@ -82,7 +84,10 @@ void main()
     vec3 d = u_to_prop * (u_light.w > 0.5 ? u_light.xyz : texelFetch(u_direction, px, 0).xyz);
     float ambient = faded_visibility(1.0 - cone_ao(n, axis, cos_ap), fade);
     float directional = faded_visibility(cone_directional_visibility(d, axis, cos_ap, u_light_cone, u_method), fade);
-    f_visibility = vec4(clamp(ambient, 0.0, 1.0), clamp(directional, 0.0, 1.0), 1.0, 1.0);
+    float sun = 1.0;
+    if (u_sun.w > 0.0)
+        sun = faded_visibility(cone_directional_visibility(u_to_prop * u_sun.xyz, axis, cos_ap, u_sun.w, u_method), fade);
+    f_visibility = vec4(clamp(ambient, 0.0, 1.0), clamp(directional, 0.0, 1.0), clamp(sun, 0.0, 1.0), 1.0);
 }
 
 #endif

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from baker import sh
-from baker.bakefolder import MAPS, AtlasMesh, Bake
+from baker.bakefolder import PAIR_MAPS, AtlasMesh, Bake
 from baker.directional import dominant_direction, fit_irradiance
 from baker.scene import BakeSettings, Camera, Material, Mesh, Scene, Sky
 
@@ -120,7 +120,7 @@ def sh_maps(sh_map: np.ndarray, normals) -> dict[str, np.ndarray]:
     e = np.maximum(sh.irradiance(coeffs, n), 0.0)
     maps = {"irradiance": e, "ambient": a, "directional": c, "direction": d}
     maps.update({f"{k}_unfiltered": maps[k] for k in ("ambient", "directional", "direction")})
-    assert set(maps) == set(MAPS)
+    assert set(maps) == set(PAIR_MAPS)  # hand-built bakes hold no sun layer
     return {k: v.reshape(h, w, 3).astype(np.float32) for k, v in maps.items()}
 
 

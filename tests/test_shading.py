@@ -13,7 +13,7 @@ from conftest import sh_maps
 from glprobe import MicroRender
 
 from baker import brdf, sh
-from baker.bakefolder import MAPS
+from baker.bakefolder import PAIR_MAPS
 from viewer import shading
 from viewer.shaders import set_uniforms
 
@@ -373,7 +373,7 @@ def test_fixture_maps_light_from_plus_x():
     # directional; no light at all gives finite maps with the normal as the direction.
     coeffs = sh.project_delta(np.array([1.0, 0, 0]), np.ones(3)).reshape(1, 1, 9, 3)
     m = sh_maps(coeffs, [1.0, 0, 0])
-    assert set(m) == set(MAPS)
+    assert set(m) == set(PAIR_MAPS)
     np.testing.assert_allclose(m["direction"][0, 0], [1, 0, 0], atol=1e-6)
     np.testing.assert_allclose(m["irradiance"][0, 0], 1.0625, rtol=1e-5)
     assert np.all(m["directional"][0, 0] > 0.9) and np.all(m["ambient"][0, 0] < 0.01)

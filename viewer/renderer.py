@@ -43,13 +43,16 @@ class Renderer:
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto",
                  mode: str = DEFAULT_MODE, shadows: bool | None = None, occluder_source=None,
-                 shadow_scale: int = 4, prop_meshes: dict | None = None) -> None:
+                 shadow_scale: int = 4, prop_meshes: dict | None = None, sun_layer: bool | None = None,
+                 sun_encoding: str | None = None) -> None:
         """shadows: the deferred path with occluder passes (default: when the scene has occluders);
         occluder_source(time) -> rows (viewer/passes/occluders.py) places them each frame;
         shadow_scale: the occluder passes run at 1/shadow_scale resolution (1, 2 or 4), upsampled;
         4 by default (README "Character shadows": 1/13 of the full-resolution cost on llvmpipe,
         0.002 more error in the courtyard's shadow region, none measurable in the room);
-        prop_meshes: [[occluder]] index -> baker.props.PropMesh (default: the scene's prop files)."""
+        prop_meshes: [[occluder]] index -> baker.props.PropMesh (default: the scene's prop files);
+        sun_layer: the sun as a layer of its own (issue #13; default: the scene's [sun] layer, when
+        the bake holds it), its mask in sun_encoding (default: [sun] mask)."""
         self.ctx = ctx
         self.scene = scene
         self.bake = bake
@@ -63,7 +66,11 @@ class Renderer:
         self.targets.shadow_scale = shadow_scale
         self.deferred = bool(scene.occluders) if shadows is None else bool(shadows)
         try:
-            self.lighting = LightmapPass(ctx, self.resources, mode, deferred=self.deferred)
+            layer = self._check_sun_layer(sun_layer)
+            encoding = sun_encoding or (scene.sun.mask if scene.sun is not None else None)
+            self.targets.sun_layer = layer
+            self.lighting = LightmapPass(ctx, self.resources, mode, deferred=self.deferred, sun=scene.sun,
+                                         sun_layer=layer, sun_encoding=encoding)
         except BaseException:  # a bad mode or a missing map: free what was uploaded
             self.resources.release()
             raise
@@ -80,18 +87,22 @@ class Renderer:
         if self.deferred:
             self.occluders = OccluderPass(ctx)
             self.occluders.method = scene.shadows.method
-            self.characters = CharacterPass(ctx, getattr(bake, "probes", None), scene.sky)
+            self.characters = CharacterPass(ctx, getattr(bake, "probes", None), scene.sky, sun=scene.sun,
+                                            sun_layer=layer)
             self.scene_passes += [self.occluders]
             meshes = scene_prop_meshes(scene) if prop_meshes is None else prop_meshes
             if meshes:
                 self.props = PropOcclusionPass(ctx, getattr(bake, "props", []))
                 self.props.method = scene.shadows.method
-                self.prop_meshes = PropMeshPass(ctx, meshes, getattr(bake, "probes", None), scene.sky)
+                self.prop_meshes = PropMeshPass(ctx, meshes, getattr(bake, "probes", None), scene.sky, sun=scene.sun,
+                                                sun_layer=layer)
                 self.scene_passes.append(self.props)
-            self.scene_passes += [LightingPass(ctx), self.characters]
+            self.lighting_pass = LightingPass(ctx)
+            self.scene_passes += [self.lighting_pass, self.characters]
             if self.prop_meshes is not None:
                 self.scene_passes.append(self.prop_meshes)
             self.set_light(scene.shadows.light)
+            self._set_occluder_sun(layer)
         self.scene_passes.append(SkyPass(ctx, scene.sky))
         self.display_passes: list[Pass] = [TonemapPass(ctx)]
         self._output: moderngl.Framebuffer | None = None  # off-screen RGBA8 when no output is given
@@ -105,6 +116,50 @@ class Renderer:
     def set_mode(self, mode: str) -> None:
         """Switch the shading mode; the first switch to a mode compiles it and uploads its maps."""
         self.lighting.set_mode(mode)
+
+    @property
+    def sun_available(self) -> bool:
+        """Whether the sun layer can be drawn: a sun, and a bake that holds its layer (format 5)."""
+        return self.scene.sun is not None and bool(getattr(self.bake, "has_sun_layer", False))
+
+    def _check_sun_layer(self, on: bool | None) -> bool:
+        if on is None:
+            return self.sun_available and self.scene.sun.layer
+        if on and not self.sun_available:
+            why = "the scene has no [sun]" if self.scene.sun is None else \
+                f"the bake {getattr(self.bake, 'folder', None) or ''} holds no sun layer (rebake)"
+            raise ValueError(f"no sun layer: {why}")
+        return bool(on)
+
+    @property
+    def sun_layer(self) -> bool:
+        """Whether the sun is drawn as its own layer (else inside the talk's pair)."""
+        return self.lighting.sun_layer
+
+    @property
+    def sun_encoding(self) -> str:
+        return self.lighting.sun_encoding
+
+    def set_sun_layer(self, on: bool, encoding: str | None = None) -> None:
+        """The sun as its own layer (on: per-pixel sun times the mask in `encoding`) or in the pair."""
+        on = self._check_sun_layer(bool(on))
+        self.lighting.set_sun_layer(on, encoding)
+        self.targets.sun_layer = on
+        if self.deferred:
+            self.characters.set_sun_layer(on)
+            if self.prop_meshes is not None:
+                self.prop_meshes.set_sun_layer(on)
+            self._set_occluder_sun(on)
+        check_order(self.passes)
+
+    def _set_occluder_sun(self, on: bool) -> None:
+        sun = None
+        if on:
+            sun = np.array([*self.scene.sun.direction, self.scene.shadows.sun_cone_rad(self.scene.sun)])
+        self.occluders.sun = sun
+        if self.props is not None:
+            self.props.sun = sun
+        self.lighting_pass.sun_layer = on
 
     @property
     def seam_view(self) -> bool:

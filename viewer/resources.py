@@ -29,7 +29,7 @@ from baker.errors import DirlightError
 from baker.scene import Material, Scene
 from baker.sides import for_atlas
 from baker.tangents import mesh_tangents
-from viewer.shading import MODE_MAPS, check_mode, encode_direction, spec_lut
+from viewer.shading import NOSUN, SUN_MASK, encode_direction, layer_maps, spec_lut
 
 # Interleaved vertex layout, attribute names after glTF: (name, float count).
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_tangent", 4), ("in_texcoord_0", 2),
@@ -238,6 +238,16 @@ def lightmap_upload(name: str, img: np.ndarray, partner: np.ndarray | None = Non
         return np.ascontiguousarray(packed.astype(np.float16)).tobytes(), comps, "f2"
 
 
+def sun_mask_upload(img: np.ndarray, encoding: str) -> tuple[bytes, int]:
+    """Bake.maps["sun_mask"] (H, W, 3) V, D, W -> (bytes, components) as uploaded, unorm 8-bit:
+    "visibility" R8 (V), "distance" RG8 (D, W) (baker.sunmask.encode)."""
+    from baker.sunmask import check_encoding, encode
+
+    enc = encode(np.asarray(img, np.float32))
+    cols = [0] if check_encoding(encoding) == "visibility" else [1, 2]
+    return np.ascontiguousarray(enc[..., cols]).tobytes(), len(cols)
+
+
 class SceneResources:
     """Uploads meshes and materials once, lightmaps on first use; `release()` frees every GL object."""
 
@@ -275,11 +285,20 @@ class SceneResources:
         tex = self._lightmaps.get(name)
         if tex is not None:
             return tex
-        if name == "sh":
-            layers, dtype = lightmap_layers(self.bake.sh, self.precision)
-            h, w = self.bake.sh.shape[:2]
+        if name in ("sh", "sh" + NOSUN):
+            sh = self.bake.sh if name == "sh" else getattr(self.bake, "sh_nosun", None)
+            if sh is None:
+                raise DirlightError(f"bake {self.bake.folder or 'in memory'} has no sun layer; rebake")
+            layers, dtype = lightmap_layers(sh, self.precision)
+            h, w = sh.shape[:2]
             tex = self.ctx.texture_array((w, h, LIGHTMAP_LAYERS), layers.shape[-1], layers.tobytes(), dtype=dtype)
             self.lightmap_dtype = dtype
+        elif name.startswith(SUN_MASK + ":"):
+            img = (self.bake.maps or {}).get(SUN_MASK)
+            if img is None:
+                raise DirlightError(f"bake {self.bake.folder or 'in memory'} has no sun layer; rebake")
+            data, comps = sun_mask_upload(img, name.split(":", 1)[1])
+            tex = self.ctx.texture((img.shape[1], img.shape[0]), comps, data, dtype="f1")
         else:
             img = (self.bake.maps or {}).get(name)
             if img is None:  # every bake of format 2 carries them all (baker/bakefolder.py MAPS)
@@ -301,9 +320,10 @@ class SceneResources:
         self._lightmaps[name] = tex
         return tex
 
-    def mode_textures(self, mode: str) -> dict[str, moderngl.Texture]:
-        """The lightmaps shading `mode` reads, by MODE_MAPS name."""
-        return {name: self.lightmap_texture(name) for name in MODE_MAPS[check_mode(mode)]}
+    def mode_textures(self, mode: str, sun_layer: bool = False, encoding: str | None = None) -> dict[str, moderngl.Texture]:
+        """The lightmaps shading `mode` reads (with the sun layer: the _nosun maps and the mask),
+        by viewer.shading.layer_maps name."""
+        return {name: self.lightmap_texture(name) for name in layer_maps(mode, sun_layer, encoding)}
 
     def uploaded_bytes(self) -> int:
         """GPU bytes of the lightmaps uploaded so far (RGBA padding included)."""

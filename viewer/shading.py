@@ -23,6 +23,11 @@ make_surface in the GLSL.
                  W(d) albedo / pi c max(0, n.d) + c spec(d)
   ad-unfiltered  the same with the pair fitted along the unfiltered direction
 
+The sun layer (issue #13; baker/sunmask.py): with it every mode reads its maps without the sun's
+direct light (the "_nosun" maps) and adds the sun per pixel, shade_sun:
+  (W(l) albedo / pi max(0, n.l) + spec(l)) E_sun mask, l the sun's direction, n normal-mapped
+(flat: n = n0), mask the decoded shadow mask (baker.sunmask.decode_*).
+
 Shapes: vectors (..., 3), scalars (...,); colours (..., 3). Everything is float64 here; the GLSL
 twin is float32, and tests/test_shading.py renders one against the other.
 """
@@ -58,20 +63,46 @@ DOMINANT_MIN_WRAP = 1e-4  # and its max(0.5 + 0.5 n0.d, 1e-4)
 FRAME_EPS = 1e-4  # a tangent or perturbed normal shorter than this has no direction (above float32 noise)
 
 
+SUN_MASK = "sun_mask"  # the sun layer's mask: Bake.maps name; uploaded as "sun_mask:ENCODING"
+NOSUN = "_nosun"  # the suffix of the maps without the sun's direct light
+
+
 def map_base(name: str) -> str:
-    """"ambient_unfiltered" -> "ambient" (the storage format of a map)."""
-    return name.removesuffix("_unfiltered")
+    """"ambient_unfiltered_nosun" -> "ambient" (the storage format of a map)."""
+    return name.removesuffix(NOSUN).removesuffix("_unfiltered")
 
 
-def storage_bytes(mode: str) -> int:
-    """Packed bytes per texel of the lightmaps `mode` reads (flat 6, dominant 9, ad 15, sh 54)."""
-    return sum(MAP_STORAGE_BYTES[map_base(m)] for m in MODE_MAPS[check_mode(mode)])
+def layer_maps(mode: str, sun_layer: bool = False, encoding: str | None = None) -> tuple[str, ...]:
+    """The textures shading `mode` reads: MODE_MAPS, or with the sun layer their _nosun twins and
+    the mask in `encoding` ("sun_mask:distance")."""
+    names = MODE_MAPS[check_mode(mode)]
+    if not sun_layer:
+        return names
+    from baker.sunmask import DEFAULT_ENCODING, check_encoding
+
+    enc = check_encoding(encoding or DEFAULT_ENCODING)
+    return (*(n + NOSUN for n in names), f"{SUN_MASK}:{enc}")
 
 
-def gpu_bytes(mode: str, sh_dtype: str = "f2") -> int:
-    """Bytes per texel as uploaded (RGBA padding; SH as RGBA32F when it is not exactly half)."""
+def _mask_bytes(sun_layer: bool, encoding: str | None) -> int:
+    if not sun_layer:
+        return 0
+    from baker.sunmask import BYTES, DEFAULT_ENCODING, check_encoding
+
+    return BYTES[check_encoding(encoding or DEFAULT_ENCODING)]
+
+
+def storage_bytes(mode: str, sun_layer: bool = False, encoding: str | None = None) -> int:
+    """Packed bytes per texel of the lightmaps `mode` reads (flat 6, dominant 9, ad 15, sh 54),
+    + the sun layer's mask (1 byte as visibility, 2 as distance + penumbra)."""
+    return sum(MAP_STORAGE_BYTES[map_base(m)] for m in MODE_MAPS[check_mode(mode)]) + _mask_bytes(sun_layer, encoding)
+
+
+def gpu_bytes(mode: str, sh_dtype: str = "f2", sun_layer: bool = False, encoding: str | None = None) -> int:
+    """Bytes per texel as uploaded (RGBA padding; SH as RGBA32F when it is not exactly half; the
+    mask as R8 or RG8)."""
     per = {**MAP_GPU_BYTES, "sh": MAP_GPU_BYTES["sh"] if sh_dtype == "f2" else SH_F4_GPU_BYTES}
-    return sum(per[map_base(m)] for m in MODE_MAPS[check_mode(mode)])
+    return sum(per[map_base(m)] for m in MODE_MAPS[check_mode(mode)]) + _mask_bytes(sun_layer, encoding)
 
 
 def check_mode(mode: str) -> str:
@@ -236,6 +267,16 @@ def ad_parts(albedo, metallic, roughness, n, v, ambient, directional, d, *, spec
     lit_directional = (w[..., None] * np.asarray(albedo, np.float64) / np.pi * c
                        + c * specular_light(n, d, v, albedo, metallic, roughness, specular_factor, specular_color))
     return lit_ambient, lit_directional
+
+
+def shade_sun(albedo, metallic, roughness, n, v, light, irradiance, mask, *, specular_factor=1.0,
+              specular_color=1.0) -> np.ndarray:
+    """The sun layer: (W(l) albedo / pi max(0, n.l) + spec(l)) E mask, light (..., 3) unit
+    towards the sun, irradiance E (3,) or (..., 3) at normal incidence, mask (...,) in [0, 1]."""
+    w = diffuse_light_weight(n, light, v, metallic, specular_factor, specular_color) * np.maximum(_dot(n, light), 0.0)
+    lit = (w[..., None] * np.asarray(albedo, np.float64) / np.pi
+           + specular_light(n, light, v, albedo, metallic, roughness, specular_factor, specular_color))
+    return lit * np.asarray(irradiance, np.float64) * np.asarray(mask, np.float64)[..., None]
 
 
 def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d, *, specular_factor=1.0,

@@ -35,14 +35,15 @@ def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
 
 def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[int, int] | None = None,
                   ssaa: int = 3, ctx: moderngl.Context | None = None, time: float | None = None,
-                  mode: str = DEFAULT_MODE) -> np.ndarray:
+                  mode: str = DEFAULT_MODE, sun_layer: bool | None = None, sun_encoding: str | None = None) -> np.ndarray:
     """Linear radiance of `camera`'s view -> (h, w, 3) float32, row 0 = top of the picture.
 
     size defaults to scene.render_size; ssaa >= 1 samples per pixel along each axis;
     ctx defaults to the shared headless EGL context; mode is a viewer.shading.MODES name, or
     "seams": the default mode with the lightmap's UV seams painted over it. time None: the static
     scene (no dynamic occluders: what the plain references show); a time places the scene's
-    [[occluder]] entries, shadowed and drawn.
+    [[occluder]] entries, shadowed and drawn. sun_layer, sun_encoding: the sun as its own layer
+    (None: the scene's default, viewer.renderer.Renderer).
     """
     w, h = scene.render_size if size is None else size
     if ssaa < 1 or w < 1 or h < 1:
@@ -53,8 +54,12 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
         raise DirlightError(f"{w}x{h} at ssaa {ssaa} exceeds the GL size limit {limit}; lower --ssaa or the size")
     view = camera if isinstance(camera, View) else View.from_camera(camera)
     seams = mode == SEAMS_MODE
-    renderer = Renderer(ctx, scene, bake, mode=DEFAULT_MODE if seams else mode,
-                        shadows=None if time is not None and scene.occluders else False)
+    try:
+        renderer = Renderer(ctx, scene, bake, mode=DEFAULT_MODE if seams else mode,
+                            shadows=None if time is not None and scene.occluders else False,
+                            sun_layer=sun_layer, sun_encoding=sun_encoding)
+    except ValueError as e:  # a sun layer asked of a scene or bake without one
+        raise DirlightError(str(e)) from None
     try:
         renderer.set_seam_view(seams)
         frame = renderer.frame(view, (w * ssaa, h * ssaa), time=0.0 if time is None else time)

@@ -156,6 +156,13 @@ void ad_parts(Surface s, vec3 ambient, vec3 directional, vec3 d, sampler2D lut, 
                       + directional * specular_light(s, d);
 }
 
+// The sun layer: radiance from a delta light of irradiance E (normal incidence) along l, before
+// the mask: (W(l) albedo / pi max(0, n.l) + spec(l)) E (twin viewer/shading.py shade_sun).
+vec3 sun_light(Surface s, vec3 l, vec3 irradiance)
+{
+    return (diffuse_light_weight(s, l) * s.albedo / PI * max(dot(s.n, l), 0.0) + specular_light(s, l)) * irradiance;
+}
+
 vec3 shade_ad(Surface s, vec3 ambient, vec3 directional, vec3 d, sampler2D lut)
 {
     vec3 lit_ambient, lit_directional;

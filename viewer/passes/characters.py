@@ -48,10 +48,13 @@ def fallback_probes(sky) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.zeros(3), np.ones(3), sh
 
 
-def probe_texture(ctx: moderngl.Context, sh: np.ndarray) -> moderngl.Texture:
-    """(nz, ny, nx, 9, 3) SH -> the (nx, ny, 7 nz) RGBA32F 3D texture of include/probes.glsl."""
+def probe_texture(ctx: moderngl.Context, sh: np.ndarray, sun_visibility: np.ndarray | None = None) -> moderngl.Texture:
+    """(nz, ny, nx, 9, 3) SH -> the (nx, ny, 7 nz) RGBA32F 3D texture of include/probes.glsl;
+    sun_visibility (nz, ny, nx) goes in the 28th slot, which the SH leaves free (the sun layer)."""
     nz, ny, nx = np.asarray(sh).shape[:3]
     packed = pack_sh(np.asarray(sh, np.float32))  # (nz, ny, nx, 7, 4)
+    if sun_visibility is not None:
+        packed[..., -1, 3] = sun_visibility
     volume = np.ascontiguousarray(np.moveaxis(packed, 3, 0)).reshape(7 * nz, ny, nx, 4)  # layer-major z
     tex = ctx.texture3d((nx, ny, 7 * nz), 4, volume.astype(np.float32).tobytes(), dtype="f4")
     tex.repeat_x = tex.repeat_y = tex.repeat_z = False
@@ -64,14 +67,23 @@ def probe_uniforms(origin, spacing, count, name: str = "u_grid") -> dict:
             f"{name}.count": tuple(int(c) for c in count)}
 
 
-def probe_setup(ctx: moderngl.Context, prog: moderngl.Program, probes, sky=None) -> moderngl.Texture:
+def probe_setup(ctx: moderngl.Context, prog: moderngl.Program, probes, sky=None, sun=None,
+                sun_layer: bool = False) -> moderngl.Texture:
     """Upload the probe grid (or the sky's fallback probe) for a probe-lit program and point its
-    u_probes / u_grid uniforms at it (unit 0) -> the 3D texture."""
+    u_probes / u_grid uniforms at it (unit 0) -> the 3D texture. With the sun layer (a sun, and a
+    grid that holds it: ProbeGrid.layer) the SH without the sun and the sun's visibility, and
+    u_sun_* set so that the shader adds the sun per pixel; else u_sun_irradiance = 0."""
     origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
                            else fallback_probes(sky))
+    vis = None
+    if sun_layer and sun is not None and getattr(probes, "sun_sh", None) is not None:
+        sh, vis = probes.layer(True)
     nz, ny, nx = np.asarray(sh).shape[:3]
-    tex = probe_texture(ctx, sh)
-    set_uniforms(prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz))})
+    tex = probe_texture(ctx, sh, vis)
+    on = vis is not None
+    set_uniforms(prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz)),
+                        "u_sun_direction": np.asarray(sun.direction if on else (0, 1, 0), np.float32),
+                        "u_sun_irradiance": np.asarray(sun.irradiance if on else (0, 0, 0), np.float32)})
     return tex
 
 
@@ -92,15 +104,17 @@ class CharacterPass:
     reads = ("depth",)
     writes = ("radiance", "depth")
 
-    def __init__(self, ctx: moderngl.Context, probes, sky=None, source=None) -> None:
-        """probes: an object with origin (3,), spacing (3,), sh (nz, ny, nx, 9, 3), or None."""
+    def __init__(self, ctx: moderngl.Context, probes, sky=None, source=None, sun=None, sun_layer: bool = False) -> None:
+        """probes: an object with origin (3,), spacing (3,), sh (nz, ny, nx, 9, 3), or None;
+        sun, sun_layer: the sun layer (probe_setup)."""
         self.ctx = ctx
         self.source = source
         self.prog = load_program(ctx, "characters")
         verts, tris = unit_capsule()
         self.mesh = ctx.buffer(verts.tobytes())
         self.index = ctx.buffer(tris.astype(np.uint32).tobytes())
-        self.probes = probe_setup(ctx, self.prog, probes, sky)
+        self._probe_args = (probes, sky, sun)
+        self.probes = probe_setup(ctx, self.prog, probes, sky, sun, sun_layer)
         self.capacity = 0
         self.instances = self.vao = None
         self.count = 0
@@ -131,6 +145,11 @@ class CharacterPass:
         begin_probe_lit(self.ctx, frame, self.prog, self.probes)
         self.vao.render(moderngl.TRIANGLES, instances=self.count)
         self.ctx.disable(moderngl.CULL_FACE)
+
+    def set_sun_layer(self, on: bool) -> None:
+        """Light the characters with the sun as its own layer (re-uploads the probes)."""
+        self.probes.release()
+        self.probes = probe_setup(self.ctx, self.prog, *self._probe_args, sun_layer=on)
 
     def release_buffers(self) -> None:
         for obj in (self.vao, self.instances):

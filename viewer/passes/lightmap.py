@@ -31,6 +31,11 @@ EQUAL test then keeps out of the lighting (and the G-buffer, the direction targe
 passes read included); without the pre-pass in the lighting programs themselves. Holes follow the
 mipmapped alpha, so thin cut-outs thin out with distance.
 
+The sun layer (issue #13; `sun_layer`, `sun_encoding`): the programs built with SUN_LAYER read
+the mode's maps without the sun (viewer.shading.layer_maps) and shade the sun per pixel times its
+mask (include/sun.glsl); programs are kept per (mode, layer, encoding), so switching costs nothing
+after the first frame in each.
+
 With `deferred` it is the deferred path's G-buffer pass ("gbuffer"): the same programs built with
 DEFERRED write emission to the radiance target and the lighting's ambient and directional parts,
 the normal and the direction to the G-buffer (viewer/frame.py GBuffer); the occluder passes dim
@@ -47,7 +52,7 @@ import numpy as np
 from viewer.frame import GBUFFER, Frame
 from viewer.resources import SceneResources
 from viewer.shaders import load_program, set_uniforms
-from viewer.shading import DEFAULT_MODE, MODE_MAPS, check_mode
+from viewer.shading import DEFAULT_MODE, check_mode, layer_maps
 
 # texture units
 BASE_COLOR_UNIT = 0
@@ -98,14 +103,22 @@ class LightmapPass:
     writes = ("radiance", "depth")
 
     def __init__(self, ctx: moderngl.Context, resources: SceneResources, mode: str = DEFAULT_MODE,
-                 depth_prepass: bool = True, deferred: bool = False) -> None:
+                 depth_prepass: bool = True, deferred: bool = False, sun=None, sun_layer: bool = False,
+                 sun_encoding: str | None = None) -> None:
+        """sun: the scene's baker.scene.Sun (the sun layer's direction and irradiance); sun_layer:
+        draw the sun as its own layer (needs a sun and a bake that holds the layer)."""
+        from baker.sunmask import DEFAULT_ENCODING, check_encoding
+
         self.ctx = ctx
         self.res = resources
+        self.sun = sun
+        self.sun_layer = bool(sun_layer)
+        self.sun_encoding = check_encoding(sun_encoding or DEFAULT_ENCODING)
         self.depth_prepass = depth_prepass
         self.deferred = deferred
         if deferred:
             self.name = "gbuffer"
-            self.writes = ("radiance", "depth", *GBUFFER)
+            self.writes = ("radiance", "depth", *GBUFFER, *(("sun",) if self.sun_layer else ()))
         tested = [resources.materials[m.material].alpha_tested for m in resources.meshes]
         self.depth_prog = load_program(ctx, "depth")
         self.depth_alpha_prog = load_program(ctx, "depth", {"ALPHA_TEST": 1}) if any(tested) else None
@@ -113,13 +126,21 @@ class LightmapPass:
             set_uniforms(self.depth_alpha_prog, {"u_base_color_texture": BASE_COLOR_UNIT})
         self.depth_vaos = [resources.vertex_array(self.depth_alpha_prog if t else self.depth_prog, m)
                            for m, t in zip(resources.meshes, tested, strict=True)]
-        self._programs: dict[str, _ModeProgram] = {}
+        self._programs: dict[tuple, _ModeProgram] = {}
         self.mode = check_mode(mode)
         self.program(self.mode)
+
+    def _key(self, mode: str) -> tuple:
+        return (check_mode(mode), self.sun_layer, self.sun_encoding if self.sun_layer else None)
 
     def _load(self, mode: str, alpha_test: bool) -> moderngl.Program:
         define, samplers = PROGRAMS[mode]
         defines = {define: 1}
+        if self.sun_layer:
+            defines["SUN_LAYER"] = 1
+            if self.sun_encoding == "distance":
+                defines["SUN_DISTANCE"] = 1
+            samplers = (*samplers, "u_sun_mask")
         if self.deferred:
             defines["DEFERRED"] = 1
         if alpha_test:
@@ -133,28 +154,49 @@ class LightmapPass:
         for k, sampler in enumerate(samplers):
             units[sampler] = LIGHTMAP_UNIT + k
         set_uniforms(prog, units)
+        if self.sun_layer:
+            set_uniforms(prog, {"u_sun_direction": np.asarray(self.sun.direction, np.float32),
+                                "u_sun_irradiance": np.asarray(self.sun.irradiance, np.float32)})
         prog.extra = dict(prog.extra or {}, mode=mode)
         return prog
 
     def program(self, mode: str) -> _ModeProgram:
         """mode's program(s), VAOs and lightmaps (made, and the maps uploaded, on first use)."""
-        mp = self._programs.get(check_mode(mode))
+        key = self._key(mode)
+        mp = self._programs.get(key)
         if mp is not None:
             return mp
-        maps = self.res.mode_textures(mode)
-        textures = [(LIGHTMAP_UNIT + k, maps[name]) for k, name in enumerate(MODE_MAPS[mode])]
+        names = layer_maps(mode, self.sun_layer, self.sun_encoding)
+        maps = self.res.mode_textures(mode, self.sun_layer, self.sun_encoding)
+        textures = [(LIGHTMAP_UNIT + k, maps[name]) for k, name in enumerate(names)]
         prog = self._load(mode, False)
         tested = [self.res.materials[m.material].alpha_tested for m in self.res.meshes]
         alpha_prog = self._load(mode, True) if any(tested) and not self.depth_prepass else None
         vaos = [(self.res.vertex_array(alpha_prog if t and alpha_prog is not None else prog, m), m.material)
                 for m, t in zip(self.res.meshes, tested, strict=True)]
         mp = _ModeProgram(prog, vaos, textures, alpha_prog)
-        self._programs[mode] = mp
+        self._programs[key] = mp
         return mp
 
     def set_mode(self, mode: str) -> None:
         self.program(mode)
         self.mode = mode
+
+    def set_sun_layer(self, on: bool, encoding: str | None = None) -> None:
+        """Draw the sun as its own layer (on) or inside the pair; the mask in `encoding`."""
+        from baker.sunmask import check_encoding
+
+        old = (self.sun_layer, self.sun_encoding)
+        self.sun_layer = bool(on)
+        if encoding is not None:
+            self.sun_encoding = check_encoding(encoding)
+        try:
+            self.program(self.mode)
+        except BaseException:
+            self.sun_layer, self.sun_encoding = old
+            raise
+        if self.deferred:
+            self.writes = ("radiance", "depth", *GBUFFER, *(("sun",) if self.sun_layer else ()))
 
     def _cull(self, mat) -> None:
         if mat.double_sided:

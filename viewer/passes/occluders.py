@@ -103,6 +103,7 @@ class OccluderPass:
         self.enabled = True  # off: the visibility stays 1 (walk's shadow toggle)
         self.method = "exact"  # cap intersection: "exact" (Mazonka) or "approx" (Oat & Sander)
         self.light: np.ndarray | None = None  # the light cone's axis everywhere; None: each pixel's dominant direction
+        self.sun: np.ndarray | None = None  # the sun layer: (direction, cone half-angle rad) or None (off)
         set_uniforms(self.prog, {"u_depth": 0, "u_normal": 1, "u_direction": 2})
         self.set_rows(np.zeros((0, OCCLUDER_FLOATS), np.float32))
 
@@ -155,7 +156,8 @@ class OccluderPass:
                                  "u_eye": np.asarray(frame.view.position, np.float32),
                                  "u_ray_basis": frame.ray_basis, "u_near": frame.near, "u_far": frame.far,
                                  "u_size": np.asarray(frame.size, np.float32), "u_scale": gb.scale,
-                                 "u_method": METHODS.index(self.method), "u_light": light_uniform(self.light)})
+                                 "u_method": METHODS.index(self.method), "u_light": light_uniform(self.light),
+                                 "u_sun": sun_uniform(self.sun)})
         for block, inst in self.batches:
             self.prog["u_prims"].write(block.tobytes())
             self.instances.write(inst.tobytes())
@@ -181,6 +183,14 @@ def light_uniform(light) -> np.ndarray:
         return np.zeros(4, np.float32)
     d = np.asarray(light, np.float64)
     return np.array([*(d / np.linalg.norm(d)), 1.0], np.float32)
+
+
+def sun_uniform(sun) -> np.ndarray:
+    """u_sun of the occluder passes: (unit direction, cone half-angle rad) or zeros (no sun layer)."""
+    if sun is None:
+        return np.zeros(4, np.float32)
+    d = np.asarray(sun[:3], np.float64)
+    return np.array([*(d / np.linalg.norm(d)), float(sun[3])], np.float32)
 
 
 def pow2_capacity(n: int) -> int:

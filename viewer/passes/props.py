@@ -18,7 +18,7 @@ from baker.occlusion import METHODS
 from baker.props import PropMesh, PropVolume
 from viewer.frame import Frame
 from viewer.passes.characters import begin_probe_lit, probe_setup
-from viewer.passes.occluders import CUBE, light_uniform
+from viewer.passes.occluders import CUBE, light_uniform, sun_uniform
 from viewer.shaders import load_program, set_uniforms
 
 
@@ -89,6 +89,7 @@ class PropOcclusionPass:
         self.enabled = True
         self.method = "exact"
         self.light: np.ndarray | None = None  # the light cone's axis everywhere; None: each pixel's dominant direction
+        self.sun: np.ndarray | None = None  # the sun layer: (direction, cone half-angle rad) or None (off)
 
     def set_volumes(self, volumes: list[PropVolume]) -> None:
         """Replace the volumes (by owner): the bake's, or others (the prop study's resolutions)."""
@@ -114,7 +115,7 @@ class PropOcclusionPass:
                                  "u_ray_basis": frame.ray_basis, "u_near": frame.near, "u_far": frame.far,
                                  "u_size": np.asarray(frame.size, np.float32), "u_scale": gb.scale,
                                  "u_method": METHODS.index(self.method),
-                                 "u_light": light_uniform(self.light)})
+                                 "u_light": light_uniform(self.light), "u_sun": sun_uniform(self.sun)})
         for place in todo:
             vol, cone, inside = self.textures[place.owner]
             cone.use(3)
@@ -145,7 +146,8 @@ class PropMeshPass:
     reads = ("depth",)
     writes = ("radiance", "depth")
 
-    def __init__(self, ctx: moderngl.Context, meshes: dict[int, PropMesh], probes, sky=None) -> None:
+    def __init__(self, ctx: moderngl.Context, meshes: dict[int, PropMesh], probes, sky=None, sun=None,
+                 sun_layer: bool = False) -> None:
         self.ctx = ctx
         self.prog = load_program(ctx, "prop_mesh")
         self.vaos = {}
@@ -156,8 +158,14 @@ class PropMeshPass:
             self.buffers += [vbo, ibo]
             self.vaos[owner] = ctx.vertex_array(self.prog, [(vbo, "3f 3f 3f", "in_position", "in_normal", "in_albedo")],
                                                 index_buffer=ibo)
-        self.probes = probe_setup(ctx, self.prog, probes, sky)
+        self._probe_args = (probes, sky, sun)
+        self.probes = probe_setup(ctx, self.prog, probes, sky, sun, sun_layer)
         self.placements: list[PropPlacement] = []
+
+    def set_sun_layer(self, on: bool) -> None:
+        """Light the props with the sun as its own layer (re-uploads the probes)."""
+        self.probes.release()
+        self.probes = probe_setup(self.ctx, self.prog, *self._probe_args, sun_layer=on)
 
     def set_placements(self, placements: list[PropPlacement]) -> None:
         self.placements = list(placements)
