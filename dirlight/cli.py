@@ -137,7 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ssaa", type=int, default=8)
     p.add_argument("--noise-floor", action="store_true")
     p.add_argument("--outdir", type=Path, default=Path("out/compare"))
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", type=Path, metavar="FILE",
+                   help="also write every number of the table as one JSON object, with rel_mae and flip of the "
+                        "default mode at the top (the worst camera)")
     p.add_argument("--modes", type=_modes,
                    help="shading modes to compare (comma-separated): a table of mode x (bytes per texel, FLIP, "
                         "rel. MAE) per camera")
@@ -164,7 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the occluder pass at 1/N resolution (upsampled)")
     p.add_argument("--light", choices=("dominant", "sun"),
                    help="the light cone's axis: each pixel's dominant direction or the sun's (default: the scene's)")
-    p.add_argument("--json", type=Path, help="write the rows as JSON")
+    p.add_argument("--json", type=Path, metavar="FILE",
+                   help="also write every number of the table as one JSON object, with rel_mae and flip of the "
+                        "scene's [shadows] method and cone at the top")
     _add_bake_args(p, out=False)
     p = sub.add_parser("propstudy", help="rigid-prop shadows against Mitsuba renders with the prop mesh: grid "
                                          "resolutions against texture memory, fitted sphere sets, pass cost")
@@ -186,7 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chart", type=Path, help="write the error-against-memory and error-against-cost chart (PNG)")
     p.add_argument("--chart-with", type=Path, nargs="*", default=[],
                    help="other scenes' --json results to draw in the same chart")
-    p.add_argument("--json", type=Path, help="write the rows as JSON")
+    p.add_argument("--json", type=Path, metavar="FILE",
+                   help="also write every number of the table as one JSON object, with rel_mae and flip of the "
+                        "default grid resolution's volume at the top (what --chart-with reads)")
     _add_bake_args(p, out=False)
     p = sub.add_parser("seambench", help="seam stitching time/memory against seam texels, and the stitch-point density")
     p.add_argument("--sizes", default="10,20,30,40,50,60,70,85,100,120", help="grid sizes n (n x n one-quad charts)")
@@ -466,18 +472,30 @@ def cmd_seambench(args) -> int:
     return 0
 
 
+def _check_json(args) -> None:
+    """--json FILE must be writable before the expensive work starts."""
+    if args.json is not None:
+        from dirlight.jsonout import check_writable
+
+        check_writable(args.json)
+
+
 def cmd_accuracy(args) -> int:
-    import json
+    from dirlight.studies import accuracy_json, accuracy_markdown, accuracy_rows, modes_markdown
+    from viewer.shading import DEFAULT_MODE
 
-    from dirlight.studies import accuracy_markdown, accuracy_rows, modes_markdown
-
+    _check_json(args)
+    if args.json and args.modes and DEFAULT_MODE not in args.modes:
+        print(f"dirlight: note: --modes lacks the default {DEFAULT_MODE}: the JSON's rel_mae and flip will be null",
+              file=sys.stderr)
     scenes = [_scene(p) for p in args.scenes]
     rows = accuracy_rows(scenes, args.spp, args.ssaa, args.outdir, args.noise_floor,
                          log=lambda m: print(m, file=sys.stderr), modes=args.modes)
+    print(modes_markdown(rows) if args.modes else accuracy_markdown(rows))
     if args.json:
-        print(json.dumps(rows, sort_keys=True))
-    else:
-        print(modes_markdown(rows) if args.modes else accuracy_markdown(rows))
+        from dirlight.jsonout import write_json
+
+        write_json(args.json, accuracy_json(rows, [s.name for s in scenes], args.spp, args.ssaa))
     return 0
 
 
@@ -523,10 +541,9 @@ def cmd_fitspheres(args) -> int:
 
 
 def cmd_shadowstudy(args) -> int:
-    import json
+    from dirlight.shadowstudy import json_report, markdown, study
 
-    from dirlight.shadowstudy import markdown, study
-
+    _check_json(args)
     scene, bake = _scene_and_bake(args)
     if not scene.occluders:
         raise DirlightError(f"{args.scene} has no [[occluder]] entries to study")
@@ -550,7 +567,9 @@ def cmd_shadowstudy(args) -> int:
                    light=args.light)
     print(markdown(result))
     if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
+        from dirlight.jsonout import write_json
+
+        write_json(args.json, json_report(result))
     return 0
 
 
@@ -581,22 +600,29 @@ def cmd_propstudy(args) -> int:
     except ValueError:
         raise DirlightError(f"--times must be comma-separated seconds, got {args.times!r}") from None
     camera = parse_view(args.view) if args.view else args.camera
+    _check_json(args)
+    if args.json and propstudy.DEFAULT_RESOLUTION not in resolutions:
+        print(f"dirlight: note: --resolutions lacks the default {propstudy.DEFAULT_RESOLUTION}: the JSON's rel_mae "
+              "and flip will be null", file=sys.stderr)
+    if args.chart:
+        args.chart.parent.mkdir(parents=True, exist_ok=True)
+    others = []
+    for path in args.chart_with:
+        try:
+            others.append(json.loads(Path(path).read_text()))
+        except (OSError, ValueError) as e:
+            raise DirlightError(f"--chart-with {path}: cannot read a propstudy JSON ({e})") from None
     scene, bake = _scene_and_bake(args, None if args.view else args.camera, props=True)
     result = propstudy.study(scene, bake, camera, times, resolutions, counts, args.spp, args.ssaa, args.rays,
                              timing=not args.no_timing, log=lambda m: print(m, file=sys.stderr), outdir=args.outdir,
                              cone_deg=args.cone)
     print(propstudy.markdown(result))
-    if args.chart:
-        args.chart.parent.mkdir(parents=True, exist_ok=True)
-        others = []
-        for path in args.chart_with:
-            try:
-                others.append(json.loads(Path(path).read_text()))
-            except (OSError, ValueError) as e:
-                raise DirlightError(f"--chart-with {path}: cannot read a propstudy JSON ({e})") from None
-        propstudy.chart([result, *others], args.chart)
     if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
+        from dirlight.jsonout import write_json
+
+        write_json(args.json, propstudy.json_report(result))
+    if args.chart:
+        propstudy.chart([result, *others], args.chart)
     return 0
 
 

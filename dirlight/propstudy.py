@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from baker.props import DEFAULT_RESOLUTION
 from baker.scene import Camera, Scene
 from dirlight.shadowstudy import region_metrics, shadow_region
 from viewer.camera import View, pixel_rays
@@ -186,7 +187,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows, "cone_deg": cone_deg,
-            "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "rays": rays,
+            "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "ssaa": ssaa, "rays": rays,
             "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
 
 
@@ -274,7 +275,7 @@ def summary(result: dict) -> list[dict]:
         t = ms.get((kind, key))
         out.append({"kind": kind, "key": key, "rel_mae": float(np.mean([r["rel_mae"] for r in sel])),
                     "flip": float(np.mean([r["flip"] for r in sel])), "bytes": sel[0]["bytes"],
-                    "per_placement": [r["rel_mae"] for r in sel],
+                    "per_placement": [r["rel_mae"] for r in sel], "per_placement_flip": [r["flip"] for r in sel],
                     "pass_ms": None if t is None else t["props_ms"] + t["occluders_ms"]})
     return out
 
@@ -307,7 +308,8 @@ def markdown(result: dict) -> str:
         if s["kind"] == "none":
             label, mem, bake = "no shadow", "", ""
         elif s["kind"] == "volume":
-            label = f"volume {s['key']} ({'x'.join(map(str, cells[s['key']]))})"
+            label = f"volume {s['key']} ({'x'.join(map(str, cells[s['key']]))})" + (
+                ", the default" if s["key"] == DEFAULT_RESOLUTION else "")
             mem, bake = f"{s['bytes'] / 1024:.1f} KiB", f"{result['bake_seconds'][s['key']]:.2f}"
             if s["key"] in sun:
                 diag = f"{sun[s['key']]['rel_mae']:.4f} / {sun[s['key']]['flip']:.4f}"
@@ -329,6 +331,44 @@ def markdown(result: dict) -> str:
         out += (f"\n\none sphere of the prop grid's coverage: sphere pass {cov[0]['occluders_ms']:.1f} ms "
                 f"(G-buffer {cov[0]['gbuffer_ms']:.1f} ms)")
     return out
+
+
+def json_report(result: dict) -> dict:
+    """`propstudy --json`: the markdown's numbers, one "table" entry per configuration (a volume's
+    with its light = "sun" run); top-level rel_mae and flip of the volume at the default grid
+    resolution (baker.props.DEFAULT_RESOLUTION; None if not studied). "rows" and "timing" are the
+    per-placement measurements and pass timings as study() returns them (what --chart-with reads)."""
+    summ = summary(result)
+    sun = {s["key"]: s for s in summ if s["kind"] == "sun"}
+    table = []
+    for s in summ:
+        if s["kind"] == "sun":
+            continue
+        vol = s["kind"] == "volume"
+        table.append({"kind": s["kind"], "resolution": s["key"] if vol else None,
+                      "spheres": s["key"] if s["kind"] == "spheres" else None,
+                      "cells": result["cells"][s["key"]] if vol else None, "bytes": s["bytes"],
+                      "bake_seconds": result["bake_seconds"][s["key"]] if vol else None,
+                      "rel_mae": s["rel_mae"], "flip": s["flip"], "per_placement_rel_mae": s["per_placement"],
+                      "per_placement_flip": s["per_placement_flip"], "pass_ms": s["pass_ms"],
+                      "sun_rel_mae": sun[s["key"]]["rel_mae"] if vol and s["key"] in sun else None,
+                      "sun_flip": sun[s["key"]]["flip"] if vol and s["key"] in sun else None,
+                      "default": vol and s["key"] == DEFAULT_RESOLUTION})
+    default = next((t for t in table if t["default"]), None)
+    cov = next((t for t in result.get("timing", []) if t["kind"] == "coverage sphere"), None)
+    return {"command": "propstudy", "scene": result["scene"], "camera": result["camera"], "spp": result["spp"],
+            "ssaa": result.get("ssaa"), "rays": result["rays"], "cone_deg": result.get("cone_deg"),
+            "pass_size": list(TIME_SIZE), "pass_frames": TIME_FRAMES,
+            "placements": [{"placement": i, "time": t, "pixels": p}
+                           for i, (t, p) in enumerate(zip(result["times"], result["pixels"], strict=True))],
+            "default": {"kind": "volume", "resolution": DEFAULT_RESOLUTION},
+            "rel_mae": None if default is None else default["rel_mae"],
+            "flip": None if default is None else default["flip"],
+            "table": table,
+            "pick_tolerance": PICK_TOLERANCE,
+            "picks": {"dominant": pick_resolution(result, "volume"), "sun": pick_resolution(result, "sun")},
+            "coverage_sphere": None if cov is None else {"occluders_ms": cov["occluders_ms"], "gbuffer_ms": cov["gbuffer_ms"]},
+            "rows": result["rows"], "timing": result.get("timing", [])}
 
 
 def chart(results: list[dict], path) -> None:

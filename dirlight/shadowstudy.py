@@ -144,8 +144,9 @@ def render_ours(renderer, view: View, size: tuple[int, int], t: float, ssaa: int
 def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp: int = 1024,
           ssaa: int = 4, log=print, outdir=None, shadow_scale: int = 1, light: str | None = None) -> dict:
     """Every pose x method x cone against the reference with the occluders -> {"rows": [...],
-    "poses": [t...], "camera", "pixels"}; rows hold pose, method, cone_deg (None = no shadows),
-    rel_mae and flip over the pose's shadow region."""
+    "poses": [t...], "camera", "pixels", "default"}; rows hold pose, method, cone_deg (None = no
+    shadows), rel_mae and flip over the pose's shadow region. The scene's own [shadows] method and
+    cone_deg ("default") are always among them: its cone is added to `cones` if missing."""
     from viewer.context import headless_context
     from viewer.passes.occluders import scene_rows
     from viewer.reference import render_reference_timed
@@ -155,6 +156,9 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     view = View.from_camera(cam)
     size = tuple(scene.render_size)
     times = choose_poses(scene, view, poses)
+    default = {"method": scene.shadows.method, "cone_deg": float(scene.shadows.cone_deg)}
+    image_cone = cones[len(cones) // 2]  # the cone --outdir's images show, of the cones asked for
+    cones = tuple(cones) + (() if default["cone_deg"] in cones else (default["cone_deg"],))
     plain = render_reference_timed(scene, cam, size, spp, 0).image
     ctx = headless_context()
     renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=shadow_scale)
@@ -177,13 +181,14 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
                     ours = render_ours(renderer, view, size, t, ssaa, True, method, cone)
                     rows.append({"pose": k, "time": t, "method": method, "cone_deg": cone,
                                  **region_metrics(ours, ref, region, scene.exposure)})
-                    if outdir is not None and method == "exact" and cone == cones[len(cones) // 2]:
+                    if outdir is not None and method == "exact" and cone == image_cone:
                         _write_pose(outdir, f"{scene.name}_{cam.name}_pose{k}", ours, ref, region, scene.exposure)
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "poses": times, "pixels": regions, "rows": rows,
             "shadow_scale": shadow_scale, "light": renderer.light,
-            "sun_deg": None if scene.sun is None else scene.sun.angular_diameter_deg, "spp": spp}
+            "sun_deg": None if scene.sun is None else scene.sun.angular_diameter_deg, "spp": spp, "ssaa": ssaa,
+            "default": default}
 
 
 def _write_pose(outdir, stem: str, ours: np.ndarray, ref: np.ndarray, region: np.ndarray, exposure: float) -> None:
@@ -201,29 +206,67 @@ def _write_pose(outdir, stem: str, ours: np.ndarray, ref: np.ndarray, region: np
     write_png(Path(outdir) / f"{stem}.png", np.concatenate([a, b, c], 1))
 
 
+def summary(result: dict) -> list[dict]:
+    """Per method x cone (the no-shadow baseline first): the means over poses the markdown prints,
+    the per-pose values, and whether it is the scene's own [shadows] setting ("default")."""
+    rows = result["rows"]
+    d = result.get("default") or {}
+    keys = sorted({(r["method"], r["cone_deg"]) for r in rows}, key=lambda k: (k[0] != "none", k[0], k[1] or 0))
+    out = []
+    for m, c in keys:
+        sel = [r for r in rows if r["method"] == m and r["cone_deg"] == c]
+        out.append({"method": m, "cone_deg": c, "rel_mae": float(np.mean([r["rel_mae"] for r in sel])),
+                    "flip": float(np.mean([r["flip"] for r in sel])), "per_pose_rel_mae": [r["rel_mae"] for r in sel],
+                    "per_pose_flip": [r["flip"] for r in sel],
+                    "default": m == d.get("method") and c is not None and c == d.get("cone_deg")})
+    return out
+
+
+def best_cones(summ: list[dict]) -> dict[str, tuple[float, float]]:
+    """method -> (cone, mean rel. MAE) of its lowest mean rel. MAE (the first cone of a tie)."""
+    best: dict[str, tuple[float, float]] = {}
+    for s in summ:
+        if s["method"] != "none" and (s["method"] not in best or s["rel_mae"] < best[s["method"]][1]):
+            best[s["method"]] = (s["cone_deg"], s["rel_mae"])
+    return best
+
+
 def markdown(result: dict) -> str:
     """Mean over poses of each method x cone, the no-shadow baseline, and the best cone."""
-    rows = result["rows"]
-    keys = sorted({(r["method"], r["cone_deg"]) for r in rows}, key=lambda k: (k[0] != "none", k[0], k[1] or 0))
     head = ("| method | cone half-angle | rel. MAE (mean of poses) | FLIP (mean) | per pose rel. MAE |\n"
             "|---|---|---|---|---|\n")
     lines = []
-    best = {}
-    for m, c in keys:
-        sel = [r for r in rows if r["method"] == m and r["cone_deg"] == c]
-        mae, fl = np.mean([r["rel_mae"] for r in sel]), np.mean([r["flip"] for r in sel])
-        if m != "none" and (m not in best or mae < best[m][1]):
-            best[m] = (c, mae)
-        label = "no shadows" if m == "none" else m
-        cone = "" if c is None else f"{c:g}°"
-        lines.append(f"| {label} | {cone} | {mae:.4f} | {fl:.4f} | " + " / ".join(f"{r['rel_mae']:.4f}" for r in sel) + " |")
+    summ = summary(result)
+    for s in summ:
+        label = "no shadows" if s["method"] == "none" else s["method"]
+        cone = "" if s["cone_deg"] is None else f"{s['cone_deg']:g}°" + (", the scene's" if s["default"] else "")
+        lines.append(f"| {label} | {cone} | {s['rel_mae']:.4f} | {s['flip']:.4f} | "
+                     + " / ".join(f"{v:.4f}" for v in s["per_pose_rel_mae"]) + " |")
     poses = ", ".join(f"{t:.2f} s ({p} px)" for t, p in zip(result["poses"], result["pixels"], strict=True))
     out = (f"{result['scene']} / {result['camera']}, poses at {poses}, Mitsuba {result['spp']} spp; sun "
            f"{result['sun_deg']}° across; occluder pass at 1/{result.get('shadow_scale', 1)} resolution; light cone "
            f"around the {result.get('light', 'dominant')} direction\n\n"
            + head + "\n".join(lines))
-    out += "\n\nbest cone half-angle: " + ", ".join(f"{m} {c:g}° (rel. MAE {e:.4f})" for m, (c, e) in best.items())
+    out += "\n\nbest cone half-angle: " + ", ".join(f"{m} {c:g}° (rel. MAE {e:.4f})" for m, (c, e) in best_cones(summ).items())
     return out
+
+
+def json_report(result: dict) -> dict:
+    """`shadowstudy --json`: the markdown's numbers, one "table" entry per method x cone (means
+    over poses, and per pose); top-level rel_mae and flip of the scene's own [shadows] method and
+    cone (None if the study has no such row)."""
+    summ = summary(result)
+    default = next((s for s in summ if s["default"]), None)
+    return {"command": "shadowstudy", "scene": result["scene"], "camera": result["camera"], "spp": result["spp"],
+            "ssaa": result.get("ssaa"), "shadow_scale": result.get("shadow_scale", 1),
+            "light": result.get("light", "dominant"), "sun_deg": result["sun_deg"],
+            "poses": [{"pose": k, "time": t, "pixels": p}
+                      for k, (t, p) in enumerate(zip(result["poses"], result["pixels"], strict=True))],
+            "default": result.get("default"),
+            "rel_mae": None if default is None else default["rel_mae"],
+            "flip": None if default is None else default["flip"],
+            "table": summ,
+            "best": [{"method": m, "cone_deg": c, "rel_mae": e} for m, (c, e) in best_cones(summ).items()]}
 
 
 def parse_view(text: str) -> Camera:

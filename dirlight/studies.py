@@ -62,6 +62,35 @@ def accuracy_markdown(rows: list[dict]) -> str:
     return head + "\n".join(lines)
 
 
+def accuracy_json(rows: list[dict], scenes: list[str], spp: int, ssaa: int) -> dict:
+    """`accuracy --json`: every number of accuracy_markdown and modes_markdown, one entry of
+    "table" per row; top-level rel_mae and flip are the worst (max) over every camera of the
+    default shading mode's rows (None when no row has that mode), per camera in "per_camera"."""
+    import numpy as np
+
+    from viewer.shading import DEFAULT_MODE
+
+    table = []
+    for r in rows:
+        s = r["bake_settings"]
+        table.append({
+            "scene": r["scene"], "camera": r["camera"], "mode": r["mode"], "size": r["size"],
+            "samples": s.get("samples"), "bounces": s.get("bounces"), "texel_density": s.get("texel_density"),
+            "bake_seconds": r["bake_seconds"], "rays_per_second": r.get("rays_per_second"), "spp": r["spp"],
+            "ssaa": r["ssaa"], "bytes_per_texel": r["bytes_per_texel"], "gpu_bytes_per_texel": r["gpu_bytes_per_texel"],
+            "rel_mae": r["rel_mae"], "rel_mae_block4": r["rel_mae_block4"], "rel_mse": r["rel_mse"],
+            "flip": r["flip_mean"], "reference_seconds": r.get("reference_seconds"),
+            "noise_floor_rel_mae": r.get("noise_floor_rel_mae"),
+            "noise_floor_rel_mae_block4": r.get("noise_floor_rel_mae_block4"),
+            "noise_floor_flip": r.get("noise_floor_flip")})
+    per_camera = [{"scene": t["scene"], "camera": t["camera"], "rel_mae": t["rel_mae"], "flip": t["flip"]}
+                  for t in table if t["mode"] == DEFAULT_MODE]
+    # np.max, not max: a NaN anywhere makes the worst NaN (null), whatever the order
+    worst = {k: float(np.max([c[k] for c in per_camera])) if per_camera else None for k in ("rel_mae", "flip")}
+    return {"command": "accuracy", "scenes": scenes, "spp": spp, "ssaa": ssaa, "default_mode": DEFAULT_MODE,
+            "modes": list(dict.fromkeys(t["mode"] for t in table)), **worst, "per_camera": per_camera, "table": table}
+
+
 # the settings a chart sweeps: (label, resolve_config keyword arguments)
 SWEEP = [
     ("draft", {"quality": "draft"}),

@@ -1,0 +1,74 @@
+"""`--json FILE` of the studies: one JSON object per run, numbers as plain floats (NaN -> null),
+written atomically; the path is checked before the expensive work starts."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from baker.errors import DirlightError
+
+
+def plain(obj):
+    """obj with numpy scalars and arrays as Python numbers and lists, tuples as lists, dict keys
+    as strings, and non-finite floats as None."""
+    if isinstance(obj, dict):
+        return {str(plain(k)): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+
+
+def check_writable(path: Path) -> None:
+    """A DirlightError unless a file can be created beside `path` (its folder made if missing)."""
+    path = Path(path)
+    if path.is_dir():
+        raise DirlightError(f"--json {path}: is a folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path.parent):
+            pass
+    except OSError as e:
+        raise DirlightError(f"--json {path}: cannot write there ({e.strerror or e})") from None
+
+
+def write_json(path: Path, obj) -> Path:
+    """Write plain(obj) to `path` through a temporary file beside it and os.replace: a reader sees
+    the old file or the whole new one, never part of it."""
+    path = Path(path)
+    text = json.dumps(plain(obj), indent=2, allow_nan=False) + "\n"
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise DirlightError(f"--json {path}: cannot write there ({e.strerror or e})") from None
+    try:
+        with os.fdopen(fd, "w") as f:
+            mask = os.umask(0)
+            os.umask(mask)
+            os.fchmod(f.fileno(), 0o666 & ~mask)  # mkstemp's 0600 would outlive the rename
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        Path(tmp).unlink(missing_ok=True)
+        raise DirlightError(f"--json {path}: cannot write ({e.strerror or e})") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
