@@ -46,21 +46,26 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
 
 
 def _modes(text: str) -> list[str]:
-    from viewer.shading import MODES
+    from viewer.shading import VARIANTS
 
     modes = [m.strip() for m in text.split(",") if m.strip()]
-    bad = [m for m in modes if m not in MODES]
+    bad = [m for m in modes if m not in VARIANTS]
     if not modes or bad:
-        raise argparse.ArgumentTypeError(f"modes must be a comma-separated list of {', '.join(MODES)}; got {text!r}")
+        raise argparse.ArgumentTypeError(f"modes must be a comma-separated list of {', '.join(VARIANTS)}; got {text!r}")
     return list(dict.fromkeys(modes))
 
 
 def _add_mode_arg(p: argparse.ArgumentParser, seams: bool = False) -> None:
-    from viewer.shading import DEFAULT_MODE, MODES
+    from baker.sunmask import ENCODINGS
+    from viewer.shading import DEFAULT_MODE, VARIANTS
 
     extra = ", or seams: the default mode with the lightmap's UV seams painted" if seams else ""
-    p.add_argument("--mode", default=DEFAULT_MODE, choices=MODES + (("seams",) if seams else ()),
-                   help=f"lighting representation the viewer shades with (default {DEFAULT_MODE}){extra}")
+    p.add_argument("--mode", default=None, choices=VARIANTS + (("seams",) if seams else ()), metavar="MODE",
+                   help=f"lighting representation the viewer shades with: {', '.join(VARIANTS)}; a plain mode is the "
+                        f"talk's pair with the sun inside, MODE+sun the sun as its own layer (default: {DEFAULT_MODE}+sun "
+                        f"where the scene has a sun and its [sun] layer is on, else {DEFAULT_MODE}){extra}")
+    p.add_argument("--sun-mask", choices=ENCODINGS, default=None,
+                   help="the sun layer's shadow-mask encoding (default: the scene's [sun] mask, distance)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -169,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, metavar="FILE",
                    help="also write every number of the table as one JSON object, with rel_mae and flip of the "
                         "scene's [shadows] method and cone at the top")
+    _add_mode_arg(p)
     _add_bake_args(p, out=False)
     p = sub.add_parser("propstudy", help="rigid-prop shadows against Mitsuba renders with the prop mesh: grid "
                                          "resolutions against texture memory, fitted sphere sets, pass cost")
@@ -193,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, metavar="FILE",
                    help="also write every number of the table as one JSON object, with rel_mae and flip of the "
                         "default grid resolution's volume at the top (what --chart-with reads)")
+    _add_mode_arg(p)
     _add_bake_args(p, out=False)
     p = sub.add_parser("seambench", help="seam stitching time/memory against seam texels, and the stitch-point density")
     p.add_argument("--sizes", default="10,20,30,40,50,60,70,85,100,120", help="grid sizes n (n x n one-quad charts)")
@@ -267,7 +274,7 @@ def cmd_shot(args) -> int:
 
     scene, bake = _scene_and_bake(args, args.camera)
     linear = render_linear(scene, bake, scene.camera(args.camera), size=args.size, ssaa=args.ssaa, time=args.time,
-                           mode=args.mode)
+                           mode=args.mode, sun_encoding=args.sun_mask)
     args.image.parent.mkdir(parents=True, exist_ok=True)
     png, exr = write_shot(linear, args.image, scene.exposure)
     print(f"wrote {png} and {exr}")
@@ -282,7 +289,7 @@ def cmd_compare(args) -> int:
     scene, bake = _scene_and_bake(args, args.camera)
     result = compare(scene, bake, args.camera, size=args.size, spp=args.spp, ssaa=args.ssaa,
                      outdir=args.outdir, noise_floor=args.noise_floor, log=lambda m: print(m, file=sys.stderr),
-                     mode=args.mode)
+                     mode=args.mode, sun_encoding=args.sun_mask)
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:
@@ -308,8 +315,11 @@ def cmd_bench(args) -> int:
         report = propstudy.prop_bench(scene, bake, args.camera, log=lambda m: print(m, file=sys.stderr))
         print(json.dumps(report, sort_keys=True) if args.json else propstudy.bench_markdown(report))
         return 0
-    report = bench(scene, bake, frames=args.frames, size=args.size, modes=args.modes or [args.mode],
-                   shadows=False if args.no_shadows else None)
+    from viewer.shading import default_variant
+
+    report = bench(scene, bake, frames=args.frames, size=args.size,
+                   modes=args.modes or [args.mode or default_variant(scene, bake)],
+                   shadows=False if args.no_shadows else None, sun_encoding=args.sun_mask)
     print(json.dumps(report, sort_keys=True) if args.json else format_report(report))
     if args.chart:
         write_chart(report, args.chart)
@@ -490,7 +500,7 @@ def cmd_accuracy(args) -> int:
               file=sys.stderr)
     scenes = [_scene(p) for p in args.scenes]
     rows = accuracy_rows(scenes, args.spp, args.ssaa, args.outdir, args.noise_floor,
-                         log=lambda m: print(m, file=sys.stderr), modes=args.modes)
+                         log=lambda m: print(m, file=sys.stderr), modes=args.modes, sun_encoding=args.sun_mask)
     print(modes_markdown(rows) if args.modes else accuracy_markdown(rows))
     if args.json:
         from dirlight.jsonout import write_json
@@ -564,7 +574,7 @@ def cmd_shadowstudy(args) -> int:
         raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
     result = study(scene, bake, camera, args.poses, cones, args.spp, args.ssaa,
                    log=lambda m: print(m, file=sys.stderr), outdir=args.outdir, shadow_scale=args.shadow_scale,
-                   light=args.light)
+                   light=args.light, mode=args.mode)
     print(markdown(result))
     if args.json:
         from dirlight.jsonout import write_json
@@ -615,7 +625,7 @@ def cmd_propstudy(args) -> int:
     scene, bake = _scene_and_bake(args, None if args.view else args.camera, props=True)
     result = propstudy.study(scene, bake, camera, times, resolutions, counts, args.spp, args.ssaa, args.rays,
                              timing=not args.no_timing, log=lambda m: print(m, file=sys.stderr), outdir=args.outdir,
-                             cone_deg=args.cone)
+                             cone_deg=args.cone, mode=args.mode)
     print(propstudy.markdown(result))
     if args.json:
         from dirlight.jsonout import write_json

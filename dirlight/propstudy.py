@@ -137,7 +137,7 @@ class _Configs:
 
 def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, counts=SPHERE_COUNTS,
           spp: int = 1024, ssaa: int = 4, rays: int = 256, timing: bool = True, log=print, outdir=None,
-          cone_deg: float | None = None) -> dict:
+          cone_deg: float | None = None, mode: str | None = None) -> dict:
     """Every placement x configuration against the reference with the prop -> {"rows": [...], ...};
     a row: placement, kind ("none" | "volume" | "spheres" | "sun"), key (resolution or count), rel_mae,
     flip, bytes (texture memory) and, with timing, ms of its occluder pass. cone_deg overrides the
@@ -155,7 +155,11 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     plain = render_reference_timed(scene, cam, size, spp, 0).image
     configs = _Configs(scene, meshes, resolutions, counts, rays, log)
     ctx = headless_context()
-    renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1)
+    from viewer.shading import default_variant, split_variant
+
+    mode = mode or default_variant(scene, bake)
+    renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1, mode=split_variant(mode)[0],
+                        sun_layer=split_variant(mode)[1])
     renderer.characters.enabled = False
     keys = [("none", None)] + [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
     if scene.sun is not None:  # every volume again with [shadows] light = "sun"
@@ -187,6 +191,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows, "cone_deg": cone_deg,
+            "mode": mode,
             "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "ssaa": ssaa, "rays": rays,
             "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
 

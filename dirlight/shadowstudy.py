@@ -142,7 +142,8 @@ def render_ours(renderer, view: View, size: tuple[int, int], t: float, ssaa: int
 
 
 def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp: int = 1024,
-          ssaa: int = 4, log=print, outdir=None, shadow_scale: int = 1, light: str | None = None) -> dict:
+          ssaa: int = 4, log=print, outdir=None, shadow_scale: int = 1, light: str | None = None,
+          mode: str | None = None) -> dict:
     """Every pose x method x cone against the reference with the occluders -> {"rows": [...],
     "poses": [t...], "camera", "pixels", "default"}; rows hold pose, method, cone_deg (None = no
     shadows), rel_mae and flip over the pose's shadow region. The scene's own [shadows] method and
@@ -161,7 +162,16 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     cones = tuple(cones) + (() if default["cone_deg"] in cones else (default["cone_deg"],))
     plain = render_reference_timed(scene, cam, size, spp, 0).image
     ctx = headless_context()
-    renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=shadow_scale)
+    from viewer.shading import default_variant, split_variant
+
+    mode = mode or default_variant(scene, bake)
+    try:
+        renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=shadow_scale, mode=split_variant(mode)[0],
+                            sun_layer=split_variant(mode)[1])
+    except ValueError as e:  # ad+sun without a sun layer
+        from baker.errors import DirlightError
+
+        raise DirlightError(str(e)) from None
     renderer.set_props([])  # the characters alone: the references hold no props (dirlight propstudy has them)
     renderer.set_light(light or scene.shadows.light)
     rows, regions = [], []
@@ -186,7 +196,7 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "poses": times, "pixels": regions, "rows": rows,
-            "shadow_scale": shadow_scale, "light": renderer.light,
+            "shadow_scale": shadow_scale, "light": renderer.light, "mode": mode,
             "sun_deg": None if scene.sun is None else scene.sun.angular_diameter_deg, "spp": spp, "ssaa": ssaa,
             "default": default}
 
@@ -245,7 +255,7 @@ def markdown(result: dict) -> str:
     poses = ", ".join(f"{t:.2f} s ({p} px)" for t, p in zip(result["poses"], result["pixels"], strict=True))
     out = (f"{result['scene']} / {result['camera']}, poses at {poses}, Mitsuba {result['spp']} spp; sun "
            f"{result['sun_deg']}° across; occluder pass at 1/{result.get('shadow_scale', 1)} resolution; light cone "
-           f"around the {result.get('light', 'dominant')} direction\n\n"
+           f"around the {result.get('light', 'dominant')} direction; mode {result.get('mode', 'ad')}\n\n"
            + head + "\n".join(lines))
     out += "\n\nbest cone half-angle: " + ", ".join(f"{m} {c:g}° (rel. MAE {e:.4f})" for m, (c, e) in best_cones(summ).items())
     return out

@@ -16,20 +16,22 @@ from baker.scene import Scene
 
 
 def accuracy_rows(scenes: list[Scene], spp: int, ssaa: int, outdir: Path | None, noise_floor: bool,
-                  log=print, modes: list[str] | None = None, **bake_kw) -> list[dict]:
+                  log=print, modes: list[str] | None = None, sun_encoding: str | None = None,
+                  **bake_kw) -> list[dict]:
     """compare() for every camera of every scene at the scenes' default bake settings, once per
-    shading mode (default: the viewer's default mode); the reference is rendered once per camera."""
+    shading mode (viewer.shading.VARIANTS; default: the scene's default variant, ad or ad+sun); the
+    reference is rendered once per camera."""
     from viewer.compare import compare
-    from viewer.shading import DEFAULT_MODE
+    from viewer.shading import default_variant
 
     rows = []
     for scene in scenes:
         folder = bake(scene, resolve_config(scene, **bake_kw), log=log)
         b = read_bake(folder)
         for cam in scene.cameras:
-            for k, mode in enumerate(modes or [DEFAULT_MODE]):
+            for k, mode in enumerate(modes or [default_variant(scene, b)]):
                 r = compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=outdir,
-                            noise_floor=noise_floor and k == 0, log=log, mode=mode)
+                            noise_floor=noise_floor and k == 0, log=log, mode=mode, sun_encoding=sun_encoding)
                 r["bake_seconds"] = b.manifest["stats"]["seconds"]
                 r["rays_per_second"] = b.manifest["stats"]["rays_per_second"]
                 rows.append(r)

@@ -12,7 +12,7 @@ uniform sampler2D u_ambient;
 uniform sampler2D u_directional;
 uniform sampler2D u_visibility;  // r: ambient, g: directional, b: sun visibility
 #if defined SUN_LAYER
-uniform sampler2D u_sun;         // the sun layer's masked radiance
+uniform sampler2D u_direction;   // its alpha: the sun layer's blue (red, green: u_ambient's, u_directional's)
 #endif
 
 out vec4 f_radiance;
@@ -69,9 +69,10 @@ void main()
 #else
     vec3 vis = texelFetch(u_visibility, px, 0).rgb;
 #endif
-    vec3 radiance = texelFetch(u_ambient, px, 0).rgb * vis.r + texelFetch(u_directional, px, 0).rgb * vis.g;
+    vec4 ambient = texelFetch(u_ambient, px, 0), directional = texelFetch(u_directional, px, 0);
+    vec3 radiance = ambient.rgb * vis.r + directional.rgb * vis.g;
 #if defined SUN_LAYER
-    radiance += texelFetch(u_sun, px, 0).rgb * vis.b;
+    radiance += vec3(ambient.a, directional.a, texelFetch(u_direction, px, 0).a) * vis.b;
 #endif
     f_radiance = vec4(radiance, 0.0);
 }

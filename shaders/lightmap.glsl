@@ -13,8 +13,8 @@
 // (include/alpha.glsl); after the pre-pass the EQUAL depth test already leaves them out.
 // With SUN_LAYER (issue #13) the maps are the ones without the sun's direct light and the sun is
 // shaded here per pixel times its baked mask (include/sun.glsl; SUN_DISTANCE picks the encoding);
-// in the deferred path into a G-buffer target of its own, which the occluders dim by the cone
-// around the sun.
+// in the deferred path into the G-buffer's spare alpha channels (no extra target), for the
+// lighting pass to dim by the occluders' cone around the sun.
 #include "include/common.glsl"
 
 #if !defined MODE_FLAT && !defined MODE_SH && !defined MODE_DOMINANT && !defined MODE_AD
@@ -104,13 +104,11 @@ in vec4 v_color;
 
 layout(location = 0) out vec4 f_radiance;
 #if defined DEFERRED
-layout(location = 1) out vec4 f_ambient;
-layout(location = 2) out vec4 f_directional;
+// the sun layer's masked radiance rides in the alpha channels nothing else reads (SUN_LAYER; else 1):
+layout(location = 1) out vec4 f_ambient;    // ambient part, sun.r
+layout(location = 2) out vec4 f_directional;  // directional part, sun.g
 layout(location = 3) out vec4 f_normal;     // n (normal-mapped), 1
-layout(location = 4) out vec4 f_direction;  // the direction the directional part comes from, 1
-#if defined SUN_LAYER
-layout(location = 5) out vec4 f_sun;        // the sun layer's radiance, masked, 1
-#endif
+layout(location = 4) out vec4 f_direction;  // the direction the directional part comes from, sun.b
 #endif
 
 void main()
@@ -158,13 +156,15 @@ void main()
 #endif
 #if defined DEFERRED
     f_radiance = vec4(u_emission, 1.0);
-    f_ambient = vec4(lit_ambient, 1.0);
-    f_directional = vec4(lit_directional, 1.0);
-    f_normal = vec4(n, 1.0);
-    f_direction = vec4(d, 1.0);
 #if defined SUN_LAYER
-    f_sun = vec4(lit_sun, 1.0);
+    vec3 sun_out = lit_sun;
+#else
+    vec3 sun_out = vec3(1.0);
 #endif
+    f_ambient = vec4(lit_ambient, sun_out.r);
+    f_directional = vec4(lit_directional, sun_out.g);
+    f_normal = vec4(n, 1.0);
+    f_direction = vec4(d, sun_out.b);
 #else
     f_radiance = vec4(lit_ambient + lit_directional + lit_sun + u_emission, 1.0);
 #endif

@@ -27,7 +27,7 @@ from baker.scene import Scene
 from viewer.camera import View, start_view
 from viewer.context import headless_context, is_software
 from viewer.renderer import Renderer
-from viewer.shading import DEFAULT_MODE, check_mode
+from viewer.shading import DEFAULT_MODE, split_variant
 
 DEFAULT_SIZE = (1280, 720)  # pixels
 WARMUP_FRAMES = 5  # rendered first and not recorded: shader compilation, first-touch allocation
@@ -129,11 +129,12 @@ def _stats(ms: list[float]) -> dict[str, float]:
 
 def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | None = DEFAULT_SIZE,
           ctx: moderngl.Context | None = None, warmup: int = WARMUP_FRAMES,
-          modes: list[str] | None = None, shadows: bool | None = None) -> dict:
+          modes: list[str] | None = None, shadows: bool | None = None, sun_encoding: str | None = None) -> dict:
     """Render `frames` headless frames along camera_path -> JSON-ready report (size None = DEFAULT_SIZE).
 
-    modes: shading modes timed side by side (default [DEFAULT_MODE]); each frame of the path is
-    rendered once per mode, the order rotating by one mode per frame.
+    modes: shading modes timed side by side (viewer.shading.VARIANTS: "ad+sun" is ad with the sun
+    layer, its mask in sun_encoding; default [DEFAULT_MODE]); each frame of the path is rendered
+    once per mode, the order rotating by one mode per frame.
     shadows: the Renderer's (None: the deferred path when the scene has occluders, walking at
     BENCH_FPS; False: the forward path without them).
     Keys: scene, renderer, gl_version, clock, size, frames, warmup, mode (the first of modes),
@@ -144,21 +145,28 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     """
     if frames < 1:
         raise DirlightError(f"bench needs at least one frame, got {frames}")
-    modes = [check_mode(m) for m in dict.fromkeys(modes or [DEFAULT_MODE])]
+    modes = [m for m in dict.fromkeys(modes or [DEFAULT_MODE]) if split_variant(m)]
     size = DEFAULT_SIZE if size is None else tuple(size)
     ctx = headless_context() if ctx is None else ctx
     timer = pass_timer(ctx)
-    renderer = Renderer(ctx, scene, bake, mode=modes[0], shadows=shadows)
+    try:
+        renderer = Renderer(ctx, scene, bake, mode=split_variant(modes[0])[0], shadows=shadows,
+                            sun_layer=split_variant(modes[0])[1], sun_encoding=sun_encoding)
+    except ValueError as e:  # a +sun mode without a sun layer
+        raise DirlightError(str(e)) from None
     path = camera_path(scene, frames)
     samples: dict[str, dict[str, list[float]]] = {m: {"frame": []} for m in modes}
     try:
         for m in modes:  # compile every program and upload its maps before any timing
-            renderer.set_mode(m)
+            try:
+                renderer.set_variant(m)
+            except ValueError as e:
+                raise DirlightError(str(e)) from None
         for k in range(-warmup, frames):
             frame = renderer.frame(path[k % frames], size, time=max(k, 0) / BENCH_FPS)
             for j in range(len(modes)):
                 mode = modes[(j + k) % len(modes)]
-                renderer.set_mode(mode)
+                renderer.set_variant(mode)
                 ctx.finish()
                 t0 = time.perf_counter()
                 renderer.render(frame, hook=timer)

@@ -9,16 +9,17 @@ import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
-from viewer.shading import DEFAULT_MODE, gpu_bytes, storage_bytes
+from viewer.shading import default_variant, gpu_bytes, split_variant, storage_bytes
 
 BLOCK = 4  # pixels per side of the block means in the second rel. MAE
 
 
 def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None = None, spp: int = 1024,
             ssaa: int = 8, outdir: Path | None = None, noise_floor: bool = False, log=print,
-            mode: str = DEFAULT_MODE, sun_layer: bool | None = None, sun_encoding: str | None = None) -> dict:
-    """Render ours (ssaa x ssaa box-filtered, shading `mode`) and the cached reference; return the
-    metrics, with the mode's lightmap bytes per texel (packed storage and as uploaded).
+            mode: str | None = None, sun_encoding: str | None = None) -> dict:
+    """Render ours (ssaa x ssaa box-filtered, shading `mode`, a viewer.shading.VARIANTS name, None:
+    the scene's default_variant) and the cached reference; return the metrics, with the mode's
+    lightmap bytes per texel (packed storage and as uploaded; the sun layer's mask in sun_encoding).
 
     With noise_floor, a second reference with another seed is rendered and the same metrics
     between the two references are reported: the part of the error that is reference noise.
@@ -30,9 +31,10 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
 
     cam = scene.camera(camera)
     size = tuple(size) if size else tuple(scene.render_size)
-    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa, mode=mode, sun_layer=sun_layer,
-                         sun_encoding=sun_encoding)
-    layer, encoding = resolve_sun_layer(scene, bake, sun_layer, sun_encoding)
+    mode = default_variant(scene, bake) if mode is None else mode
+    base, layer = split_variant(mode)
+    encoding = (sun_encoding or scene.sun.mask) if layer else None
+    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa, mode=mode, sun_encoding=encoding)
     ref = render_reference_timed(scene, cam, size=size, spp=spp, seed=0)
     log(f"reference: {'cached' if ref.cached else f'rendered in {ref.seconds:.1f} s'} ({ref.path})")
     res = metrics.compare_images(ours, ref.image, scene.exposure)
@@ -40,9 +42,9 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
     block_mae = metrics.relative_mae(metrics.box_downsample(ours, BLOCK), metrics.box_downsample(ref.image, BLOCK))
     out = {
         "scene": scene.name, "camera": cam.name, "mode": mode, "size": list(size), "spp": spp, "ssaa": ssaa,
-        "sun_layer": layer, "sun_mask": encoding if layer else None,
-        "bytes_per_texel": storage_bytes(mode, layer, encoding),
-        "gpu_bytes_per_texel": gpu_bytes(mode, _sh_dtype(bake), layer, encoding),
+        "sun_layer": layer, "sun_mask": encoding,
+        "bytes_per_texel": storage_bytes(base, layer, encoding),
+        "gpu_bytes_per_texel": gpu_bytes(base, _sh_dtype(bake), layer, encoding),
         "rel_mae": res["rel_mae"], "rel_mse": res["rel_mse"], "flip_mean": res["flip_mean"],
         f"rel_mae_block{BLOCK}": block_mae,
         "reference_seconds": ref.seconds, "bake_settings": bake.manifest.get("settings", {}),
@@ -55,20 +57,12 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
         out.update({"noise_floor_rel_mae": nf["rel_mae"], "noise_floor_flip": nf["flip_mean"],
                     f"noise_floor_rel_mae_block{BLOCK}": nf_block_mae})
     if outdir is not None:
-        stem = f"{scene.name}_{cam.name}_{mode}" + (f"_sun-{encoding}" if layer else "")
+        stem = f"{scene.name}_{cam.name}_{base}" + (f"_sun-{encoding}" if layer else "")
         paths = metrics.write_comparison(outdir, stem, ours, ref.image, res, scene.exposure)
         write_exr(Path(outdir) / f"{stem}.ours.exr", np.asarray(ours, np.float32))
         (Path(outdir) / f"{stem}.json").write_text(json.dumps(out, indent=2, sort_keys=True))
         out["images"] = {k: str(v) for k, v in paths.items()}
     return out
-
-
-def resolve_sun_layer(scene: Scene, bake: Bake, sun_layer: bool | None, sun_encoding: str | None) -> tuple[bool, str | None]:
-    """What Renderer draws for these arguments: (sun layer on, its mask encoding)."""
-    available = scene.sun is not None and bake.has_sun_layer
-    layer = (available and scene.sun.layer) if sun_layer is None else bool(sun_layer)
-    encoding = sun_encoding or (scene.sun.mask if scene.sun is not None else None)
-    return layer, encoding if layer else None
 
 
 def _sh_dtype(bake: Bake) -> str:

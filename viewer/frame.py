@@ -5,7 +5,8 @@ Targets by name (what passes declare in `reads`/`writes`):
   "depth"     depth attachment of the radiance framebuffer
   "ambient", "directional", "normal", "direction"
               the deferred path's G-buffer (RGBA16F each, allocated on first use; GBuffer below)
-  "sun"       RGBA16F: the sun layer's masked radiance (only while the sun layer is on, issue #13)
+              with the sun layer (issue #13) the alphas of ambient, directional and direction hold
+              its masked radiance (r, g, b)
   "visibility" RGBA16F: r = ambient, g = directional, b = sun visibility, multiplied into by the occluders;
               1/shadow_scale of the frame along each axis, upsampled by the lighting pass
   "output"    the display framebuffer (window or off-screen RGBA8), written by display passes
@@ -30,16 +31,13 @@ class GBuffer:
     `visibility_fbo` = visibility alone (the occluder passes sample depth, so it is not attached)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], radiance: moderngl.Texture,
-                 depth: moderngl.Texture, shadow_scale: int = 1, sun: bool = False) -> None:
-        """shadow_scale: the visibility target is 1/shadow_scale of the frame along each axis;
-        sun: with the sun layer's target (attachment 5)."""
+                 depth: moderngl.Texture, shadow_scale: int = 1) -> None:
+        """shadow_scale: the visibility target is 1/shadow_scale of the frame along each axis."""
         self.scale = int(shadow_scale)
-        self.sun = bool(sun)
         self.visibility_size = (-(-size[0] // self.scale), -(-size[1] // self.scale))
-        names = (*GBUFFER, "sun") if self.sun else GBUFFER
-        self.textures = {name: _nearest(ctx.texture(size, 4, dtype="f2")) for name in names}
+        self.textures = {name: _nearest(ctx.texture(size, 4, dtype="f2")) for name in GBUFFER}
         self.textures["visibility"] = _nearest(ctx.texture(self.visibility_size, 4, dtype="f2"))
-        self.fbo = ctx.framebuffer([radiance, *(self.textures[n] for n in names)], depth)
+        self.fbo = ctx.framebuffer([radiance, *(self.textures[n] for n in GBUFFER)], depth)
         self.visibility_fbo = ctx.framebuffer([self.textures["visibility"]])
 
     def __getitem__(self, name: str) -> moderngl.Texture:
@@ -69,16 +67,15 @@ class Targets:
         self.radiance_fbo: moderngl.Framebuffer | None = None
         self._gbuffer: GBuffer | None = None
         self.shadow_scale = 1  # the visibility target's downscale (Renderer's shadow_scale)
-        self.sun_layer = False  # whether the G-buffer holds the sun layer's target
 
     @property
     def gbuffer(self) -> GBuffer:
         """The deferred targets at the current size (made on first use: the forward path has none)."""
-        if self._gbuffer is not None and (self._gbuffer.scale != self.shadow_scale or self._gbuffer.sun != self.sun_layer):
+        if self._gbuffer is not None and self._gbuffer.scale != self.shadow_scale:
             self._gbuffer.release()
             self._gbuffer = None
         if self._gbuffer is None:
-            self._gbuffer = GBuffer(self.ctx, self.size, self.radiance, self.depth, self.shadow_scale, self.sun_layer)
+            self._gbuffer = GBuffer(self.ctx, self.size, self.radiance, self.depth, self.shadow_scale)
         return self._gbuffer
 
     def ensure(self, size: tuple[int, int]) -> None:

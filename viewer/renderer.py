@@ -33,7 +33,7 @@ from viewer.passes.occluders import OccluderPass, scene_rows
 from viewer.passes.props import PropMeshPass, PropOcclusionPass, scene_placements
 from viewer.passes.seams import SeamPass
 from viewer.resources import SceneResources
-from viewer.shading import DEFAULT_MODE
+from viewer.shading import DEFAULT_MODE, SUN_VARIANT, split_variant
 
 PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapped around its render()
 
@@ -52,7 +52,9 @@ class Renderer:
         0.002 more error in the courtyard's shadow region, none measurable in the room);
         prop_meshes: [[occluder]] index -> baker.props.PropMesh (default: the scene's prop files);
         sun_layer: the sun as a layer of its own (issue #13; default: the scene's [sun] layer, when
-        the bake holds it), its mask in sun_encoding (default: [sun] mask)."""
+        the bake holds it; a mode given as "ad+sun" turns it on), its mask in sun_encoding
+        (default: [sun] mask). Callers that take a user's mode (viewer.shading.VARIANTS, where a
+        plain "ad" is the talk's pair) pass split_variant's layer explicitly."""
         self.ctx = ctx
         self.scene = scene
         self.bake = bake
@@ -66,9 +68,11 @@ class Renderer:
         self.targets.shadow_scale = shadow_scale
         self.deferred = bool(scene.occluders) if shadows is None else bool(shadows)
         try:
+            if mode.endswith(SUN_VARIANT):  # "ad+sun": the mode with the sun layer
+                mode, on = split_variant(mode)
+                sun_layer = on if sun_layer is None else sun_layer
             layer = self._check_sun_layer(sun_layer)
             encoding = sun_encoding or (scene.sun.mask if scene.sun is not None else None)
-            self.targets.sun_layer = layer
             self.lighting = LightmapPass(ctx, self.resources, mode, deferred=self.deferred, sun=scene.sun,
                                          sun_layer=layer, sun_encoding=encoding)
         except BaseException:  # a bad mode or a missing map: free what was uploaded
@@ -132,6 +136,18 @@ class Renderer:
         return bool(on)
 
     @property
+    def variant(self) -> str:
+        """The mode with "+sun" while the sun layer is on (viewer.shading.VARIANTS)."""
+        return self.mode + (SUN_VARIANT if self.sun_layer else "")
+
+    def set_variant(self, variant: str) -> None:
+        """set_mode and set_sun_layer from one viewer.shading.VARIANTS name."""
+        mode, on = split_variant(variant)
+        if on != self.sun_layer:
+            self.set_sun_layer(on)
+        self.set_mode(mode)
+
+    @property
     def sun_layer(self) -> bool:
         """Whether the sun is drawn as its own layer (else inside the talk's pair)."""
         return self.lighting.sun_layer
@@ -144,7 +160,6 @@ class Renderer:
         """The sun as its own layer (on: per-pixel sun times the mask in `encoding`) or in the pair."""
         on = self._check_sun_layer(bool(on))
         self.lighting.set_sun_layer(on, encoding)
-        self.targets.sun_layer = on
         if self.deferred:
             self.characters.set_sun_layer(on)
             if self.prop_meshes is not None:

@@ -105,6 +105,25 @@ def gpu_bytes(mode: str, sh_dtype: str = "f2", sun_layer: bool = False, encoding
     return sum(per[map_base(m)] for m in MODE_MAPS[check_mode(mode)]) + _mask_bytes(sun_layer, encoding)
 
 
+SUN_VARIANT = "+sun"  # "ad+sun": mode ad with the sun as its own layer; a plain mode is the talk's pair
+VARIANTS = MODES + tuple(m + SUN_VARIANT for m in MODES)
+
+
+def split_variant(variant: str) -> tuple[str, bool]:
+    """"ad+sun" -> ("ad", True), "ad" -> ("ad", False)."""
+    if variant.endswith(SUN_VARIANT):
+        return check_mode(variant[: -len(SUN_VARIANT)]), True
+    return check_mode(variant), False
+
+
+def default_variant(scene, bake, mode: str = DEFAULT_MODE) -> str:
+    """`mode` with the scene's [sun] layer default: "+sun" where the scene has a sun whose layer
+    is on (the default) and the bake holds the layer; else the plain mode."""
+    sun = getattr(scene, "sun", None)
+    on = sun is not None and sun.layer and bool(getattr(bake, "has_sun_layer", False))
+    return mode + SUN_VARIANT if on else mode
+
+
 def check_mode(mode: str) -> str:
     if mode not in MODES:
         raise ValueError(f"unknown shading mode {mode!r} (one of {', '.join(MODES)})")

@@ -18,7 +18,7 @@ from viewer.camera import View
 from viewer.context import headless_context
 from viewer.imageio import write_exr, write_png
 from viewer.renderer import Renderer
-from viewer.shading import DEFAULT_MODE
+from viewer.shading import default_variant, split_variant
 from viewer.tonemap import tonemap
 
 SEAMS_MODE = "seams"  # shot's debug view, not a lighting representation
@@ -35,12 +35,13 @@ def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
 
 def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[int, int] | None = None,
                   ssaa: int = 3, ctx: moderngl.Context | None = None, time: float | None = None,
-                  mode: str = DEFAULT_MODE, sun_layer: bool | None = None, sun_encoding: str | None = None) -> np.ndarray:
+                  mode: str | None = None, sun_layer: bool | None = None, sun_encoding: str | None = None) -> np.ndarray:
     """Linear radiance of `camera`'s view -> (h, w, 3) float32, row 0 = top of the picture.
 
     size defaults to scene.render_size; ssaa >= 1 samples per pixel along each axis;
-    ctx defaults to the shared headless EGL context; mode is a viewer.shading.MODES name, or
-    "seams": the default mode with the lightmap's UV seams painted over it. time None: the static
+    ctx defaults to the shared headless EGL context; mode is a viewer.shading.VARIANTS name ("ad",
+    the talk's pair, or "ad+sun", the sun as its own layer; None: viewer.shading.default_variant),
+    or "seams": the default variant with the lightmap's UV seams painted over it. time None: the static
     scene (no dynamic occluders: what the plain references show); a time places the scene's
     [[occluder]] entries, shadowed and drawn. sun_layer, sun_encoding: the sun as its own layer
     (None: the scene's default, viewer.renderer.Renderer).
@@ -54,10 +55,13 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
         raise DirlightError(f"{w}x{h} at ssaa {ssaa} exceeds the GL size limit {limit}; lower --ssaa or the size")
     view = camera if isinstance(camera, View) else View.from_camera(camera)
     seams = mode == SEAMS_MODE
+    if mode is None or seams:
+        mode = default_variant(scene, bake)
     try:
-        renderer = Renderer(ctx, scene, bake, mode=DEFAULT_MODE if seams else mode,
+        base, on = split_variant(mode)  # a plain mode is the talk's pair: the layer off
+        renderer = Renderer(ctx, scene, bake, mode=base,
                             shadows=None if time is not None and scene.occluders else False,
-                            sun_layer=sun_layer, sun_encoding=sun_encoding)
+                            sun_layer=on if sun_layer is None else sun_layer, sun_encoding=sun_encoding)
     except ValueError as e:  # a sun layer asked of a scene or bake without one
         raise DirlightError(str(e)) from None
     try:

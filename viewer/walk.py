@@ -1,7 +1,8 @@
 """Interactive walkthrough in a glfw window: WASD + mouse look, frame time on screen.
 
 Keys: W/S forward/back, A/D left/right, Q/E down/up, Shift faster, -/= exposure down/up a half
-stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), K seam view
+stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), L the sun
+as its own layer on / off (issue #13; scenes with a sun; "+sun" after the mode name), K seam view
 (lightmap UV seams painted: green stitched, orange creases); with dynamic occluders O toggles their
 shadows, [ and ] narrow / widen the light cone by 2 degrees, P pauses their animation; Esc quits.
 The mouse is captured (cursor disabled); its motion turns the view.
@@ -22,7 +23,7 @@ from viewer.camera import FlyCamera, start_view
 from viewer.context import create_window
 from viewer.passes import TextOverlayPass
 from viewer.renderer import Renderer
-from viewer.shading import DEFAULT_MODE, MODES, check_mode
+from viewer.shading import MODES, check_mode, default_variant, split_variant
 
 DEFAULT_SIZE = (1280, 720)  # window, pixels
 SPEED_PER_DIAGONAL = 0.25  # walking speed as a fraction of the scene box diagonal per second
@@ -71,7 +72,8 @@ CONE_RANGE_DEG = (0.0, 90.0)
 def overlay_text(mode: str, timing: str, shadows: str = "") -> str:
     """On-screen readout: the mode name, the shadow settings, then the frame time (viewer/font.py
     draws all three)."""
-    return "  ".join(t for t in (check_mode(mode), shadows, timing) if t)
+    split_variant(mode)  # a MODES name, or one with "+sun"
+    return "  ".join(t for t in (mode, shadows, timing) if t)
 
 
 def shadow_text(renderer) -> str:
@@ -103,12 +105,13 @@ def _movement(window) -> tuple[float, float, float, bool]:
 
 def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | Path | None = None,
          size: tuple[int, int] | None = DEFAULT_SIZE, camera: str | None = None, vsync: bool = False,
-         mode: str = DEFAULT_MODE) -> None:
+         mode: str | None = None) -> None:
     """Open a window and walk through the lit scene until Esc (or after `frames` frames).
 
     size: window (width, height), None = DEFAULT_SIZE. camera: start at this scene camera
     (default: the first). screenshot: PNG path for the last frame as shown (the window's
-    framebuffer, read back before the buffer swap). mode: the shading mode to start in.
+    framebuffer, read back before the buffer swap). mode: the shading mode to start in, a
+    viewer.shading.VARIANTS name (None: the scene's default_variant).
     """
     from PIL import Image
 
@@ -119,7 +122,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
     window, ctx = create_window(size, f"dirlight - {scene.name}", vsync)
     renderer = None
     try:
-        renderer = Renderer(ctx, scene, bake, mode=mode)
+        base, on = split_variant(mode or default_variant(scene, bake))
+        renderer = Renderer(ctx, scene, bake, mode=base, sun_layer=on)
         overlay = TextOverlayPass(ctx)
         renderer.display_passes.append(overlay)
         exposure = scene.exposure
@@ -138,6 +142,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 exposure *= EXPOSURE_STEP
             elif key == glfw.KEY_M:
                 renderer.set_mode(next_mode(renderer.mode))
+            elif key == glfw.KEY_L and renderer.sun_available:
+                renderer.set_sun_layer(not renderer.sun_layer)
             elif key == glfw.KEY_K:
                 renderer.set_seam_view(not renderer.seam_view)
             elif key == glfw.KEY_O:
@@ -171,9 +177,9 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 continue
             ctx.screen.viewport = (0, 0, w, h)
             timing = clock.text()
-            overlay.text = overlay_text(renderer.mode, timing, shadow_text(renderer))
+            overlay.text = overlay_text(renderer.variant, timing, shadow_text(renderer))
             if timing:
-                glfw.set_window_title(window, f"dirlight - {scene.name} - {renderer.mode} - {timing}")
+                glfw.set_window_title(window, f"dirlight - {scene.name} - {renderer.variant} - {timing}")
             frame = renderer.frame(fly.view(), (w, h), output=ctx.screen, exposure=exposure, time=sim_time)
             renderer.render(frame)
             count += 1

@@ -78,13 +78,30 @@ def probe_setup(ctx: moderngl.Context, prog: moderngl.Program, probes, sky=None,
     vis = None
     if sun_layer and sun is not None and getattr(probes, "sun_sh", None) is not None:
         sh, vis = probes.layer(True)
-    nz, ny, nx = np.asarray(sh).shape[:3]
     tex = probe_texture(ctx, sh, vis)
-    on = vis is not None
+    probe_setup_uniforms(prog, probes, sky, sun, sun_layer)
+    return tex
+
+
+def probe_layer(ctx: moderngl.Context, prog: moderngl.Program, cache: dict, probes, sky, sun, on: bool) -> moderngl.Texture:
+    """probe_setup for the sun layer on or off, each texture uploaded once into `cache` (the
+    caller releases it); the uniforms are set again on every switch."""
+    if on not in cache:
+        cache[on] = probe_setup(ctx, prog, probes, sky, sun, on)
+    else:
+        probe_setup_uniforms(prog, probes, sky, sun, on)
+    return cache[on]
+
+
+def probe_setup_uniforms(prog: moderngl.Program, probes, sky, sun, sun_layer: bool) -> None:
+    """The uniforms probe_setup sets (after a switch back to a cached texture)."""
+    origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
+                           else fallback_probes(sky))
+    on = sun_layer and sun is not None and getattr(probes, "sun_sh", None) is not None
+    nz, ny, nx = np.asarray(sh).shape[:3]
     set_uniforms(prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz)),
                         "u_sun_direction": np.asarray(sun.direction if on else (0, 1, 0), np.float32),
                         "u_sun_irradiance": np.asarray(sun.irradiance if on else (0, 0, 0), np.float32)})
-    return tex
 
 
 def begin_probe_lit(ctx: moderngl.Context, frame: Frame, prog: moderngl.Program, probes: moderngl.Texture) -> None:
@@ -114,7 +131,8 @@ class CharacterPass:
         self.mesh = ctx.buffer(verts.tobytes())
         self.index = ctx.buffer(tris.astype(np.uint32).tobytes())
         self._probe_args = (probes, sky, sun)
-        self.probes = probe_setup(ctx, self.prog, probes, sky, sun, sun_layer)
+        self._probe_textures: dict[bool, moderngl.Texture] = {}
+        self.set_sun_layer(sun_layer)
         self.capacity = 0
         self.instances = self.vao = None
         self.count = 0
@@ -147,9 +165,8 @@ class CharacterPass:
         self.ctx.disable(moderngl.CULL_FACE)
 
     def set_sun_layer(self, on: bool) -> None:
-        """Light the characters with the sun as its own layer (re-uploads the probes)."""
-        self.probes.release()
-        self.probes = probe_setup(self.ctx, self.prog, *self._probe_args, sun_layer=on)
+        """Light the characters with the sun as its own layer or not (each probe texture uploaded once)."""
+        self.probes = probe_layer(self.ctx, self.prog, self._probe_textures, *self._probe_args, bool(on))
 
     def release_buffers(self) -> None:
         for obj in (self.vao, self.instances):
@@ -159,5 +176,6 @@ class CharacterPass:
 
     def release(self) -> None:
         self.release_buffers()
-        for obj in (self.mesh, self.index, self.probes, self.prog):
+        for obj in (self.mesh, self.index, *self._probe_textures.values(), self.prog):
             obj.release()
+        self._probe_textures.clear()

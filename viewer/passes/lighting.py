@@ -32,7 +32,7 @@ class LightingPass:
             if upsample:
                 units["u_depth"] = 3
             if sun:
-                units["u_sun"] = 4
+                units["u_direction"] = 4
             set_uniforms(prog, units)
             self._programs[key] = (prog, fullscreen_vao(self.ctx, prog))
         return self._programs[key]
@@ -42,9 +42,9 @@ class LightingPass:
         frame.targets.radiance_fbo.use()
         for unit, name in enumerate(("ambient", "directional", "visibility")):
             gb[name].use(unit)
-        sun = self.sun_layer and gb.sun
+        sun = self.sun_layer
         if sun:
-            gb["sun"].use(4)
+            gb["direction"].use(4)
         prog, vao = self._program(gb.scale > 1, sun)
         if gb.scale > 1:
             frame.targets.depth.use(3)

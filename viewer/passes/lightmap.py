@@ -118,7 +118,7 @@ class LightmapPass:
         self.deferred = deferred
         if deferred:
             self.name = "gbuffer"
-            self.writes = ("radiance", "depth", *GBUFFER, *(("sun",) if self.sun_layer else ()))
+            self.writes = ("radiance", "depth", *GBUFFER)
         tested = [resources.materials[m.material].alpha_tested for m in resources.meshes]
         self.depth_prog = load_program(ctx, "depth")
         self.depth_alpha_prog = load_program(ctx, "depth", {"ALPHA_TEST": 1}) if any(tested) else None
@@ -196,7 +196,7 @@ class LightmapPass:
             self.sun_layer, self.sun_encoding = old
             raise
         if self.deferred:
-            self.writes = ("radiance", "depth", *GBUFFER, *(("sun",) if self.sun_layer else ()))
+            self.writes = ("radiance", "depth", *GBUFFER)
 
     def _cull(self, mat) -> None:
         if mat.double_sided:
