@@ -1277,7 +1277,7 @@ def scene_room(texsets):
             cam("inside", [1.8, 1.5, 2.0], [-2.0, 1.0, -0.5], 70.0),
             cam("corner", [-2.7, 2.5, 2.2], [0.4, 0.3, -1.0], 65.0),
         ],
-        "shadows": {"cone_deg": 12.0, "influence": 2.0, "method": "exact"},
+        "shadows": {"cone_deg": 20.0, "influence": 2.0, "method": "exact"},  # shadowstudy: best cone (issues #4, #13)
         # a walker through the window's sun patch (x = -1.35, z in [-1.1, 0.05]: its shadow falls
         # towards the table), then east between the table (z > -1.1) and the bench (z < -1.95);
         # in view of both cameras, 0.45 m clear of the table and 0.9 m of the barrel

@@ -32,7 +32,7 @@ BAKER_VERSION = 13  # part of the bake key: bump when the algorithm changes what
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
-    "draft": {"samples": 0.25, "light_samples": 0.5, "texel_density": 0.5},
+    "draft": {"samples": 0.25, "light_samples": 0.5, "texel_density": 0.5},  # (sun_samples follow light_samples)
     "default": {"samples": 1.0, "light_samples": 1.0, "texel_density": 1.0},
     "high": {"samples": 4.0, "light_samples": 2.0, "texel_density": 1.0},
 }
@@ -46,7 +46,8 @@ class BakeConfig:
     texel_density: float = 8.0  # texels per metre
     samples: int = 256  # gather rays per texel per pass
     bounces: int = 3  # diffuse bounces
-    light_samples: int = 32  # shadow rays per texel per light type
+    light_samples: int = 32  # shadow rays per texel per emitter type, per probe to the sun
+    sun_samples: int = 128  # sun rays per texel (the sun layer's mask: baker/sunmask.py)
     seed: int = 0
     exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
     filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
@@ -85,6 +86,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         samples=int(max(4, round(b.samples * q["samples"])) if samples is None else samples),
         bounces=int(b.bounces if bounces is None else bounces),
         light_samples=max(1, round(b.light_samples * q["light_samples"])),
+        sun_samples=max(1, round(b.sun_samples * q["light_samples"])),
         seed=int(seed),
         exact_normal=bool(exact_normal),
         filter_sigma=BakeConfig.filter_sigma if filter_sigma is None else float(filter_sigma),
@@ -242,7 +244,7 @@ def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, i
         raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
     work = integrate.Work(
         tris=tris, texels=texels, materials=scene.materials, sun=scene.sun, sky=scene.sky,
-        lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples,
+        lights=scene.lights, samples=cfg.samples, light_samples=cfg.light_samples, sun_samples=cfg.sun_samples,
         eps=scene_eps(scene), seed=cfg.seed,
     )
     return atlas, size, work
@@ -400,7 +402,7 @@ def sun_mask_map(state: dict, tris, texels, size: tuple[int, int], valid_map: np
 
     sub = state["sun_sub"].astype(np.float64)
     vis = np.nan_to_num(np.nanmean(sub, 1), nan=0.0)
-    sub = np.where(np.isfinite(sub), sub, vis[:, None])  # sub-cells without a ray (light_samples < SUBDIV^2)
+    sub = np.where(np.isfinite(sub), sub, vis[:, None])  # sub-cells without a ray (sun_samples < SUBDIV^2)
     dist = sunmask.signed_distance(sub, texels.index, size, labels)
     n_dot_l = texels.face_normal.astype(np.float64) @ np.asarray(sun.direction, np.float64)
     width = sunmask.penumbra_texels(state["sun_t"].astype(np.float64), n_dot_l,
@@ -409,7 +411,9 @@ def sun_mask_map(state: dict, tris, texels, size: tuple[int, int], valid_map: np
     w_map, _ = dilate(to_map(np.where(has, width, 0.0)[:, None].astype(np.float32), texels.index, size),
                       to_map(has, texels.index, size).astype(bool) & valid_map)
     width = np.nan_to_num(w_map.reshape(-1)[texels.index], nan=0.0)  # filled from neighbours; none near: 0
-    mask = np.stack([vis, dist, np.clip(width, 0, sunmask.PENUMBRA_RANGE)], 1).astype(np.float32)
+    width = np.clip(width, 0, sunmask.PENUMBRA_RANGE)
+    dist = sunmask.blend_penumbra_distance(dist, vis, width)
+    mask = np.stack([vis, dist, width], 1).astype(np.float32)
     out, _ = dilate(to_map(mask, texels.index, size), valid_map)
     return out
 

@@ -64,6 +64,7 @@ class Work:
     light_samples: int
     eps: float  # ray origin offset along the face normal, metres
     seed: int
+    sun_samples: int = 128  # sun rays per texel (baker/sunmask.py)
     tracer: Tracer | None = None
     _near: np.ndarray | None = None
     _push: tuple | None = None
@@ -177,18 +178,19 @@ def direct(w: Work, sl: slice, chunk: int) -> Result:
         cos_max = math.cos(half)
         # directions stratified over the disk, shuffled per texel against the sub-cells of the
         # footprint the origins are spread over (every sub-cell sees the whole disk)
-        local = uniform_cone(stratified(rng, n, k), cos_max)
-        local = np.take_along_axis(local, rng.permuted(np.tile(np.arange(k), (n, 1)), axis=1)[..., None], 1)
+        ks = w.sun_samples
+        local = uniform_cone(stratified(rng, n, ks), cos_max)
+        local = np.take_along_axis(local, rng.permuted(np.tile(np.arange(ks), (n, 1)), axis=1)[..., None], 1)
         dirs = to_world(local, np.broadcast_to(w.sun.direction, (n, 3)).copy())
-        offsets, cells = sunmask.subcell_offsets(rng, n, k)
+        offsets, cells = sunmask.subcell_offsets(rng, n, ks)
         hits = tr.intersect(_footprint_origins(w, sl, o, offsets), dirs.reshape(-1, 3))
-        blocked = (hits["geomID"] >= 0).reshape(n, k)
+        blocked = (hits["geomID"] >= 0).reshape(n, ks)
         above = np.einsum("nkc,nc->nk", dirs, n_g) > 0
-        # uniform in the cone: E_sun = L pi sin^2(half) -> weight per sample 2 / (1 + cos_max) / k
-        add(dirs, ~blocked * (2 / (1 + cos_max) / k), w.sun.irradiance, (sun_sh, sun_e))
+        # uniform in the cone: E_sun = L pi sin^2(half) -> weight per sample 2 / (1 + cos_max) / ks
+        add(dirs, ~blocked * (2 / (1 + cos_max) / ks), w.sun.irradiance, (sun_sh, sun_e))
         out_sh += sun_sh
         out_e += sun_e
-        t = np.where(blocked, hits["tfar"].reshape(n, k), 0.0)
+        t = np.where(blocked, hits["tfar"].reshape(n, ks), 0.0)
         with np.errstate(invalid="ignore"):
             t_mean = t.sum(1) / blocked.sum(1)  # NaN where nothing blocked the sun
         sun = (sun_sh, sun_e, sunmask.subcell_means((~blocked & above).astype(np.float64), cells), t_mean)

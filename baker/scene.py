@@ -144,7 +144,10 @@ class BakeSettings:
     texel_density: float = 8.0  # texels per metre; typical 4-32
     samples: int = 256  # hemisphere rays per texel; typical 64-1024
     bounces: int = 3  # diffuse bounces after the direct light; >= 0
-    light_samples: int = 32  # shadow rays per texel to the sun cone and to emissive surfaces
+    light_samples: int = 32  # shadow rays per texel to emissive surfaces and per probe to the sun
+    # sun rays per texel, over its 4 x 4 sub-cells and the sun's disk: the sun layer's mask
+    # (baker/sunmask.py; 32 read the courtyard's soft shadow edges with FLIP 0.032, 128 0.030, 256 no better)
+    sun_samples: int = 128
     stitch_lambda: float = 0.1  # seam stitching: weight of "keep the baked value" (0 < lambda; smaller = closer seams)
     probe_spacing: float = 1.0  # metres between SH probes for dynamic objects; typical 0.5-4, in [0.05, 100]
     # the lightmap UV: "generate" (xatlas), "TEXCOORD_1" (the file's, an error where a mesh has none
@@ -278,7 +281,8 @@ class Scene:
 _TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows"}
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg", "layer", "mask"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
-_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "stitch_lambda", "probe_spacing", "lightmap_uv"}
+_BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "sun_samples", "stitch_lambda", "probe_spacing",
+              "lightmap_uv"}
 LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
 _RENDER_KEYS = {"size", "exposure"}
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
@@ -388,6 +392,7 @@ def _parse_bake(t: dict) -> BakeSettings:
         samples=_int(t.get("samples", d.samples), "bake.samples", 1, 1 << 16),
         bounces=_int(t.get("bounces", d.bounces), "bake.bounces", 0, 64),
         light_samples=_int(t.get("light_samples", d.light_samples), "bake.light_samples", 1, 4096),
+        sun_samples=_int(t.get("sun_samples", d.sun_samples), "bake.sun_samples", 1, 4096),
         stitch_lambda=_num(t.get("stitch_lambda", d.stitch_lambda), "bake.stitch_lambda", 1e-6, 1e6),
         probe_spacing=_num(t.get("probe_spacing", d.probe_spacing), "bake.probe_spacing", 0.05, 100.0),
     )

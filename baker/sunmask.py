@@ -12,13 +12,14 @@ visibility over its disk, and the bake stores it in two encodings (the viewer pi
               positive in the light, clamped to +-SDF_RANGE (Green 2007, "Improved alpha-tested
               magnification for vector textures and special effects"; Unreal's distance-field
               shadow maps), and W: the penumbra's width across the edge, in texels. 2 bytes (RG8).
-              The viewer reconstructs mask = smoothstep(-w / 2, w / 2, D), w = max(W, AA), after
-              the bilinear lookup, AA being the pixel's footprint in texels (fwidth): a straight
-              edge stays a straight, sharp edge when magnified (the bilinear interpolation of a
-              linear function is exact), and an edge softer than the pixel keeps its measured
-              penumbra. The smoothstep is the S of a disk cut by a straight edge to 0.02 (a
-              linear ramp of width W errs by 0.11 at the penumbra's ends; measured on a slab's
-              edge, tests/test_sun_layer.py).
+              The viewer reconstructs mask = smoothstep(-w / 2, w / 2, D), w = max(RAMP W, AA),
+              after the bilinear lookup, AA being the pixel's footprint in texels (fwidth): a
+              straight edge stays a straight, sharp edge when magnified (the bilinear
+              interpolation of a linear function is exact), and an edge softer than the pixel
+              keeps its measured penumbra. The smoothstep over RAMP = 1.11 x the penumbra's width
+              is the profile of a uniform disk cut by a straight edge, (acos u - u sqrt(1 - u^2))
+              / pi, to 0.011 at worst (closed form; over W itself 0.039, a linear ramp over W
+              0.058); tests/test_sun_layer.py measures the decoded masks against that profile.
 
 How D is measured: every texel's sun rays are cut into SUBDIV x SUBDIV sub-cells of its square
 (integrate.direct), so the lightmap is sampled SUBDIV times finer; that image, thresholded at 1/2
@@ -131,12 +132,34 @@ def signed_distance(sub: np.ndarray, index: np.ndarray, size: tuple[int, int], l
     return (centre.reshape(-1)[index] / subdiv).astype(np.float32)
 
 
+def inverse_smoothstep(y: np.ndarray) -> np.ndarray:
+    """x in [0, 1] with x^2 (3 - 2x) = y (y clipped to [0, 1])."""
+    y = np.clip(np.asarray(y, np.float64), 0.0, 1.0)
+    return 0.5 - np.sin(np.arcsin(1.0 - 2.0 * y) / 3.0)
+
+
+def blend_penumbra_distance(dist: np.ndarray, vis: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """(n,) D where the penumbra is wider than a texel taken from the texel's own visibility V
+    instead: the D that decodes to V at the texel centre, (inverse_smoothstep(V) - 1/2) RAMP W.
+    In a soft penumbra the 1/2 line of the sub-cells is ragged (a few rays each, half of them
+    lit), and the distance transform of a ragged line reads every distance short (a slope of
+    0.83 measured on an 8 deg sun's 1.9-texel penumbra); V is the box filter of a profile that
+    varies little within the texel. Blended over RAMP W from 1/2 to 3/2 texels; where V is 0 or
+    1, or the penumbra narrower, the distance transform's D is kept."""
+    ramp = RAMP * np.asarray(width, np.float64)
+    alpha = np.clip(ramp - 0.5, 0.0, 1.0) * ((vis > 0.0) & (vis < 1.0))
+    from_vis = np.clip((inverse_smoothstep(vis) - 0.5) * ramp, -SDF_RANGE, SDF_RANGE)
+    return (alpha * from_vis + (1.0 - alpha) * np.asarray(dist, np.float64)).astype(np.float32)
+
+
 def encode(mask: np.ndarray) -> np.ndarray:
-    """(H, W, 3) V, D, W -> (H, W, 3) uint8 as uploaded: V, 0.5 + D / (2 SDF_RANGE), W / PENUMBRA_RANGE."""
-    v = np.clip(mask[..., 0], 0, 1)
-    d = np.clip(0.5 + mask[..., 1] / (2 * SDF_RANGE), 0, 1)
-    w = np.clip(mask[..., 2] / PENUMBRA_RANGE, 0, 1)
-    return np.round(np.stack([v, d, w], -1) * 255).astype(np.uint8)
+    """(H, W, 3) V, D, W -> (H, W, 3) uint8 as uploaded: 255 V, 127 + 127 D / SDF_RANGE (byte 127
+    is D = 0 exactly: the edge itself, which 0.5 + D / 2R would put between two bytes),
+    255 W / PENUMBRA_RANGE."""
+    v = np.clip(mask[..., 0], 0, 1) * 255
+    d = 127 + 127 * np.clip(mask[..., 1] / SDF_RANGE, -1, 1)
+    w = np.clip(mask[..., 2] / PENUMBRA_RANGE, 0, 1) * 255
+    return np.round(np.stack([v, d, w], -1)).astype(np.uint8)
 
 
 def decode_visibility(v: np.ndarray) -> np.ndarray:
@@ -146,11 +169,12 @@ def decode_visibility(v: np.ndarray) -> np.ndarray:
 
 def decode_distance(d_unorm: np.ndarray, w_unorm: np.ndarray, aa_texels: np.ndarray | float) -> np.ndarray:
     """The distance encoding after the bilinear lookup: d_unorm, w_unorm in [0, 1] and the pixel's
-    footprint aa in texels -> mask = smoothstep(-w / 2, w / 2, D), w = max(W, aa, AA_MIN)."""
-    d = (np.asarray(d_unorm, np.float64) - 0.5) * (2 * SDF_RANGE)
-    width = np.maximum(np.maximum(np.asarray(w_unorm, np.float64) * PENUMBRA_RANGE, aa_texels), AA_MIN)
+    footprint aa in texels -> mask = smoothstep(-w / 2, w / 2, D), w = max(RAMP W, aa, AA_MIN)."""
+    d = (np.asarray(d_unorm, np.float64) * 255 - 127) / 127 * SDF_RANGE
+    width = np.maximum(np.maximum(RAMP * np.asarray(w_unorm, np.float64) * PENUMBRA_RANGE, aa_texels), AA_MIN)
     t = np.clip(0.5 + d / width, 0.0, 1.0)
     return t * t * (3.0 - 2.0 * t)
 
 
 AA_MIN = 1e-3  # texels: the narrowest ramp (a divisor guard; any pixel's footprint is wider)
+RAMP = 1.0  # the smoothstep's width over the penumbra's (module doc)

@@ -261,6 +261,11 @@ def _scene_and_bake(args, camera: str | None = None, props: bool = False):
         scene.camera(camera)
     if props and not any(isinstance(o, PropOccluder) for o in scene.occluders):
         raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
+    from viewer.shading import SUN_VARIANT
+
+    asked = [getattr(args, "mode", None) or "", *(getattr(args, "modes", None) or [])]
+    if scene.sun is None and any(m.endswith(SUN_VARIANT) for m in asked):
+        raise DirlightError(f"no sun layer: {scene.path} has no [sun] (modes with {SUN_VARIANT} need one)")
     return scene, read_bake(ensure_bake(scene, args))
 
 

@@ -47,7 +47,8 @@ MAGNIFY = 16  # samples per texel in the magnification test: a pixel's footprint
 
 
 def _bake_toml(light_samples: int = LIGHT_SAMPLES) -> str:
-    return f"[bake]\ntexel_density = {TEXEL_DENSITY}\nsamples = 16\nbounces = 0\nlight_samples = {light_samples}\n"
+    return (f"[bake]\ntexel_density = {TEXEL_DENSITY}\nsamples = 16\nbounces = 0\nlight_samples = {light_samples}\n"
+            f"sun_samples = {light_samples}\n")
 
 
 def _camera(name: str, position, target) -> str:
@@ -254,12 +255,12 @@ def test_half_shadowed_texel_at_every_encoding(slabs):
         0 for texels wholly lit or shadowed, 0.088 for a texel the edge halves (m = 128).
       The row's mean V: 0.5 (the box filter of the disk's S about its middle; it is 0.5 to 1e-4) to
         4 sigma / sqrt(n) + 1e-3; each texel's 8-bit decoded visibility to 4 sigma + 1/510.
-      Distance: D = 0 at those texels (2 lit sub-cells at +1/2 and 2 shadowed at -1/2), which the
-        RG8 encoding cannot hold: 0.5 + D / 4 = 127.5 / 255 rounds to 128, D = +SDF_RANGE / 255 =
-        +0.0078 texels. The decoded mask smoothstep(-w/2, w/2, D) is then 0.5 + 1.5 x 0.0078 / w
-        (its slope at the middle, 1.5 / w): w = 1 texel (a pixel per texel) gives 0.5 +- 0.012 (+
-        0.005 allowance), w = max(W, 1/16) = W (the 0.15-texel penumbra, closed form; its RG8
-        rounding SDF_RANGE / 255 at most) 0.5 +- 0.084 (+ 0.005).
+      Distance: D = 0 at those texels (2 lit sub-cells at +1/2 and 2 shadowed at -1/2), byte 127
+        of the RG8 encoding exactly (it was 0.5 + D / 4 = 127.5 / 255 -> 128, D = +0.0078, before
+        this test found it). The decoded mask smoothstep(-w/2, w/2, D) moves by 1.5 x |D| / w for
+        an error |D| (its slope at the middle, 1.5 / w); the bounds below allow half an RG8 step
+        of D (SDF_RANGE / 254 texels): w = 1 texel (a pixel per texel) 0.5 +- 0.012 (+ 0.005),
+        w = max(W, 1/16) = W (the 0.15-texel penumbra, closed form) 0.5 +- 0.084 (+ 0.005).
       The 0.5 crossing of the bilinear, decoded masks (aa 1/16): within 1/4 texel of x_e (distance;
         its boundary is found on the 4 x 4 sub-cell grid, half a sub-cell = 1/8 texel off at most,
         + the 0.0078-texel rounding) and within 1/2 texel (visibility: the bilinear ramp between a
@@ -668,7 +669,7 @@ def test_sun_shading_glsl_matches_numpy(ctx, tmp_path):
 
         width = 4  # texels along x: pixels 3..27 lie between texel 0's and texel 3's centres
         slope = rng.choice([8, 16, 24, 32], SIZE // 2)  # bytes per texel: slope / 8 per pixel
-        base = np.round(127.5 - 1.5 * slope + rng.uniform(-4, 4, SIZE // 2)).astype(int)  # crossing D = 0 mid-ramp
+        base = np.round(127 - 1.5 * slope + rng.uniform(-4, 4, SIZE // 2)).astype(int)  # crossing D = 0 mid-ramp
         ramp_bytes = base[:, None] + slope[:, None] * np.arange(width)[None]
         w_bytes = np.where(np.arange(SIZE // 2) % 3 == 0, 0, rng.integers(0, 12, SIZE // 2))  # W = 0: w = fwidth
         ramp = np.stack([ramp_bytes, np.broadcast_to(w_bytes[:, None], ramp_bytes.shape)], -1).astype(np.uint8)
@@ -679,7 +680,7 @@ def test_sun_shading_glsl_matches_numpy(ctx, tmp_path):
         row = py // 2
         d_unorm = ((1 - f) * ramp_bytes[row, i0] + f * ramp_bytes[row, i0 + 1]) / 255.0
         assert np.allclose(d_unorm * 255, np.round(d_unorm * 255))  # exact bytes: no filter rounding
-        d = (d_unorm - 0.5) * 2 * sunmask.SDF_RANGE
+        d = (d_unorm * 255 - 127) / 127 * sunmask.SDF_RANGE
         aa = np.repeat(np.abs(d[:, 1::2] - d[:, 0::2]), 2, axis=1)  # fwidth: |dFdx| within the quad, dFdy = 0
         want = sunmask.decode_distance(d_unorm, w_bytes[row] / 255.0, aa)
         mid = (want > 0.01) & (want < 0.99)
