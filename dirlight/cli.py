@@ -176,6 +176,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "scene's [shadows] method and cone at the top")
     _add_mode_arg(p)
     _add_bake_args(p, out=False)
+    p = sub.add_parser("sunstudy", help="the sun layer's mask encodings against texel density: mask error and "
+                                        "FLIP / rel. MAE of every camera against Mitsuba")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--densities", default="3,4.5,6,9,12", help="texels per metre (comma-separated)")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=8)
+    p.add_argument("--chart", type=Path, help="write the chart (PNG)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write every number of the table as one JSON object")
+
     p = sub.add_parser("propstudy", help="rigid-prop shadows against Mitsuba renders with the prop mesh: grid "
                                          "resolutions against texture memory, fitted sphere sets, pass cost")
     p.add_argument("scene", type=Path)
@@ -497,12 +506,12 @@ def _check_json(args) -> None:
 
 def cmd_accuracy(args) -> int:
     from dirlight.studies import accuracy_json, accuracy_markdown, accuracy_rows, modes_markdown
-    from viewer.shading import DEFAULT_MODE
 
     _check_json(args)
-    if args.json and args.modes and DEFAULT_MODE not in args.modes:
-        print(f"dirlight: note: --modes lacks the default {DEFAULT_MODE}: the JSON's rel_mae and flip will be null",
-              file=sys.stderr)
+    if args.json and args.modes and not any(m.startswith("ad") and m.removeprefix("ad") in ("", "+sun")
+                                            for m in args.modes):
+        print("dirlight: note: --modes lacks the default (ad, or ad+sun with a sun layer): the JSON's rel_mae and "
+              "flip will be null", file=sys.stderr)
     scenes = [_scene(p) for p in args.scenes]
     rows = accuracy_rows(scenes, args.spp, args.ssaa, args.outdir, args.noise_floor,
                          log=lambda m: print(m, file=sys.stderr), modes=args.modes, sun_encoding=args.sun_mask)
@@ -598,6 +607,36 @@ def _int_list(text: str, flag: str, lo: int, hi: int) -> tuple[int, ...]:
     return values
 
 
+def cmd_sunstudy(args) -> int:
+    from dirlight import sunstudy
+
+    _check_json(args)
+    try:
+        densities = tuple(float(v) for v in args.densities.split(","))
+    except ValueError:
+        raise DirlightError(f"--densities must be comma-separated numbers, got {args.densities!r}") from None
+    if not densities or min(densities) < 0.5 or max(densities) > 256 or args.spp < 1 or args.ssaa < 1:
+        raise DirlightError("--densities must be in [0.5, 256] texels/m, --spp and --ssaa positive")
+    scene = _scene(args.scene)
+    if scene.sun is None:
+        raise DirlightError(f"{scene.path} has no [sun]: no sun layer to study")
+    if not scene.cameras:
+        raise DirlightError(f"{scene.path} has no [[camera]] to compare")
+    result = sunstudy.study(scene, densities, args.spp, args.ssaa, log=lambda m: print(m, file=sys.stderr))
+    print(sunstudy.markdown(result))
+    if args.chart:
+        print(f"chart: {sunstudy.chart(result, args.chart)}")
+    if args.json:
+        from dirlight.jsonout import write_json
+
+        default = [r for r in result["rows"] if r["encoding"] == "distance"
+                   and r["texel_density"] == scene.bake.texel_density]
+        top = {"rel_mae": default[0]["rel_mae_worst"], "flip": default[0]["flip_worst"]} if default else \
+            {"rel_mae": None, "flip": None}
+        write_json(args.json, {"command": "sunstudy", **top, **result})
+    return 0
+
+
 def cmd_propstudy(args) -> int:
     import json
 
@@ -641,7 +680,8 @@ def cmd_propstudy(args) -> int:
     return 0
 
 
-COMMANDS = {"accuracy": cmd_accuracy, "shadowstudy": cmd_shadowstudy, "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
+COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "shadowstudy": cmd_shadowstudy,
+            "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
             "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
             "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres}

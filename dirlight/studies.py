@@ -33,6 +33,7 @@ def accuracy_rows(scenes: list[Scene], spp: int, ssaa: int, outdir: Path | None,
                 r = compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=outdir,
                             noise_floor=noise_floor and k == 0, log=log, mode=mode, sun_encoding=sun_encoding)
                 r["bake_seconds"] = b.manifest["stats"]["seconds"]
+                r["default_mode"] = default_variant(scene, b)  # ad+sun where the scene has a sun layer
                 r["rays_per_second"] = b.manifest["stats"]["rays_per_second"]
                 rows.append(r)
     return rows
@@ -51,14 +52,14 @@ def modes_markdown(rows: list[dict]) -> str:
 
 
 def accuracy_markdown(rows: list[dict]) -> str:
-    head = ("| scene | camera | bake (samples, bounces, texels/m) | bake s | ref spp | rel. MAE | rel. MAE 4x4 "
-            "| rel. MSE | FLIP | ref. noise: MAE / MAE 4x4 / FLIP |\n|---|---|---|---|---|---|---|---|---|---|\n")
+    head = ("| scene | camera | mode | bake (samples, bounces, texels/m) | bake s | ref spp | rel. MAE | rel. MAE 4x4 "
+            "| rel. MSE | FLIP | ref. noise: MAE / MAE 4x4 / FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for r in rows:
         s = r["bake_settings"]
         nf = (f"{r['noise_floor_rel_mae']:.4f} / {r['noise_floor_rel_mae_block4']:.4f} / "
               f"{r['noise_floor_flip']:.4f}" if "noise_floor_rel_mae" in r else "-")
-        lines.append(f"| {r['scene']} | {r['camera']} | {s.get('samples')}, {s.get('bounces')}, "
+        lines.append(f"| {r['scene']} | {r['camera']} | {r['mode']} | {s.get('samples')}, {s.get('bounces')}, "
                      f"{s.get('texel_density')} | {r['bake_seconds']:.1f} | {r['spp']} | {r['rel_mae']:.4f} | "
                      f"{r['rel_mae_block4']:.4f} | {r['rel_mse']:.5f} | {r['flip_mean']:.4f} | {nf} |")
     return head + "\n".join(lines)
@@ -67,7 +68,8 @@ def accuracy_markdown(rows: list[dict]) -> str:
 def accuracy_json(rows: list[dict], scenes: list[str], spp: int, ssaa: int) -> dict:
     """`accuracy --json`: every number of accuracy_markdown and modes_markdown, one entry of
     "table" per row; top-level rel_mae and flip are the worst (max) over every camera of the
-    default shading mode's rows (None when no row has that mode), per camera in "per_camera"."""
+    default shading mode's rows (each scene's default variant, ad+sun where it has a sun layer;
+    None when no row has it), per camera in "per_camera"."""
     import numpy as np
 
     from viewer.shading import DEFAULT_MODE
@@ -85,11 +87,14 @@ def accuracy_json(rows: list[dict], scenes: list[str], spp: int, ssaa: int) -> d
             "noise_floor_rel_mae": r.get("noise_floor_rel_mae"),
             "noise_floor_rel_mae_block4": r.get("noise_floor_rel_mae_block4"),
             "noise_floor_flip": r.get("noise_floor_flip")})
-    per_camera = [{"scene": t["scene"], "camera": t["camera"], "rel_mae": t["rel_mae"], "flip": t["flip"]}
-                  for t in table if t["mode"] == DEFAULT_MODE]
+    defaults = [r.get("default_mode", DEFAULT_MODE) for r in rows]  # per row: its scene's default variant
+    per_camera = [{"scene": t["scene"], "camera": t["camera"], "mode": t["mode"], "rel_mae": t["rel_mae"], "flip": t["flip"]}
+                  for t, d in zip(table, defaults, strict=True) if t["mode"] == d]
     # np.max, not max: a NaN anywhere makes the worst NaN (null), whatever the order
     worst = {k: float(np.max([c[k] for c in per_camera])) if per_camera else None for k in ("rel_mae", "flip")}
-    return {"command": "accuracy", "scenes": scenes, "spp": spp, "ssaa": ssaa, "default_mode": DEFAULT_MODE,
+    default = sorted(set(defaults)) or [DEFAULT_MODE]
+    return {"command": "accuracy", "scenes": scenes, "spp": spp, "ssaa": ssaa,
+            "default_mode": default[0] if len(default) == 1 else default,
             "modes": list(dict.fromkeys(t["mode"] for t in table)), **worst, "per_camera": per_camera, "table": table}
 
 
