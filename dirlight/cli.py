@@ -146,8 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write every number of the table as one JSON object, with rel_mae and flip of the "
                         "default mode at the top (the worst camera)")
     p.add_argument("--modes", type=_modes,
-                   help="shading modes to compare (comma-separated): a table of mode x (bytes per texel, FLIP, "
-                        "rel. MAE) per camera")
+                   help="shading modes to compare (comma-separated; MODE+sun: the sun as its own layer): a table of "
+                        "mode x (bytes per texel, FLIP, rel. MAE) per camera")
+    p.add_argument("--sun-mask", choices=("distance", "visibility"), default=None,
+                   help="the sun layer's shadow-mask encoding (default: each scene's [sun] mask, distance)")
 
     p = sub.add_parser("dirstudy", help="direction filter radius and fit measure, refitted from SCENE's bake")
     p.add_argument("scene", type=Path)

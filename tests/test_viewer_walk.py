@@ -100,6 +100,57 @@ def test_mode_key_cycles_every_mode_and_the_readout_names_it():
         overlay_text("phong", "")
 
 
+def test_sun_key_toggles_the_layer_where_there_is_one(ctx, tmp_path):
+    """Key L (walk.toggle_sun_layer): a scene with a sun layer switches between ad+sun and ad and
+    the frame changes; a bake without one (the hand-built demo bake) ignores the key."""
+    import sys
+
+    from conftest import demo_scene
+
+    from baker.bake import bake, resolve_config
+    from baker.bakefolder import read_bake
+    from baker.scene import load_scene
+    from viewer.camera import View
+    from viewer.renderer import Renderer
+    from viewer.walk import overlay_text, toggle_sun_layer
+
+    scene, fake = demo_scene()
+    r = Renderer(ctx, scene, fake)
+    try:
+        assert not toggle_sun_layer(r) and r.variant == "ad"
+    finally:
+        r.release()
+    sys.path.insert(0, str(Path(__file__).parent))
+    from scenegen import box, quad, write_scene
+
+    path = write_scene(tmp_path / "sun", {"floor": quad([0, 0, 0], [4, 4], 1, "floor"),
+                                          "block": box([0, 0.5, 0], [1, 1, 1], "block")},
+                       "[sun]\ndirection = [0.6, 0.7, 0.3]\nirradiance = [2.0, 2.0, 2.0]\n"
+                       "[bake]\ntexel_density = 4.0\nsamples = 16\nbounces = 0\n"
+                       "[[camera]]\nname = \"a\"\nposition = [3.0, 3.0, 3.0]\ntarget = [0.0, 0.0, 0.0]\n")
+    sun_scene = load_scene(path)
+    b = read_bake(bake(sun_scene, resolve_config(sun_scene, workers=1), log=lambda m: None))
+    r = Renderer(ctx, sun_scene, b)
+    try:
+        view = View.from_camera(sun_scene.cameras[0])
+        images = []
+        for _ in range(3):
+            images.append((r.variant, _frame(r, view)))
+            assert toggle_sun_layer(r)
+        assert [v for v, _ in images] == ["ad+sun", "ad", "ad+sun"]
+        assert np.array_equal(images[0][1], images[2][1])  # back to the same frame
+        assert np.abs(images[0][1] - images[1][1]).max() > 0  # the two representations differ
+        assert overlay_text(r.variant, "1 ms") == "ad  1 ms"
+    finally:
+        r.release()
+
+
+def _frame(r, view) -> np.ndarray:
+    frame = r.frame(view, (64, 48))
+    r.render(frame, display=False)
+    return r.read_radiance()
+
+
 def test_shadow_keys_toggle_and_clamp_the_cone(ctx):
     from conftest import demo_scene
 

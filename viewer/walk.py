@@ -69,6 +69,15 @@ CONE_STEP_DEG = 2.0  # [ and ] change the light-cone half-angle by this much
 CONE_RANGE_DEG = (0.0, 90.0)
 
 
+def toggle_sun_layer(renderer) -> bool:
+    """Key L: the sun as its own layer on / off, where the scene and its bake have one -> whether
+    anything changed."""
+    if not renderer.sun_available:
+        return False
+    renderer.set_sun_layer(not renderer.sun_layer)
+    return True
+
+
 def overlay_text(mode: str, timing: str, shadows: str = "") -> str:
     """On-screen readout: the mode name, the shadow settings, then the frame time (viewer/font.py
     draws all three)."""
@@ -142,8 +151,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 exposure *= EXPOSURE_STEP
             elif key == glfw.KEY_M:
                 renderer.set_mode(next_mode(renderer.mode))
-            elif key == glfw.KEY_L and renderer.sun_available:
-                renderer.set_sun_layer(not renderer.sun_layer)
+            elif key == glfw.KEY_L:
+                toggle_sun_layer(renderer)
             elif key == glfw.KEY_K:
                 renderer.set_seam_view(not renderer.seam_view)
             elif key == glfw.KEY_O:
