@@ -6,7 +6,8 @@ pair with the sun inside, the sun layer with the "visibility" mask, with the "di
     of a 160 x 120 grid, embree), facing the sun, the decoded mask at the point's lightmap UV
     (bilinear, magnified: a pixel footprint of 1/16 texel) against the sun's visibility traced
     there with MASK_RAYS rays over the disk (Monte Carlo, independent of the bake's rays): mean
-    |error| over all points and over those within 1.5 texels of a shadow boundary;
+    |error| over all points and over the penumbra points (traced visibility strictly between 0.02 and
+    0.98: the same points at every density, as the truth does not depend on the bake);
   - the image error of every camera against the Mitsuba reference (viewer/compare.py): FLIP and
     relative MAE, the worst camera and the mean.
 Bytes per texel are the lightmaps the mode reads as stored (viewer.shading.storage_bytes).
@@ -27,7 +28,7 @@ from baker.scene import Scene
 
 MASK_RAYS = 256  # sun rays per point of the mask's Monte Carlo truth
 GRID = (160, 120)  # primary rays per camera for the mask's sample points
-EDGE_TEXELS = 1.5  # "near a boundary": the stored |D| below this many texels
+PENUMBRA = (0.02, 0.98)  # traced visibility between these: a point in a penumbra
 ENCODINGS = (("ad", None), ("ad+sun", "visibility"), ("ad+sun", "distance"))
 
 
@@ -83,10 +84,10 @@ def mask_errors(scene: Scene, b) -> dict:
     tris = flatten(sc, b.atlas)
     tracer = tris.tracer()
     p, uv, nrm = mask_points(sc, b, tracer, tris)
-    truth = traced_visibility(sc, tracer, p, nrm, 10 * scene_eps(sc))
+    truth = traced_visibility(sc, tracer, p, nrm, scene_eps(sc))  # the offset the bake's rays start at
     m = bilinear(b.maps["sun_mask"], uv)
     enc = sunmask.encode(m[None])[0] / 255.0
-    near = np.abs(m[:, 1]) < EDGE_TEXELS
+    near = (truth > PENUMBRA[0]) & (truth < PENUMBRA[1])
     out = {"points": int(len(p)), "edge_points": int(near.sum())}
     for name, val in (("visibility", sunmask.decode_visibility(enc[:, 0])),
                       ("distance", sunmask.decode_distance(enc[:, 1], enc[:, 2], 1 / 16))):
@@ -130,7 +131,7 @@ def study(scene: Scene, densities, spp: int = 1024, ssaa: int = 8, log=print) ->
 
 
 def markdown(result: dict) -> str:
-    head = ("| texels/m | texels | encoding | bytes/texel | mask MAE (all / near edges) | FLIP worst / mean "
+    head = ("| texels/m | texels | encoding | bytes/texel | mask MAE (all / penumbra) | FLIP worst / mean "
             "| rel. MAE worst / mean |\n|---|---|---|---|---|---|---|\n")
     lines = []
     for r in result["rows"]:
@@ -139,7 +140,8 @@ def markdown(result: dict) -> str:
                      f"{r['flip_worst']:.4f} / {r['flip_mean']:.4f} | {r['rel_mae_worst']:.4f} / {r['rel_mae_mean']:.4f} |")
     return (f"{result['scene']}, cameras {', '.join(result['cameras'])}, Mitsuba {result['spp']} spp, sun "
             f"{result['sun_deg']}° across; mask error at {result['rows'][0]['mask_points']} visible sunward points "
-            f"(16x magnified), traced with {MASK_RAYS} rays each\n\n" + head + "\n".join(lines))
+            f"({result['rows'][0]['mask_edge_points']} in a penumbra; 16x magnified), traced with {MASK_RAYS} rays "
+            "each\n\n" + head + "\n".join(lines))
 
 
 def chart(result: dict, path) -> Path:
@@ -150,19 +152,23 @@ def chart(result: dict, path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    colours = {"pair": "tab:blue", "visibility": "tab:orange", "distance": "tab:green"}
     for enc, style in (("pair", "o-"), ("visibility", "s-"), ("distance", "^-")):
         rows = [r for r in result["rows"] if r["encoding"] == enc]
         x = [r["texel_density"] for r in rows]
         label = {"pair": "the talk's pair (sun inside)", "visibility": "sun layer, visibility (1 B)",
                  "distance": "sun layer, distance + penumbra (2 B)"}[enc]
-        axes[0].plot(x, [r["flip_worst"] for r in rows], style, label=label)
+        axes[0].plot(x, [r["flip_worst"] for r in rows], style, label=label, color=colours[enc])
         if enc != "pair":
-            axes[1].plot(x, [r["mask_mae_edges"] for r in rows], style, label=label)
+            axes[1].plot(x, [r["mask_mae_edges"] for r in rows], style, label=label + ", penumbra points",
+                         color=colours[enc])
+            axes[1].plot(x, [r["mask_mae"] for r in rows], style.replace("-", ":"), label=label + ", all points",
+                         color=colours[enc], alpha=0.6)
     axes[0].axvline(result["default_density"], color="0.7", lw=0.8)
     axes[1].axvline(result["default_density"], color="0.7", lw=0.8)
     axes[0].set(xlabel="lightmap texels per metre", ylabel="FLIP, worst camera", title="image error against Mitsuba")
-    axes[1].set(xlabel="lightmap texels per metre", ylabel="mean |mask error| within 1.5 texels of an edge",
-                title="the mask, magnified 16x")
+    axes[1].set(xlabel="lightmap texels per metre", ylabel="mean |mask - traced visibility|",
+                title="the mask at the points the cameras see, magnified 16x")
     for ax in axes:
         ax.set_xscale("log", base=2)
         ax.grid(alpha=0.3)

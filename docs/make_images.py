@@ -109,16 +109,66 @@ def props_figure() -> None:
     fig.save(OUT / "props.png", optimize=True)
 
 
+SUN_CROPS = [("courtyard", "entrance", (60, 90, 200, 140)), ("courtyard", "table", (150, 100, 170, 140))]  # x, y, w, h
+SUN_CLOSE = "-0.5,0.6,-6.8,0.5,0.0,-6.0,30"  # the shadow of the courtyard's short column, seen from 60 cm above the floor
+
+
+def sun_figure() -> None:
+    """The sun layer (issue #13): per camera crop, the talk's pair | ad+sun | Mitsuba | FLIP of each;
+    and a shadow edge seen from close up: the visibility mask | the distance mask."""
+    from baker.bakefolder import read_bake
+    from baker.scene import load_scene
+    from dirlight.shadowstudy import parse_view
+    from viewer.camera import View
+    from viewer.compare import compare
+    from viewer.metrics import default_tonemap, to_uint8
+    from viewer.shot import render_linear
+
+    scene = load_scene(ROOT / "assets/scenes/courtyard/scene.toml")
+    bake = read_bake(ROOT / "assets/scenes/courtyard/courtyard.bake")
+    work = ROOT / "out" / "sun"
+    rows = []
+    for _, cam, (x, y, w, h) in SUN_CROPS:
+        for mode in ("ad", "ad+sun"):
+            compare(scene, bake, cam, outdir=work, mode=mode, log=lambda m: None)
+        stems = [work / f"courtyard_{cam}_ad", work / f"courtyard_{cam}_ad_sun-distance"]
+        names = [f"{stems[0]}.ours.png", f"{stems[1]}.ours.png", f"{stems[0]}.ref.png", f"{stems[0]}.flip.png",
+                 f"{stems[1]}.flip.png"]
+        ims = [Image.open(n).convert("RGB").crop((x, y, x + w, y + h)).resize((2 * w, 2 * h), Image.NEAREST) for n in names]
+        row = Image.new("RGB", (sum(im.width for im in ims) + 6 * (len(ims) - 1), 2 * h), "white")
+        for i, im in enumerate(ims):
+            row.paste(im, (i * (2 * w + 6), 0))
+        rows.append(row)
+    out = Image.new("RGB", (max(r.width for r in rows), sum(r.height for r in rows) + 6 * (len(rows) - 1)), "white")
+    for i, r in enumerate(rows):
+        out.paste(r, (0, i * (r.height + 6)))
+    out.save(OUT / "sun_layer.png", optimize=True)
+    view = View.from_camera(parse_view(SUN_CLOSE))
+    tm = default_tonemap(scene.exposure)
+    ims = [Image.fromarray(to_uint8(tm(render_linear(scene, bake, view, (320, 200), 4, mode=mode, sun_encoding=enc))))
+           for mode, enc in (("ad", None), ("ad+sun", "visibility"), ("ad+sun", "distance"))]
+    close = Image.new("RGB", (3 * 320 + 12, 200), "white")
+    for i, im in enumerate(ims):
+        close.paste(im, (i * 326, 0))
+    close.save(OUT / "sun_mask_close.png", optimize=True)
+
+
 def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     for scene, cam in SHOTS:
         subprocess.run([sys.executable, "-m", "dirlight", "shot", str(ROOT / "assets/scenes" / scene / "scene.toml"),
                         "--camera", cam, "--out", str(OUT / f"{scene}_{cam}.png")], check=True)
         (OUT / f"{scene}_{cam}.exr").unlink(missing_ok=True)  # the README shows PNGs only
+    from baker.bakefolder import read_bake
+    from baker.scene import load_scene
+    from viewer.compare import compare
+
     rows = []
-    for scene, cam in STRIP:
-        stem = ROOT / "out" / "compare" / f"{scene}_{cam}"
-        ims = [Image.open(f"{stem}.{k}.png").convert("RGB") for k in ("ours", "ref", "flip")]
+    for scene, cam in STRIP:  # each scene's default mode (ad+sun where it has a sun), references cached
+        sc = load_scene(ROOT / "assets/scenes" / scene / "scene.toml")
+        paths = compare(sc, read_bake(ROOT / "assets/scenes" / scene / f"{scene}.bake"), cam,
+                        outdir=ROOT / "out" / "compare", log=lambda m: None)["images"]
+        ims = [Image.open(paths[f"{k}_png"]).convert("RGB") for k in ("ours", "ref", "flip")]
         h = 240
         ims = [im.resize((round(im.width * h / im.height), h)) for im in ims]
         row = Image.new("RGB", (sum(im.width for im in ims) + 8 * 2, h), "white")
@@ -133,9 +183,11 @@ def main() -> int:
         strip.paste(r, (0, y))
         y += r.height + 8
     strip.save(OUT / "compare.png", optimize=True)
-    modes_strip()
+    if ACC_DIR.is_dir():
+        modes_strip()
     filter_strip()
     figure1()
+    sun_figure()
     if PROP_DIR.is_dir():
         props_figure()
     print(f"wrote {OUT}")
