@@ -45,6 +45,16 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
                    help="bake folder (default: NAME.bake beside the scene)")
 
 
+def _add_gl_args(p: argparse.ArgumentParser) -> None:
+    from viewer.context import BACKENDS, ENV_BACKEND
+
+    p.add_argument("--gl", choices=BACKENDS, default=None,
+                   help=f"headless OpenGL: egl, osmesa (Mesa's libOSMesa), or auto (EGL, then OSMesa; default, "
+                        f"or ${ENV_BACKEND})")
+    p.add_argument("--gpu", type=int, default=None, metavar="N",
+                   help="render on EGL device N (EGL_EXT_device_enumeration; default: EGL's default device)")
+
+
 def _modes(text: str) -> list[str]:
     from viewer.shading import VARIANTS
 
@@ -80,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("shot", help="headless screenshot: tonemapped PNG + linear EXR")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--camera", required=True)
     p.add_argument("--out", dest="image", type=Path, required=True, help="FILE.png (FILE.exr beside it)")
     p.add_argument("--size", type=_size, help="WxH (default: the scene's render size)")
@@ -90,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="compare a shot with the Mitsuba 3 path-traced reference")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--camera", required=True)
     p.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
     p.add_argument("--size", type=_size)
@@ -103,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="frame timing per pass, medians and 95th percentiles")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--frames", type=int, default=60)
     p.add_argument("--size", type=_size, default=(1280, 720))
     p.add_argument("--json", action="store_true")
@@ -133,11 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="bake SCENE, then walk it (or, with no display, shoot every camera)")
     p.add_argument("scene", type=Path, nargs="?", default=Path("assets/scenes/courtyard/scene.toml"))
+    _add_gl_args(p)
     p.add_argument("--outdir", type=Path, default=Path("out/demo"))
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("accuracy", help="compare every camera of SCENES with Mitsuba: a markdown table")
     p.add_argument("scenes", type=Path, nargs="+")
+    _add_gl_args(p)
     p.add_argument("--spp", type=int, default=1024)
     p.add_argument("--ssaa", type=int, default=8)
     p.add_argument("--noise-floor", action="store_true")
@@ -153,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("dirstudy", help="direction filter radius and fit measure, refitted from SCENE's bake")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
     p.add_argument("--ssaa", type=int, default=8)
     p.add_argument("--sigmas", default="0,0.5,1,1.5,2,3", help="direction filter radii, texels (comma-separated)")
@@ -161,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("shadowstudy", help="character shadows against Mitsuba renders with the actual capsules")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--camera", help="default: the scene's first camera")
     p.add_argument("--view", help="px,py,pz,tx,ty,tz[,fov_deg]: a view of its own instead of a scene camera")
     p.add_argument("--poses", type=int, default=3)
@@ -181,6 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sunstudy", help="the sun layer's mask encodings against texel density: mask error and "
                                         "FLIP / rel. MAE of every camera against Mitsuba")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--densities", default="3,4.5,6,9,12", help="texels per metre (comma-separated)")
     p.add_argument("--spp", type=int, default=1024)
     p.add_argument("--ssaa", type=int, default=8)
@@ -190,6 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("propstudy", help="rigid-prop shadows against Mitsuba renders with the prop mesh: grid "
                                          "resolutions against texture memory, fitted sphere sets, pass cost")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--camera", help="default: the scene's first camera")
     p.add_argument("--view", help="px,py,pz,tx,ty,tz[,fov_deg]: a view of its own instead of a scene camera")
     p.add_argument("--times", help="placements: times on the props' paths, seconds (comma-separated; "
@@ -219,6 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("chart", help="speed-versus-accuracy chart over bake settings")
     p.add_argument("scene", type=Path)
+    _add_gl_args(p)
     p.add_argument("--camera", help="default: the scene's first camera")
     p.add_argument("--spp", type=int, default=1024)
     p.add_argument("--ssaa", type=int, default=8)
@@ -692,6 +712,10 @@ COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "shadowstudy": c
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if hasattr(args, "gl"):  # the headless GL backend, before any context exists
+            from viewer.context import configure
+
+            configure(args.gl, args.gpu)
         return COMMANDS[args.command](args)
     except DirlightError as e:
         print(f"dirlight: error: {e}", file=sys.stderr)

@@ -24,10 +24,17 @@ MEAN_NORMAL_EPS = 1e-3  # a mean normal shorter than this (a closed box) is no n
 
 @pytest.fixture(scope="session")
 def gl_session():
-    """The process's one headless EGL context (viewer.context.headless_context)."""
-    from viewer.context import headless_context
+    """The process's one headless context (viewer.context.headless_context): EGL, or the backend
+    DIRLIGHT_GL names (`make test` runs the renderer tests again with DIRLIGHT_GL=osmesa); a run
+    that asks for a backend gets that one, never a fallback."""
+    import os
 
-    return headless_context()
+    from viewer.context import ENV_BACKEND, current_backend, headless_context
+
+    ctx = headless_context()
+    asked = os.environ.get(ENV_BACKEND, "auto")
+    assert asked == "auto" or current_backend() == asked, f"{ENV_BACKEND}={asked} but the context is {current_backend()}"
+    return ctx
 
 
 @pytest.fixture

@@ -25,7 +25,7 @@ from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Scene
 from viewer.camera import View, start_view
-from viewer.context import headless_context, is_software
+from viewer.context import current_backend, headless_context, is_software
 from viewer.renderer import Renderer
 from viewer.shading import DEFAULT_MODE, split_variant
 
@@ -137,7 +137,7 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     once per mode, the order rotating by one mode per frame.
     shadows: the Renderer's (None: the deferred path when the scene has occluders, walking at
     BENCH_FPS; False: the forward path without them).
-    Keys: scene, renderer, gl_version, clock, size, frames, warmup, mode (the first of modes),
+    Keys: scene, renderer, backend (viewer.context.current_backend: egl or osmesa), gl_version, clock, size, frames, warmup, mode (the first of modes),
     passes {name: stats}, frame {stats + fps_median}, samples {"frame": [ms...], name: [ms...]}
     (all three of the first mode), modes {mode: {passes, frame, samples, ratio}} with ratio = the
     mode's median frame / the baseline's (flat when timed, else the first mode), baseline;
@@ -194,6 +194,7 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     return {
         "scene": scene.name,
         "renderer": ctx.info["GL_RENDERER"],
+        "backend": current_backend() or "window",
         "gl_version": ctx.info["GL_VERSION"],
         "clock": timer.clock,
         "size": list(size),
@@ -213,7 +214,7 @@ def format_report(report: dict) -> str:
     w, h = report["size"]
     lines = [f"dirlight bench: {report['scene']}  {w}x{h}  {report['frames']} frames "
              f"(+{report['warmup']} warm-up)",
-             f"renderer: {report['renderer']}  clock: {report['clock']}",
+             f"renderer: {report['renderer']}  backend: {report.get('backend', 'egl')}  clock: {report['clock']}",
              f"{'pass':<14}{'median ms':>11}{'p95 ms':>10}{'mean ms':>10}{'share':>8}"]
     total = sum(s["median_ms"] for s in report["passes"].values()) or 1.0
     for name, s in report["passes"].items():
