@@ -137,7 +137,8 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     once per mode, the order rotating by one mode per frame.
     shadows: the Renderer's (None: the deferred path when the scene has occluders, walking at
     BENCH_FPS; False: the forward path without them).
-    Keys: scene, renderer, backend (viewer.context.current_backend: egl or osmesa), gl_version, clock, size, frames, warmup, mode (the first of modes),
+    Keys: scene, renderer, backend (viewer.context.current_backend: egl or osmesa),
+    gl_version, clock, size, frames, warmup, mode (the first of modes),
     passes {name: stats}, frame {stats + fps_median}, samples {"frame": [ms...], name: [ms...]}
     (all three of the first mode), modes {mode: {passes, frame, samples, ratio}} with ratio = the
     mode's median frame / the baseline's (flat when timed, else the first mode), baseline;
