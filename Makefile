@@ -20,7 +20,8 @@ install: system-deps
 demo: install
 	$(PY) -m dirlight demo $(SCENE)
 
-test: install
+test: install lint
+	$(PY) assets/check_scenes.py
 	$(PY) -m pytest -q
 	DIRLIGHT_GL=osmesa $(PY) -m pytest -q $(OSMESA_TESTS)
 

@@ -78,6 +78,9 @@ def _asleep(tid: int) -> bool:
     return state in ("S", "D")
 
 
+_UNFREED: list = []  # atlases whose workers never settled: never freed (module doc)
+
+
 def _settle(workers: set[int]) -> bool:
     """Wait until xatlas's worker threads sleep, so that freeing the atlas can wake them (see the
     module docstring) -> whether they did within SETTLE_TIMEOUT."""
@@ -332,8 +335,12 @@ def _xatlas_here(meshes: list, texel_density: float) -> tuple[list[AtlasMesh], t
     try:
         return _generate(atlas, meshes, texel_density)
     finally:
-        _settle(workers)
-        del atlas  # freed here, with its workers asleep
+        if _settle(workers):
+            del atlas  # freed here, with its workers asleep
+        else:  # freeing it now risks the very hang _settle guards against: keep it, unfreed
+            _UNFREED.append(atlas)
+            print(f"dirlight: note: xatlas's workers did not settle in {SETTLE_TIMEOUT:g} s; its atlas is left "
+                  "unfreed until the process ends", file=sys.stderr)
 
 
 def _generate(atlas, meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:

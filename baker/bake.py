@@ -358,7 +358,9 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
         "props": prop_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
     }
-    manifest = {"scene": str(scene.path), "scene_hash": scene.content_hash, "bake_key": key,
+    # the scene relative to the bake folder: a moved or cloned project's bakes name no one's home
+    manifest = {"scene": os.path.relpath(Path(scene.path).resolve(), folder.resolve()), "scene_hash": scene.content_hash,
+                "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
     write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
                prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"))

@@ -131,6 +131,7 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
     prop_volumes (baker/props.py PropVolume) -> props.npz when there are any."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
+    recover(folder)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
     try:
         write_exr(tmp / "sh_l2.exr", sh_channels(sh))
@@ -156,9 +157,9 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
                         lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
                         files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True))
-        old = folder.with_name(folder.name + ".old")
-        if old.exists():
-            shutil.rmtree(old)
+        # the swap: folder -> NAME.old, tmp -> folder, drop NAME.old. A crash between the two
+        # renames leaves NAME.old alone, which recover() (every reader and writer) puts back
+        old = _old(folder)
         if folder.exists():
             os.rename(folder, old)
         os.rename(tmp, folder)
@@ -169,7 +170,26 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
         raise
 
 
+def _old(folder: Path) -> Path:
+    return folder.with_name(folder.name + ".old")
+
+
+def recover(folder: Path) -> None:
+    """Finish or undo a swap that a crash interrupted (write_bake): NAME.old without NAME is the
+    previous bake, put back; NAME.old beside NAME is the replaced one, removed."""
+    folder = Path(folder)
+    old = _old(folder)
+    try:
+        if old.is_dir() and not folder.exists():
+            os.rename(old, folder)
+        elif old.is_dir() and (folder / "manifest.json").is_file():
+            shutil.rmtree(old)
+    except OSError:
+        pass  # a read-only place: read what is there
+
+
 def read_manifest(folder: Path) -> dict | None:
+    recover(folder)
     try:
         return json.loads((Path(folder) / "manifest.json").read_text())
     except (OSError, json.JSONDecodeError):

@@ -383,6 +383,9 @@ def stitch_named(system: StitchSystem, maps: dict[str, np.ndarray], stats: dict)
     t = time.perf_counter()
     out = stitch_maps(maps, system)
     stats["solve_seconds"] = round(stats.get("solve_seconds", 0.0) + time.perf_counter() - t, 4)
+    # a solve that ran out of iterations is reported and stored, not passed off as converged
+    stats["cg_iterations"] = max(stats.get("cg_iterations", 0), int(system.iterations))
+    stats["converged"] = bool(stats.get("converged", True) and system.iterations < CG_MAXITER)
     for name, img in out.items():
         if name.startswith("direction") and not name.startswith("directional"):
             length = np.linalg.norm(img, axis=-1, keepdims=True)
@@ -400,11 +403,16 @@ def summary(stats: dict) -> str:
     """One line for the bake log."""
     if not stats.get("enabled"):
         return "seams: not stitched (--no-stitch)"
+    if not stats.get("converged", True):
+        warn = (f"seams: WARNING: the stitch solve did not converge in {stats.get('cg_iterations')} conjugate-gradient "
+                f"iterations (CG_MAXITER); its seams are only partly stitched\n")
+    else:
+        warn = ""
     m = stats.get("ambient") or stats.get("irradiance") or {}
     if not m or m.get("points", 0) == 0:
-        return f"seams: {stats['seam_edges']} seam edges, all creases (not stitched)"
+        return warn + f"seams: {stats['seam_edges']} seam edges, all creases (not stitched)"
     ratio = m["mean_before"] / max(m["mean_after"], 1e-30)
-    return (f"seams: {stats['seam_edges'] - stats['creases']} stitched edges ({stats['creases']} creases left), "
+    return warn + (f"seams: {stats['seam_edges'] - stats['creases']} stitched edges ({stats['creases']} creases left), "
             f"{m['points']} points, {m['texels']} texels; ambient seam error mean {m['mean_before']:.2e} -> "
             f"{m['mean_after']:.2e} ({ratio:.0f}x), p95 {m['p95_before']:.2e} -> {m['p95_after']:.2e}, "
             f"seam texels changed {m['texel_change']:.2%}; solve {stats['solve_seconds'] * 1e3:.0f} ms")

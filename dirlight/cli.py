@@ -709,6 +709,23 @@ COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "shadowstudy": c
             "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres}
 
 
+def _check_outputs(args) -> None:
+    """Every output a command was asked to write, checked before its work (a bake, a render):
+    the folder of --out FILE.png / --screenshot / --chart, the --outdir folder, and the folder a
+    --out bake folder would go in (issue #15)."""
+    from viewer.imageio import check_writable
+
+    for name, flag in (("image", "--out"), ("screenshot", "--screenshot"), ("chart", "--chart")):
+        path = getattr(args, name, None)
+        if isinstance(path, Path):
+            check_writable(path.parent, flag)
+    if getattr(args, "outdir", None) is not None:
+        check_writable(args.outdir, "--outdir")
+    out = getattr(args, "out", None)
+    if isinstance(out, Path):  # chart's PNG, or a bake folder: its parent must take it
+        check_writable(out.parent, "--out" if args.command in ("bake", "chart") else "--bake-dir")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -716,9 +733,14 @@ def main(argv: list[str] | None = None) -> int:
             from viewer.context import configure
 
             configure(args.gl, args.gpu)
+        _check_outputs(args)
         return COMMANDS[args.command](args)
     except DirlightError as e:
         print(f"dirlight: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a write the checks above could not foresee (a disk that fills up)
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        print(f"dirlight: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("dirlight: interrupted (the previous bake, if any, is intact)", file=sys.stderr)

@@ -67,3 +67,15 @@ def test_the_child_process_atlas_equals_the_in_process_one():
     assert size_here == size_child
     for a, b in zip(here, child, strict=True):
         assert np.array_equal(a.vmap, b.vmap) and np.array_equal(a.indices, b.indices) and np.array_equal(a.uv1, b.uv1)
+
+
+def test_workers_that_never_settle_keep_their_atlas_unfreed(monkeypatch, capsys):
+    """When xatlas's workers do not fall asleep within SETTLE_TIMEOUT, the atlas is not freed
+    (freeing it then is the hang the timeout guards against): it stays referenced, with one note."""
+    monkeypatch.setattr(atlas, "_settle", lambda workers: False)
+    monkeypatch.setattr(atlas, "_UNFREED", [])
+    charts, _ = atlas._xatlas_here([_box_mesh()], 8.0)
+    assert len(charts) == 1 and len(atlas._UNFREED) == 1
+    assert type(atlas._UNFREED[0]).__name__ == "Atlas"
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("dirlight: note: xatlas's workers did not settle")

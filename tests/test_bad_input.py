@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from scenegen import _join_glb, quad, write_scene
 
@@ -93,6 +94,77 @@ def test_crashed_bake_keeps_the_previous_bake_and_resumes(baked, capsys, monkeyp
     assert code == 0 and any("resuming after pass 0" in line for line in err)
     assert _folder_digest(folder) != digest
     assert not (folder.parent / "ok.bake.partial").exists()
+    # the resumed bake equals an uninterrupted one, bit for bit (issue #15)
+    fresh = folder.parent / "fresh.bake"
+    assert main(["bake", str(path), "--workers", "1", "--out", str(fresh)]) == 0
+    _assert_same_bake(folder, fresh)
+
+
+def _assert_same_bake(a: Path, b: Path) -> None:
+    """Every array two bakes hold is identical (the manifests differ only in timings)."""
+    from baker.bakefolder import read_bake
+
+    x, y = read_bake(a), read_bake(b)
+    assert np.array_equal(x.sh, y.sh) and np.array_equal(x.valid, y.valid)
+    assert set(x.maps) == set(y.maps) and all(np.array_equal(x.maps[k], y.maps[k]) for k in x.maps)
+    assert all(np.array_equal(p.uv1, q.uv1) and np.array_equal(p.indices, q.indices) for p, q in zip(x.atlas, y.atlas,
+                                                                                                    strict=True))
+    assert np.array_equal(x.probes.sh, y.probes.sh)
+    settings = [{k: v for k, v in m.manifest["settings"].items() if k != "workers"} for m in (x, y)]
+    assert settings[0] == settings[1] and x.manifest["bake_key"] == y.manifest["bake_key"]
+    skip = {"manifest.json"}
+    assert {k: v for k, v in _folder_digest(a).items() if k not in skip} == \
+        {k: v for k, v in _folder_digest(b).items() if k not in skip}
+
+
+def test_same_seed_same_bake_and_workers_do_not_matter(baked, tmp_path):
+    """Two bakes of one scene at one seed, on 1 and on 2 worker processes: identical files
+    (every EXR, the atlas, the probes); another seed differs."""
+    path, folder, _ = baked
+    two = tmp_path / "two.bake"
+    assert main(["bake", str(path), "--workers", "2", "--out", str(two)]) == 0
+    _assert_same_bake(folder, two)
+    other = tmp_path / "seed1.bake"
+    assert main(["bake", str(path), "--workers", "1", "--seed", "1", "--out", str(other)]) == 0
+    from baker.bakefolder import read_bake
+
+    assert not np.array_equal(read_bake(folder).sh, read_bake(other).sh)
+
+
+def test_a_crash_between_the_folder_swaps_keeps_the_previous_bake(baked, monkeypatch, capsys):
+    """write_bake renames the old folder away, then the new one into place: a crash between the two
+    (simulated: the second rename fails) leaves NAME.old alone, which the next reader puts back."""
+    import os
+
+    from baker import bakefolder
+    from baker.bakefolder import read_bake
+
+    path, folder, digest = baked
+    path.write_text(path.read_text().replace("radiance = [0.5, 0.5, 0.5]", "radiance = [0.6, 0.5, 0.5]"))
+    real = os.rename
+
+    def second_rename_fails(src, dst):
+        if Path(dst) == folder:
+            raise OSError(28, "No space left on device", str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(bakefolder.os, "rename", second_rename_fails)
+    code, err = _run(["bake", str(path), "--workers", "1"], capsys)
+    errors = [line for line in err if line.startswith("dirlight:")]  # the rest is the bake's log
+    assert code == 2 and len(errors) == 1 and errors[0].startswith("dirlight: error:") and "No space left" in errors[0]
+    assert not folder.exists() and folder.with_name("ok.bake.old").is_dir()  # the crash's state
+    monkeypatch.setattr(bakefolder.os, "rename", real)
+    assert read_bake(folder).manifest["scene_hash"]  # recovered by the reader
+    assert _folder_digest(folder) == digest and not folder.with_name("ok.bake.old").exists()
+    assert not [p for p in folder.parent.iterdir() if p.name.startswith(".ok.bake.tmp-")]
+
+
+def test_the_manifest_names_the_scene_relative_to_the_bake(baked):
+    path, folder, _ = baked
+    import json
+
+    scene = json.loads((folder / "manifest.json").read_text())["scene"]
+    assert not Path(scene).is_absolute() and (folder / scene).resolve() == path.resolve()
 
 
 def test_console_script_reports_errors_without_traceback(tmp_path):

@@ -254,3 +254,20 @@ def test_cg_matches_a_direct_solve_in_a_size_independent_number_of_iterations(n)
     assert err.mean() < 1e-4 and err.max() < 1e-3, (err.mean(), err.max())
     assert 5 < system.iterations <= 40  # measured 23-24 from 3k to 460k unknowns (README)
     assert system.seam_residual(x).mean() < system.seam_residual(x0).mean() / 20
+
+
+def test_a_solve_that_does_not_converge_is_reported_and_stored(monkeypatch):
+    """CG stopped after one iteration (CG_MAXITER = 1) on a seam that needs ~20: the stats say
+    converged False with the iterations spent, and the bake log's line warns; the default solve
+    says converged True."""
+    img = _field()
+    system = _system(_split_quad())
+    stats: dict = {"enabled": True, "seam_edges": 1, "creases": 0}
+    S.stitch_named(system, {"ambient": img}, stats)
+    assert stats["converged"] and 0 < stats["cg_iterations"] < S.CG_MAXITER
+    assert "WARNING" not in S.summary(stats)
+    monkeypatch.setattr(S, "CG_MAXITER", 1)
+    stats = {"enabled": True, "seam_edges": 1, "creases": 0}
+    S.stitch_named(system, {"ambient": img}, stats)
+    assert stats["converged"] is False and stats["cg_iterations"] == 1
+    assert S.summary(stats).startswith("seams: WARNING: the stitch solve did not converge in 1 ")

@@ -14,14 +14,43 @@ import numpy as np
 
 
 def atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """write(tmp) into a temporary sibling of path, then rename it over path."""
+    """write(tmp) into a temporary sibling of path, then rename it over path. A failure (a folder
+    that cannot be written, a full disk; OpenEXR raises RuntimeError for both) is one
+    DirlightError naming the file, and the old file, if any, is left as it was."""
+    from baker.errors import DirlightError
+
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
         write(tmp)
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as e:
+        raise DirlightError(f"cannot write {path} ({_reason(e)})") from None
     finally:
-        tmp.unlink(missing_ok=True)
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+
+
+def _reason(e: BaseException) -> str:
+    return (getattr(e, "strerror", None) or " ".join(str(e).split()) or type(e).__name__)
+
+
+def check_writable(folder: Path, what: str) -> None:
+    """A DirlightError unless files can be created in `folder` (made if missing): checked before
+    a command's work, so that an output it cannot write costs no bake and no render."""
+    import tempfile
+
+    from baker.errors import DirlightError
+
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as e:
+        raise DirlightError(f"{what} {folder}: cannot write there ({_reason(e)})") from None
 
 
 def write_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None = None) -> None:
@@ -29,7 +58,7 @@ def write_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None =
     import OpenEXR
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(path.parent, "output folder")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(attributes or {})}
     pixels = {"RGB": np.ascontiguousarray(np.asarray(image)[..., :3], np.float32)}
     atomic(path, lambda p: OpenEXR.File(header, pixels).write(str(p)))
