@@ -195,6 +195,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "scene's [shadows] method and cone at the top")
     _add_mode_arg(p)
     _add_bake_args(p, out=False)
+    p = sub.add_parser("soak", help="many frames headless with the scene's characters and props, and many reloads: "
+                                    "resident memory and live GL objects at the start and the end")
+    p.add_argument("scene", type=Path)
+    _add_gl_args(p)
+    p.add_argument("--frames", type=int, default=10_000)
+    p.add_argument("--size", type=_size, default=(320, 180))
+    p.add_argument("--reloads", type=int, default=20, help="times the renderer is created and released after the frames")
+    _add_bake_args(p, out=False)
+
     p = sub.add_parser("sunstudy", help="the sun layer's mask encodings against texel density: mask error and "
                                         "FLIP / rel. MAE of every camera against Mitsuba")
     p.add_argument("scene", type=Path)
@@ -629,6 +638,20 @@ def _int_list(text: str, flag: str, lo: int, hi: int) -> tuple[int, ...]:
     return values
 
 
+def cmd_soak(args) -> int:
+    from viewer import soak
+
+    if args.frames < 1 or args.reloads < 0:
+        raise DirlightError("--frames must be >= 1 and --reloads >= 0")
+    scene, bake = _scene_and_bake(args)
+    result = soak.soak(scene, bake, args.frames, args.size, args.reloads, log=lambda m: print(m, file=sys.stderr))
+    print(soak.markdown(result))
+    flat = soak.is_flat(result)
+    print(f"{result['frames']} frames at {args.size[0]}x{args.size[1]} and {args.reloads} reloads in {result['seconds']} s: "
+          + ("flat (GL objects equal, resident memory within 8 MiB)" if flat else "NOT FLAT"))
+    return 0 if flat else 1
+
+
 def cmd_sunstudy(args) -> int:
     from dirlight import sunstudy
 
@@ -702,7 +725,7 @@ def cmd_propstudy(args) -> int:
     return 0
 
 
-COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "shadowstudy": cmd_shadowstudy,
+COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "soak": cmd_soak, "shadowstudy": cmd_shadowstudy,
             "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
             "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
