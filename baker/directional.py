@@ -81,13 +81,12 @@ def hemisphere_quadrature(n_theta: int = HEMI_THETA, n_phi: int = HEMI_PHI) -> t
 
 
 def tangent_frames(normals: np.ndarray) -> np.ndarray:
-    """(n, 3) unit normals -> (n, 3, 3) rotations R with R @ z = n (columns t, b, n; Frisvad/Duff 2017)."""
-    x, y, z = normals[:, 0], normals[:, 1], normals[:, 2]
-    s = np.where(z >= 0, 1.0, -1.0)
-    a = -1.0 / (s + z)
-    b = x * y * a
-    t = np.stack([1 + s * x * x * a, s * b, -s * x], 1)
-    bt = np.stack([b, s + y * y * a, -y], 1)
+    """(n, 3) unit normals -> (n, 3, 3) rotations R with R @ z = n (columns t, b, n; Duff et al. 2017,
+    baker.sampling.frame). The bake's hemisphere quadrature takes its frames from here."""
+    from baker.sampling import frame
+
+    normals = np.asarray(normals, np.float64)
+    t, bt = frame(normals)
     return np.stack([t, bt, normals], 2)
 
 
@@ -124,21 +123,19 @@ def fit_sh(coeffs: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True, fastmath=True, parallel=True)
-def _hemisphere_moments(ahat_l, normals, d, q, w):
+def _hemisphere_moments(ahat_l, frames, d, q, w):
     """Per texel, over the hemisphere of normals n around its normal (quadrature q (Q, 3) in the
     local frame, weights w (Q,)): g1 = int max(0, n.d), g2 = int max(0, n.d)^2,
     e0 = int E+(n), e1 = int E+(n) max(0, n.d), e2 = int E+(n)^2 with E+ = max(0, E_SH) per
-    channel. ahat_l (k, 9, 3) irradiance SH (A_hat L), normals, d (k, 3) -> g (k, 2), e (k, 3, 3)."""
+    channel. ahat_l (k, 9, 3) irradiance SH (A_hat L), frames (k, 3, 3) tangent_frames of the
+    normals (columns t, b, n), d (k, 3) -> g (k, 2), e (k, 3, 3)."""
     k = ahat_l.shape[0]
     g = np.zeros((k, 2))
     e = np.zeros((k, 3, 3))
     for t in numba.prange(k):
-        nx, ny, nz = normals[t, 0], normals[t, 1], normals[t, 2]
-        s = 1.0 if nz >= 0 else -1.0  # Duff et al. 2017 orthonormal basis
-        a = -1.0 / (s + nz)
-        b = nx * ny * a
-        tx, ty, tz = 1 + s * nx * nx * a, s * b, -s * nx
-        bx, by, bz = b, s + ny * ny * a, -ny
+        tx, ty, tz = frames[t, 0, 0], frames[t, 1, 0], frames[t, 2, 0]
+        bx, by, bz = frames[t, 0, 1], frames[t, 1, 1], frames[t, 2, 1]
+        nx, ny, nz = frames[t, 0, 2], frames[t, 1, 2], frames[t, 2, 2]
         for j in range(q.shape[0]):
             x = q[j, 0] * tx + q[j, 1] * bx + q[j, 2] * nx
             y = q[j, 0] * ty + q[j, 1] * by + q[j, 2] * ny
@@ -164,7 +161,7 @@ def _hemisphere_moments(ahat_l, normals, d, q, w):
 def _moments(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     q, w = hemisphere_quadrature()
     ahat_l = np.ascontiguousarray(coeffs * sh.A_HAT[None, :, None], np.float64)
-    return _hemisphere_moments(ahat_l, np.ascontiguousarray(normals, np.float64),
+    return _hemisphere_moments(ahat_l, np.ascontiguousarray(tangent_frames(normals)),
                                np.ascontiguousarray(d, np.float64), q, w)
 
 
@@ -250,7 +247,7 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     coeffs = np.asarray(coeffs, np.float64)
     l00 = coeffs[:, 0] @ LUMINANCE
     b = band1_vector(coeffs)
-    raw = normalize_or(b, normals, l00)
+    raw = dominant_direction(coeffs, normals)
     if sigma > 0:
         b_map = chart_filter(to_map(b.astype(np.float32), index, size), valid_map, labels, normal_map, sigma)
         filtered = normalize_or(b_map.reshape(-1, 3)[index], normals, l00)
