@@ -28,7 +28,7 @@ from baker.scene import Scene
 from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
-BAKER_VERSION = 13  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 14  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings

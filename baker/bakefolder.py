@@ -6,7 +6,9 @@ Layout of NAME.bake/:
   irradiance.exr R,G,B irradiance at the geometric normal (a traditional lightmap; mode "flat")
   ambient.exr    R,G,B ambient radiance a (its irradiance is pi a)             } the talk's pair,
   directional.exr R,G,B directional intensity c (irradiance c max(0, n.d))    } fitted along the
-  direction.exr  X,Y,Z unit dominant light direction d, world space, filtered } filtered direction
+  direction.png  RGB8 unit dominant light direction d, world space, filtered,  } filtered direction
+                 stored as the viewer uploads it: round((d / 2 + 1/2) 255) (format 6;
+                 direction.exr, half floats, before)
   *_unfiltered.exr the same three fitted along the unfiltered direction (mode "ad-unfiltered")
   *_nosun.exr    from format 5 on, in scenes with a sun: every map above (sh_l2 included) without
                  the sun's direct light, for the sun layer (baker/sunmask.py)
@@ -39,14 +41,32 @@ from baker import probes, props
 from baker.errors import DirlightError
 from baker.probes import ProbeGrid
 
-FORMAT_VERSION = 5
+FORMAT_VERSION = 6
 # 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty);
-# 4: without the sun layer (no _nosun maps, no sun_mask: the viewer draws the talk's pair only)
-READABLE_FORMATS = (2, 3, 4, FORMAT_VERSION)
+# 4: without the sun layer (no _nosun maps, no sun_mask: the viewer draws the talk's pair only);
+# 5: direction maps as half-float EXR (6 bytes a texel where the viewer reads 3: issue #15)
+READABLE_FORMATS = (2, 3, 4, 5, FORMAT_VERSION)
 CHANNELS = "RGB"
 PAIR_MAPS = ("irradiance", "ambient", "directional", "direction",
               "ambient_unfiltered", "directional_unfiltered", "direction_unfiltered")
 MAPS = (*PAIR_MAPS, *(m + "_nosun" for m in PAIR_MAPS), "sun_mask")  # (H, W, 3) each
+
+
+def is_direction(name: str) -> bool:
+    """"direction", "direction_unfiltered_nosun", ...: the unit-vector maps (not "directional")."""
+    return name.startswith("direction") and not name.startswith("directional")
+
+
+def encode_direction_bytes(d: np.ndarray) -> np.ndarray:
+    """Unit directions (..., 3) -> (..., 3) uint8 round((d / 2 + 1/2) 255): the bytes the bake
+    stores and the viewer uploads (viewer.shading.encode_direction is this)."""
+    return np.clip(np.round((np.asarray(d, np.float64) * 0.5 + 0.5) * 255.0), 0, 255).astype(np.uint8)
+
+
+def decode_direction_bytes(b: np.ndarray) -> np.ndarray:
+    """(..., 3) uint8 -> float32 2 b / 255 - 1, not renormalised: encode_direction_bytes gives the
+    same bytes back, so a stored direction uploads bit for bit as it was baked."""
+    return (np.asarray(b, np.float32) * np.float32(2.0 / 255.0) - np.float32(1.0)).astype(np.float32)
 
 
 def map_channels(name: str) -> str:
@@ -106,6 +126,25 @@ def write_exr(path: Path, channels: dict[str, np.ndarray], half: bool = True) ->
     OpenEXR.File(header, data).write(str(path))
 
 
+def _write_png(path: Path, rgb8: np.ndarray) -> None:
+    """(H, W, 3) uint8 in GL row order -> an RGB PNG shown upright (flipped, as the EXRs)."""
+    from PIL import Image
+
+    Image.fromarray(np.ascontiguousarray(np.flipud(rgb8)), "RGB").save(path, format="PNG", optimize=False)
+
+
+def _read_png(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            if im.mode != "RGB":
+                raise ValueError(f"mode {im.mode}, not RGB")
+            return np.flipud(np.asarray(im, np.uint8)).copy()
+    except (OSError, ValueError) as e:
+        raise DirlightError(f"cannot read {path} ({e})") from None
+
+
 def read_exr(path: Path) -> dict[str, np.ndarray]:
     import OpenEXR
 
@@ -140,7 +179,10 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
         for name, img in (maps or {}).items():
             if name not in MAPS or img.shape != sh.shape[:2] + (3,):
                 raise ValueError(f"bake map {name!r} has shape {img.shape}; expected one of {MAPS}, {sh.shape[:2] + (3,)}")
-            write_exr(tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))})
+            if is_direction(name):  # 8 bits, as the viewer reads it (module doc)
+                _write_png(tmp / f"{name}.png", encode_direction_bytes(img))
+            else:
+                write_exr(tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))})
         arrays = {}
         if valid is not None:
             arrays["valid"] = np.asarray(valid, np.uint8)
@@ -215,7 +257,9 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
         valid = z["valid"].astype(bool) if "valid" in z.files else None
     maps = {}
     for name in MAPS:
-        if (folder / f"{name}.exr").is_file():
+        if is_direction(name) and (folder / f"{name}.png").is_file():
+            maps[name] = decode_direction_bytes(_read_png(folder / f"{name}.png"))
+        elif (folder / f"{name}.exr").is_file():
             ch = read_exr(folder / f"{name}.exr")
             maps[name] = np.stack([ch[c] for c in map_channels(name)], -1).astype(np.float32)
     grid = None

@@ -1,7 +1,7 @@
 """Occlusion volumes of rigid props (DESIGN.md §4, the talk's last technique; Kontkanen & Laine 2005):
 for each [[occluder]] kind = "prop", the occlusion cone of its mesh (baker/propcones.py) on a grid
 in the prop's own frame, stored in the bake folder as 3D textures (props.npz), read by the
-viewer's prop occluder pass (viewer/passes/props.py, shaders/props_occlusion.glsl).
+viewer's prop occluder pass (viewer/passes/props.py, shaders/props.glsl).
 
 Frames. The grid is baked around the mesh with its scale applied ("prop frame": the glTF's
 metres x the entry's scale, unrotated), so a non-uniform scale is baked exactly; the rotation and

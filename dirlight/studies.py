@@ -43,7 +43,7 @@ def modes_markdown(rows: list[dict]) -> str:
     """Mode x (bytes per texel, GPU bytes, FLIP, relative MAE) per scene and camera.
 
     Bytes per texel are the lightmaps the mode reads as packed storage (RGB16F colour, RGB8
-    direction, 27 halves of SH); GPU bytes as uploaded (RGBA16F, RGBA8, 9 RGBA16F layers)."""
+    direction, 27 halves of SH); GPU bytes as uploaded (RGBA16F, RGBA8, 7 RGBA16F layers)."""
     head = ("| scene | camera | mode | bytes/texel | GPU bytes/texel | FLIP | rel. MAE | rel. MAE 4x4 |\n"
             "|---|---|---|---|---|---|---|---|\n")
     lines = [f"| {r['scene']} | {r['camera']} | {r['mode']} | {r['bytes_per_texel']} | {r['gpu_bytes_per_texel']} "

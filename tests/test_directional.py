@@ -265,18 +265,43 @@ def test_bake_writes_the_maps_and_a_sunlit_plane_gets_the_sun(tmp_path):
     # without the exact-normal constraint, which moves band 1 along the normal (by 0.45 degrees here)
     raw = read_bake(bake(scene, resolve_config(scene, workers=1, exact_normal=False), out=tmp_path / "raw.bake",
                          log=lambda m: None))
-    d = _unit(raw.maps["direction"][raw.valid])  # stored as half floats: |d| = 1 +- 5e-4
+    d = _unit(raw.maps["direction"][raw.valid])  # stored as 8 bits a component (bake format 6)
     # band 1 of a delta sun is E Y1(sun); of the upper-hemisphere sky pi L Y1-weight along +y
     lum = D.LUMINANCE
     expected = _unit(np.array([3.0, 2.8, 2.5]) @ lum * sun + np.pi * np.array([0.05, 0.06, 0.08]) @ lum * np.array([0, 1.0, 0]))
-    assert np.degrees(np.arccos(np.clip(d @ expected, -1, 1))).max() < 0.1
+    # 0.1 degrees for the bake, + what 8 bits a component can hold: each rounded by <= 1/255 of
+    # the unit range, |error| <= sqrt(3) / 255, at most asin(sqrt(3) / 255) = 0.39 degrees
+    assert np.degrees(np.arccos(np.clip(d @ expected, -1, 1))).max() < 0.1 + np.degrees(np.arcsin(np.sqrt(3) / 255))
     b = read_bake(bake(scene, resolve_config(scene, workers=1), log=lambda m: None))
     assert set(b.maps) == set(MAPS) and b.valid is not None
     inside = b.valid
     d = _unit(b.maps["direction"][inside])
     flat = np.pi * b.maps["ambient"][inside] + b.maps["directional"][inside] * (d @ np.array([0, 1.0, 0]))[:, None]
     e = b.maps["irradiance"][inside]
-    assert np.abs(flat / e - 1).max() < 2e-3  # the default fit preserves the irradiance at the normal (half floats)
+    # the default fit preserves the irradiance at the normal: to 2e-3 (half floats), + the stored
+    # direction's 8 bits a component: |d.n error| <= |d error| <= sqrt(3) / 255, times c / E <= 1
+    assert np.abs(flat / e - 1).max() < 2e-3 + np.sqrt(3) / 255
     assert np.allclose(e, np.array([3.0, 2.8, 2.5]) * math.cos(th) + np.pi * np.array([0.05, 0.06, 0.08]), rtol=0.02)
     stats = b.manifest["stats"]["directional"]
     assert stats["fit"] == "irradiance" and 0 <= stats["hemisphere_rms"] < 0.2
+
+
+def test_the_stored_direction_uploads_as_the_baked_one(tmp_path):
+    """Bake format 6 stores direction maps as 8 bits a component (direction.png), the bytes the
+    viewer uploads: a map written and read back uploads bit for bit as the float map it came from
+    (so the 3 bytes a texel the storage tables count cost nothing in the image)."""
+    from baker.bakefolder import AtlasMesh, read_bake, write_bake
+    from viewer.resources import lightmap_upload
+
+    rng = np.random.default_rng(3)
+    h, w = 7, 9
+    d = _unit(rng.normal(size=(h * w, 3))).reshape(h, w, 3).astype(np.float32)
+    sh_map = rng.random((h, w, 9, 3)).astype(np.float32)
+    atlas = [AtlasMesh(np.arange(3, dtype=np.int32), np.array([[0, 1, 2]], np.int32),
+                       np.array([[0, 0], [1, 0], [0, 1]], np.float32))]
+    write_bake(tmp_path / "d.bake", sh_map, atlas, {}, maps={"direction": d, "direction_unfiltered": -d})
+    back = read_bake(tmp_path / "d.bake")
+    assert (tmp_path / "d.bake" / "direction.png").is_file() and not (tmp_path / "d.bake" / "direction.exr").exists()
+    for name, img in (("direction", d), ("direction_unfiltered", -d)):
+        assert lightmap_upload(name, back.maps[name])[0] == lightmap_upload(name, img)[0]
+        assert np.abs(back.maps[name] - img).max() <= 1 / 255 + 1e-6  # half a step of 2/255

@@ -27,7 +27,8 @@ def test_refit_reproduces_the_bake_and_the_filter_smooths(tmp_path):
         scale = np.abs(b.maps[name][v]).max()
         assert np.abs(same.maps[name][v] - b.maps[name][v]).max() < 2e-3 * scale  # the bake's SH is half floats
     d0, d1 = (m / np.linalg.norm(m, axis=1, keepdims=True) for m in (same.maps["direction"][v], b.maps["direction"][v]))
-    assert np.degrees(np.arccos(np.clip(np.sum(d0 * d1, -1), -1, 1))).max() < 0.2
+    # 0.2 degrees of refit noise, + the stored direction's 8 bits a component (asin(sqrt(3) / 255))
+    assert np.degrees(np.arccos(np.clip(np.sum(d0 * d1, -1), -1, 1))).max() < 0.2 + np.degrees(np.arcsin(np.sqrt(3) / 255))
     _, off = refit(scene, b, 0.0, cfg["fit"])
     _, wide = refit(scene, b, 3.0, cfg["fit"])
     assert wide["direction_step"]["mean"] < off["direction_step"]["mean"]

@@ -50,7 +50,7 @@ MODE_MAPS = {
     "ad": ("ambient", "directional", "direction"),
     "ad-unfiltered": ("ambient_unfiltered", "directional_unfiltered", "direction_unfiltered"),
 }
-# bytes per texel of each map: packed storage (RGB16F colour, RGB8 direction, 27 halves of SH) ...
+# bytes per texel of each map as the bake folder stores it (RGB16F colour, RGB8 direction, 27 halves of SH) ...
 MAP_STORAGE_BYTES = {"irradiance": 6, "ambient": 6, "directional": 6, "direction": 3, "sh": 54}
 # ... and as uploaded to the GPU (RGBA16F colour; the ambient + directional pair as RGBA16F
 # (a.rgb, c.r) + RG16F (c.gb); RGBA8 direction; the SH's 27 halves packed into 7 RGBA16F layers:
@@ -177,8 +177,11 @@ def decode_direction(rgb, fallback) -> np.ndarray:
 
 
 def encode_direction(d) -> np.ndarray:
-    """Unit directions (..., 3) -> the RGBA8 direction map's RGB bytes (..., 3) uint8."""
-    return np.clip(np.round((np.asarray(d, np.float64) * 0.5 + 0.5) * 255.0), 0, 255).astype(np.uint8)
+    """Unit directions (..., 3) -> the RGBA8 direction map's RGB bytes (..., 3) uint8: the bytes the
+    bake folder stores (baker.bakefolder.encode_direction_bytes)."""
+    from baker.bakefolder import encode_direction_bytes
+
+    return encode_direction_bytes(d)
 
 
 def specular_light(n, light, v, albedo, metallic, roughness, specular_factor=1.0, specular_color=1.0) -> np.ndarray:
