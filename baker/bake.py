@@ -51,7 +51,7 @@ class BakeConfig:
     seed: int = 0
     exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
     filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
-    direction_sigma: float = 1.5  # texels; within-chart Gaussian on the band-1 vectors before the fit, 0 = off (README: dirstudy)
+    direction_sigma: float = 1.5  # texels; within-chart Gaussian on the band-1 vectors before the fit, 0 = off (docs/directional.md)
     fit: str = "irradiance"  # ambient + directional measure: baker.directional.FITS
     stitch: bool = True  # least-squares seam stitching of the maps the viewer samples (baker/seams.py)
     stitch_lambda: float = 0.1  # its data weight (scene [bake] stitch_lambda); smaller = closer seams, more change

@@ -1,4 +1,4 @@
-"""The bake folder (DESIGN.md section 3): EXR maps + atlas + manifest, written atomically.
+"""The bake folder (docs/design.md §2.3): EXR maps + atlas + manifest, written atomically.
 
 Layout of NAME.bake/:
   manifest.json  format_version, scene_hash, settings, lightmap size, stats, sha256 of each file

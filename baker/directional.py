@@ -1,4 +1,4 @@
-"""Directional lightmaps (the talk's §2; DESIGN.md §4): SH -> dominant direction -> low-pass
+"""Directional lightmaps (the talk's §2; docs/design.md §3.3): SH -> dominant direction -> low-pass
 filter -> least-squares ambient + directional pair.
 
 Per texel, with L (9, 3) the SH radiance coefficients and n0 the surface normal:
@@ -34,7 +34,7 @@ from baker import sh
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 weights for the band-1 direction
 BAND1_EPS = 1e-6  # |band 1| below this x |L00| (luminance) means "no direction": fall back to n0
-FITS = ("irradiance", "irradiance-lsq", "sh")  # the first is the default (README: measured)
+FITS = ("irradiance", "irradiance-lsq", "sh")  # the first is the default (docs/directional.md: measured)
 HEMI_THETA, HEMI_PHI = 16, 32  # Gauss-Legendre points of the hemisphere quadrature (theta, phi)
 CHUNK = 4096  # texels per quadrature block (memory ~ CHUNK x 512 x 9 floats)
 SQRT_4PI = 2.0 * np.sqrt(np.pi)  # L00 of a constant radiance 1

@@ -29,7 +29,7 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     hemisphere rays). Every ray is projected onto the world-space SH basis of its own direction
     and onto the cosine at the shading normal, so each texel may have its own pattern.
     Rays below the face plane, on back faces, or missing with no sky carry nothing. Returns
-    acc (n, 3, 10): per channel the 9 world-space SH coefficients (DESIGN.md order) and the
+    acc (n, 3, 10): per channel the 9 world-space SH coefficients (baker/sh.py order, docs/design.md §3.1) and the
     irradiance at the shading normal; backface fraction (n,).
     """
     n = geom.shape[0] // k

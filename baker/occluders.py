@@ -1,7 +1,7 @@
 """Dynamic occluders placed at a time t: paths, the procedural capsule walker, and meshes to draw them.
 
 Pure array functions (numpy in, numpy out). `frame_occluders(scene, t)` turns the scene's
-[[occluder]] entries into the world-space primitives the occluder passes draw (DESIGN.md §4:
+[[occluder]] entries into the world-space primitives the occluder passes draw (docs/design.md §3.8:
 spheres and capsules, each with its light cone and influence distance); props are passed on as
 their rigid transforms for the occlusion-volume stage.
 

@@ -1,4 +1,4 @@
-"""Occlusion by dynamic spheres and capsules (the talk's character shadows; DESIGN.md §4), the numpy
+"""Occlusion by dynamic spheres and capsules (the talk's character shadows; docs/design.md §3.8), the numpy
 twin of shaders/include/occlusion.glsl (same names, branches and epsilons; tests/test_occlusion.py
 renders one against the other and checks both against Monte Carlo ray casting).
 

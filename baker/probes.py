@@ -1,4 +1,4 @@
-"""SH L2 irradiance probes: a grid over the scene that lights what has no lightmap (DESIGN.md §2).
+"""SH L2 irradiance probes: a grid over the scene that lights what has no lightmap (docs/design.md §3.11).
 
 Dynamic objects (characters, props) carry no lightmap; the viewer lights them from this grid.
 Each probe projects the radiance arriving from the whole sphere onto L2 SH (9 x RGB, the basis

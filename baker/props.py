@@ -1,4 +1,4 @@
-"""Occlusion volumes of rigid props (DESIGN.md §4, the talk's last technique; Kontkanen & Laine 2005):
+"""Occlusion volumes of rigid props (docs/design.md §3.9, the talk's last technique; Kontkanen & Laine 2005):
 for each [[occluder]] kind = "prop", the occlusion cone of its mesh (baker/propcones.py) on a grid
 in the prop's own frame, stored in the bake folder as 3D textures (props.npz), read by the
 viewer's prop occluder pass (viewer/passes/props.py, shaders/props.glsl).

@@ -166,7 +166,7 @@ class Shadows:
     influence: float | None = None
     method: str = "exact"  # spherical-cap intersection: "exact" (Mazonka 2012) or "approx" (Oat & Sander 2007)
     # the light cone's axis: "dominant" (each pixel's dominant direction from the lightmap, the
-    # talk's way) or "sun" (the scene's sun direction everywhere: README "Rigid props")
+    # talk's way) or "sun" (the scene's sun direction everywhere: docs/props.md)
     light: str = "dominant"
     # the sun layer's cone around the sun, half-angle in degrees: None = the sun's angular radius;
     # wider softens the characters' sun shadows (never narrower than the sun)

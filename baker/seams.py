@@ -1,4 +1,4 @@
-"""Lightmap seam stitching (the talk's §3; DESIGN.md §4): least-squares repair of UV seams.
+"""Lightmap seam stitching (the talk's §3; docs/design.md §3.5): least-squares repair of UV seams.
 
 A mesh edge whose two triangles put it at different places in the lightmap is a seam: bilinear
 lookups on the two sides read different texels, and the lighting jumps along it. Where the
@@ -12,7 +12,7 @@ which is one sparse least-squares problem per channel with the same matrix. Its 
 (S^T S + lambda^2 I) x = lambda^2 x0 are symmetric positive definite for lambda > 0. We solve them
 by conjugate gradients, matrix-free (S^T S is applied from S's rows, never formed), for the change
 d = x - x0 from d = 0, every channel of every map in one block. Why not a factorisation (measured
-on the 512^2 map full of seams, README "Seams"): the seams of a map form a 2-D web, so a Cholesky
+on the 512^2 map full of seams, docs/seams.md): the seams of a map form a 2-D web, so a Cholesky
 factor fills in like a 2-D grid (time ~ k^1.5: SuperLU 1.5 s, CHOLMOD 0.6-1.3 s to factor), while
 lambda bounds the condition number independently of the map (kappa <= 1 + ||S||^2 / lambda^2), and
 CG needs 23-24 iterations at every size measured, 3k to 460k unknowns: time and memory grow
@@ -36,7 +36,7 @@ from baker.geometry import Triangles
 WELD = 1e-5  # metres: positions this close are one vertex
 UV_SAME = 1e-3  # texels: endpoints this close in the lightmap are the same place (not a seam)
 SMOOTH_COS = 0.99  # shading normals of the two sides this aligned at both ends: continuous shading
-DEFAULT_DENSITY = 4.0  # stitch points per texel of seam length (measured: docs in README)
+DEFAULT_DENSITY = 4.0  # stitch points per texel of seam length (measured: docs/seams.md)
 DEFAULT_LAMBDA = 0.1  # weight of "stay near the baked value" against the seam rows (w = 1)
 
 

@@ -1,4 +1,4 @@
-"""Real spherical harmonics, bands 0..2, in the order and constants of DESIGN.md section 4.
+"""Real spherical harmonics, bands 0..2, in the order and constants of docs/design.md §3.1.
 
 Order: (0,0), (1,-1), (1,0), (1,1), (2,-2), (2,-1), (2,0), (2,1), (2,2); no Condon-Shortley sign.
 Irradiance convolution: Ramamoorthi & Hanrahan 2001, A_hat = (pi, 2pi/3, pi/4) per band.

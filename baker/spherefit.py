@@ -1,7 +1,7 @@
 """Fit N spheres to a closed mesh's volume, and measure how well they match it.
 
 The talk approximates characters by spheres and capsules; how many a mesh needs is a size knob
-(DESIGN.md §5, "spheres per character"), so the error against N is a table (`fit_report`).
+(docs/design.md §4.5, "spheres per character"), so the error against N is a table (`fit_report`).
 
 Method: sample points inside the mesh (uniform in its bounding box, kept where trimesh's
 `contains` says inside: embree parity rays), cluster them with k-means++ / Lloyd, start each

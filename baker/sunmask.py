@@ -16,10 +16,12 @@ visibility over its disk, and the bake stores it in two encodings (the viewer pi
               after the bilinear lookup, AA being the pixel's footprint in texels (fwidth): a
               straight edge stays a straight, sharp edge when magnified (the bilinear
               interpolation of a linear function is exact), and an edge softer than the pixel
-              keeps its measured penumbra. The smoothstep over RAMP = 1.11 x the penumbra's width
-              is the profile of a uniform disk cut by a straight edge, (acos u - u sqrt(1 - u^2))
-              / pi, to 0.011 at worst (closed form; over W itself 0.039, a linear ramp over W
-              0.058); tests/test_sun_layer.py measures the decoded masks against that profile.
+              keeps its measured penumbra. RAMP = 1: against the profile of a uniform disk cut by
+              a straight edge, (acos u - u sqrt(1 - u^2)) / pi, a smoothstep over W departs by
+              0.039 at worst and one over 1.11 W by 0.011 (closed form, point-sampled), but on the
+              box-filtered texels of a slab's shadow the decoded mask's mean error was 0.0014 at
+              RAMP 1 against 0.0038 at 1.11 (docs/sun.md); a linear ramp over W departs by 0.058.
+              tests/test_sun_layer.py measures the decoded masks against that profile.
 
 How D is measured: every texel's sun rays are cut into SUBDIV x SUBDIV sub-cells of its square
 (integrate.direct), so the lightmap is sampled SUBDIV times finer; that image, thresholded at 1/2
@@ -44,7 +46,7 @@ SDF_RANGE = 2.0  # texels: the stored distance is clamped to +-SDF_RANGE
 PENUMBRA_RANGE = 4.0  # texels: the stored penumbra width is clamped to [0, PENUMBRA_RANGE]
 N_DOT_L_MIN = 0.2  # a grazing sun stretches the penumbra by 1 / n.l, at most 5x
 ENCODINGS = ("distance", "visibility")
-DEFAULT_ENCODING = "distance"  # README "Sun layer": the chart of both encodings against texel density
+DEFAULT_ENCODING = "distance"  # docs/sun.md: the chart of both encodings against texel density
 BYTES = {"visibility": 1, "distance": 2}  # per texel, as stored and uploaded (R8, RG8)
 CHANNELS = "VDW"  # sun_mask.exr: visibility, signed distance (texels), penumbra width (texels)
 

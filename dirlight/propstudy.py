@@ -290,7 +290,7 @@ PICK_TOLERANCE = 0.02  # relative: a resolution "meets" the finest one's error w
 
 def pick_resolution(result: dict, kind: str = "volume", tol: float = PICK_TOLERANCE) -> int | None:
     """The smallest grid resolution whose mean rel. MAE is within `tol` (relative) of the finest
-    resolution's: the setting a scene needs (DESIGN.md §5, "model no more than a scene needs")."""
+    resolution's: the setting a scene needs (docs/design.md §4.5; the mission's "model no more than a scene needs")."""
     vols = sorted((s["key"], s["rel_mae"]) for s in summary(result) if s["kind"] == kind)
     if not vols:
         return None

@@ -85,7 +85,7 @@ def figure1() -> None:
 
 
 PROP_FIGURE = [("courtyard", "table", 1, (60, 40, 200, 130)), ("room", "corner", 1, (20, 90, 200, 130))]  # x, y, w, h
-PROP_DIR = ROOT / "out" / "propstudy"  # `dirlight propstudy ... --outdir out/propstudy` (README "Rigid props")
+PROP_DIR = ROOT / "out" / "propstudy"  # `dirlight propstudy ... --outdir out/propstudy` (docs/props.md)
 
 
 def props_figure() -> None:

@@ -37,7 +37,7 @@ def _constant(radiance):
 
 
 def test_light_from_plus_x_gives_plus_x():
-    """DESIGN.md: check the sign numerically (code in the Condon-Shortley convention negates x, y)."""
+    """docs/design.md §3.1: check the sign numerically (code in the Condon-Shortley convention negates x, y)."""
     for axis in np.eye(3):
         d = D.dominant_direction(_delta(axis), UP)
         assert np.allclose(d[0], axis, atol=1e-6)

@@ -252,7 +252,7 @@ def test_cg_matches_a_direct_solve_in_a_size_independent_number_of_iterations(n)
     exact = splu(normal).solve(system.lam ** 2 * x0)
     err = np.abs(x - exact)
     assert err.mean() < 1e-4 and err.max() < 1e-3, (err.mean(), err.max())
-    assert 5 < system.iterations <= 40  # measured 23-24 from 3k to 460k unknowns (README)
+    assert 5 < system.iterations <= 40  # measured 23-24 from 3k to 460k unknowns (docs/seams.md)
     assert system.seam_residual(x).mean() < system.seam_residual(x0).mean() / 20
 
 

@@ -25,7 +25,7 @@ def test_basis_is_orthonormal():
 
 
 def test_light_from_plus_x_projects_onto_L11():
-    # DESIGN.md: Y11 = 0.488603 x, so a light from +x has a positive L11 and zero L1-1, L10
+    # docs/design.md §3.1: Y11 = 0.488603 x, so a light from +x has a positive L11 and zero L1-1, L10
     c = sh.project_delta(np.array([1.0, 0, 0]), np.array([1.0]))[:, 0]
     assert c[3] > 0.48 and abs(c[1]) < 1e-9 and abs(c[2]) < 1e-9
 

@@ -95,7 +95,7 @@ def test_each_coefficient_alone(probe, k):
 
 
 def test_light_from_plus_x_lights_the_plus_x_normal(probe):
-    # DESIGN.md: check the basis sign numerically with a light from +x.
+    # docs/design.md §3.1: check the basis sign numerically with a light from +x.
     coeffs = sh.project_delta(np.array([1.0, 0.0, 0.0]), np.ones(3))
     normals, e_gl = probe(coeffs)
     brightest = normals[np.argmax(e_gl[:, 0])]

@@ -1,7 +1,7 @@
 """The soak (viewer/soak.py, `dirlight soak`), short: frames along the bench path with a walking
 character, then reloads; the live GL objects (counted by the driver: glIs* over every name) are
 the same at the start and the end, the reloads leave none behind, and memory stays within a bound.
-The 10,000-frame run is the command's (README / docs: `dirlight soak SCENE`)."""
+The 10,000-frame run is the command's (`dirlight soak SCENE`: docs/tests.md)."""
 
 from __future__ import annotations
 
@@ -55,7 +55,8 @@ def test_a_short_soak_is_flat(ctx, tmp_path):
     print(f"\n{r}")
     assert r["start"]["gl_objects"]["texture"] > 0  # the counter sees the renderer's objects
     assert r["start"]["gl_objects"] == r["end"]["gl_objects"]
-    assert r["released"]["gl_objects"] == r["after_reloads"]["gl_objects"] == before["gl_objects"]
+    assert r["released"]["gl_objects"] == r["warmed"]["gl_objects"] == r["after_reloads"]["gl_objects"] \
+        == before["gl_objects"]
     # 8 MiB: the CPU rasteriser's and Python's own caches settle within a few MiB here (measured
     # +5 MiB over the first 300 frames of the courtyard, then flat over 10,000)
     assert is_flat(r, memory_mib=8.0)

@@ -1,6 +1,6 @@
 """bench(): the report's shape, that any pass in the renderer is timed by name, the chart.
 
-Timing values are not asserted (benchmarks are commands, not timed tests: DESIGN.md section 5).
+Timing values are not asserted (benchmarks are commands, not timed tests: docs/design.md §4.4).
 """
 
 from __future__ import annotations

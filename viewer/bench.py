@@ -1,6 +1,6 @@
 """Frame timing: every pass of the renderer timed by name along a camera path, headless.
 
-Clocks (DESIGN.md section 5): on Mesa's CPU rasterisers GL timer queries measure submission
+Clocks (docs/design.md §4.4): on Mesa's CPU rasterisers GL timer queries measure submission
 only (a 12.5 ms full-screen pass read 0.05 ms), so there each pass is bracketed by ctx.finish()
 and timed on time.perf_counter; on real GPUs each pass gets a GL_TIME_ELAPSED query. The frame
 time is always CPU wall time from the first pass to a finish after the last.

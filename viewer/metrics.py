@@ -1,4 +1,4 @@
-"""Image metrics against the Mitsuba reference (DESIGN.md §5 "How we measure").
+"""Image metrics against the Mitsuba reference (docs/design.md §4.2 "Metrics").
 
 Linear HDR: relative mean absolute error and relative MSE of luminance. Perceptual: mean FLIP
 (NVIDIA's `flip-evaluator`, LDR mode) on both images after one shared tonemap. All functions take

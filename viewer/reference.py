@@ -1,4 +1,4 @@
-"""Mitsuba 3 ground truth for the viewer's images (DESIGN.md §5 "How we measure").
+"""Mitsuba 3 ground truth for the viewer's images (docs/design.md §4.1 "The Mitsuba 3 reference").
 
 The same geometry, materials, lights, sun, sky and camera as the baker and the viewer see, path
 traced by Mitsuba (full global illumination, `MAX_DEPTH` bounces) in its `llvm_ad_rgb` variant on

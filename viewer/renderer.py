@@ -48,7 +48,7 @@ class Renderer:
         """shadows: the deferred path with occluder passes (default: when the scene has occluders);
         occluder_source(time) -> rows (viewer/passes/occluders.py) places them each frame;
         shadow_scale: the occluder passes run at 1/shadow_scale resolution (1, 2 or 4), upsampled;
-        4 by default (README "Character shadows": 1/13 of the full-resolution cost on llvmpipe,
+        4 by default (docs/shadows.md: 1/13 of the full-resolution cost on llvmpipe,
         0.002 more error in the courtyard's shadow region, none measurable in the room);
         prop_meshes: [[occluder]] index -> baker.props.PropMesh (default: the scene's prop files);
         sun_layer: the sun as a layer of its own (issue #13; default: the scene's [sun] layer, when

@@ -25,6 +25,8 @@ KINDS = ("texture", "buffer", "framebuffer", "renderbuffer", "vertex_array", "pr
 _IS = {"texture": "glIsTexture", "buffer": "glIsBuffer", "framebuffer": "glIsFramebuffer",
        "renderbuffer": "glIsRenderbuffer", "vertex_array": "glIsVertexArray", "program": "glIsProgram"}
 WARMUP = 20  # frames before the first reading (programs compiled, targets allocated)
+RELOAD_WARMUP = 10  # reloads before the reload reading: the allocator and the driver settle over the
+# first ones (measured, courtyard: +10 MiB over 30 reloads, then flat to 80; GL objects flat throughout)
 
 
 def _gl_function(ctx: moderngl.Context, name: str, restype=ctypes.c_ubyte):
@@ -109,28 +111,38 @@ def soak(scene: Scene, bake: Bake, frames: int = 10_000, size: tuple[int, int] =
     finally:
         renderer.release()
     released = reading(ctx)
-    for _ in range(reloads):
+
+    def reload() -> None:
         r = Renderer(ctx, scene, bake)
         r.render(r.frame(path[0], size))
         r.release()
+
+    for _ in range(RELOAD_WARMUP):
+        reload()
+    warmed = reading(ctx)
+    for _ in range(reloads):
+        reload()
     after = reading(ctx)
-    log(f"soak: released: {released}; after {reloads} reloads: {after}")
+    log(f"soak: released: {released}; after {RELOAD_WARMUP} reloads: {warmed}; after {reloads} more: {after}")
     return {"frames": frames, "size": list(size), "start": start, "end": end, "released": released,
-            "reloads": reloads, "after_reloads": after, "seconds": round(time.perf_counter() - t0, 1)}
+            "reload_warmup": RELOAD_WARMUP, "warmed": warmed, "reloads": reloads, "after_reloads": after,
+            "seconds": round(time.perf_counter() - t0, 1)}
 
 
 def markdown(result: dict) -> str:
-    rows = [("after the warm-up", result["start"]), (f"after {result['frames']} frames", result["end"]),
-            ("renderer released", result["released"]), (f"after {result['reloads']} reloads", result["after_reloads"])]
+    rows = [(f"after {WARMUP} frames", result["start"]), (f"after {result['frames']} more frames", result["end"]),
+            ("renderer released", result["released"]), (f"after {result['reload_warmup']} reloads", result["warmed"]),
+            (f"after {result['reloads']} more reloads", result["after_reloads"])]
     head = "| when | resident MiB | " + " | ".join(KINDS) + " |\n|---|---|" + "---|" * len(KINDS) + "\n"
     return head + "\n".join(f"| {when} | {r['resident_mib']} | " + " | ".join(str(r["gl_objects"][k]) for k in KINDS)
                             + " |" for when, r in rows)
 
 
 def is_flat(result: dict, memory_mib: float = 8.0) -> bool:
-    """The GL objects equal at start and end, and equal before and after the reloads; memory
-    within memory_mib of itself over each span."""
-    s, e, rel, after = result["start"], result["end"], result["released"], result["after_reloads"]
-    return (s["gl_objects"] == e["gl_objects"] and rel["gl_objects"] == after["gl_objects"]
+    """The GL objects equal at the start and the end of the frames and all through the reloads
+    (none left by a released renderer); resident memory within memory_mib over the frames and over
+    the reloads after their warm-up."""
+    s, e, rel, warm, after = (result[k] for k in ("start", "end", "released", "warmed", "after_reloads"))
+    return (s["gl_objects"] == e["gl_objects"] and rel["gl_objects"] == warm["gl_objects"] == after["gl_objects"]
             and abs(e["resident_mib"] - s["resident_mib"]) <= memory_mib
-            and abs(after["resident_mib"] - rel["resident_mib"]) <= memory_mib and np.isfinite(s["resident_mib"]))
+            and abs(after["resident_mib"] - warm["resident_mib"]) <= memory_mib and np.isfinite(s["resident_mib"]))

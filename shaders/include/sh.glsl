@@ -1,5 +1,5 @@
 // Real spherical harmonics L2: basis, irradiance and the packed SH lightmap. The numpy twins are
-// baker/sh.py (same order, same constants; DESIGN.md section 4) and viewer.resources.pack_sh;
+// baker/sh.py (same order, same constants; docs/design.md §3.1) and viewer.resources.pack_sh;
 // tests/test_shaders_sh.py renders one against the other.
 #ifndef SH_GLSL
 #define SH_GLSL
