@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from baker.bakefolder import AtlasMesh
+from baker.atlasmesh import AtlasMesh
 from baker.errors import DirlightError
 from baker.scene import Mesh
 

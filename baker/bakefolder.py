@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from baker import probes, props
+from baker.atlasmesh import AtlasMesh  # noqa: F401  (read_bake's atlas; its home is baker/atlasmesh.py)
 from baker.errors import DirlightError
 from baker.probes import ProbeGrid
 
@@ -73,15 +74,6 @@ def map_channels(name: str) -> str:
     if name == "sun_mask":
         return "VDW"
     return "XYZ" if name.startswith("direction") and not name.startswith("directional") else CHANNELS
-
-
-@dataclass
-class AtlasMesh:
-    vmap: np.ndarray  # (k,) int32 index into Scene.meshes[i] vertices
-    indices: np.ndarray  # (m, 3) int32 into the atlas vertices
-    uv1: np.ndarray  # (k, 2) float32 lightmap UV
-    source: str = "xatlas"  # where uv1 came from: "TEXCOORD_1" (the artist's, placed) or "xatlas"
-    reason: str = ""  # for xatlas: why the mesh's TEXCOORD_1 was not used (not stored in atlas.npz)
 
 
 @dataclass

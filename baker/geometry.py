@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from baker.bakefolder import AtlasMesh
+from baker.atlasmesh import AtlasMesh
 from baker.errors import DirlightError
 from baker.scene import Scene
 from baker.tracer import Cutout, Tracer

@@ -48,11 +48,11 @@ import numpy as np
 from baker import sh
 from baker.sampling import stratified, to_world, uniform_cone
 from baker.scene import Light, Sky, Sun
-from baker.tracer import Tracer
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the ray tracer and the geometry are the bake's: the bake folder's reader needs neither
     from baker.geometry import Triangles
     from baker.scene import Scene
+    from baker.tracer import Tracer
 
 MAX_PROBES = 4096  # probes per grid; more coarsens the spacing
 CHUNK_PROBES = 64  # probes per worker task; ~65k rays at 1024 samples

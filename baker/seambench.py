@@ -177,3 +177,40 @@ def away_study(tris: Triangles, stitched, raw, lam: float = seams.DEFAULT_LAMBDA
                      "away_mean": float(away.mean()), "away_p99": float(np.percentile(away, 99)),
                      "away_max": float(away.max()), "far_max": float(change[valid & ~reach].max())})
     return rows
+
+
+def scene_study(scene, log=print) -> tuple[list, list, list]:
+    """`seambench --scene`: the scene baked without and with stitching (temporary folders) ->
+    (away_study rows, density_study rows, lambda_study rows) on the unstitched bake's L00."""
+    import tempfile
+    from pathlib import Path
+
+    from baker.bake import bake, resolve_config
+    from baker.bakefolder import read_bake
+    from baker.geometry import flatten
+
+    with tempfile.TemporaryDirectory(prefix="dirlight-seams-") as tmp:
+        raw = read_bake(bake(scene, resolve_config(scene, stitch=False), out=Path(tmp) / "raw.bake", log=log))
+        stitched = read_bake(bake(scene, resolve_config(scene), out=Path(tmp) / "stitched.bake", log=log))
+        tris = flatten(scene, raw.atlas)
+        lum = raw.sh[..., 0, :] @ np.array([0.2126, 0.7152, 0.0722])
+        dens = density_study(tris, raw.size, lum)
+        lams = lambda_study(tris, raw.size, lum)
+        away = away_study(tris, stitched, raw, stitched.manifest["settings"].get("stitch_lambda", 0.1))
+    return away, dens, lams
+
+
+def scene_markdown(away: list, dens: list, lams: list) -> str:
+    """The three tables of scene_study."""
+    out = [f"\n| map | seam texels: mean change | other texels: mean / p99 / max change | more than "
+           f"{FILTER_REACH} texels from a seam: max |\n|---|---|---|---|"]
+    out += [f"| {r['map']} | {r['seam_mean']:.2%} | {r['away_mean']:.4%} / {r['away_p99']:.4%} / "
+            f"{r['away_max']:.2%} | {r['far_max']:.2%} |" for r in away]
+    out.append(f"\n| points per texel | stitch points | mean seam error (judged at {EVAL_DENSITY:g}/texel) | drop "
+               "| p95 after | stitch s |\n|---|---|---|---|---|---|")
+    out += [f"| {r['density']:g} | {r['points']} | {r['mean_before']:.3e} -> {r['mean_after']:.3e} | "
+            f"{r['mean_before'] / max(r['mean_after'], 1e-30):.0f}x | {r['p95_after']:.2e} | {r['seconds']:.4f} |"
+            for r in dens]
+    out.append("\n| lambda | seam error drop | mean change of the seam texels |\n|---|---|---|")
+    out += [f"| {r['lambda']:g} | {r['drop']:.0f}x | {r['change']:.2%} |" for r in lams]
+    return "\n".join(out)

@@ -374,42 +374,10 @@ def cmd_bench(args) -> int:
 def _bench_occluders(scene, bake, args) -> int:
     import json
 
-    import numpy as np
-
-    from baker.spherefit import fit_spheres, load_mesh
     from viewer import occluderbench as ob
-    from viewer.camera import View
-    from viewer.passes.occluders import occluder_rows
 
-    extra = {}
-    # a character stands DISTANCE ahead of the first camera, on the ground below its line of sight
-    view = View.from_camera(scene.cameras[0])
-    fwd = np.asarray(view.forward, np.float64) / np.linalg.norm(view.forward)
-    here = np.asarray(view.position, np.float64) + ob.DISTANCE * np.array([fwd[0], 0.0, fwd[2]]) / max(
-        np.hypot(fwd[0], fwd[2]), 1e-9)
-    here[1] = scene.bounds()[0][1]
-    if scene.occluders:
-        from baker.occluders import character_capsules
-
-        caps = character_capsules(1.8, 0.25)
-        caps[:, [0, 3]] += here[0]
-        caps[:, [1, 4]] += here[1]
-        caps[:, [2, 5]] += here[2]
-        influence = scene.shadows.influence or 3.0 * caps[:, 6]
-        extra["a 13-capsule walker"] = occluder_rows(capsules=caps, influence=influence,
-                                                     cone_rad=np.radians(scene.shadows.cone_deg), group=0)
-    humanoid = Path(__file__).resolve().parent.parent / "assets" / "characters" / "humanoid.glb"
-    if humanoid.is_file():
-        verts, faces, _ = load_mesh(humanoid)
-        spheres = fit_spheres(verts, faces, 16)
-        spheres[:, 0] += here[0] - verts[:, 0].mean()
-        spheres[:, 1] += here[1] - verts[:, 1].min()
-        spheres[:, 2] += here[2] - verts[:, 2].mean()
-        influence = scene.shadows.influence or 3.0 * spheres[:, 3]
-        extra["16 spheres fitted to the humanoid"] = occluder_rows(
-            spheres, influence=influence, cone_rad=np.radians(scene.shadows.cone_deg), group=0)
-    report = ob.occluder_bench(scene, bake, size=args.size, frames=min(args.frames, 30), extra=extra,
-                               scales=(1, 2, 4) if args.shadow_scale is None else (args.shadow_scale,))
+    report = ob.scene_bench(scene, bake, size=args.size, frames=min(args.frames, 30),
+                            scales=(1, 2, 4) if args.shadow_scale is None else (args.shadow_scale,))
     print(json.dumps(report, indent=2) if args.json else ob.markdown(report))
     return 0
 
@@ -478,10 +446,6 @@ def cmd_dirstudy(args) -> int:
 
 
 def cmd_seambench(args) -> int:
-    import tempfile
-
-    import numpy as np
-
     from baker import seambench as sb
 
     try:
@@ -497,33 +461,8 @@ def cmd_seambench(args) -> int:
         sb.write_chart(rows, args.chart)
         print(f"wrote {args.chart}", file=sys.stderr)
     if args.scene:
-        from baker.bake import bake, resolve_config
-        from baker.bakefolder import read_bake
-        from baker.geometry import flatten
-
-        scene = _scene(args.scene)
-        with tempfile.TemporaryDirectory(prefix="dirlight-seams-") as tmp:
-            log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-            b = read_bake(bake(scene, resolve_config(scene, stitch=False), out=Path(tmp) / "raw.bake", log=log))
-            s = read_bake(bake(scene, resolve_config(scene), out=Path(tmp) / "stitched.bake", log=log))
-            tris = flatten(scene, b.atlas)
-            lum = b.sh[..., 0, :] @ np.array([0.2126, 0.7152, 0.0722])
-            dens = sb.density_study(tris, b.size, lum)
-            lams = sb.lambda_study(tris, b.size, lum)
-            away = sb.away_study(tris, s, b, s.manifest["settings"].get("stitch_lambda", 0.1))
-        print(f"\n| map | seam texels: mean change | other texels: mean / p99 / max change | more than "
-              f"{sb.FILTER_REACH} texels from a seam: max |\n|---|---|---|---|")
-        for r in away:
-            print(f"| {r['map']} | {r['seam_mean']:.2%} | {r['away_mean']:.4%} / {r['away_p99']:.4%} / "
-                  f"{r['away_max']:.2%} | {r['far_max']:.2%} |")
-        print(f"\n| points per texel | stitch points | mean seam error (judged at {sb.EVAL_DENSITY:g}/texel) | drop "
-              "| p95 after | stitch s |\n|---|---|---|---|---|---|")
-        for r in dens:
-            print(f"| {r['density']:g} | {r['points']} | {r['mean_before']:.3e} -> {r['mean_after']:.3e} | "
-                  f"{r['mean_before'] / max(r['mean_after'], 1e-30):.0f}x | {r['p95_after']:.2e} | {r['seconds']:.4f} |")
-        print("\n| lambda | seam error drop | mean change of the seam texels |\n|---|---|---|")
-        for r in lams:
-            print(f"| {r['lambda']:g} | {r['drop']:.0f}x | {r['change']:.2%} |")
+        away, dens, lams = sb.scene_study(_scene(args.scene), log=lambda m: print(m, file=sys.stderr))
+        print(sb.scene_markdown(away, dens, lams))
     return 0
 
 

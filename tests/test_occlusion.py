@@ -8,7 +8,7 @@ exact formula must land within MC_SIGMAS of those, floored at 1 / N (f = 0 or 1 
 the estimate is quantised). With MC_SIGMAS = 5 and a few thousand comparisons the chance that
 noise alone fails the test is ~1e-3 for plain sampling, far less for stratified, and the seeds are
 fixed, so the test is deterministic. Approximations are held to their measured error (stated
-at each bound, measured on these same grids; occlusion_study() prints them).
+at each bound, measured on these same grids; dirlight/occlusionstudy.py prints them).
 """
 
 from __future__ import annotations
@@ -324,7 +324,9 @@ CAPSULE_DIR_2DEG_MAX = 0.03  # sphere at the point closest to the ray, 2° cone:
 
 def capsule_setup(seed: int, m: int = 160):
     rng = np.random.default_rng(seed)
-    p, n, a, b, r = occ._capsule_configs(rng, m)
+    from dirlight.occlusionstudy import _capsule_configs
+
+    p, n, a, b, r = _capsule_configs(rng, m)
     shift = rng.uniform(-3, 3, (m, 3))  # receivers anywhere, normals rotated with the scene
     rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
     return p + shift, n @ rot.T, a @ rot.T + shift, b @ rot.T + shift, r
@@ -358,8 +360,10 @@ def test_capsule_ao_against_ray_cast_capsules():
     assert err.mean() <= CAPSULE_AO_MEAN and err.max() <= CAPSULE_AO_MAX
     assert err.mean() < 0.25 * np.abs(sphere - truth).mean()  # why "line" is the default
     assert np.all(sphere <= truth + tolerance(truth, 8192))  # a contained sphere: a lower bound
-    # the module's own Monte Carlo (used by occlusion_study) agrees with this file's
-    study = occ._mc(lambda sl, dirs: occ._hits_capsule(p[sl], dirs, a[sl], b[sl], r[sl]), n, 43, rays=8192)
+    # the study's own Monte Carlo (dirlight/occlusionstudy.py) agrees with this file's
+    from dirlight import occlusionstudy as st
+
+    study = st._mc(lambda sl, dirs: st._hits_capsule(p[sl], dirs, a[sl], b[sl], r[sl]), n, 43, rays=8192)
     assert np.all(np.abs(study - truth) <= 2 * tolerance(truth, 8192))
 
 

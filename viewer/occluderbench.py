@@ -163,3 +163,42 @@ def markdown(report: dict) -> str:
     if report["extra"]:
         lines += ["", head.rstrip("\n")] + [row(f"{r['label']} ({r['occluders']})", r) for r in report["extra"]]
     return "\n".join(lines)
+
+
+def scene_bench(scene, bake, size, frames: int, scales=(1, 2, 4)) -> dict:
+    """occluder_bench with the two extra occluders `bench --occluders` adds, standing DISTANCE
+    ahead of the scene's first camera on the ground below its line of sight: a 13-capsule walker
+    (when the scene has occluders) and 16 spheres fitted to assets/characters/humanoid.glb."""
+    from pathlib import Path
+
+    from baker.spherefit import fit_spheres, load_mesh
+    from viewer.camera import View
+    from viewer.passes.occluders import occluder_rows
+
+    extra = {}
+    view = View.from_camera(scene.cameras[0])
+    fwd = np.asarray(view.forward, np.float64) / np.linalg.norm(view.forward)
+    here = np.asarray(view.position, np.float64) + DISTANCE * np.array([fwd[0], 0.0, fwd[2]]) / max(
+        np.hypot(fwd[0], fwd[2]), 1e-9)
+    here[1] = scene.bounds()[0][1]
+    if scene.occluders:
+        from baker.occluders import character_capsules
+
+        caps = character_capsules(1.8, 0.25)
+        caps[:, [0, 3]] += here[0]
+        caps[:, [1, 4]] += here[1]
+        caps[:, [2, 5]] += here[2]
+        influence = scene.shadows.influence or 3.0 * caps[:, 6]
+        extra["a 13-capsule walker"] = occluder_rows(capsules=caps, influence=influence,
+                                                     cone_rad=np.radians(scene.shadows.cone_deg), group=0)
+    humanoid = Path(__file__).resolve().parent.parent / "assets" / "characters" / "humanoid.glb"
+    if humanoid.is_file():
+        verts, faces, _ = load_mesh(humanoid)
+        spheres = fit_spheres(verts, faces, 16)
+        spheres[:, 0] += here[0] - verts[:, 0].mean()
+        spheres[:, 1] += here[1] - verts[:, 1].min()
+        spheres[:, 2] += here[2] - verts[:, 2].mean()
+        influence = scene.shadows.influence or 3.0 * spheres[:, 3]
+        extra["16 spheres fitted to the humanoid"] = occluder_rows(
+            spheres, influence=influence, cone_rad=np.radians(scene.shadows.cone_deg), group=0)
+    return occluder_bench(scene, bake, size=size, frames=frames, extra=extra, scales=scales)
