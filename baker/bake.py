@@ -101,7 +101,15 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         lightmap_uv=str(lightmap_uv or b.lightmap_uv),
         workers=int(min(2, os.cpu_count() or 1) if workers is None else workers),
     )
-    cfg.probe_samples = int(max(64, 4 * cfg.samples) if probe_samples is None else probe_samples)  # follows the resolved samples
+    for name, value, ok, want in (("samples", cfg.samples, 1 <= cfg.samples <= 1 << 16, "an integer in [1, 65536]"),
+                                   ("bounces", cfg.bounces, 0 <= cfg.bounces <= 64, "an integer in [0, 64]"),
+                                   ("texel density", cfg.texel_density, 0.01 <= cfg.texel_density <= 1000,
+                                    "in [0.01, 1000] texels/m"),
+                                   ("workers", cfg.workers, 1 <= cfg.workers <= 256, "an integer in [1, 256]")):
+        if not ok:  # 0 is not "the default" (issue #15): a zero asked for is refused, not replaced
+            raise DirlightError(f"bake {name} must be {want}, got {value}")
+    # follows the resolved samples, within its own range
+    cfg.probe_samples = int(min(max(64, 4 * cfg.samples), 1 << 16) if probe_samples is None else probe_samples)
     if cfg.fit not in directional.FITS:
         raise DirlightError(f"unknown fit '{cfg.fit}' ({', '.join(directional.FITS)})")
     if not (0 <= cfg.direction_sigma <= 16) or not (0 <= cfg.filter_sigma <= 16):
@@ -115,13 +123,6 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
     if not (2 <= cfg.prop_resolution <= 256) or not (16 <= cfg.prop_rays <= 1 << 16):
         raise DirlightError(f"prop resolution must be in [2, 256] cells and prop rays in [16, 65536], "
                             f"got {cfg.prop_resolution}, {cfg.prop_rays}")
-    for name, value, ok, want in (("samples", cfg.samples, 1 <= cfg.samples <= 1 << 16, "an integer in [1, 65536]"),
-                                   ("bounces", cfg.bounces, 0 <= cfg.bounces <= 64, "an integer in [0, 64]"),
-                                   ("texel density", cfg.texel_density, 0.01 <= cfg.texel_density <= 1000,
-                                    "in [0.01, 1000] texels/m"),
-                                   ("workers", cfg.workers, 1 <= cfg.workers <= 256, "an integer in [1, 256]")):
-        if not ok:  # 0 is not "the default" (issue #15): a zero asked for is refused, not replaced
-            raise DirlightError(f"bake {name} must be {want}, got {value}")
     return cfg
 
 
@@ -436,10 +437,22 @@ def constrain_normal_irradiance(coeffs: np.ndarray, normals: np.ndarray, e_exact
 
 
 def _save_checkpoint(ckpt: Path, key: str, state: dict) -> None:
-    ckpt.mkdir(parents=True, exist_ok=True)
+    """state -> ckpt/state.npz through a temporary file; a failed write (a full disk) leaves the
+    last good checkpoint, or none, and is one DirlightError (the bake stops; nothing else is lost)."""
     tmp = ckpt / "state.tmp.npz"
-    np.savez(tmp, key=key, **{k: v for k, v in state.items() if v is not None})
-    os.replace(tmp, ckpt / "state.npz")
+    try:
+        ckpt.mkdir(parents=True, exist_ok=True)
+        np.savez(tmp, key=key, **{k: v for k, v in state.items() if v is not None})
+        os.replace(tmp, ckpt / "state.npz")
+    except OSError as e:
+        try:
+            tmp.unlink(missing_ok=True)
+            if ckpt.is_dir() and not any(ckpt.iterdir()):
+                ckpt.rmdir()
+        except OSError:
+            pass
+        raise DirlightError(f"cannot write the bake's checkpoint {ckpt} ({e.strerror or e}); "
+                            "the previous bake, if any, is intact") from None
 
 
 def _load_checkpoint(ckpt: Path, key: str) -> dict | None:

@@ -199,8 +199,12 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
         os.rename(tmp, folder)
         if old.exists():
             shutil.rmtree(old)
-    except BaseException:
+    except BaseException as e:
         shutil.rmtree(tmp, ignore_errors=True)
+        recover(folder)  # a failed rename into place: the previous bake back where it was
+        if isinstance(e, OSError):
+            raise DirlightError(f"cannot write the bake folder {folder} ({e.strerror or e}); the previous bake, "
+                                "if any, is intact") from None
         raise
 
 

@@ -312,15 +312,22 @@ class _Reader:
 
 
 # ---------------------------------------------------------------- nodes
+def _numbers(value, where: str) -> np.ndarray:
+    """A JSON list of numbers -> float64 array; anything else (strings, nesting, bools) one error."""
+    if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        raise DirlightError(f"{where} must be a list of numbers, got {value!r:.60}")
+    return np.asarray(value, np.float64)
+
+
 def _local_matrix(n: dict, where: str) -> np.ndarray:
     if "matrix" in n:
-        m = np.asarray(n["matrix"], np.float64)
+        m = _numbers(n["matrix"], f"{where}.matrix")
         if m.shape != (16,) or not np.isfinite(m).all():
             raise DirlightError(f"{where}.matrix must be 16 finite numbers")
         return m.reshape(4, 4).T  # column-major in the file
-    t = np.asarray(n.get("translation", [0, 0, 0]), np.float64)
-    q = np.asarray(n.get("rotation", [0, 0, 0, 1]), np.float64)
-    s = np.asarray(n.get("scale", [1, 1, 1]), np.float64)
+    t = _numbers(n.get("translation", [0, 0, 0]), f"{where}.translation")
+    q = _numbers(n.get("rotation", [0, 0, 0, 1]), f"{where}.rotation")
+    s = _numbers(n.get("scale", [1, 1, 1]), f"{where}.scale")
     if t.shape != (3,) or q.shape != (4,) or s.shape != (3,) or not np.isfinite(np.concatenate([t, q, s])).all():
         raise DirlightError(f"{where}: translation/rotation/scale must be 3/4/3 finite numbers")
     x, y, z, w = q / max(np.linalg.norm(q), 1e-12)

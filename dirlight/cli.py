@@ -435,11 +435,13 @@ def cmd_dirstudy(args) -> int:
 
     from dirlight.dirstudy import study, study_markdown
 
-    scene, bake = _scene_and_bake(args)
     try:
         sigmas = tuple(float(v) for v in args.sigmas.split(","))
     except ValueError:
         raise DirlightError(f"--sigmas must be comma-separated numbers, got {args.sigmas!r}") from None
+    if not sigmas or not all(0 <= v <= 16 for v in sigmas):  # the bake's own range (baker.bake.resolve_config)
+        raise DirlightError(f"--sigmas must be direction-filter radii in [0, 16] texels, got {args.sigmas!r}")
+    scene, bake = _scene_and_bake(args)
     rows = study(scene, bake, sigmas=sigmas, spp=args.spp, ssaa=args.ssaa, log=lambda m: print(m, file=sys.stderr))
     print(json.dumps(rows, indent=2) if args.json else study_markdown(rows))
     return 0
@@ -538,9 +540,12 @@ def cmd_shadowstudy(args) -> int:
     from dirlight.shadowstudy import json_report, markdown, study
 
     _check_json(args)
-    scene, bake = _scene_and_bake(args)
-    if not scene.occluders:
+    plain = _scene(args.scene)  # the scene's own checks, before any bake
+    if not plain.occluders:
         raise DirlightError(f"{args.scene} has no [[occluder]] entries to study")
+    if args.light == "sun" and plain.sun is None:
+        raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
+    scene, bake = _scene_and_bake(args)
     if args.poses < 1 or args.spp < 1 or args.ssaa < 1:
         raise DirlightError("--poses, --spp and --ssaa must be positive")
     try:
@@ -680,12 +685,34 @@ def _check_outputs(args) -> None:
     for name, flag in (("image", "--out"), ("screenshot", "--screenshot"), ("chart", "--chart")):
         path = getattr(args, name, None)
         if isinstance(path, Path):
+            if path.is_dir():
+                raise DirlightError(f"{flag} {path}: is a folder, not a file")
             check_writable(path.parent, flag)
     if getattr(args, "outdir", None) is not None:
+        if args.outdir.exists() and not args.outdir.is_dir():
+            raise DirlightError(f"--outdir {args.outdir}: is a file, not a folder")
         check_writable(args.outdir, "--outdir")
     out = getattr(args, "out", None)
     if isinstance(out, Path):  # chart's PNG, or a bake folder: its parent must take it
-        check_writable(out.parent, "--out" if args.command in ("bake", "chart") else "--bake-dir")
+        flag = "--out" if args.command in ("bake", "chart") else "--bake-dir"
+        if args.command != "chart" and out.exists() and not out.is_dir():
+            raise DirlightError(f"{flag} {out}: is a file, not a bake folder")
+        if args.command == "chart" and out.is_dir():
+            raise DirlightError(f"{flag} {out}: is a folder, not a file")
+        check_writable(out.parent, flag)
+
+
+def _check_numbers(args) -> None:
+    """The flags argparse types but does not bound, checked before any work."""
+    import math
+
+    for name, flag in (("spp", "--spp"), ("ssaa", "--ssaa"), ("frames", "--frames"), ("poses", "--poses")):
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            raise DirlightError(f"{flag} must be >= 1, got {value}")
+    value = getattr(args, "time", None)
+    if value is not None and not math.isfinite(value):
+        raise DirlightError(f"--time must be a finite number of seconds, got {value}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -695,6 +722,7 @@ def main(argv: list[str] | None = None) -> int:
             from viewer.context import configure
 
             configure(args.gl, args.gpu)
+        _check_numbers(args)
         _check_outputs(args)
         return COMMANDS[args.command](args)
     except DirlightError as e:

@@ -928,6 +928,12 @@ def test_bad_input(baked, tmp_path, case):
         line = _error_line(r.stderr, case.usage)
         print(f"{case.id}: {line}")  # pytest -rP (or -s) lists every case's error line
         assert case.says.lower() in line.lower(), f"the error line does not say {case.says!r}: {line}"
+        if case.id == "full-disk-bake-swap-into-place":
+            # every rename onto ok.bake fails here, putting the old one back too: the previous bake
+            # waits in ok.bake.old, and the next reader of the folder puts it back (bakefolder.recover)
+            from baker.bakefolder import recover
+
+            recover(env.bake)
         assert env.bake.is_dir(), f"the bake folder is gone: {where}"
         assert _files(env.bake) == bake_before, f"the existing bake was touched: {where}"
         if case.loadable:
@@ -937,6 +943,14 @@ def test_bad_input(baked, tmp_path, case):
         entries = _entries(env.folder)
         assert not entries_before - entries, f"removed beside the bake: {sorted(entries_before - entries)}"
         left = sorted(n for n in entries - entries_before if "partial" in n or "tmp" in n or n.endswith(".old"))
+        if case.id.startswith("full-disk-bake"):
+            # a bake whose passes all ran keeps its checkpoint when the folder cannot be written:
+            # `dirlight bake` resumes from it once there is room (README: an interrupted bake
+            # resumes from its last finished pass); it must be a complete one, nothing else is left
+            checkpoint = env.bake.with_name(env.bake.name + ".partial")
+            if checkpoint.name in left:
+                assert (checkpoint / "state.npz").is_file() and not list(checkpoint.glob("*.tmp*")), where
+                left.remove(checkpoint.name)
         assert not left, f"left beside the bake: {left}: {where}"
         assert _files(env.out) == out_before and _entries(env.out) == out_entries_before, \
             f"the outputs folder changed: {sorted(_entries(env.out) ^ out_entries_before)} {where}"

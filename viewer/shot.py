@@ -6,6 +6,7 @@ are pixel-area averages like a box-filtered path-traced reference.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import moderngl
@@ -84,6 +85,23 @@ def write_shot(linear: np.ndarray, out_png: str | Path, exposure: float) -> tupl
     if not png.parent.is_dir():
         raise DirlightError(f"output folder does not exist: {png.parent}")
     exr = png.with_suffix(".exr")
-    write_exr(exr, linear)
-    write_png(png, tonemap(linear, exposure))
+    for target in (exr, png):
+        if target.is_dir():
+            raise DirlightError(f"cannot write {target} (a folder is in the way)")
+    # both written beside their targets first, then both renamed: a full disk leaves the old pair
+    staged_exr, staged_png = png.with_name(f".{png.stem}.staged.exr"), png.with_name(f".{png.stem}.staged.png")
+    try:
+        write_exr(staged_exr, linear)
+        write_png(staged_png, tonemap(linear, exposure))
+        os.replace(staged_exr, exr)
+        os.replace(staged_png, png)
+    except OSError as e:
+        target = e.filename2 or e.filename or png
+        raise DirlightError(f"cannot write {target} ({e.strerror or e})") from None
+    finally:
+        for p in (staged_exr, staged_png):
+            try:
+                p.unlink(missing_ok=True)
+            except OSError:
+                pass
     return png, exr
