@@ -164,6 +164,9 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
     folder.parent.mkdir(parents=True, exist_ok=True)
     recover(folder)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700: the bake folder gets a folder's usual mode
     try:
         write_exr(tmp / "sh_l2.exr", sh_channels(sh))
         if sh_nosun is not None:
