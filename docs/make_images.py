@@ -21,21 +21,29 @@ MODE_CROPS = [("courtyard", "entrance", (0, 120, 200, 120)), ("room", "inside", 
 ACC_DIR = ROOT / "out" / "acc3"  # where `dirlight accuracy ... --modes ... --outdir out/acc3` wrote its images
 
 
-def modes_strip() -> None:
-    """Crops of each mode's image and the reference (from the accuracy run), magnified 2x."""
-    rows = []
-    for scene, cam, (x, y, w, h) in MODE_CROPS:
-        names = [f"{scene}_{cam}_{m}.ours.png" for m in MODES] + [f"{scene}_{cam}_ad.ref.png"]
-        ims = [Image.open(ACC_DIR / n).convert("RGB").crop((x, y, x + w, y + h)).resize((2 * w, 2 * h), Image.NEAREST)
-               for n in names]
-        row = Image.new("RGB", (sum(im.width for im in ims) + 6 * (len(ims) - 1), 2 * h), "white")
-        for i, im in enumerate(ims):
-            row.paste(im, (i * (2 * w + 6), 0))
-        rows.append(row)
+def crop_row(paths, crop) -> Image.Image:
+    """The same (x, y, w, h) crop of each image, magnified 2x, side by side with 6 px gaps."""
+    x, y, w, h = crop
+    ims = [Image.open(p).convert("RGB").crop((x, y, x + w, y + h)).resize((2 * w, 2 * h), Image.NEAREST) for p in paths]
+    row = Image.new("RGB", (sum(im.width for im in ims) + 6 * (len(ims) - 1), 2 * h), "white")
+    for i, im in enumerate(ims):
+        row.paste(im, (i * (2 * w + 6), 0))
+    return row
+
+
+def stack_rows(rows, path) -> None:
+    """Rows one above the other with 6 px gaps -> path (PNG)."""
     out = Image.new("RGB", (max(r.width for r in rows), sum(r.height for r in rows) + 6 * (len(rows) - 1)), "white")
     for i, r in enumerate(rows):
         out.paste(r, (0, i * (r.height + 6)))
-    out.save(OUT / "modes.png", optimize=True)
+    out.save(path, optimize=True)
+
+
+def modes_strip() -> None:
+    """Crops of each mode's image and the reference (from the accuracy run), magnified 2x."""
+    rows = [crop_row([ACC_DIR / f"{scene}_{cam}_{m}.ours.png" for m in MODES] + [ACC_DIR / f"{scene}_{cam}_ad.ref.png"],
+                     crop) for scene, cam, crop in MODE_CROPS]
+    stack_rows(rows, OUT / "modes.png")
 
 
 def filter_strip() -> None:
@@ -128,21 +136,13 @@ def sun_figure() -> None:
     bake = read_bake(ROOT / "assets/scenes/courtyard/courtyard.bake")
     work = ROOT / "out" / "sun"
     rows = []
-    for _, cam, (x, y, w, h) in SUN_CROPS:
+    for _, cam, crop in SUN_CROPS:
         for mode in ("ad", "ad+sun"):
             compare(scene, bake, cam, outdir=work, mode=mode, log=lambda m: None)
-        stems = [work / f"courtyard_{cam}_ad", work / f"courtyard_{cam}_ad_sun-distance"]
-        names = [f"{stems[0]}.ours.png", f"{stems[1]}.ours.png", f"{stems[0]}.ref.png", f"{stems[0]}.flip.png",
-                 f"{stems[1]}.flip.png"]
-        ims = [Image.open(n).convert("RGB").crop((x, y, x + w, y + h)).resize((2 * w, 2 * h), Image.NEAREST) for n in names]
-        row = Image.new("RGB", (sum(im.width for im in ims) + 6 * (len(ims) - 1), 2 * h), "white")
-        for i, im in enumerate(ims):
-            row.paste(im, (i * (2 * w + 6), 0))
-        rows.append(row)
-    out = Image.new("RGB", (max(r.width for r in rows), sum(r.height for r in rows) + 6 * (len(rows) - 1)), "white")
-    for i, r in enumerate(rows):
-        out.paste(r, (0, i * (r.height + 6)))
-    out.save(OUT / "sun_layer.png", optimize=True)
+        pair, layer = work / f"courtyard_{cam}_ad", work / f"courtyard_{cam}_ad_sun-distance"
+        rows.append(crop_row([f"{pair}.ours.png", f"{layer}.ours.png", f"{pair}.ref.png", f"{pair}.flip.png",
+                              f"{layer}.flip.png"], crop))
+    stack_rows(rows, OUT / "sun_layer.png")
     view = View.from_camera(parse_view(SUN_CLOSE))
     tm = default_tonemap(scene.exposure)
     ims = [Image.fromarray(to_uint8(tm(render_linear(scene, bake, view, (320, 200), 4, mode=mode, sun_encoding=enc))))
