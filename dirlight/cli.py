@@ -468,18 +468,9 @@ def cmd_seambench(args) -> int:
     return 0
 
 
-def _check_json(args) -> None:
-    """--json FILE must be writable before the expensive work starts."""
-    if args.json is not None:
-        from dirlight.jsonout import check_writable
-
-        check_writable(args.json)
-
-
 def cmd_accuracy(args) -> int:
     from dirlight.studies import accuracy_json, accuracy_markdown, accuracy_rows, modes_markdown
 
-    _check_json(args)
     if args.json and args.modes and not any(m.startswith("ad") and m.removeprefix("ad") in ("", "+sun")
                                             for m in args.modes):
         print("dirlight: note: --modes lacks the default (ad, or ad+sun with a sun layer): the JSON's rel_mae and "
@@ -539,15 +530,12 @@ def cmd_fitspheres(args) -> int:
 def cmd_shadowstudy(args) -> int:
     from dirlight.shadowstudy import json_report, markdown, study
 
-    _check_json(args)
     plain = _scene(args.scene)  # the scene's own checks, before any bake
     if not plain.occluders:
         raise DirlightError(f"{args.scene} has no [[occluder]] entries to study")
     if args.light == "sun" and plain.sun is None:
         raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
     scene, bake = _scene_and_bake(args)
-    if args.poses < 1 or args.spp < 1 or args.ssaa < 1:
-        raise DirlightError("--poses, --spp and --ssaa must be positive")
     try:
         cones = tuple(float(v) for v in args.cones.split(","))
     except ValueError:
@@ -585,8 +573,8 @@ def _int_list(text: str, flag: str, lo: int, hi: int) -> tuple[int, ...]:
 def cmd_soak(args) -> int:
     from viewer import soak
 
-    if args.frames < 1 or args.reloads < 0:
-        raise DirlightError("--frames must be >= 1 and --reloads >= 0")
+    if args.reloads < 0:
+        raise DirlightError("--reloads must be >= 0")
     scene, bake = _scene_and_bake(args)
     result = soak.soak(scene, bake, args.frames, args.size, args.reloads, log=lambda m: print(m, file=sys.stderr))
     print(soak.markdown(result))
@@ -599,13 +587,12 @@ def cmd_soak(args) -> int:
 def cmd_sunstudy(args) -> int:
     from dirlight import sunstudy
 
-    _check_json(args)
     try:
         densities = tuple(float(v) for v in args.densities.split(","))
     except ValueError:
         raise DirlightError(f"--densities must be comma-separated numbers, got {args.densities!r}") from None
-    if not densities or min(densities) < 0.5 or max(densities) > 256 or args.spp < 1 or args.ssaa < 1:
-        raise DirlightError("--densities must be in [0.5, 256] texels/m, --spp and --ssaa positive")
+    if not densities or min(densities) < 0.5 or max(densities) > 256:
+        raise DirlightError("--densities must be in [0.5, 256] texels/m")
     scene = _scene(args.scene)
     if scene.sun is None:
         raise DirlightError(f"{scene.path} has no [sun]: no sun layer to study")
@@ -634,8 +621,8 @@ def cmd_propstudy(args) -> int:
 
     resolutions = _int_list(args.resolutions, "--resolutions", 2, 256)
     counts = _int_list(args.spheres, "--spheres", 1, 256)
-    if args.spp < 1 or args.ssaa < 1 or not (16 <= args.rays <= 1 << 16):
-        raise DirlightError("--spp and --ssaa must be positive and --rays in [16, 65536]")
+    if not (16 <= args.rays <= 1 << 16):
+        raise DirlightError("--rays must be in [16, 65536]")
     if args.cone is not None and not (0 <= args.cone <= 90):
         raise DirlightError(f"--cone must be a half-angle in [0, 90] degrees, got {args.cone}")
     try:
@@ -643,7 +630,6 @@ def cmd_propstudy(args) -> int:
     except ValueError:
         raise DirlightError(f"--times must be comma-separated seconds, got {args.times!r}") from None
     camera = parse_view(args.view) if args.view else args.camera
-    _check_json(args)
     if args.json and propstudy.DEFAULT_RESOLUTION not in resolutions:
         print(f"dirlight: note: --resolutions lacks the default {propstudy.DEFAULT_RESOLUTION}: the JSON's rel_mae "
               "and flip will be null", file=sys.stderr)
@@ -678,10 +664,13 @@ COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "soak": cmd_soak
 
 def _check_outputs(args) -> None:
     """Every output a command was asked to write, checked before its work (a bake, a render):
-    the folder of --out FILE.png / --screenshot / --chart, the --outdir folder, and the folder a
-    --out bake folder would go in (issue #15)."""
+    the folder of --out FILE.png / --screenshot / --chart / --json FILE, the --outdir folder, and
+    the folder a --out bake folder would go in (issue #15)."""
+    from dirlight.jsonout import check_writable as json_writable
     from viewer.imageio import check_writable
 
+    if isinstance(getattr(args, "json", None), Path):  # a file (a flag where it is a bool)
+        json_writable(args.json)
     for name, flag in (("image", "--out"), ("screenshot", "--screenshot"), ("chart", "--chart")):
         path = getattr(args, name, None)
         if isinstance(path, Path):

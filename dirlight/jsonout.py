@@ -35,16 +35,14 @@ def plain(obj):
 
 
 def check_writable(path: Path) -> None:
-    """A DirlightError unless a file can be created beside `path` (its folder made if missing)."""
+    """A DirlightError unless a file can be created beside `path` (its folder made if missing):
+    viewer.imageio.check_writable, the one check of every output's folder."""
+    from viewer.imageio import check_writable as folder_writable
+
     path = Path(path)
     if path.is_dir():
         raise DirlightError(f"--json {path}: is a folder")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path.parent):
-            pass
-    except OSError as e:
-        raise DirlightError(f"--json {path}: cannot write there ({e.strerror or e})") from None
+    folder_writable(path.parent, "--json", name=path)
 
 
 def write_json(path: Path, obj) -> Path:

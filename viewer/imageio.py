@@ -37,9 +37,10 @@ def _reason(e: BaseException) -> str:
     return (getattr(e, "strerror", None) or " ".join(str(e).split()) or type(e).__name__)
 
 
-def check_writable(folder: Path, what: str) -> None:
+def check_writable(folder: Path, what: str, name: Path | None = None) -> None:
     """A DirlightError unless files can be created in `folder` (made if missing): checked before
-    a command's work, so that an output it cannot write costs no bake and no render."""
+    a command's work, so that an output it cannot write costs no bake and no render. The message
+    names `what` and `name` (default: the folder)."""
     import tempfile
 
     from baker.errors import DirlightError
@@ -50,7 +51,7 @@ def check_writable(folder: Path, what: str) -> None:
         with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as e:
-        raise DirlightError(f"{what} {folder}: cannot write there ({_reason(e)})") from None
+        raise DirlightError(f"{what} {name or folder}: cannot write there ({_reason(e)})") from None
 
 
 def write_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None = None) -> None:
