@@ -73,9 +73,9 @@ def test_workers_that_never_settle_keep_their_atlas_unfreed(monkeypatch, capsys)
     """When xatlas's workers do not fall asleep within SETTLE_TIMEOUT, the atlas is not freed
     (freeing it then is the hang the timeout guards against): it stays referenced, with one note."""
     monkeypatch.setattr(atlas, "_settle", lambda workers: False)
-    monkeypatch.setattr(atlas, "_UNFREED", [])
+    before = len(atlas._UNFREED)  # the module's own list: the atlas stays unfreed until the process ends
     charts, _ = atlas._xatlas_here([_box_mesh()], 8.0)
-    assert len(charts) == 1 and len(atlas._UNFREED) == 1
-    assert type(atlas._UNFREED[0]).__name__ == "Atlas"
+    assert len(charts) == 1 and len(atlas._UNFREED) == before + 1
+    assert type(atlas._UNFREED[-1]).__name__ == "Atlas"
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("dirlight: note: xatlas's workers did not settle")

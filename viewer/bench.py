@@ -146,7 +146,9 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     """
     if frames < 1:
         raise DirlightError(f"bench needs at least one frame, got {frames}")
-    modes = [m for m in dict.fromkeys(modes or [DEFAULT_MODE]) if split_variant(m)]
+    modes = list(dict.fromkeys(modes or [DEFAULT_MODE]))
+    for m in modes:
+        split_variant(m)  # a VARIANTS name, or ValueError
     size = DEFAULT_SIZE if size is None else tuple(size)
     ctx = headless_context() if ctx is None else ctx
     timer = pass_timer(ctx)

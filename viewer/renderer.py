@@ -33,7 +33,7 @@ from viewer.passes.occluders import OccluderPass, scene_rows
 from viewer.passes.props import PropMeshPass, PropOcclusionPass, scene_placements
 from viewer.passes.seams import SeamPass
 from viewer.resources import SceneResources
-from viewer.shading import DEFAULT_MODE, SUN_VARIANT, split_variant
+from viewer.shading import DEFAULT_MODE, SUN_VARIANT, default_variant, split_variant, sun_layer_available
 
 PassHook = Callable[[str], AbstractContextManager]  # pass name -> context wrapped around its render()
 
@@ -124,11 +124,11 @@ class Renderer:
     @property
     def sun_available(self) -> bool:
         """Whether the sun layer can be drawn: a sun, and a bake that holds its layer (format 5)."""
-        return self.scene.sun is not None and bool(getattr(self.bake, "has_sun_layer", False))
+        return sun_layer_available(self.scene, self.bake)
 
     def _check_sun_layer(self, on: bool | None) -> bool:
         if on is None:
-            return self.sun_available and self.scene.sun.layer
+            return split_variant(default_variant(self.scene, self.bake))[1]
         if on and not self.sun_available:
             why = "the scene has no [sun]" if self.scene.sun is None else \
                 f"the bake {getattr(self.bake, 'folder', None) or ''} holds no sun layer (rebake)"

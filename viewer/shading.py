@@ -116,12 +116,15 @@ def split_variant(variant: str) -> tuple[str, bool]:
     return check_mode(variant), False
 
 
+def sun_layer_available(scene, bake) -> bool:
+    """Whether the sun layer can be drawn: a sun, and a bake that holds its layer (format 5 on)."""
+    return getattr(scene, "sun", None) is not None and bool(getattr(bake, "has_sun_layer", False))
+
+
 def default_variant(scene, bake, mode: str = DEFAULT_MODE) -> str:
     """`mode` with the scene's [sun] layer default: "+sun" where the scene has a sun whose layer
     is on (the default) and the bake holds the layer; else the plain mode."""
-    sun = getattr(scene, "sun", None)
-    on = sun is not None and sun.layer and bool(getattr(bake, "has_sun_layer", False))
-    return mode + SUN_VARIANT if on else mode
+    return mode + SUN_VARIANT if sun_layer_available(scene, bake) and scene.sun.layer else mode
 
 
 def check_mode(mode: str) -> str:

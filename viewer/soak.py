@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import os
 import time
 
@@ -37,12 +38,18 @@ def _gl_function(ctx: moderngl.Context, name: str, restype=ctypes.c_ubyte):
     if current_backend() == "osmesa":
         address = ctx.extra["loader"].load_opengl_function(name)
     else:
-        egl = ctypes.CDLL(ctypes.util.find_library("EGL"))
-        egl.eglGetProcAddress.restype, egl.eglGetProcAddress.argtypes = ctypes.c_void_p, [ctypes.c_char_p]
-        address = egl.eglGetProcAddress(name.encode())
+        address = _egl_get_proc_address()(name.encode())
     if not address:
         raise RuntimeError(f"no {name} in this context")
     return proto(address)
+
+
+@functools.lru_cache(maxsize=1)
+def _egl_get_proc_address():
+    """libEGL's eglGetProcAddress, found once (ctypes.util.find_library runs ldconfig each call)."""
+    egl = ctypes.CDLL(ctypes.util.find_library("EGL"))
+    egl.eglGetProcAddress.restype, egl.eglGetProcAddress.argtypes = ctypes.c_void_p, [ctypes.c_char_p]
+    return egl.eglGetProcAddress
 
 
 def next_names(ctx: moderngl.Context) -> dict[str, int]:

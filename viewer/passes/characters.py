@@ -67,41 +67,39 @@ def probe_uniforms(origin, spacing, count, name: str = "u_grid") -> dict:
             f"{name}.count": tuple(int(c) for c in count)}
 
 
-def probe_setup(ctx: moderngl.Context, prog: moderngl.Program, probes, sky=None, sun=None,
-                sun_layer: bool = False) -> moderngl.Texture:
-    """Upload the probe grid (or the sky's fallback probe) for a probe-lit program and point its
-    u_probes / u_grid uniforms at it (unit 0) -> the 3D texture. With the sun layer (a sun, and a
-    grid that holds it: ProbeGrid.layer) the SH without the sun and the sun's visibility, and
-    u_sun_* set so that the shader adds the sun per pixel; else u_sun_irradiance = 0."""
-    origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
-                           else fallback_probes(sky))
-    vis = None
-    if sun_layer and sun is not None and getattr(probes, "sun_sh", None) is not None:
-        sh, vis = probes.layer(True)
-    tex = probe_texture(ctx, sh, vis)
-    probe_setup_uniforms(prog, probes, sky, sun, sun_layer)
-    return tex
+class ProbeTextures:
+    """The probe grid (or the sky's fallback probe) of a probe-lit program, one 3D texture per
+    sun-layer state, each uploaded on first use: with the sun layer (a sun, and a grid that holds
+    it: ProbeGrid.layer) the SH without the sun and the sun's visibility, and u_sun_* set so that
+    the shader adds the sun per pixel; without it all the SH and u_sun_irradiance = 0. The
+    program's u_probes reads unit 0."""
 
+    def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, probes, sky=None, sun=None) -> None:
+        self.ctx, self.prog, self.probes, self.sky, self.sun = ctx, prog, probes, sky, sun
+        self._made: dict[bool, tuple[moderngl.Texture, dict]] = {}
 
-def probe_layer(ctx: moderngl.Context, prog: moderngl.Program, cache: dict, probes, sky, sun, on: bool) -> moderngl.Texture:
-    """probe_setup for the sun layer on or off, each texture uploaded once into `cache` (the
-    caller releases it); the uniforms are set again on every switch."""
-    if on not in cache:
-        cache[on] = probe_setup(ctx, prog, probes, sky, sun, on)
-    else:
-        probe_setup_uniforms(prog, probes, sky, sun, on)
-    return cache[on]
+    def select(self, sun_layer: bool) -> moderngl.Texture:
+        """The texture for this sun-layer state, its uniforms set on the program."""
+        on = bool(sun_layer) and self.sun is not None and getattr(self.probes, "sun_sh", None) is not None
+        if on not in self._made:
+            origin, spacing, sh = ((self.probes.origin, self.probes.spacing, self.probes.sh) if self.probes is not None
+                                   else fallback_probes(self.sky))
+            vis = None
+            if on:
+                sh, vis = self.probes.layer(True)
+            nz, ny, nx = np.asarray(sh).shape[:3]
+            uniforms = {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz)),
+                        "u_sun_direction": np.asarray(self.sun.direction if on else (0, 1, 0), np.float32),
+                        "u_sun_irradiance": np.asarray(self.sun.irradiance if on else (0, 0, 0), np.float32)}
+            self._made[on] = (probe_texture(self.ctx, sh, vis), uniforms)
+        tex, uniforms = self._made[on]
+        set_uniforms(self.prog, uniforms)
+        return tex
 
-
-def probe_setup_uniforms(prog: moderngl.Program, probes, sky, sun, sun_layer: bool) -> None:
-    """The uniforms probe_setup sets (after a switch back to a cached texture)."""
-    origin, spacing, sh = ((probes.origin, probes.spacing, probes.sh) if probes is not None
-                           else fallback_probes(sky))
-    on = sun_layer and sun is not None and getattr(probes, "sun_sh", None) is not None
-    nz, ny, nx = np.asarray(sh).shape[:3]
-    set_uniforms(prog, {"u_probes": 0, **probe_uniforms(origin, spacing, (nx, ny, nz)),
-                        "u_sun_direction": np.asarray(sun.direction if on else (0, 1, 0), np.float32),
-                        "u_sun_irradiance": np.asarray(sun.irradiance if on else (0, 0, 0), np.float32)})
+    def release(self) -> None:
+        for tex, _ in self._made.values():
+            tex.release()
+        self._made.clear()
 
 
 def begin_probe_lit(ctx: moderngl.Context, frame: Frame, prog: moderngl.Program, probes: moderngl.Texture) -> None:
@@ -123,16 +121,15 @@ class CharacterPass:
 
     def __init__(self, ctx: moderngl.Context, probes, sky=None, source=None, sun=None, sun_layer: bool = False) -> None:
         """probes: an object with origin (3,), spacing (3,), sh (nz, ny, nx, 9, 3), or None;
-        sun, sun_layer: the sun layer (probe_setup)."""
+        sun, sun_layer: the sun layer (ProbeTextures)."""
         self.ctx = ctx
         self.source = source
         self.prog = load_program(ctx, "characters")
         verts, tris = unit_capsule()
         self.mesh = ctx.buffer(verts.tobytes())
         self.index = ctx.buffer(tris.astype(np.uint32).tobytes())
-        self._probe_args = (probes, sky, sun)
-        self._probe_textures: dict[bool, moderngl.Texture] = {}
-        self.set_sun_layer(sun_layer)
+        self.probe_textures = ProbeTextures(ctx, self.prog, probes, sky, sun)
+        self.probes = self.probe_textures.select(sun_layer)
         self.capacity = 0
         self.instances = self.vao = None
         self.count = 0
@@ -166,7 +163,7 @@ class CharacterPass:
 
     def set_sun_layer(self, on: bool) -> None:
         """Light the characters with the sun as its own layer or not (each probe texture uploaded once)."""
-        self.probes = probe_layer(self.ctx, self.prog, self._probe_textures, *self._probe_args, bool(on))
+        self.probes = self.probe_textures.select(on)
 
     def release_buffers(self) -> None:
         for obj in (self.vao, self.instances):
@@ -176,6 +173,6 @@ class CharacterPass:
 
     def release(self) -> None:
         self.release_buffers()
-        for obj in (self.mesh, self.index, *self._probe_textures.values(), self.prog):
+        self.probe_textures.release()
+        for obj in (self.mesh, self.index, self.prog):
             obj.release()
-        self._probe_textures.clear()

@@ -195,8 +195,6 @@ class LightmapPass:
         except BaseException:
             self.sun_layer, self.sun_encoding = old
             raise
-        if self.deferred:
-            self.writes = ("radiance", "depth", *GBUFFER)
 
     def _cull(self, mat) -> None:
         if mat.double_sided:

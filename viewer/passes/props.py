@@ -17,7 +17,7 @@ import numpy as np
 from baker.occlusion import METHODS
 from baker.props import PropMesh, PropVolume
 from viewer.frame import Frame
-from viewer.passes.characters import begin_probe_lit, probe_layer
+from viewer.passes.characters import ProbeTextures, begin_probe_lit
 from viewer.passes.occluders import CUBE, light_uniform, sun_uniform
 from viewer.shaders import load_program, set_uniforms
 
@@ -158,14 +158,13 @@ class PropMeshPass:
             self.buffers += [vbo, ibo]
             self.vaos[owner] = ctx.vertex_array(self.prog, [(vbo, "3f 3f 3f", "in_position", "in_normal", "in_albedo")],
                                                 index_buffer=ibo)
-        self._probe_args = (probes, sky, sun)
-        self._probe_textures: dict = {}
-        self.set_sun_layer(sun_layer)
+        self.probe_textures = ProbeTextures(ctx, self.prog, probes, sky, sun)
+        self.probes = self.probe_textures.select(sun_layer)
         self.placements: list[PropPlacement] = []
 
     def set_sun_layer(self, on: bool) -> None:
         """Light the props with the sun as its own layer or not (each probe texture uploaded once)."""
-        self.probes = probe_layer(self.ctx, self.prog, self._probe_textures, *self._probe_args, bool(on))
+        self.probes = self.probe_textures.select(on)
 
     def set_placements(self, placements: list[PropPlacement]) -> None:
         self.placements = list(placements)
@@ -183,6 +182,6 @@ class PropMeshPass:
     def release(self) -> None:
         for vao in self.vaos.values():
             vao.release()
-        for obj in (*self.buffers, *self._probe_textures.values(), self.prog):
+        self.probe_textures.release()
+        for obj in (*self.buffers, self.prog):
             obj.release()
-        self._probe_textures.clear()
