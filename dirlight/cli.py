@@ -134,6 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_mode_arg(p)
     p.add_argument("--modes", type=_modes,
                    help="time these modes side by side in one run (comma-separated, interleaved); overrides --mode")
+    p.add_argument("--panel", action="store_true",
+                   help="time walk's panel: the frame with and without it, interleaved (docs/walk.md)")
+    p.add_argument("--aa", choices=("none", "fxaa"), default="none",
+                   help="fxaa: time the frame with and without walk's FXAA pass, interleaved")
     _add_bake_args(p, out=False)
 
     p = sub.add_parser("walk", help="interactive walkthrough (glfw window)")
@@ -141,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(1280, 720))
     p.add_argument("--frames", type=int, help="quit after N frames (for tests)")
     p.add_argument("--screenshot", type=Path, help="save the last frame to this PNG")
+    p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (F1 shows it)")
+    p.add_argument("--aa", choices=("none", "fxaa"), default="none", help="post-process antialiasing (default none)")
     _add_mode_arg(p)
     _add_bake_args(p, out=False)
 
@@ -362,6 +368,13 @@ def cmd_bench(args) -> int:
         return 0
     from viewer.shading import default_variant
 
+    if args.panel or args.aa != "none":
+        from viewer.bench import bench_display, format_display_report
+
+        arms = ["panel"] * args.panel + ["fxaa"] * (args.aa == "fxaa")
+        report = bench_display(scene, bake, arms, frames=args.frames, size=args.size, mode=args.mode)
+        print(json.dumps(report, sort_keys=True) if args.json else format_display_report(report))
+        return 0
     report = bench(scene, bake, frames=args.frames, size=args.size,
                    modes=args.modes or [args.mode or default_variant(scene, bake)],
                    shadows=False if args.no_shadows else None, sun_encoding=args.sun_mask)
@@ -386,7 +399,8 @@ def cmd_walk(args) -> int:
     from viewer.walk import walk
 
     scene, bake = _scene_and_bake(args)
-    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot, mode=args.mode)
+    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot, mode=args.mode,
+         panel=not args.no_panel, aa=args.aa)
     return 0
 
 

@@ -15,6 +15,9 @@
 // shaded here per pixel times its baked mask (include/sun.glsl; SUN_DISTANCE picks the encoding);
 // in the deferred path into the G-buffer's spare alpha channels (no extra target), for the
 // lighting pass to dim by the occluders' cone around the sun.
+// With DEBUG_VIEW (walk's debug views, viewer/passes/debug.py) u_parts weighs the ambient part,
+// the directional part and the sun layer, and u_debug replaces the lighting by a display colour
+// (TonemapPass.raw shows it as it is): 1 the lightmap texel checker, 2 the dominant direction.
 #include "include/common.glsl"
 
 #if !defined MODE_FLAT && !defined MODE_SH && !defined MODE_DOMINANT && !defined MODE_AD
@@ -80,6 +83,12 @@ uniform float u_normal_scale;            // glTF normalTexture.scale
 uniform sampler2D u_sun_mask;            // baker/sunmask.py, in the encoding SUN_DISTANCE picks
 uniform vec3 u_sun_direction;            // unit, towards the sun
 uniform vec3 u_sun_irradiance;           // on a surface facing the sun
+#endif
+
+#if defined DEBUG_VIEW
+uniform vec3 u_parts = vec3(1.0);  // weights of the ambient part, the directional part, the sun layer
+uniform int u_debug = 0;           // 0 lighting, 1 texel checker, 2 dominant direction as colour
+uniform vec2 u_lightmap_size;      // atlas texels (W, H)
 #endif
 
 #if defined MODE_FLAT
@@ -154,8 +163,28 @@ void main()
 #if defined SUN_LAYER
     lit_sun = sun_light(s, u_sun_direction, u_sun_irradiance) * sun_mask(u_sun_mask, v_uv1);
 #endif
+#if defined DEBUG_VIEW
+    lit_ambient *= u_parts.x;
+    lit_directional *= u_parts.y;
+    lit_sun *= u_parts.z;
+    vec3 debug_colour = vec3(0.0);
+    if (u_debug == 1) {  // one checker cell per lightmap texel: texel i covers u in [i/W, (i+1)/W)
+        ivec2 texel = ivec2(floor(v_uv1 * u_lightmap_size));
+        debug_colour = ((texel.x + texel.y) & 1) == 0 ? vec3(0.85) : vec3(0.25);
+    } else if (u_debug == 2) {
+        debug_colour = d * 0.5 + 0.5;
+    }
+    if (u_debug != 0) {
+        lit_ambient = lit_directional = lit_sun = vec3(0.0);
+    }
+#endif
+#if defined DEBUG_VIEW
+    vec3 emission = u_debug == 0 ? u_emission : debug_colour;
+#else
+    vec3 emission = u_emission;
+#endif
 #if defined DEFERRED
-    f_radiance = vec4(u_emission, 1.0);
+    f_radiance = vec4(emission, 1.0);
 #if defined SUN_LAYER
     vec3 sun_out = lit_sun;
 #else
@@ -166,7 +195,7 @@ void main()
     f_normal = vec4(n, 1.0);
     f_direction = vec4(d, sun_out.b);
 #else
-    f_radiance = vec4(lit_ambient + lit_directional + lit_sun + u_emission, 1.0);
+    f_radiance = vec4(lit_ambient + lit_directional + lit_sun + emission, 1.0);
 #endif
 }
 

@@ -14,13 +14,14 @@ void main()
 
 uniform sampler2D u_radiance;  // same size as the output: one texel per pixel
 uniform float u_exposure;
+uniform bool u_raw = false;  // debug views: the target holds display colours, shown as they are
 
 out vec4 f_color;
 
 void main()
 {
     vec3 radiance = texelFetch(u_radiance, ivec2(gl_FragCoord.xy), 0).rgb;
-    f_color = vec4(tonemap(radiance, u_exposure), 1.0);
+    f_color = vec4(u_raw ? clamp(radiance, 0.0, 1.0) : tonemap(radiance, u_exposure), 1.0);
 }
 
 #endif

@@ -56,7 +56,7 @@ def test_walk_renders_and_reads_back_the_window(xvfb_display, tmp_path, ctx):
     shot = tmp_path / "walk.png"
     script = ("import pickle, sys; from viewer.walk import walk; "
               "s, b = pickle.load(open(sys.argv[1], 'rb')); "
-              f"walk(s, b, frames=8, screenshot=sys.argv[2], size={SIZE})")
+              f"walk(s, b, frames=8, screenshot=sys.argv[2], size={SIZE}, panel=False)")
     env = dict(os.environ, DISPLAY=xvfb_display, PYTHONPATH=str(REPO))
     run = subprocess.run([sys.executable, "-c", script, str(tmp_path / "scene.pkl"), str(shot)],
                          env=env, cwd=REPO, capture_output=True, text=True, timeout=WALK_TIMEOUT)

@@ -270,3 +270,97 @@ def write_chart(report: dict, out_png: str | Path) -> Path:
     finally:
         plt.close(fig)
     return out
+
+
+DISPLAY_ARMS = ("plain", "panel", "fxaa")  # bench_display's configurations
+PANEL_BUDGET = 0.05  # the goal: the panel costs under 5% of the frame
+
+
+def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
+                  size: tuple[int, int] | None = DEFAULT_SIZE, ctx: moderngl.Context | None = None,
+                  warmup: int = WARMUP_FRAMES, mode: str | None = None) -> dict:
+    """walk's display additions timed against the plain frame, interleaved like `bench`'s modes:
+    every frame of camera_path is rendered once per arm, the order rotating each frame.
+
+    arms: "plain" (the frame as bench draws it), "panel" (+ viewer.panel.Panel built and drawn,
+    its CPU layout inside the timed span, fed with the bench's own pass times as in walk) and
+    "fxaa" (+ the FXAA pass). -> {scene, renderer, clock, size, frames, warmup, mode, arms:
+    {arm: {frame: stats, passes: {name: stats}, ratio}}, baseline: "plain"}; ratio = the arm's
+    median frame / plain's.
+    """
+    from viewer.panel import Panel, TimingHistory, WalkState
+    from viewer.passes.panel import PanelPass
+    from viewer.shading import default_variant
+
+    bad = [a for a in arms if a not in DISPLAY_ARMS]
+    if bad or not arms:
+        raise DirlightError(f"unknown display arms {bad} ({', '.join(DISPLAY_ARMS)})")
+    arms = list(dict.fromkeys(["plain", *arms]))
+    size = DEFAULT_SIZE if size is None else tuple(size)
+    ctx = headless_context() if ctx is None else ctx
+    timer = pass_timer(ctx)
+    base, on = split_variant(mode or default_variant(scene, bake))
+    try:
+        renderer = Renderer(ctx, scene, bake, mode=base, sun_layer=on)
+    except ValueError as e:
+        raise DirlightError(str(e)) from None
+    panel, panel_pass = Panel(), PanelPass(ctx)
+    state, history = WalkState(exposure=scene.exposure), TimingHistory()
+    path = camera_path(scene, frames)
+    samples: dict[str, dict[str, list[float]]] = {a: {"frame": []} for a in arms}
+    try:
+        for k in range(-warmup, frames):
+            frame = renderer.frame(path[k % frames], size, time=max(k, 0) / BENCH_FPS)
+            for j in range(len(arms)):
+                arm = arms[(j + k) % len(arms)]
+                renderer.set_aa("fxaa" if arm == "fxaa" else "none")
+                if arm == "panel":
+                    renderer.display_passes.append(panel_pass)
+                ctx.finish()
+                t0 = time.perf_counter()
+                if arm == "panel":
+                    panel.new_frame(size, 1.0 / BENCH_FPS)
+                    panel.build(state, renderer, history)
+                    panel_pass.draw_data = panel.end_frame()
+                renderer.render(frame, hook=timer)
+                ctx.finish()
+                frame_ms = (time.perf_counter() - t0) * 1000.0
+                per_pass = timer.collect()
+                if arm == "panel":
+                    renderer.display_passes.remove(panel_pass)
+                history.push(per_pass, frame_ms)
+                if k < 0:
+                    continue
+                samples[arm]["frame"].append(frame_ms)
+                for name, ms in per_pass.items():
+                    samples[arm].setdefault(name, []).append(ms)
+    finally:
+        renderer.set_aa("none")
+        renderer.release()
+        panel_pass.release()
+        panel.destroy()
+    out = {a: {"frame": _stats(s["frame"]), "passes": {n: _stats(v) for n, v in s.items() if n != "frame"}}
+           for a, s in samples.items()}
+    for a in arms:
+        out[a]["ratio"] = out[a]["frame"]["median_ms"] / out["plain"]["frame"]["median_ms"]
+    return {"scene": scene.name, "renderer": ctx.info["GL_RENDERER"], "backend": current_backend() or "window",
+            "clock": timer.clock, "size": list(size), "frames": frames, "warmup": warmup, "mode": renderer.variant,
+            "arms": out, "baseline": "plain"}
+
+
+def format_display_report(report: dict) -> str:
+    """bench_display's report as a table: each arm's frame median / p95, its own pass, the ratio."""
+    w, h = report["size"]
+    lines = [f"dirlight bench (display): {report['scene']}  {w}x{h}  {report['frames']} frames "
+             f"(+{report['warmup']} warm-up), mode {report['mode']}, arms interleaved",
+             f"renderer: {report['renderer']}  clock: {report['clock']}",
+             f"{'arm':<8}{'frame median ms':>17}{'p95 ms':>10}{'own pass ms':>13}{'ratio':>8}"]
+    for arm, r in report["arms"].items():
+        own = r["passes"].get(arm, {}).get("median_ms")
+        own_text = f"{own:>13.3f}" if own is not None else f"{'-':>13}"
+        lines.append(f"{arm:<8}{r['frame']['median_ms']:>17.3f}{r['frame']['p95_ms']:>10.3f}{own_text}{r['ratio']:>8.3f}")
+    if "panel" in report["arms"]:
+        cost = report["arms"]["panel"]["ratio"] - 1.0
+        verdict = "met" if cost < PANEL_BUDGET else "MISSED"
+        lines.append(f"goal: the panel under {100 * PANEL_BUDGET:.0f}% of the frame: {verdict} ({100 * cost:+.1f}%)")
+    return "\n".join(lines)

@@ -9,6 +9,8 @@ Targets by name (what passes declare in `reads`/`writes`):
               its masked radiance (r, g, b)
   "visibility" RGBA16F: r = ambient, g = directional, b = sun visibility, multiplied into by the occluders;
               1/shadow_scale of the frame along each axis, upsampled by the lighting pass
+  "ldr"       RGBA8 tonemapped frame, linear filtering: written by tonemap when a post AA pass
+              (viewer/passes/fxaa.py) follows, which reads it into "output" (allocated on first use)
   "output"    the display framebuffer (window or off-screen RGBA8), written by display passes
 """
 
@@ -66,6 +68,7 @@ class Targets:
         self.depth: moderngl.Texture | None = None
         self.radiance_fbo: moderngl.Framebuffer | None = None
         self._gbuffer: GBuffer | None = None
+        self._ldr: tuple[moderngl.Texture, moderngl.Framebuffer] | None = None
         self.shadow_scale = 1  # the visibility target's downscale (Renderer's shadow_scale)
 
     @property
@@ -77,6 +80,23 @@ class Targets:
         if self._gbuffer is None:
             self._gbuffer = GBuffer(self.ctx, self.size, self.radiance, self.depth, self.shadow_scale)
         return self._gbuffer
+
+    @property
+    def ldr(self) -> moderngl.Texture:
+        """The tonemapped RGBA8 frame a post AA pass reads (made on first use)."""
+        return self._ldr_pair()[0]
+
+    @property
+    def ldr_fbo(self) -> moderngl.Framebuffer:
+        return self._ldr_pair()[1]
+
+    def _ldr_pair(self) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+        if self._ldr is None:
+            tex = self.ctx.texture(self.size, 4)
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = False
+            self._ldr = (tex, self.ctx.framebuffer([tex]))
+        return self._ldr
 
     def ensure(self, size: tuple[int, int]) -> None:
         if size == self.size:
@@ -95,6 +115,10 @@ class Targets:
         if self._gbuffer is not None:
             self._gbuffer.release()
             self._gbuffer = None
+        if self._ldr is not None:
+            release_framebuffer(self._ldr[1])
+            self._ldr[0].release()
+            self._ldr = None
         if self.radiance_fbo is not None:
             release_framebuffer(self.radiance_fbo)
         for obj in (self.radiance, self.depth):

@@ -85,6 +85,10 @@ class Renderer:
         self.prop_meshes: PropMeshPass | None = None
         self.prop_source = self._scene_props  # time -> [PropPlacement] (set_props)
         self.cone_deg: float | None = None  # overrides every occluder's cone half-angle (walk's [ and ])
+        self.influence: float | None = None  # overrides every occluder's influence, metres (walk's panel)
+        self._debug_view = "off"  # viewer/passes/debug.py VIEW_NAMES
+        self._debug_passes: dict[str, Pass] = {}  # made on first use
+        self._fxaa: Pass | None = None
         if occluder_source is None and scene.occluders:
             occluder_source = self._scene_source
         self.occluder_source = occluder_source
@@ -108,7 +112,9 @@ class Renderer:
             self.set_light(scene.shadows.light)
             self._set_occluder_sun(layer)
         self.scene_passes.append(SkyPass(ctx, scene.sky))
-        self.display_passes: list[Pass] = [TonemapPass(ctx)]
+        self.lighting.lightmap_size = bake.size
+        self.tonemap = TonemapPass(ctx)
+        self.display_passes: list[Pass] = [self.tonemap]
         self._output: moderngl.Framebuffer | None = None  # off-screen RGBA8 when no output is given
         check_order(self.passes)
 
@@ -194,6 +200,83 @@ class Renderer:
         check_order(self.passes)
 
     @property
+    def debug_view(self) -> str:
+        """The debug view shown (viewer/passes/debug.py VIEW_NAMES; "off": the lit frame)."""
+        return self._debug_view
+
+    def set_debug_view(self, name: str) -> None:
+        """Show a debug view instead of the lit frame; "visibility" needs the deferred path."""
+        from viewer.passes.debug import VisibilityViewPass, check_view
+
+        view = check_view(name)
+        if view is not None and view.deferred and not self.deferred:
+            raise ValueError(f"the {name} view needs the deferred path (a scene with occluders)")
+        old = self._debug_passes.get("visibility")
+        if old is not None and old in self.scene_passes:
+            self.scene_passes.remove(old)
+        self.lighting.debug = None if view is None or view.deferred else view
+        self.tonemap.raw = view is not None and view.raw
+        if view is not None and view.deferred:
+            vis = self._debug_passes.get("visibility") or VisibilityViewPass(self.ctx)
+            self._debug_passes["visibility"] = vis
+            self.scene_passes.insert(self.scene_passes.index(self.lighting_pass) + 1, vis)
+        self.lighting.program(self.lighting.mode)
+        self._debug_view = name
+        check_order(self.passes)
+
+    @property
+    def prop_boxes(self) -> bool:
+        return any(p.name == "prop_boxes" for p in self.scene_passes)
+
+    def set_prop_boxes(self, on: bool) -> None:
+        """Draw the prop volumes' boxes (viewer/passes/debug.py PropBoxPass) over the frame, or stop."""
+        from viewer.passes.debug import PropBoxPass
+
+        if bool(on) == self.prop_boxes:
+            return
+        if on:
+            if self.props is None:
+                raise ValueError("the scene has no props (no [[occluder]] kind = \"prop\" in the deferred path)")
+            boxes = self._debug_passes.get("prop_boxes") or PropBoxPass(self.ctx, getattr(self.bake, "props", []))
+            self._debug_passes["prop_boxes"] = boxes
+            self.scene_passes.insert(len(self.scene_passes) - 1, boxes)  # before the sky
+        else:
+            self.scene_passes.remove(self._debug_passes["prop_boxes"])
+        check_order(self.passes)
+
+    @property
+    def shadow_scale(self) -> int:
+        """The occluder passes run at 1/shadow_scale resolution (1, 2 or 4)."""
+        return self.targets.shadow_scale
+
+    def set_shadow_scale(self, scale: int) -> None:
+        if scale not in (1, 2, 4):
+            raise ValueError(f"shadow_scale must be 1, 2 or 4, got {scale}")
+        self.targets.shadow_scale = int(scale)  # the G-buffer is remade at the next frame
+
+    @property
+    def aa(self) -> str:
+        """The post antialiasing: "none" or "fxaa" (viewer/passes/fxaa.py)."""
+        return "fxaa" if self._fxaa is not None and self._fxaa in self.display_passes else "none"
+
+    def set_aa(self, aa: str) -> None:
+        from viewer.passes.fxaa import AA_MODES, FxaaPass
+
+        if aa not in AA_MODES:
+            raise ValueError(f"unknown antialiasing {aa!r} ({', '.join(AA_MODES)})")
+        if aa == self.aa:
+            return
+        on = aa == "fxaa"
+        if on:
+            self._fxaa = self._fxaa or FxaaPass(self.ctx)
+            self.display_passes.insert(self.display_passes.index(self.tonemap) + 1, self._fxaa)
+        else:
+            self.display_passes.remove(self._fxaa)
+        self.tonemap.to_ldr = on
+        self.tonemap.writes = ("ldr",) if on else ("output",)
+        check_order(self.passes)
+
+    @property
     def passes(self) -> list[Pass]:
         return self.scene_passes + self.display_passes
 
@@ -219,10 +302,10 @@ class Renderer:
             self.occluder_source = lambda t, rows=rows: rows
 
     def _scene_source(self, t: float):
-        return scene_rows(self.scene, t, self.cone_deg)
+        return scene_rows(self.scene, t, self.cone_deg, self.influence)
 
     def _scene_props(self, t: float):
-        return scene_placements(self.scene, t, self.cone_deg)
+        return scene_placements(self.scene, t, self.cone_deg, self.influence)
 
     def set_props(self, placements) -> None:
         """Fixed prop placements (viewer/passes/props.py PropPlacement; [] = no props, neither drawn
@@ -290,6 +373,8 @@ class Renderer:
             placements = self.prop_source(frame.time)
             self.props.set_placements(placements)
             self.prop_meshes.set_placements(placements)
+            if "prop_boxes" in self._debug_passes:
+                self._debug_passes["prop_boxes"].placements = placements
         for p in self.passes if display else self.scene_passes:
             with hook(p.name) if hook else contextlib.nullcontext():
                 p.render(frame)
@@ -325,6 +410,11 @@ class Renderer:
             p.release()
         if self._seams is not None and not self.seam_view:
             self._seams.release()
+        for p in self._debug_passes.values():
+            if p not in self.passes:
+                p.release()
+        if self._fxaa is not None and self._fxaa not in self.passes:
+            self._fxaa.release()
         self._release_output()
         self.targets.release()
         self.resources.release()

@@ -40,6 +40,10 @@ With `deferred` it is the deferred path's G-buffer pass ("gbuffer"): the same pr
 DEFERRED write emission to the radiance target and the lighting's ambient and directional parts,
 the normal and the direction to the G-buffer (viewer/frame.py GBuffer); the occluder passes dim
 the parts and the lighting pass (viewer/passes/lighting.py) adds them to the radiance.
+
+`debug` (walk's debug views, viewer/passes/debug.py DebugView) switches to the programs built with
+DEBUG_VIEW: the parts weighed, or a display colour instead of the lighting. They are programs of
+their own, so the lighting programs stay as they are when no debug view is on.
 """
 
 from __future__ import annotations
@@ -127,11 +131,13 @@ class LightmapPass:
         self.depth_vaos = [resources.vertex_array(self.depth_alpha_prog if t else self.depth_prog, m)
                            for m, t in zip(resources.meshes, tested, strict=True)]
         self._programs: dict[tuple, _ModeProgram] = {}
+        self.debug = None  # a viewer.passes.debug.DebugView, or None: the lighting programs
+        self.lightmap_size = (1, 1)  # atlas (W, H) texels, for the texel checker (Renderer sets it)
         self.mode = check_mode(mode)
         self.program(self.mode)
 
     def _key(self, mode: str) -> tuple:
-        return (check_mode(mode), self.sun_layer, self.sun_encoding if self.sun_layer else None)
+        return (check_mode(mode), self.sun_layer, self.sun_encoding if self.sun_layer else None, self.debug is not None)
 
     def _load(self, mode: str, alpha_test: bool) -> moderngl.Program:
         define, samplers = PROGRAMS[mode]
@@ -145,6 +151,8 @@ class LightmapPass:
             defines["DEFERRED"] = 1
         if alpha_test:
             defines["ALPHA_TEST"] = 1
+        if self.debug is not None:
+            defines["DEBUG_VIEW"] = 1
         prog = load_program(self.ctx, "lightmap", defines)
         units = {"u_base_color_texture": BASE_COLOR_UNIT, "u_metallic_roughness": METALLIC_ROUGHNESS_UNIT}
         if USES_NORMAL_MAP[mode]:
@@ -234,6 +242,9 @@ class LightmapPass:
         if USES_SPEC_LUT[self.mode]:
             self.res.spec_lut.use(SPEC_LUT_UNIT)
         frame_values = {"u_view_proj": frame.view_proj, "u_eye": np.asarray(frame.view.position, np.float32)}
+        if self.debug is not None:
+            frame_values.update({"u_parts": np.asarray(self.debug.parts, np.float32), "u_debug": self.debug.code,
+                                 "u_lightmap_size": np.asarray(self.lightmap_size, np.float32)})
         for prog in (mp.prog, mp.alpha_prog):
             if prog is not None:
                 set_uniforms(prog, frame_values)

@@ -50,14 +50,16 @@ def occluder_rows(spheres: np.ndarray | None = None, capsules: np.ndarray | None
     return rows
 
 
-def scene_rows(scene, t: float, cone_deg: float | None = None) -> np.ndarray:
+def scene_rows(scene, t: float, cone_deg: float | None = None, influence: float | None = None) -> np.ndarray:
     """The scene's [[occluder]] primitives at time t (baker/occluders.py frame_occluders) as rows;
-    cone_deg overrides every primitive's light-cone half-angle (walk's cone keys)."""
+    cone_deg overrides every primitive's light-cone half-angle (walk's cone keys), influence
+    (metres) every primitive's influence distance (walk's panel)."""
     from baker.occluders import frame_occluders
 
     occ = frame_occluders(scene, t)
     cone = occ.cone_deg if cone_deg is None else np.full(len(occ), float(cone_deg))
-    return occluder_rows(occ.spheres, occ.capsules, occ.influence, np.radians(cone), occ.owner)
+    reach = occ.influence if influence is None else np.full(len(occ), float(influence))
+    return occluder_rows(occ.spheres, occ.capsules, reach, np.radians(cone), occ.owner)
 
 
 def occluder_boxes(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -30,8 +30,10 @@ class PropPlacement:
     influence: float | None = None  # metres; None: the volume's baked margin
 
 
-def scene_placements(scene, t: float, cone_deg: float | None = None) -> list[PropPlacement]:
-    """The scene's props at time t (baker/occluders.py frame_occluders); cone_deg overrides the cone."""
+def scene_placements(scene, t: float, cone_deg: float | None = None,
+                     influence: float | None = None) -> list[PropPlacement]:
+    """The scene's props at time t (baker/occluders.py frame_occluders); cone_deg overrides the cone,
+    influence (metres, at most the baked margin) the influence."""
     from baker.occluders import frame_occluders
     from baker.props import rigid
 
@@ -40,8 +42,8 @@ def scene_placements(scene, t: float, cone_deg: float | None = None) -> list[Pro
     for m, owner, cone, inf in zip(occ.prop_matrices, occ.prop_owner, occ.prop_cone_deg, occ.prop_influence,
                                    strict=True):
         c = cone if cone_deg is None else cone_deg
-        out.append(PropPlacement(int(owner), rigid(m, scene.occluders[owner].scale), float(np.radians(c)),
-                                 None if not np.isfinite(inf) else float(inf)))
+        reach = influence if influence is not None else None if not np.isfinite(inf) else float(inf)
+        out.append(PropPlacement(int(owner), rigid(m, scene.occluders[owner].scale), float(np.radians(c)), reach))
     return out
 
 

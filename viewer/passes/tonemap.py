@@ -23,12 +23,14 @@ class TonemapPass:
         self.prog = load_program(ctx, "tonemap")
         self.vao = fullscreen_vao(ctx, self.prog)
         set_uniforms(self.prog, {"u_radiance": RADIANCE_UNIT})
+        self.raw = False  # the radiance target holds display colours (a debug view): shown as they are
+        self.to_ldr = False  # write the targets' "ldr" texture (a post AA pass reads it), not frame.output
 
     def render(self, frame: Frame) -> None:
-        frame.output.use()
+        (frame.targets.ldr_fbo if self.to_ldr else frame.output).use()
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
         frame.targets.radiance.use(RADIANCE_UNIT)
-        set_uniforms(self.prog, {"u_exposure": float(frame.exposure)})
+        set_uniforms(self.prog, {"u_exposure": float(frame.exposure), "u_raw": self.raw})
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
