@@ -562,8 +562,9 @@ def load_geometry(path: Path) -> tuple[list[Mesh], list[Material], list[Light]]:
     return load_geometry_files(path)[:3]
 
 
-def _hash_files(paths: list[Path]) -> str:
-    h = hashlib.sha256()
+def _hash_files(paths: list[Path], text: str = "") -> str:
+    """sha256 over the files' names and bytes, and `text` (a bare glTF's generated scene.toml)."""
+    h = hashlib.sha256(text.encode())
     for p in paths:
         h.update(p.name.encode())
         h.update(p.read_bytes())
@@ -571,14 +572,18 @@ def _hash_files(paths: list[Path]) -> str:
 
 
 def load_scene(path: str | Path) -> Scene:
-    """scene.toml (or a folder holding one) -> validated Scene."""
+    """scene.toml (or a folder holding one) -> validated Scene; a bare .glb / .gltf loads as the
+    scene.toml `dirlight init` would write for it (baker/gltfscene.py), its bake beside the file."""
+    from baker.gltfscene import is_gltf, scene_toml
+
     path = Path(path)
     if path.is_dir():
         path = path / "scene.toml"
     if not path.is_file():
         raise DirlightError(f"scene file not found: {path}")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = scene_toml(path) if is_gltf(path) else path.read_text(encoding="utf-8")
+        doc = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise DirlightError(f"{path}: malformed TOML ({e})") from None
     _check_keys(doc, _TOP_KEYS, path.name)
@@ -610,6 +615,7 @@ def load_scene(path: str | Path) -> Scene:
     return Scene(
         path=path.resolve(), meshes=meshes, materials=materials, lights=lights, sun=sun, sky=sky,
         cameras=cameras, bake=bake, occluders=occluders, render_size=size, exposure=exposure,
-        content_hash=_hash_files([path, *geo_files, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})]),
+        content_hash=_hash_files([path, *geo_files, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})],
+                                 text if is_gltf(path) else ""),
         shadows=shadows,
     )

@@ -88,10 +88,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-exact-normal", action="store_true",
                    help="store the raw SH projection (no constraint of the irradiance at the normal)")
 
+    p = sub.add_parser("init", help="write a commented scene.toml for a bare .glb / .gltf (FILE.toml beside it)")
+    p.add_argument("gltf", type=Path, help="FILE.glb or FILE.gltf")
+    p.add_argument("--out", dest="toml", type=Path, help="the scene.toml to write (default: FILE.toml beside the file)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing one")
+
     p = sub.add_parser("shot", help="headless screenshot: tonemapped PNG + linear EXR")
     p.add_argument("scene", type=Path)
     _add_gl_args(p)
-    p.add_argument("--camera", required=True)
+    p.add_argument("--camera", help="default: the scene's first camera")
     p.add_argument("--out", dest="image", type=Path, required=True, help="FILE.png (FILE.exr beside it)")
     p.add_argument("--size", type=_size, help="WxH (default: the scene's render size)")
     p.add_argument("--ssaa", type=int, default=3, help="supersampling per axis (box filter)")
@@ -296,15 +301,18 @@ def ensure_bake(scene, args) -> Path:
                 log=lambda m: print(m, file=sys.stderr))
 
 
-def _scene_and_bake(args, camera: str | None = None, props: bool = False):
-    """Load the scene, check the named camera and (props) that it has props, before baking: a
-    typo must not cost a bake; return (scene, its current bake)."""
+def _scene_and_bake(args, camera: str | None = None, props: bool = False, need_camera: bool = False):
+    """Load the scene, check the named camera (need_camera: that it has one, where none is named)
+    and (props) that it has props, before baking: a typo must not cost a bake; return (scene, its
+    current bake)."""
     from baker.bakefolder import read_bake
     from baker.scene import PropOccluder
 
     scene = _scene(args.scene)
     if camera is not None:
         scene.camera(camera)
+    elif need_camera and not scene.cameras:
+        raise DirlightError(f"{scene.path} has no [[camera]]: pass --camera NAME or add one")
     if props and not any(isinstance(o, PropOccluder) for o in scene.occluders):
         raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
     from viewer.shading import SUN_VARIANT
@@ -323,12 +331,22 @@ def cmd_bake(args) -> int:
 def cmd_shot(args) -> int:
     from viewer.shot import render_linear, write_shot
 
-    scene, bake = _scene_and_bake(args, args.camera)
-    linear = render_linear(scene, bake, scene.camera(args.camera), size=args.size, ssaa=args.ssaa, time=args.time,
+    scene, bake = _scene_and_bake(args, args.camera, need_camera=True)
+    camera = scene.camera(args.camera or scene.cameras[0].name)
+    linear = render_linear(scene, bake, camera, size=args.size, ssaa=args.ssaa, time=args.time,
                            mode=args.mode, sun_encoding=args.sun_mask)
     args.image.parent.mkdir(parents=True, exist_ok=True)
     png, exr = write_shot(linear, args.image, scene.exposure)
     print(f"wrote {png} and {exr}")
+    return 0
+
+
+def cmd_init(args) -> int:
+    from baker.gltfscene import write_init
+
+    out = write_init(args.gltf, args.toml, force=args.force)
+    _scene(out)  # what it wrote loads
+    print(f"wrote {out} (edit it, then e.g. `dirlight walk {out}`)")
     return 0
 
 
@@ -673,7 +691,7 @@ COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "soak": cmd_soak
             "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
             "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
-            "walk": cmd_walk, "demo": cmd_demo, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres}
+            "walk": cmd_walk, "demo": cmd_demo, "init": cmd_init, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres}
 
 
 def _check_outputs(args) -> None:
