@@ -20,6 +20,7 @@ from baker.scene import BakeSettings, Camera, Material, Mesh, Scene, Sky
 SKY_SAMPLES = 4096  # Fibonacci-sphere points for projecting a synthetic sky onto SH
 UP = (0.0, 1.0, 0.0)  # the hand-built scenes' up: the normal where a mesh has no mean normal
 MEAN_NORMAL_EPS = 1e-3  # a mean normal shorter than this (a closed box) is no normal
+XVFB_START_TIMEOUT = 10.0  # seconds
 
 
 @pytest.fixture(scope="session")
@@ -46,6 +47,38 @@ def ctx(gl_session):
     gl_session.enable_only(moderngl.NOTHING)  # passes set what they need; leave no test's state behind
     gl_session.depth_mask = True
     assert error == "GL_NO_ERROR"
+
+
+# ---------------------------------------------------------------- a display for the window tests
+@pytest.fixture
+def xvfb_display():
+    """Start `Xvfb :9x` on a free display number -> ":9x"; stopped after the test. Skipped where
+    Xvfb is missing, except under CI, where that fails."""
+    import os
+    import shutil
+    import subprocess
+    import time
+
+    if shutil.which("Xvfb") is None:
+        if os.environ.get("CI"):  # CI installs xvfb (Makefile APT_PKGS): a missing one is a failure there
+            pytest.fail("Xvfb is not installed (CI must run the window tests)")
+        pytest.skip("Xvfb is not installed")
+    for n in range(90, 100):
+        if not Path(f"/tmp/.X{n}-lock").exists() and not Path(f"/tmp/.X11-unix/X{n}").exists():
+            break
+    else:
+        pytest.fail("no free X display number in :90..:99")
+    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + XVFB_START_TIMEOUT
+    while not Path(f"/tmp/.X11-unix/X{n}").exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"Xvfb :{n} did not start: {proc.stderr.read().decode(errors='replace')[-500:]}")
+        time.sleep(0.05)
+    yield f":{n}"
+    proc.terminate()
+    proc.wait(timeout=10)
 
 
 # ---------------------------------------------------------------- hand-built scenes

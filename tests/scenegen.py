@@ -169,3 +169,17 @@ def write_quad_gltf(folder: Path, material: dict, image_uris: list[str], toml_ex
     toml.write_text('geometry = "quad.gltf"\n[sky]\nradiance = [1.0, 1.0, 1.0]\n'
                     '[[camera]]\nname = "front"\nposition = [0, 0, 4]\ntarget = [0, 0, 0]\n' + toml_extra)
     return toml
+
+
+def add_directional_light(glb_path: Path, rotation, intensity, color=(1.0, 1.0, 1.0)) -> None:
+    """Add a KHR_lights_punctual directional light node (rotation: a glTF quaternion x, y, z, w;
+    the light shines along the node's -Z) to a .glb written by write_scene."""
+    doc, rest = _split_glb(glb_path.read_bytes())
+    lights = doc.setdefault("extensions", {}).setdefault("KHR_lights_punctual", {"lights": []})["lights"]
+    lights.append({"type": "directional", "name": "sun", "intensity": float(intensity),
+                   "color": [float(c) for c in color]})
+    doc.setdefault("nodes", []).append({"name": f"light_{len(lights) - 1}", "rotation": [float(q) for q in rotation],
+                                        "extensions": {"KHR_lights_punctual": {"light": len(lights) - 1}}})
+    doc["scenes"][doc.get("scene", 0)]["nodes"].append(len(doc["nodes"]) - 1)
+    doc.setdefault("extensionsUsed", []).append("KHR_lights_punctual")
+    glb_path.write_bytes(_join_glb(doc, rest))

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import os
 import pickle
-import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,31 +20,7 @@ from viewer.renderer import Renderer
 REPO = Path(__file__).resolve().parent.parent
 SIZE = (320, 240)
 OVERLAY_ROWS = 40  # the frame-time readout's band at the top; excluded from the comparison
-XVFB_START_TIMEOUT = 10.0  # seconds
 WALK_TIMEOUT = 120  # seconds for the walk subprocess (llvmpipe, 2 cores)
-
-
-@pytest.fixture
-def xvfb_display():
-    """Start `Xvfb :9x` on a free display number -> ":9x"; stopped after the test."""
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed")
-    for n in range(90, 100):
-        if not Path(f"/tmp/.X{n}-lock").exists() and not Path(f"/tmp/.X11-unix/X{n}").exists():
-            break
-    else:
-        pytest.fail("no free X display number in :90..:99")
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + XVFB_START_TIMEOUT
-    while not Path(f"/tmp/.X11-unix/X{n}").exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            pytest.fail(f"Xvfb :{n} did not start: {proc.stderr.read().decode(errors='replace')[-500:]}")
-        time.sleep(0.05)
-    yield f":{n}"
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def test_walk_renders_and_reads_back_the_window(xvfb_display, tmp_path, ctx):

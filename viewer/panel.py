@@ -140,9 +140,10 @@ class Panel:
         self.imgui.destroy_context(self.context)
 
     # ------------------------------------------------------------------ widgets
-    def _rect(self, label: str) -> None:
+    def _rect(self, label: str, width: float | None = None) -> None:
+        """Record the last item's rectangle; width: its frame's (a slider's label lies to its right)."""
         a, b = self.imgui.get_item_rect_min(), self.imgui.get_item_rect_max()
-        self.rects[label] = (a.x, a.y, b.x, b.y)
+        self.rects[label] = (a.x, a.y, b.x if width is None else a.x + width, b.y)
 
     def _radio(self, label: str, active: bool) -> bool:
         clicked = self.imgui.radio_button(label, active)
@@ -155,8 +156,9 @@ class Panel:
         return changed, value
 
     def _slider(self, label: str, value: float, lo: float, hi: float, fmt: str = "%.1f") -> tuple[bool, float]:
+        width = self.imgui.calc_item_width()
         changed, value = self.imgui.slider_float(label, float(value), lo, hi, fmt)
-        self._rect(label)
+        self._rect(label, width)
         return changed, value
 
     def _button(self, label: str) -> bool:
@@ -239,7 +241,7 @@ class Panel:
         for light in ("dominant", "sun"):
             imgui.same_line()
             imgui.begin_disabled(light == "sun" and renderer.scene.sun is None)
-            if self._radio(light, renderer.light == light):
+            if self._radio(f"{light}##light", renderer.light == light):  # "dominant" is a mode's label too
                 renderer.set_light(light)
             imgui.end_disabled()
         cone = renderer.scene.shadows.cone_deg if renderer.cone_deg is None else renderer.cone_deg

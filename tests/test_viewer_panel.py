@@ -1,0 +1,239 @@
+"""walk's panel under Xvfb, driven through its UI layer (ImGui's own input queue), and what it
+switches: the debug views, FXAA and bench's display arms, headless."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import demo_scene
+from PIL import Image
+from scenegen import _join_glb, _split_glb, quad, write_scene
+
+from baker.bakefolder import default_folder, read_bake
+from viewer.camera import View
+from viewer.panel import PANEL_MARGIN, PANEL_WIDTH
+from viewer.renderer import Renderer
+
+REPO = Path(__file__).resolve().parent.parent
+SIZE = (640, 400)  # the walk window in these tests
+PANEL_COLUMNS = PANEL_MARGIN + PANEL_WIDTH + 2  # the panel covers x < this (ImGui units = pixels here)
+GLOSSY_ROUGHNESS = 0.3
+OVERLAY_ROWS = 40  # walk's one-line text readout (drawn when the panel is hidden) lies above this
+WALK_TIMEOUT = 240  # seconds for a walk subprocess (llvmpipe, 2 cores)
+# the window against the same frame headless, outside the panel (test_viewer_walk's tolerance)
+MEAN_TOL, NEAR_TOL, NEAR_SHARE = 0.5, 2, 0.99
+SCENE_TOML = """
+[sun]
+direction = [0.2, 0.6, -0.75]
+irradiance = [1.5, 1.5, 1.5]
+[sky]
+radiance = [0.3, 0.35, 0.45]
+[bake]
+texel_density = 4.0
+samples = 16
+bounces = 0
+[shadows]
+cone_deg = 10.0
+influence = 2.0
+[[occluder]]
+kind = "sphere"
+center = [1.2, 0.6, 0.0]
+radius = 0.5
+[[camera]]
+name = "side"
+position = [-1.8, 3.6, 3.6]
+target = [-0.1, 0.0, 0.6]
+fov_y_deg = 60.0
+"""
+
+
+@pytest.fixture(scope="module")
+def sphere_scene(tmp_path_factory):
+    """A floor with a static sphere occluder over it, baked quickly -> scene.toml path."""
+    from baker.bake import bake, resolve_config
+    from baker.scene import load_scene
+
+    folder = tmp_path_factory.mktemp("panel")
+    path = write_scene(folder, {"floor": quad([0, 0, 0], [8, 8], 1, "floor", (0.35, 0.35, 0.35))}, SCENE_TOML)
+    doc, rest = _split_glb((folder / "scene.glb").read_bytes())
+    for m in doc["materials"]:  # glossy: the modes differ in the sun's highlight (flat has none)
+        m["pbrMetallicRoughness"]["roughnessFactor"] = GLOSSY_ROUGHNESS
+    (folder / "scene.glb").write_bytes(_join_glb(doc, rest))
+    scene = load_scene(path)
+    bake(scene, resolve_config(scene, workers=1), log=lambda m: None)
+    return path
+
+
+def _run(args: list[str], display: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, DISPLAY=display, PYTHONPATH=str(REPO))
+    run = subprocess.run([sys.executable, *args], env=env, cwd=cwd, capture_output=True, text=True, timeout=WALK_TIMEOUT)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return run
+
+
+DRIVER = """
+import json, sys
+import numpy as np
+from baker.bakefolder import default_folder, read_bake
+from baker.scene import load_scene
+from viewer.walk import walk
+
+scene = load_scene(sys.argv[1])
+frames, log = {}, []
+
+def driver(wf):
+    # frame 2: read, click the cone slider near its right end; frame 6: read, click "flat"; frame 10: read
+    if wf.count in (2, 6, 10):
+        frames[f"f{wf.count}"] = wf.read()
+        log.append({"count": wf.count, "mode": wf.renderer.mode, "cone": wf.renderer.cone_deg})
+    if wf.count == 2:
+        wf.panel.click("cone, deg ([ ])", fx=0.9)
+    if wf.count == 6:
+        wf.panel.click("flat")
+
+walk(scene, read_bake(default_folder(scene.path)), frames=10, size=(640, 400), driver=driver, mode="ad")
+np.savez(sys.argv[2], **frames)
+print(json.dumps(log))
+"""
+
+
+def test_panel_clicks_change_the_mode_and_the_cone(xvfb_display, sphere_scene, tmp_path, ctx):
+    from baker.scene import load_scene
+
+    (tmp_path / "driver.py").write_text(DRIVER)
+    run = _run([str(tmp_path / "driver.py"), str(sphere_scene), str(tmp_path / "frames.npz")], xvfb_display, tmp_path)
+    log = json.loads(run.stdout.strip().splitlines()[-1])
+    frames = np.load(tmp_path / "frames.npz")
+    assert [e["mode"] for e in log] == ["ad", "ad", "flat"]
+    cone = log[1]["cone"]
+    assert log[0]["cone"] is None and log[2]["cone"] == cone
+    assert 70.0 < cone < 90.0, cone  # 0.9 of the slider's frame, 0..90 degrees, less the grab's half width
+
+    scene = load_scene(sphere_scene)
+    bake = read_bake(default_folder(scene.path))
+    r = Renderer(ctx, scene, bake, mode="ad", sun_layer=False)  # walk's mode "ad": the talk's pair
+    try:
+        want = {}
+        for key, mode, c in (("f2", "ad", None), ("f6", "ad", cone), ("f10", "flat", cone)):
+            r.set_mode(mode)
+            r.cone_deg = c
+            frame = r.frame(View.from_camera(scene.cameras[0]), SIZE)
+            r.render(frame)
+            want[key] = r.read_output(frame).astype(int)[:, PANEL_COLUMNS:]
+    finally:
+        r.release()
+    got = {k: frames[k].astype(int)[:, PANEL_COLUMNS:] for k in want}
+    for k in want:  # each window frame is the headless frame of what the panel set
+        diff = np.abs(got[k] - want[k])
+        assert diff.mean() < MEAN_TOL and (diff <= NEAR_TOL).mean() > NEAR_SHARE, f"{k}: mean diff {diff.mean():.2f}"
+    # each click changed the frame, by far more than the window's own noise: the wider cone washes the
+    # sphere's directional shadow out (2% of these pixels), flat loses the sun's highlight (7%)
+    assert (np.abs(got["f2"] - got["f6"]).max(-1) > 8).mean() > 0.01
+    assert (np.abs(got["f6"] - got["f10"]).max(-1) > 8).mean() > 0.03
+
+
+def test_walk_screenshot_draws_the_panel_and_no_panel_does_not(xvfb_display, sphere_scene, tmp_path):
+    shots = {}
+    for name, extra in (("panel", []), ("bare", ["--no-panel"])):
+        shots[name] = tmp_path / f"{name}.png"
+        _run(["-m", "dirlight", "walk", str(sphere_scene), "--frames", "4", "--size", f"{SIZE[0]}x{SIZE[1]}",
+              "--screenshot", str(shots[name]), *extra], xvfb_display, tmp_path)
+    a, b = (np.asarray(Image.open(shots[k]).convert("RGB")).astype(int) for k in ("panel", "bare"))
+    region = np.abs(a - b)[PANEL_MARGIN:-PANEL_MARGIN, PANEL_MARGIN:PANEL_COLUMNS - 2]
+    outside = np.abs(a - b)[OVERLAY_ROWS:, PANEL_COLUMNS:]  # the hidden panel's text readout runs wider
+    assert (region.max(-1) > 24).mean() > 0.5, "the panel is not drawn in its region"
+    assert outside.mean() < MEAN_TOL and (outside <= NEAR_TOL).mean() > NEAR_SHARE  # the same frame around it
+    # ImGui's window background (dark grey, alpha 0.8) darkens the panel's region
+    assert a[60:300, 20:300].mean() < b[60:300, 20:300].mean()
+
+
+def test_debug_parts_add_up_to_the_frame(ctx):
+    """ambient alone + directional alone = the lit frame (the demo scene without its emission), on both paths;
+    the texel checker shows two greys; the visibility view needs the deferred path."""
+    import dataclasses
+
+    scene, bake = demo_scene()
+    scene.materials = [dataclasses.replace(m, emission=np.zeros(3)) for m in scene.materials]  # the views share it
+    view = View.from_camera(scene.cameras[0])
+    for shadows in (False, True):
+        r = Renderer(ctx, scene, bake, shadows=shadows)
+        try:
+            parts = {}
+            for name in ("off", "ambient", "directional"):
+                r.set_debug_view(name)
+                frame = r.frame(view, (64, 48))
+                r.render(frame, display=False)
+                parts[name] = r.read_radiance()
+            depth = np.frombuffer(r.targets.depth.read(), np.float32).reshape(48, 64)[::-1]
+            surface = depth < 1.0  # the sky is drawn in every view
+            assert surface.mean() > 0.3
+            np.testing.assert_allclose((parts["ambient"] + parts["directional"])[surface], parts["off"][surface],
+                                       rtol=2e-3, atol=1e-5)
+            assert parts["ambient"].mean() > 0.05 * parts["off"].mean() and parts["directional"].mean() > 0
+            r.set_debug_view("texels")
+            frame = r.frame(view, (64, 48))
+            r.render(frame)
+            shown = r.read_output(frame)
+            greys = {tuple(p) for p in shown.reshape(-1, 3)}
+            assert (217, 217, 217) in greys and (64, 64, 64) in greys  # 0.85 and 0.25 as they are (raw)
+            if shadows:
+                r.set_debug_view("visibility")
+                frame = r.frame(view, (64, 48))
+                r.render(frame)
+                assert (r.read_output(frame) == 255).all(-1)[surface].all()  # no occluder: white on every surface
+            else:
+                with pytest.raises(ValueError, match="needs the deferred path"):
+                    r.set_debug_view("visibility")
+            r.set_debug_view("off")
+            assert not r.tonemap.raw
+        finally:
+            r.release()
+
+
+def test_fxaa_keeps_flat_areas_and_softens_an_edge(ctx):
+    from viewer.context import release_framebuffer
+    from viewer.frame import Frame, Targets
+    from viewer.passes.fxaa import FxaaPass
+
+    w, h = 32, 32
+    y, x = np.mgrid[0:h, 0:w]
+    image = np.where(x > y + 0.5, 230, 20).astype(np.uint8)  # a hard diagonal edge
+    rgba = np.dstack([image, image, image, np.full_like(image, 255)])
+    targets = Targets(ctx)
+    targets.ensure((w, h))
+    targets.ldr.write(rgba.tobytes())
+    rb = ctx.renderbuffer((w, h), 4)
+    out = ctx.framebuffer([rb])
+    fx = FxaaPass(ctx)
+    try:
+        fx.render(Frame(view=None, size=(w, h), near=0.1, far=10.0, exposure=1.0, targets=targets, output=out))
+        got = np.frombuffer(out.read(components=3), np.uint8).reshape(h, w, 3)[..., 0].astype(int)
+    finally:
+        fx.release()
+        release_framebuffer(out)  # bound: moderngl would re-bind a deleted one
+        rb.release()
+        targets.release()
+    far = np.abs(x - y) > 3  # well away from the edge: unchanged
+    assert np.array_equal(got[far], image[far].astype(int))
+    edge = np.abs(x - y) <= 1
+    assert ((got[edge] > 30) & (got[edge] < 220)).mean() > 0.5  # intermediate values along the edge
+    assert abs(got.mean() - image.mean()) < 2.0
+
+
+def test_bench_display_arms(ctx):
+    from viewer.bench import bench_display, format_display_report
+
+    scene, bake = demo_scene()
+    report = bench_display(scene, bake, ["panel", "fxaa"], frames=2, size=(160, 120), ctx=ctx, warmup=1)
+    assert list(report["arms"]) == ["plain", "panel", "fxaa"] and report["arms"]["plain"]["ratio"] == 1.0
+    assert "panel" in report["arms"]["panel"]["passes"] and "panel" not in report["arms"]["plain"]["passes"]
+    assert "fxaa" in report["arms"]["fxaa"]["passes"] and "fxaa" not in report["arms"]["panel"]["passes"]
+    assert all(len(a["passes"]["tonemap"]) for a in report["arms"].values())
+    text = format_display_report(report)
+    assert "goal: the panel under 5% of the frame" in text
