@@ -159,6 +159,8 @@ def write_init(path: str | Path, out: str | Path | None = None, force: bool = Fa
     path = Path(path)
     if not is_gltf(path):
         raise DirlightError(f"init takes a .glb or .gltf file, got {path}")
+    if not path.is_file():
+        raise DirlightError(f"glTF file not found: {path}")
     out = path.with_suffix(".toml") if out is None else Path(out)
     if out.suffix.lower() != ".toml":
         raise DirlightError(f"--out must be a .toml file, got {out}")

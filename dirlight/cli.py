@@ -150,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(1280, 720))
     p.add_argument("--frames", type=int, help="quit after N frames (for tests)")
     p.add_argument("--screenshot", type=Path, help="save the last frame to this PNG")
+    p.add_argument("--camera", help="start at this scene camera (default: the first)")
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (F1 shows it)")
     p.add_argument("--aa", choices=("none", "fxaa"), default="none", help="post-process antialiasing (default none)")
     _add_mode_arg(p)
@@ -416,9 +417,9 @@ def _bench_occluders(scene, bake, args) -> int:
 def cmd_walk(args) -> int:
     from viewer.walk import walk
 
-    scene, bake = _scene_and_bake(args)
+    scene, bake = _scene_and_bake(args, args.camera)
     walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot, mode=args.mode,
-         panel=not args.no_panel, aa=args.aa)
+         panel=not args.no_panel, aa=args.aa, camera=args.camera)
     return 0
 
 

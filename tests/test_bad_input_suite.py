@@ -617,7 +617,13 @@ FLAG_CASES = [
     F("bake-seed-text", *BAKE, "--seed", "x", says="--seed", usage=True),
     F("bake-out-over-a-file", *BAKE, "--out", "{out}/r.json", says="r.json"),
     F("bake-folder-without-scene-toml", "bake", "{tmp}/empty", says="scene file not found", setup=_sceneless),
-    F("bake-scene-is-the-glb", "bake", "{dir}/scene.glb", says="TOML"),
+    # a bare glTF is a scene (issue #18); a damaged one is one error line
+    F("bake-scene-is-a-damaged-glb", "bake", "{tmp}/bad.glb", says="bad.glb", setup=_damaged_glb),
+    F("init-damaged-glb", "init", "{tmp}/bad.glb", says="bad.glb", setup=_damaged_glb),
+    F("init-not-a-gltf", "init", "{scene}", says="takes a .glb or .gltf"),
+    F("init-missing-glb", "init", "{tmp}/none.glb", says="not found"),
+    F("init-out-not-toml", "init", "{dir}/scene.glb", "--out", "{out}/x.txt", says="must be a .toml"),
+    F("init-over-the-scene", "init", "{dir}/scene.glb", "--out", "{scene}", says="--force"),
     # shot
     F("shot-size-zero", *SHOT, "--size", "0x0", says="--size", usage=True),
     F("shot-size-huge", *SHOT, "--size", "10000x10", says="--size", usage=True),
@@ -637,7 +643,9 @@ FLAG_CASES = [
     F("shot-time-nan", *SHOT, "--time", "nan", says="time"),
     F("shot-time-text", *SHOT, "--time", "later", says="--time", usage=True),
     F("shot-out-not-png", *SHOT[:4], "--out", "{out}/x.jpg", says=".png"),
-    F("shot-camera-missing", "shot", "{scene}", "--out", "{out}/x.png", says="--camera", usage=True),
+    # --camera defaults to the first (issue #18): a scene with none says so, before any bake
+    F("shot-camera-missing-and-none-in-the-scene", "shot", "{scene}", "--out", "{out}/x.png", says="no [[camera]]",
+      setup=_edit(lambda doc: doc.pop("camera"))),
     F("shot-camera-empty", *SHOT[:3], "", *SHOT[4:], says="camera"),
     F("shot-scene-missing", "shot", "{tmp}/nope/scene.toml", *SHOT[2:], says="not found"),
     F("shot-folder-without-scene-toml", "shot", "{tmp}/empty", *SHOT[2:], says="not found", setup=_sceneless),

@@ -9,7 +9,8 @@ exactly as the mouse would.
 Sections: shading (mode, sun layer, exposure), shadows (on/off, method, light axis, cone,
 influence, occluder-pass scale), view (seams, debug view, prop boxes, antialiasing), time (time,
 pause), cameras (one button per scene camera), screenshot (PNG + EXR like `shot`), timing (one
-graph per pass, by the bench's pass names, and the frame).
+graph per pass, by the bench's pass names, and the frame; in a window of its own at the right
+where the window is SIDE_TIMING_WIDTH wide or more, else at the panel's end).
 """
 
 from __future__ import annotations
@@ -27,8 +28,10 @@ PANEL_MARGIN = 8
 ITEM_WIDTH = 170  # sliders' width; their labels take the rest
 HISTORY_FRAMES = 240  # frames each timing graph shows
 GRAPH_HEIGHT = 28
+SIDE_TIMING_WIDTH = 960  # from this window width the timing graphs get a window of their own at the right
 EXPOSURE_STOPS = (-8.0, 8.0)  # the exposure slider's range, stops about 1
 INFLUENCE_RANGE = (0.05, 10.0)  # metres, the influence slider
+DEFAULT_INFLUENCE = 1.0  # metres: the slider's start where [shadows] sets no influence
 TIME_RANGE = (0.0, 120.0)  # seconds, the time slider
 SHADOW_SCALES = (1, 2, 4)
 
@@ -199,10 +202,29 @@ class Panel:
                 state.screenshot = True
             if state.message:
                 imgui.text_wrapped(state.message)
-            if self._header("timing"):
+            side = io.display_size.x >= SIDE_TIMING_WIDTH
+            if not side and self._header("timing"):
                 self._timing(history, renderer)
         finally:
             imgui.pop_item_width()
+            imgui.end()
+        if side:
+            self._timing_window(history, renderer)
+
+    def _timing_window(self, history: TimingHistory, renderer) -> None:
+        """The timing graphs in a window of their own at the top right (wide windows only)."""
+        imgui = self.imgui
+        width = PANEL_WIDTH - 10
+        imgui.set_next_window_pos(imgui.ImVec2(imgui.get_io().display_size.x - width - PANEL_MARGIN, PANEL_MARGIN),
+                                  imgui.Cond_.always)
+        imgui.set_next_window_size(imgui.ImVec2(width, 0), imgui.Cond_.always)
+        imgui.set_next_window_bg_alpha(0.6)
+        flags = (imgui.WindowFlags_.no_saved_settings | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
+                 | imgui.WindowFlags_.always_auto_resize)
+        imgui.begin("timing, ms per pass", None, flags)
+        try:
+            self._timing(history, renderer)
+        finally:
             imgui.end()
 
     def _shading(self, state: WalkState, renderer) -> None:
@@ -250,8 +272,8 @@ class Panel:
             renderer.cone_deg = float(cone)
         influence = renderer.influence
         changed, scene_value = self._checkbox("scene's influence", influence is None)
-        if changed:
-            renderer.influence = None if scene_value else 1.0
+        if changed:  # one value for every occluder, from the scene's [shadows] influence where it sets one
+            renderer.influence = None if scene_value else float(renderer.scene.shadows.influence or DEFAULT_INFLUENCE)
         if renderer.influence is not None:
             changed, value = self._slider("influence, m", renderer.influence, *INFLUENCE_RANGE, "%.2f")
             if changed:
@@ -318,5 +340,5 @@ class Panel:
             scale = float(values.max()) if name == "frame" else top
             imgui.plot_lines(f"##{name}", values, overlay_text=f"{name} {history.median(name):.2f} ms",
                              scale_min=0.0, scale_max=max(scale, 1e-3),
-                             graph_size=imgui.ImVec2(PANEL_WIDTH - 24, GRAPH_HEIGHT))
+                             graph_size=imgui.ImVec2(PANEL_WIDTH - 34, GRAPH_HEIGHT))
             self._rect(f"graph {name}")
