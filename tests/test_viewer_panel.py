@@ -88,16 +88,19 @@ scene = load_scene(sys.argv[1])
 frames, log = {}, []
 
 def driver(wf):
-    # frame 2: read, click the cone slider near its right end; frame 6: read, click "flat"; frame 10: read
-    if wf.count in (2, 6, 10):
+    # frame 2: read, click the cone slider near its right end; frame 6: read, click "flat"; frame 10:
+    # read, click the screenshot button; frame 14: read
+    if wf.count in (2, 6, 10, 14):
         frames[f"f{wf.count}"] = wf.read()
         log.append({"count": wf.count, "mode": wf.renderer.mode, "cone": wf.renderer.cone_deg})
     if wf.count == 2:
         wf.panel.click("cone, deg ([ ])", fx=0.9)
     if wf.count == 6:
         wf.panel.click("flat")
+    if wf.count == 10:
+        wf.panel.click("screenshot (PNG + EXR)")
 
-walk(scene, read_bake(default_folder(scene.path)), frames=10, size=(640, 400), driver=driver, mode="ad")
+walk(scene, read_bake(default_folder(scene.path)), frames=14, size=(640, 400), driver=driver, mode="ad")
 np.savez(sys.argv[2], **frames)
 print(json.dumps(log))
 """
@@ -110,7 +113,7 @@ def test_panel_clicks_change_the_mode_and_the_cone(xvfb_display, sphere_scene, t
     run = _run([str(tmp_path / "driver.py"), str(sphere_scene), str(tmp_path / "frames.npz")], xvfb_display, tmp_path)
     log = json.loads(run.stdout.strip().splitlines()[-1])
     frames = np.load(tmp_path / "frames.npz")
-    assert [e["mode"] for e in log] == ["ad", "ad", "flat"]
+    assert [e["mode"] for e in log] == ["ad", "ad", "flat", "flat"]
     cone = log[1]["cone"]
     assert log[0]["cone"] is None and log[2]["cone"] == cone
     assert 70.0 < cone < 90.0, cone  # 0.9 of the slider's frame, 0..90 degrees, less the grab's half width
@@ -132,6 +135,20 @@ def test_panel_clicks_change_the_mode_and_the_cone(xvfb_display, sphere_scene, t
     for k in want:  # each window frame is the headless frame of what the panel set
         diff = np.abs(got[k] - want[k])
         assert diff.mean() < MEAN_TOL and (diff <= NEAR_TOL).mean() > NEAR_SHARE, f"{k}: mean diff {diff.mean():.2f}"
+    # the screenshot button: out/walk/NAME_000.png + .exr, as shot writes them (PNG = tonemap(EXR)),
+    # the frame without the panel
+    from test_viewer_shot import read_exr_rgb
+
+    from viewer.tonemap import tonemap
+
+    pngs = sorted((tmp_path / "out" / "walk").glob("*.png"))
+    assert [p.name for p in pngs] == [f"{scene.name}_000.png"]
+    linear = read_exr_rgb(pngs[0].with_suffix(".exr"))
+    shot = np.asarray(Image.open(pngs[0])).astype(int)
+    assert shot.shape == (SIZE[1], SIZE[0], 3) and np.array_equal(shot, tonemap(linear, scene.exposure).astype(int))
+    diff = np.abs(shot[:, PANEL_COLUMNS:] - frames["f14"].astype(int)[:, PANEL_COLUMNS:])
+    assert diff.mean() < MEAN_TOL and (diff <= NEAR_TOL).mean() > NEAR_SHARE
+    assert np.abs(shot[60:300, 20:300] - frames["f14"].astype(int)[60:300, 20:300]).mean() > 10  # no panel in it
     # each click changed the frame, by far more than the window's own noise: the wider cone washes the
     # sphere's directional shadow out (2% of these pixels), flat loses the sun's highlight (7%)
     assert (np.abs(got["f2"] - got["f6"]).max(-1) > 8).mean() > 0.01

@@ -6,11 +6,11 @@ Renderer and to the WalkState the walk loop owns. It records where each widget l
 (`rects`), so a test can click a widget by its label through ImGui's own input queue (`click`)
 exactly as the mouse would.
 
-Sections: shading (mode, sun layer, exposure), shadows (on/off, method, light axis, cone,
-influence, occluder-pass scale), view (seams, debug view, prop boxes, antialiasing), time (time,
-pause), cameras (one button per scene camera), screenshot (PNG + EXR like `shot`), timing (one
-graph per pass, by the bench's pass names, and the frame; in a window of its own at the right
-where the window is SIDE_TIMING_WIDTH wide or more, else at the panel's end).
+At the top a screenshot button (PNG + EXR like `shot`); then the sections: shading (mode, sun
+layer, exposure), shadows (on/off, method, light axis, cone, influence, occluder-pass scale), view
+(seams, debug view, prop boxes, antialiasing), time (time, pause), cameras (one button per scene
+camera), timing (one graph per pass, by the bench's pass names, and the frame; in a window of its
+own at the right where the window is SIDE_TIMING_WIDTH wide or more, else at the panel's end).
 """
 
 from __future__ import annotations
@@ -188,6 +188,10 @@ class Panel:
             ms = history.median("frame")
             fps = 1000.0 / ms if ms > 0 else math.nan
             imgui.text(f"{renderer.scene.name}  {renderer.variant}  {ms:.2f} ms  {fps:.0f} fps")
+            if self._button("screenshot (PNG + EXR)"):
+                state.screenshot = True
+            if state.message:
+                imgui.text_wrapped(state.message)
             if self._header("shading"):
                 self._shading(state, renderer)
             if self._header("shadows"):
@@ -198,10 +202,6 @@ class Panel:
                 self._time(state)
             if self._header("cameras"):
                 self._cameras(state, renderer)
-            if self._button("screenshot (PNG + EXR)"):
-                state.screenshot = True
-            if state.message:
-                imgui.text_wrapped(state.message)
             side = io.display_size.x >= SIDE_TIMING_WIDTH
             if not side and self._header("timing"):
                 self._timing(history, renderer)
