@@ -25,7 +25,8 @@ silent or unusual, each because the specification says so:
 - emissiveTexture is not sampled per texel: emission = emissiveFactor x the texture's mean (one
   warning line), so a textured emitter keeps its power but not its pattern.
 - An extension listed in extensionsRequired that is not in SUPPORTED_EXTENSIONS is an error.
-- KHR_lights_punctual directional lights are skipped with a warning: the sun is scene.toml's [sun].
+- KHR_lights_punctual directional lights are skipped with a warning: the sun is scene.toml's [sun]
+  (a bare glTF given as the scene makes its first one the [sun]: baker/gltfscene.py).
 
 Every malformed input raises DirlightError with one line that names the file and the part.
 Coordinates: uv0 and uv1 are returned v-up, (u, 1 - v), and images with row 0 at v = 0 (the image's
@@ -701,7 +702,8 @@ def _light(g: Gltf, entry: dict):
     where = f"{g.path.name}: light {d.get('name', li)!r}"
     kind = d.get("type")
     if kind == "directional":
-        warn(f"{where}: directional lights are skipped (the sun is scene.toml's [sun])")
+        warn(f"{where}: directional lights are not drawn as lights (the sun is scene.toml's [sun]; "
+             "a bare glTF's first directional light becomes it)")
         return None
     if kind not in ("point", "spot"):
         raise DirlightError(f"{where}: type {kind!r} is not a KHR_lights_punctual type")
