@@ -250,6 +250,7 @@ def test_bench_display_arms(ctx):
     report = bench_display(scene, bake, ["panel", "fxaa"], frames=2, size=(160, 120), ctx=ctx, warmup=1)
     assert list(report["arms"]) == ["plain", "panel", "fxaa"] and report["arms"]["plain"]["ratio"] == 1.0
     assert "panel" in report["arms"]["panel"]["passes"] and "panel" not in report["arms"]["plain"]["passes"]
+    assert report["arms"]["panel"]["passes"]["panel_layout"]["median_ms"] > 0  # the CPU layout, timed
     assert "fxaa" in report["arms"]["fxaa"]["passes"] and "fxaa" not in report["arms"]["panel"]["passes"]
     assert all(len(a["passes"]["tonemap"]) for a in report["arms"].values())
     text = format_display_report(report)

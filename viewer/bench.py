@@ -273,6 +273,7 @@ def write_chart(report: dict, out_png: str | Path) -> Path:
 
 
 DISPLAY_ARMS = ("plain", "panel", "fxaa")  # bench_display's configurations
+PANEL_LAYOUT = "panel_layout"  # the panel arm's CPU layout (Panel.build), timed as if a pass
 PANEL_BUDGET = 0.05  # the goal: the panel costs under 5% of the frame
 
 
@@ -286,7 +287,9 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
     its CPU layout inside the timed span, fed with the bench's own pass times as in walk) and
     "fxaa" (+ the FXAA pass). -> {scene, renderer, clock, size, frames, warmup, mode, arms:
     {arm: {frame: stats, passes: {name: stats}, ratio}}, baseline: "plain"}; ratio = the arm's
-    median frame / plain's.
+    median frame / plain's; the panel arm's passes also hold PANEL_LAYOUT, its CPU layout.
+    The medians' ratio carries the frame's own spread; the arm's own work (its pass, and the
+    panel's layout) against plain's median frame does not, and format_display_report gives both.
     """
     from viewer.panel import Panel, TimingHistory, WalkState
     from viewer.passes.panel import PanelPass
@@ -322,13 +325,16 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
                     panel.new_frame(size, 1.0 / BENCH_FPS)
                     panel.build(state, renderer, history)
                     panel_pass.draw_data = panel.end_frame()
+                layout_ms = (time.perf_counter() - t0) * 1000.0
                 renderer.render(frame, hook=timer)
                 ctx.finish()
                 frame_ms = (time.perf_counter() - t0) * 1000.0
                 per_pass = timer.collect()
                 if arm == "panel":
+                    per_pass[PANEL_LAYOUT] = layout_ms
+                if arm == "panel":
                     renderer.display_passes.remove(panel_pass)
-                history.push(per_pass, frame_ms)
+                history.push({n: v for n, v in per_pass.items() if n != PANEL_LAYOUT}, frame_ms)
                 if k < 0:
                     continue
                 samples[arm]["frame"].append(frame_ms)
@@ -359,8 +365,19 @@ def format_display_report(report: dict) -> str:
         own = r["passes"].get(arm, {}).get("median_ms")
         own_text = f"{own:>13.3f}" if own is not None else f"{'-':>13}"
         lines.append(f"{arm:<8}{r['frame']['median_ms']:>17.3f}{r['frame']['p95_ms']:>10.3f}{own_text}{r['ratio']:>8.3f}")
+    plain = report["arms"]["plain"]["frame"]["median_ms"]
+    for arm, r in report["arms"].items():
+        if arm == "plain":
+            continue
+        own = sum(r["passes"][n]["median_ms"] for n in (arm, PANEL_LAYOUT) if n in r["passes"])
+        what = "layout + pass" if arm == "panel" else "pass"
+        lines.append(f"{arm}: {what} {own:.3f} ms = {100 * own / plain:.1f}% of the plain frame; "
+                     f"the frames' medians {100 * (r['ratio'] - 1):+.1f}%")
     if "panel" in report["arms"]:
-        cost = report["arms"]["panel"]["ratio"] - 1.0
+        r = report["arms"]["panel"]
+        own = (r["passes"]["panel"]["median_ms"] + r["passes"][PANEL_LAYOUT]["median_ms"]) / plain
+        cost = max(own, r["ratio"] - 1.0)
         verdict = "met" if cost < PANEL_BUDGET else "MISSED"
-        lines.append(f"goal: the panel under {100 * PANEL_BUDGET:.0f}% of the frame: {verdict} ({100 * cost:+.1f}%)")
+        lines.append(f"goal: the panel under {100 * PANEL_BUDGET:.0f}% of the frame (the larger of the two): "
+                     f"{verdict} ({100 * cost:.1f}%)")
     return "\n".join(lines)
