@@ -155,6 +155,48 @@ def test_panel_clicks_change_the_mode_and_the_cone(xvfb_display, sphere_scene, t
     assert (np.abs(got["f6"] - got["f10"]).max(-1) > 8).mean() > 0.03
 
 
+KEYS_DRIVER = """
+import json, sys
+import glfw
+from baker.bakefolder import default_folder, read_bake
+from baker.scene import load_scene
+from viewer.walk import walk
+
+scene = load_scene(sys.argv[1])
+log = []
+keys = {2: glfw.KEY_F1, 4: glfw.KEY_M, 5: glfw.KEY_O, 6: glfw.KEY_RIGHT_BRACKET, 7: glfw.KEY_P, 8: glfw.KEY_EQUAL,
+        9: glfw.KEY_F1}
+
+def driver(wf):
+    log.append({"count": wf.count, "panel": wf.state.show_panel, "drawn": wf.panel is not None and
+                any(p.name == "panel" and p.draw_data is not None for p in wf.renderer.display_passes),
+                "cursor": glfw.get_input_mode(wf.window, glfw.CURSOR) == glfw.CURSOR_DISABLED,
+                "mode": wf.renderer.mode, "shadows": wf.renderer.shadows, "cone": wf.renderer.cone_deg,
+                "paused": wf.state.paused, "exposure": wf.state.exposure})
+    if wf.count in keys:
+        wf.press(keys[wf.count])
+
+walk(scene, read_bake(default_folder(scene.path)), frames=10, size=(640, 400), driver=driver, mode="ad")
+print(json.dumps(log))
+"""
+
+
+def test_keys_still_work_with_the_panel_and_f1_toggles_it(xvfb_display, sphere_scene, tmp_path):
+    """Each key through walk's own key handler: F1 hides the panel (and captures the mouse), the
+    old keys do what they did, F1 shows it again."""
+    (tmp_path / "keys.py").write_text(KEYS_DRIVER)
+    run = _run([str(tmp_path / "keys.py"), str(sphere_scene)], xvfb_display, tmp_path)
+    log = {e["count"]: e for e in json.loads(run.stdout.strip().splitlines()[-1])}
+    assert log[2]["panel"] and log[2]["drawn"] and not log[2]["cursor"]
+    assert not log[3]["panel"] and not log[3]["drawn"] and log[3]["cursor"]  # F1: hidden, the mouse captured
+    assert log[4]["mode"] == "ad" and log[5]["mode"] == "ad-unfiltered"  # M: the next mode
+    assert log[5]["shadows"] and not log[6]["shadows"]  # O
+    assert log[6]["cone"] is None and log[7]["cone"] == pytest.approx(12.0)  # ]: the scene's 10 + 2 degrees
+    assert not log[7]["paused"] and log[8]["paused"]  # P
+    assert log[9]["exposure"] == pytest.approx(log[8]["exposure"] * 2 ** 0.5)  # =: half a stop up
+    assert log[10]["panel"] and log[10]["drawn"] and not log[10]["cursor"]  # F1 again
+
+
 def test_walk_screenshot_draws_the_panel_and_no_panel_does_not(xvfb_display, sphere_scene, tmp_path):
     shots = {}
     for name, extra in (("panel", []), ("bare", ["--no-panel"])):

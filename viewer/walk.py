@@ -130,6 +130,7 @@ class WalkFrame:
     state: WalkState
     frame: Frame
     window: object  # the glfw window
+    press: Callable[[int], None]  # glfw key -> the same handler a key press reaches (from the next frame on)
 
     def read(self) -> np.ndarray:
         """The window's framebuffer as shown -> (h, w, 3) uint8, row 0 = top."""
@@ -281,7 +282,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 png, exr = save_screenshot(renderer, state.exposure, next_screenshot(SCREENSHOT_DIR, scene.name))
                 state.message = f"wrote {png} + .exr"
             if driver is not None:
-                driver(WalkFrame(count, renderer, ui, state, frame, window))
+                driver(WalkFrame(count, renderer, ui, state, frame, window,
+                                 lambda key: on_key(window, key, 0, glfw.PRESS, 0)))
             if frames is not None and count >= frames:
                 if screenshot is not None:
                     last = renderer.read_output(frame)
