@@ -23,6 +23,7 @@ import glfw
 import numpy as np
 
 from baker.bakefolder import Bake
+from baker.errors import DirlightError
 from baker.scene import Scene
 from viewer.camera import FlyCamera, View, start_view
 from viewer.context import create_window
@@ -279,8 +280,11 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
             count += 1
             if state.screenshot:
                 state.screenshot = False
-                png, exr = save_screenshot(renderer, state.exposure, next_screenshot(SCREENSHOT_DIR, scene.name))
-                state.message = f"wrote {png} + .exr"
+                try:
+                    png, _ = save_screenshot(renderer, state.exposure, next_screenshot(SCREENSHOT_DIR, scene.name))
+                    state.message = f"wrote {png} + .exr"
+                except (DirlightError, OSError) as e:  # the walk goes on; the panel says why
+                    state.message = f"screenshot failed: {e}"
             if driver is not None:
                 driver(WalkFrame(count, renderer, ui, state, frame, window,
                                  lambda key: on_key(window, key, 0, glfw.PRESS, 0)))
