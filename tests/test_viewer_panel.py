@@ -297,3 +297,41 @@ def test_bench_display_arms(ctx):
     assert all(len(a["passes"]["tonemap"]) for a in report["arms"].values())
     text = format_display_report(report)
     assert "goal: the panel under 5% of the frame" in text
+
+
+def test_prop_box_lines_and_pass(ctx):
+    """box_lines: 12 edges of the box, placed by the matrix; PropBoxPass draws them in BOX_COLOUR
+    where they are in front of the scene."""
+    from baker.props import PropVolume
+    from viewer.passes.debug import BOX_COLOUR, PropBoxPass, box_lines
+    from viewer.passes.props import PropPlacement
+
+    lo, hi = np.array([-1.0, 0.0, -0.5]), np.array([1.0, 2.0, 0.5])
+    m = np.eye(4)
+    m[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]  # 90 degrees about +y
+    m[:3, 3] = [3.0, 0.0, 0.0]
+    lines = box_lines(lo, hi, m).astype(np.float64).reshape(12, 2, 3)
+    lengths = sorted(np.round(np.linalg.norm(lines[:, 1] - lines[:, 0], axis=1), 6))
+    assert lengths == [1.0] * 4 + [2.0] * 8  # 4 edges along x (2 m), 4 along y (2 m), 4 along z (1 m)
+    corners = np.unique(np.round(lines.reshape(-1, 3), 6), axis=0)
+    assert len(corners) == 8
+    np.testing.assert_allclose(corners.min(0), [2.5, 0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(corners.max(0), [3.5, 2.0, 1.0], atol=1e-6)
+
+    scene, bake = demo_scene()
+    vol = PropVolume(owner=0, origin=np.zeros(3), spacing=0.5, cone=np.zeros((2, 2, 2, 4), np.float32),
+                     inside=np.zeros((2, 2, 2), bool), box=np.array([[-0.4, 0.2, -0.4], [0.4, 1.0, 0.4]]), margin=0.1)
+    r = Renderer(ctx, scene, bake)
+    boxes = PropBoxPass(ctx, [vol])
+    try:
+        frame = r.frame(View.from_camera(scene.cameras[0]), (96, 72))
+        r.render(frame, display=False)
+        before = r.read_radiance()
+        boxes.placements = [PropPlacement(owner=0, matrix=np.eye(4), cone_rad=0.1)]
+        boxes.render(frame)
+        after = r.read_radiance()
+    finally:
+        boxes.release()
+        r.release()
+    drawn = np.all(np.isclose(after, BOX_COLOUR, atol=1e-4), -1)
+    assert drawn.sum() > 50 and np.array_equal(after[~drawn], before[~drawn])  # lines, and nothing else
