@@ -93,8 +93,10 @@ def _settle(workers: set[int]) -> bool:
 
 
 def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate",
-                log=None) -> tuple[list[AtlasMesh], tuple[int, int]]:
-    """Chart and pack all meshes at `texel_density` texels per metre (module doc for `mode`).
+                log=None, scales: list[float] | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
+    """Chart and pack all meshes at `texel_density` texels per metre (module doc for `mode`);
+    scales (one per mesh, default 1) multiply the density of the meshes xatlas charts (their
+    positions are scaled for xatlas alone; an artist's TEXCOORD_1 layout keeps its own density).
 
     Returns one AtlasMesh per input mesh (vertex mapping, triangles, uv1 in [0, 1], source
     "TEXCOORD_1" or "xatlas" and, for xatlas where the mesh had a TEXCOORD_1, why) and the atlas
@@ -108,7 +110,7 @@ def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate"
         if mode == "TEXCOORD_1" and strict:
             raise DirlightError(f"mesh '{meshes[strict[0]].name}' has no TEXCOORD_1 (lightmap_uv = \"TEXCOORD_1\"; "
                                 f"\"auto\" charts such meshes with xatlas)")
-        return _xatlas(meshes, texel_density)
+        return _xatlas(_scaled(meshes, scales), texel_density)
     groups, reasons = artist_groups(meshes, texel_density)
     if mode == "TEXCOORD_1" and any(i in reasons for i in strict):
         i = min(i for i in strict if i in reasons)
@@ -121,8 +123,8 @@ def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate"
         size = g.size
         transforms = [(np.eye(2), np.zeros(2))]
     else:  # xatlas packs its charts of the rest and one placeholder rectangle per layout
-        generated, size = _xatlas([meshes[i] for i in rest] + [_placeholder(g, texel_density) for g in groups],
-                                  texel_density)
+        charted = _scaled([meshes[i] for i in rest], scales and [scales[i] for i in rest])
+        generated, size = _xatlas(charted + [_placeholder(g, texel_density) for g in groups], texel_density)
         transforms = [_block_transform(a, g, size) for a, g in zip(generated[len(rest):], groups, strict=True)]
         for i, a in zip(rest, generated, strict=False):
             out[i] = AtlasMesh(a.vmap, a.indices, a.uv1, source="xatlas", reason=reasons.get(i, "no TEXCOORD_1"))
@@ -134,6 +136,14 @@ def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate"
     if log is not None:
         _report(meshes, out, groups, reasons, size, log)
     return out, size  # type: ignore[return-value]
+
+
+def _scaled(meshes: list[Mesh], scales: list[float] | None) -> list:
+    """The meshes as xatlas should chart them: positions x scale (texels per metre x scale)."""
+    if not scales or all(s == 1.0 for s in scales):
+        return meshes
+    return [m if s == 1.0 else _Geometry(np.asarray(m.positions, np.float32) * np.float32(s), m.indices, m.normals)
+            for m, s in zip(meshes, scales, strict=True)]
 
 
 def _placeholder(g: Group, texel_density: float) -> Mesh:

@@ -24,7 +24,7 @@ from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.post import chart_filter, dilate, to_map
-from baker.scene import Scene
+from baker.scene import TEXEL_SCALE_RANGE, Scene, mesh_matches
 from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
@@ -61,11 +61,15 @@ class BakeConfig:
     prop_resolution: int = props.DEFAULT_RESOLUTION  # cells along the longest axis of each prop's occlusion grid
     prop_rays: int = props.DEFAULT_RAYS  # sphere rays per prop-grid cell
     lightmap_uv: str = "auto"  # scene [bake] lightmap_uv: "auto" | "generate" | "TEXCOORD_1" (baker/atlas.py)
+    # per-mesh multipliers of texel_density, sorted (mesh name, scale) pairs (scene [[mesh]] texel_scale)
+    texel_scale: tuple = ()
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
         d = asdict(self)
         d.pop("workers")  # results do not depend on the process count
+        if not d["texel_scale"]:  # no per-mesh scales: the key of the bakes made before they existed
+            d.pop("texel_scale")
         return hashlib.sha256(json.dumps([BAKER_VERSION, scene_hash, d], sort_keys=True).encode()).hexdigest()
 
 
@@ -76,7 +80,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                    fit: str | None = None, stitch: bool = True, stitch_lambda: float | None = None,
                    stitch_density: float | None = None, probe_spacing: float | None = None,
                    probe_samples: int | None = None, prop_resolution: int | None = None,
-                   prop_rays: int | None = None, lightmap_uv: str | None = None) -> BakeConfig:
+                   prop_rays: int | None = None, lightmap_uv: str | None = None,
+                   texel_scale: dict[str, float] | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -99,6 +104,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         prop_resolution=int(props.DEFAULT_RESOLUTION if prop_resolution is None else prop_resolution),
         prop_rays=int(props.DEFAULT_RAYS if prop_rays is None else prop_rays),
         lightmap_uv=str(lightmap_uv or b.lightmap_uv),
+        texel_scale=_texel_scale(b.texel_scale if texel_scale is None else texel_scale),
         workers=int(min(2, os.cpu_count() or 1) if workers is None else workers),
     )
     for name, value, ok, want in (("samples", cfg.samples, 1 <= cfg.samples <= 1 << 16, "an integer in [1, 65536]"),
@@ -124,6 +130,30 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         raise DirlightError(f"prop resolution must be in [2, 256] cells and prop rays in [16, 65536], "
                             f"got {cfg.prop_resolution}, {cfg.prop_rays}")
     return cfg
+
+
+def _texel_scale(scales) -> tuple:
+    """(name, scale) pairs or a dict -> sorted pairs without the 1.0 entries (so a scale of 1 and
+    no entry give the same bake key)."""
+    items = scales.items() if isinstance(scales, dict) else scales
+    out = []
+    for name, s in items:
+        lo, hi = TEXEL_SCALE_RANGE
+        if not (lo <= float(s) <= hi):
+            raise DirlightError(f"texel scale of mesh '{name}' must be in [{lo:g}, {hi:g}], got {s}")
+        if float(s) != 1.0:
+            out.append((str(name), float(s)))
+    return tuple(sorted(out))
+
+
+def mesh_scales(meshes: list, texel_scale: tuple) -> list[float]:
+    """Per mesh of `meshes`, its texel_density multiplier: the [[mesh]] entry that names it (its
+    primitives and back copy too: baker.scene.mesh_matches), else 1."""
+    out = []
+    for m in meshes:
+        hit = [s for name, s in texel_scale if mesh_matches(name, m.name)]
+        out.append(float(hit[-1]) if hit else 1.0)
+    return out
 
 
 _WORK: integrate.Work | None = None  # set in the parent before fork; inherited by the workers
@@ -237,7 +267,8 @@ def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, i
     """Atlas, its size (W, H) and the integration context: everything before the first ray.
     Double-sided meshes are split into their two sides first (baker.sides; idempotent)."""
     scene = split_double_sided(scene)
-    atlas, size = build_atlas(scene.meshes, cfg.texel_density, cfg.lightmap_uv, log=log)
+    atlas, size = build_atlas(scene.meshes, cfg.texel_density, cfg.lightmap_uv, log=log,
+                              scales=mesh_scales(scene.meshes, tuple(map(tuple, cfg.texel_scale))))
     tris = flatten(scene, atlas)
     texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
     texels = push_out_of_walls(tris, texels, scene_eps(scene), cfg.seed)  # open geometry: no leaks (texels.py)

@@ -153,6 +153,9 @@ class BakeSettings:
     # the lightmap UV: "generate" (xatlas), "TEXCOORD_1" (the file's, an error where a mesh has none
     # or it is not a valid layout) or "auto" (TEXCOORD_1 where valid, else xatlas with one line why)
     lightmap_uv: str = "auto"
+    # [[mesh]] name, texel_scale: per-mesh multipliers of texel_density (xatlas-charted meshes;
+    # `dirlight tune` writes them where the error is), as sorted (mesh name, scale) pairs
+    texel_scale: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass
@@ -259,6 +262,7 @@ class Scene:
     exposure: float = 1.0
     content_hash: str = ""
     shadows: Shadows = field(default_factory=Shadows)
+    render_mode: str = "ad"  # [render] mode: the shading mode the scene is viewed in, before its sun layer
 
     @property
     def name(self) -> str:
@@ -278,13 +282,16 @@ class Scene:
 
 
 # ---------------------------------------------------------------- scene.toml schema
-_TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows"}
+_TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows", "mesh"}
+_MESH_KEYS = {"name", "texel_scale"}
+TEXEL_SCALE_RANGE = (1.0 / 16.0, 16.0)
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg", "layer", "mask"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
 _BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "sun_samples", "stitch_lambda", "probe_spacing",
               "lightmap_uv"}
 LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
-_RENDER_KEYS = {"size", "exposure"}
+_RENDER_KEYS = {"size", "exposure", "mode"}
+RENDER_MODES = ("flat", "sh", "dominant", "ad")  # [render] mode: the shading a scene is viewed in (viewer.shading)
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
 _SHADOWS_KEYS = {"cone_deg", "influence", "method", "light", "sun_cone_deg"}
 _SHADOW_METHODS = ("exact", "approx")
@@ -396,6 +403,36 @@ def _parse_bake(t: dict) -> BakeSettings:
         stitch_lambda=_num(t.get("stitch_lambda", d.stitch_lambda), "bake.stitch_lambda", 1e-6, 1e6),
         probe_spacing=_num(t.get("probe_spacing", d.probe_spacing), "bake.probe_spacing", 0.05, 100.0),
     )
+
+
+def mesh_matches(entry: str, mesh_name: str) -> bool:
+    """A [[mesh]] name names a mesh of the file, its primitives ("NAME/0", "NAME/1": one Mesh each)
+    and the back copy of a double-sided one ("NAME (back)", baker/sides.py)."""
+    base = mesh_name[:-len(" (back)")] if mesh_name.endswith(" (back)") else mesh_name
+    return base == entry or base.startswith(entry + "/")
+
+
+def _parse_meshes(entries, meshes: list, path: Path) -> tuple[tuple[str, float], ...]:
+    """[[mesh]] tables -> sorted (name, texel_scale) pairs; each name must match a mesh."""
+    if not isinstance(entries, list):
+        raise DirlightError(f"{path}: per-mesh settings are [[mesh]] tables")
+    out: dict[str, float] = {}
+    lo, hi = TEXEL_SCALE_RANGE
+    for i, t in enumerate(entries):
+        where = f"[[mesh]] #{i + 1}"
+        if not isinstance(t, dict):
+            raise DirlightError(f"{where} must be a table")
+        _check_keys(t, _MESH_KEYS, where)
+        name = t.get("name")
+        if not isinstance(name, str) or not name:
+            raise DirlightError(f"{where} needs name = \"MESH\" (a mesh of the geometry file)")
+        if not any(mesh_matches(name, m.name) for m in meshes):
+            known = ", ".join(sorted({m.name.split("/")[0] for m in meshes})[:12])
+            raise DirlightError(f"{where}: no mesh named {name!r} in the geometry (meshes: {known}, ...)")
+        if name in out:
+            raise DirlightError(f"{where}: mesh {name!r} is named twice")
+        out[name] = _num(t.get("texel_scale", 1.0), f"mesh '{name}'.texel_scale", lo, hi)
+    return tuple(sorted(out.items()))
 
 
 def _parse_camera(t: dict, i: int) -> Camera:
@@ -538,6 +575,8 @@ def _sphere_list(value, where: str) -> np.ndarray:
 
 def _parse_render(t: dict) -> tuple[tuple[int, int], float]:
     _check_keys(t, _RENDER_KEYS, "[render]")
+    if t.get("mode", "ad") not in RENDER_MODES:
+        raise DirlightError(f"render.mode must be one of {', '.join(RENDER_MODES)}, got {t['mode']!r}")
     size = t.get("size", [320, 240])
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(s, int) and 8 <= s <= 8192 for s in size)):
         raise DirlightError(f"render.size must be [width, height] in pixels, got {size!r}")
@@ -592,6 +631,7 @@ def load_scene(path: str | Path) -> Scene:
     sky = _parse_sky(doc["sky"]) if "sky" in doc else None
     bake = _parse_bake(doc.get("bake", {}))
     size, exposure = _parse_render(doc.get("render", {}))
+    render_mode = doc.get("render", {}).get("mode", "ad")
     cams = doc.get("camera", [])
     if not isinstance(cams, list):
         raise DirlightError(f"{path}: cameras are [[camera]] tables")
@@ -607,9 +647,10 @@ def load_scene(path: str | Path) -> Scene:
     if shadows.light == "sun" and sun is None:
         raise DirlightError(f"{path}: shadows.light = \"sun\" needs a [sun]")
     meshes, materials, lights, geo_files = load_geometry_files(geo_path)
+    bake.texel_scale = _parse_meshes(doc.get("mesh", []), meshes, path)
     return Scene(
         path=path.resolve(), meshes=meshes, materials=materials, lights=lights, sun=sun, sky=sky,
         cameras=cameras, bake=bake, occluders=occluders, render_size=size, exposure=exposure,
         content_hash=_hash_files([path, *geo_files, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})]),
-        shadows=shadows,
+        shadows=shadows, render_mode=render_mode,
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -240,6 +241,30 @@ def build_parser() -> argparse.ArgumentParser:
                         "default grid resolution's volume at the top (what --chart-with reads)")
     _add_mode_arg(p)
     _add_bake_args(p, out=False)
+    p = sub.add_parser("tune", help="the cheapest bake settings and shading mode whose error against Mitsuba meets "
+                                    "a budget on every camera: a scene.toml patch, a report and charts")
+    p.add_argument("scene", type=Path)
+    _add_gl_args(p)
+    p.add_argument("--flip", type=float, help="budget: mean FLIP of the worst camera")
+    p.add_argument("--mae", type=float, help="budget: relative MAE of the worst camera (per pixel)")
+    p.add_argument("--mae4", type=float, help="budget: relative MAE on 4x4 block means of the worst camera")
+    p.add_argument("--max-minutes", type=float, help="stop the search after this long and give the best found")
+    p.add_argument("--max-bakes", type=int, help="stop the search after this many new bakes")
+    p.add_argument("--modes", type=_modes, help="representations to consider (default: flat,dominant,ad,sh and, "
+                                                "with a sun, their +sun twins)")
+    p.add_argument("--ref-spp", type=int, default=1024, help="samples per reference piece (default 1024)")
+    p.add_argument("--max-ref-spp", type=int, default=8192, help="most samples per reference half (default 8192)")
+    p.add_argument("--ssaa", type=int, default=8, help="supersampling of the chosen configuration's re-measure")
+    p.add_argument("--search-ssaa", type=int, default=4, help="supersampling during the search (at most --ssaa)")
+    p.add_argument("--bench-frames", type=int, default=12, help="frames per mode for the frame cost")
+    p.add_argument("--bench-size", type=_size, default=(1280, 720), help="WxH of the frame cost (default 1280x720)")
+    p.add_argument("--workers", type=int, help="bake processes (default: 2)")
+    p.add_argument("--weights", default="1,1,1", help="weights of bake seconds, lightmap bytes and frame ms in the "
+                                                      "cost, each as a ratio to the scene as shipped (default 1,1,1)")
+    p.add_argument("--outdir", type=Path, help="report and charts (default: out/tune/SCENE)")
+    p.add_argument("--write", action="store_true", help="apply the patch to scene.toml, after a backup beside it")
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write the result as one JSON object")
+
     p = sub.add_parser("seambench", help="seam stitching time/memory against seam texels, and the stitch-point density")
     p.add_argument("--sizes", default="10,20,30,40,50,60,70,85,100,120", help="grid sizes n (n x n one-quad charts)")
     p.add_argument("--scene", type=Path, help="also study the stitch-point density on this scene's unstitched bake")
@@ -655,7 +680,65 @@ def cmd_propstudy(args) -> int:
     return 0
 
 
-COMMANDS = {"accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "soak": cmd_soak, "shadowstudy": cmd_shadowstudy,
+def cmd_tune(args) -> int:
+    from dirlight import tune, tunereport
+
+    budgets = [tune.Budget(k, v) for k, v in (("flip", args.flip), ("rel_mae", args.mae), ("rel_mae_block4", args.mae4))
+               if v is not None]
+    if args.flip is None and args.mae is None:
+        raise DirlightError("tune needs a budget: --flip F or --mae M (with --mae4 M optionally)")
+    for b in budgets:
+        if not (0 < b.value < 10) or not math.isfinite(b.value):
+            raise DirlightError(f"the {tune.METRICS[b.metric]} budget must be in (0, 10), got {b.value}")
+    if args.max_minutes is not None and not args.max_minutes > 0:
+        raise DirlightError(f"--max-minutes must be > 0, got {args.max_minutes}")
+    if args.max_bakes is not None and args.max_bakes < 1:
+        raise DirlightError(f"--max-bakes must be >= 1, got {args.max_bakes}")
+    if not (1 <= args.ref_spp <= 1 << 16) or args.max_ref_spp < args.ref_spp:
+        raise DirlightError(f"--ref-spp must be in [1, 65536] and --max-ref-spp at least it, got {args.ref_spp}, "
+                            f"{args.max_ref_spp}")
+    if args.bench_frames < 1:
+        raise DirlightError(f"--bench-frames must be >= 1, got {args.bench_frames}")
+    try:
+        weights = tuple(float(w) for w in args.weights.split(","))
+    except ValueError:
+        raise DirlightError(f"--weights must be three comma-separated numbers, got {args.weights!r}") from None
+    if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights) or sum(weights) <= 0:
+        raise DirlightError(f"--weights must be three numbers >= 0, not all 0, got {args.weights!r}")
+    scene = _scene(args.scene)
+    from viewer.shading import SUN_VARIANT
+
+    if scene.sun is None and args.modes and any(m.endswith(SUN_VARIANT) for m in args.modes):
+        raise DirlightError(f"no sun layer: {scene.path} has no [sun] (modes with {SUN_VARIANT} need one)")
+    if args.modes and any(m.startswith("ad-unfiltered") for m in args.modes):
+        raise DirlightError("--modes: ad-unfiltered is a study mode, not a representation to ship")
+    outdir = args.outdir or Path("out") / "tune" / scene.name
+    tuner = tune.Tuner(scene, budgets, modes=args.modes, max_minutes=args.max_minutes, max_bakes=args.max_bakes,
+                       piece_spp=args.ref_spp, max_pieces=max(1, args.max_ref_spp // args.ref_spp), ssaa=args.ssaa,
+                       search_ssaa=args.search_ssaa,
+                       bench_frames=args.bench_frames, bench_size=args.bench_size, workers=args.workers,
+                       weights=weights, log=lambda m: print(m, file=sys.stderr))
+    result = tuner.run()
+    charts = tunereport.write_charts(result, outdir, "tune")
+    report = outdir / "tune.md"
+    report.write_text(tunereport.markdown(result, charts), encoding="utf-8")
+    (outdir / "patch.toml").write_text(result["patch"], encoding="utf-8")
+    print(tunereport.markdown(result))
+    print(f"report: {report}; charts: {', '.join(charts.values())}; patch: {outdir / 'patch.toml'}")
+    if args.write:
+        backup = tune.write_patch(scene, result["chosen"])
+        print(f"wrote the patch to {scene.path} (backup: {backup})")
+    if args.json:
+        from dirlight.jsonout import write_json
+
+        write_json(args.json, result)
+    if not result["met"]:
+        print("dirlight: the budget is not met by any configuration tried; the best found is given", file=sys.stderr)
+        return 1
+    return 0
+
+
+COMMANDS = {"tune": cmd_tune, "accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy, "soak": cmd_soak, "shadowstudy": cmd_shadowstudy,
             "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
             "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
@@ -695,7 +778,8 @@ def _check_numbers(args) -> None:
     """The flags argparse types but does not bound, checked before any work."""
     import math
 
-    for name, flag in (("spp", "--spp"), ("ssaa", "--ssaa"), ("frames", "--frames"), ("poses", "--poses")):
+    for name, flag in (("spp", "--spp"), ("ssaa", "--ssaa"), ("frames", "--frames"), ("poses", "--poses"),
+                       ("search_ssaa", "--search-ssaa")):
         value = getattr(args, name, None)
         if value is not None and value < 1:
             raise DirlightError(f"{flag} must be >= 1, got {value}")

@@ -121,9 +121,11 @@ def sun_layer_available(scene, bake) -> bool:
     return getattr(scene, "sun", None) is not None and bool(getattr(bake, "has_sun_layer", False))
 
 
-def default_variant(scene, bake, mode: str = DEFAULT_MODE) -> str:
-    """`mode` with the scene's [sun] layer default: "+sun" where the scene has a sun whose layer
-    is on (the default) and the bake holds the layer; else the plain mode."""
+def default_variant(scene, bake, mode: str | None = None) -> str:
+    """`mode` (None: the scene's [render] mode, "ad" unless set) with the scene's [sun] layer
+    default: "+sun" where the scene has a sun whose layer is on (the default) and the bake holds
+    the layer; else the plain mode."""
+    mode = getattr(scene, "render_mode", DEFAULT_MODE) if mode is None else mode
     return mode + SUN_VARIANT if sun_layer_available(scene, bake) and scene.sun.layer else mode
 
 
