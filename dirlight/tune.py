@@ -6,8 +6,8 @@ What it searches (the knobs that cost bake time, bytes or frame time):
   bounces (`BOUNCES`); the scene's own values are added to their ladders;
 - per-mesh texel scales ([[mesh]] name, texel_scale = 2^k, k in `MESH_EXPONENTS`), spent where the
   error is: the mesh whose pixels carry the largest share of the error (per-pixel FLIP, or |dY| for
-  MAE budgets, attributed through embree primary rays) is refined, the one with the least error
-  per pixel coarsened;
+  MAE budgets, attributed through embree primary rays) is refined; the meshes with less than
+  COARSEN_SHARE of the mean error per pixel, and those no camera sees, are coarsened together;
 - the representation: every mode of `MODES` (flat, dominant, ad, sh and, with a sun layer, their
   +sun twins) is measured on every bake: one bake holds them all, so a mode costs renders, not bakes.
 
@@ -51,6 +51,7 @@ BOUNCES = (1, 2, 3, 4, 6, 8, 12)
 MESH_EXPONENTS = (-2, -1, 0, 1, 2)  # [[mesh]] texel_scale = 2^k
 MODES = ("flat", "dominant", "ad", "sh")  # cheapest first (viewer.shading.storage_bytes); + their +sun twins
 KNOBS = ("density", "samples", "bounces")
+COARSEN_SHARE = 0.75  # the prune coarsens, together, the meshes with less than this x the mean error per pixel
 METRICS = {"flip": "FLIP", "rel_mae": "rel. MAE", "rel_mae_block4": "rel. MAE 4x4"}
 PIECE_SPP = 1024  # samples per reference piece: the spp the other commands' references use (cached)
 MAX_PIECES = 8  # per half: 8192 spp per half, 16384 in the reference
@@ -331,7 +332,6 @@ class Tuner:
             e = Evaluation(p, cfg_key, cached["folder"], cached["bake_seconds"], cached["texels"], cached["errors"],
                            cached["worst"])
             self.bakes_reused += 1
-            self.log(f"tune: {p.label()}: cached")
         else:
             key, folder, b = self.bake_point(p)
             errors = {m: {c: {k: v for k, v in image_metrics(img, refs[c].image, self.scene.exposure).items()
@@ -464,12 +464,15 @@ class Tuner:
         return None
 
     def coarsen_step(self, p: Point) -> Point | None:
-        """p with the mesh of the least error per pixel one scale down (unseen meshes first)."""
+        """p with every mesh whose error per pixel is under COARSEN_SHARE of the mean, or that no
+        camera sees, one scale down, in one step (None: none can go down)."""
         errs = self.mesh_errors(p)
-        for name, _ in sorted(errs.items(), key=lambda kv: kv[1][0] / max(kv[1][1], 1)):
-            if p.exponent(name) > MESH_EXPONENTS[0]:
-                return p.with_mesh(name, p.exponent(name) - 1)
-        return None
+        mean = sum(e for e, _ in errs.values()) / max(sum(n for _, n in errs.values()), 1)
+        q = p
+        for name, (e, n) in errs.items():
+            if (n == 0 or e / n < COARSEN_SHARE * mean) and q.exponent(name) > MESH_EXPONENTS[0]:
+                q = q.with_mesh(name, q.exponent(name) - 1)
+        return None if q == p else q
 
     # ------------------------------------------------------------ search
     def run(self) -> dict:
