@@ -101,7 +101,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         stitch_lambda=float(b.stitch_lambda if stitch_lambda is None else stitch_lambda),
         stitch_density=BakeConfig.stitch_density if stitch_density is None else float(stitch_density),
         probe_spacing=float(b.probe_spacing if probe_spacing is None else probe_spacing),
-        prop_resolution=int(props.DEFAULT_RESOLUTION if prop_resolution is None else prop_resolution),
+        prop_resolution=int((b.prop_resolution or props.DEFAULT_RESOLUTION) if prop_resolution is None
+                            else prop_resolution),
         prop_rays=int(props.DEFAULT_RAYS if prop_rays is None else prop_rays),
         lightmap_uv=str(lightmap_uv or b.lightmap_uv),
         texel_scale=_texel_scale(b.texel_scale if texel_scale is None else texel_scale),

@@ -156,6 +156,8 @@ class BakeSettings:
     # [[mesh]] name, texel_scale: per-mesh multipliers of texel_density (xatlas-charted meshes;
     # `dirlight tune` writes them where the error is), as sorted (mesh name, scale) pairs
     texel_scale: tuple[tuple[str, float], ...] = ()
+    # cells along the longest axis of every prop's occlusion grid (None: baker.props.DEFAULT_RESOLUTION)
+    prop_resolution: int | None = None
 
 
 @dataclass
@@ -174,6 +176,7 @@ class Shadows:
     # the sun layer's cone around the sun, half-angle in degrees: None = the sun's angular radius;
     # wider softens the characters' sun shadows (never narrower than the sun)
     sun_cone_deg: float | None = None
+    scale: int = 4  # the occluder passes run at 1/scale of the frame along each axis: 1, 2 or 4 (viewer.renderer)
 
     def sun_cone_rad(self, sun) -> float:
         """The occluders' cone around the sun: max(the sun's angular radius, sun_cone_deg)."""
@@ -288,12 +291,13 @@ TEXEL_SCALE_RANGE = (1.0 / 16.0, 16.0)
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg", "layer", "mask"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
 _BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "sun_samples", "stitch_lambda", "probe_spacing",
-              "lightmap_uv"}
+              "lightmap_uv", "prop_resolution"}
 LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
 _RENDER_KEYS = {"size", "exposure", "mode"}
 RENDER_MODES = ("flat", "sh", "dominant", "ad")  # [render] mode: the shading a scene is viewed in (viewer.shading)
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
-_SHADOWS_KEYS = {"cone_deg", "influence", "method", "light", "sun_cone_deg"}
+_SHADOWS_KEYS = {"cone_deg", "influence", "method", "light", "sun_cone_deg", "scale"}
+SHADOW_SCALES = (1, 2, 4)
 _SHADOW_METHODS = ("exact", "approx")
 SHADOW_LIGHTS = ("dominant", "sun")
 _OCCLUDER_COMMON = {"kind", "path", "speed", "cone_deg", "influence"}
@@ -402,6 +406,7 @@ def _parse_bake(t: dict) -> BakeSettings:
         sun_samples=_int(t.get("sun_samples", d.sun_samples), "bake.sun_samples", 1, 4096),
         stitch_lambda=_num(t.get("stitch_lambda", d.stitch_lambda), "bake.stitch_lambda", 1e-6, 1e6),
         probe_spacing=_num(t.get("probe_spacing", d.probe_spacing), "bake.probe_spacing", 0.05, 100.0),
+        prop_resolution=None if "prop_resolution" not in t else _int(t["prop_resolution"], "bake.prop_resolution", 2, 256),
     )
 
 
@@ -470,11 +475,15 @@ def _parse_shadows(t: dict) -> Shadows:
         raise DirlightError(f"shadows.light must be one of {', '.join(SHADOW_LIGHTS)}, got {light!r}")
     influence = t.get("influence")
     sun_cone = t.get("sun_cone_deg")
+    scale = t.get("scale", d.scale)
+    if isinstance(scale, bool) or scale not in SHADOW_SCALES:
+        raise DirlightError(f"shadows.scale must be one of {', '.join(map(str, SHADOW_SCALES))}, got {scale!r}")
     return Shadows(
         cone_deg=_num(t.get("cone_deg", d.cone_deg), "shadows.cone_deg", 0.0, 90.0),
         influence=None if influence is None else _positive(influence, "shadows.influence", MAX_INFLUENCE),
         method=method, light=light,
         sun_cone_deg=None if sun_cone is None else _num(sun_cone, "shadows.sun_cone_deg", 0.0, 45.0),
+        scale=int(scale),
     )
 
 

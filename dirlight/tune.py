@@ -19,7 +19,9 @@ the cheapest passing pair, taken while they still pass and cost less. Error of a
 camera's metric over the budget (`excess`, 1 = on budget; the largest over several budgets).
 Cost of a pair = the mean (weighted: `weights`, equal by default) of its bake seconds, lightmap
 bytes and frame ms, each over the same figure for the scene as shipped (its [bake] settings and
-default mode), all measured in this run.
+default mode), all measured in this run; the bake seconds the search ranks by are a least-squares
+fit a + b rays + c texels over every bake measured (`Tuner.bake_model`), as one bake's own seconds
+scatter by up to 2x on this shared 2-core machine; the report gives both.
 
 References (`Reference`): Mitsuba pieces of `piece_spp` samples, seeds 0, 1, 2, ... (cached by
 viewer.reference); the even seeds make one half, the odd the other; pieces are added to both
@@ -59,7 +61,9 @@ NOISE_SHARE = 1.0 / 3.0  # the halves must differ by less than this share of the
 BENCH_FRAMES = 12  # frames per mode for frame_ms (1280 x 720, interleaved)
 BENCH_SIZE = (1280, 720)
 SSAA = 8  # the re-measure of the chosen configuration: as compare and accuracy
+SSAA_OCCLUDERS = 4  # the --occluders phase's, as shadowstudy and propstudy
 SEARCH_SSAA = 4  # the search: 5x faster than 8 on the courtyard; FLIP reads 0.000-0.003 higher (docs/tune.md)
+MODEL_MIN = 4  # bakes measured before bake time is ranked by the fitted model, not each bake's own seconds
 COST_KEYS = ("bake_seconds", "bytes", "frame_ms")  # the cost: their ratios to the scene as shipped, weighted
 
 
@@ -204,9 +208,10 @@ class Evaluation:
     texels: int
     errors: dict  # mode -> camera -> {flip, rel_mae, rel_mae_block4}
     worst: dict = field(default_factory=dict)  # mode -> metric -> worst camera's value
+    rays: int = 0  # the bake's rays (its manifest's stats): with texels, what the bake-time model reads
 
     def to_json(self) -> dict:
-        return {"point": point_json(self.point), "key": self.key, "folder": self.folder,
+        return {"point": point_json(self.point), "key": self.key, "folder": self.folder, "rays": self.rays,
                 "bake_seconds": self.bake_seconds, "texels": self.texels, "errors": self.errors, "worst": self.worst}
 
 
@@ -224,7 +229,8 @@ class Tuner:
                  max_pieces: int = MAX_PIECES, ssaa: int = SSAA, search_ssaa: int = SEARCH_SSAA,
                  bench_frames: int = BENCH_FRAMES,
                  bench_size: tuple[int, int] = BENCH_SIZE, workers: int | None = None, ladders: Ladders | None = None,
-                 weights: tuple[float, float, float] = (1.0, 1.0, 1.0), log=print) -> None:
+                 weights: tuple[float, float, float] = (1.0, 1.0, 1.0), occluders: bool = False,
+                 log=print) -> None:
         if not scene.cameras:
             raise DirlightError(f"{scene.path}: tune measures every [[camera]] of the scene, and it has none")
         if not budgets:
@@ -235,6 +241,7 @@ class Tuner:
         if len(weights) != 3 or min(weights) < 0 or sum(weights) <= 0:
             raise DirlightError(f"cost weights must be three numbers >= 0, not all 0, got {weights}")
         self.weights = tuple(float(w) for w in weights)  # of bake seconds, bytes, frame ms in the cost
+        self.occluders = occluders  # also tune the dynamic occluders' knobs (dirlight/tuneoccluders.py)
         self.modes = list(modes) if modes else self._default_modes()
         self.max_seconds = None if max_minutes is None else 60.0 * max_minutes
         self.max_bakes, self.piece_spp, self.max_pieces = max_bakes, piece_spp, max_pieces
@@ -330,7 +337,7 @@ class Tuner:
         if cached and cached.get("refs") == self._ref_digest() and cached.get("modes") == self.modes \
                 and (self.folder / "bakes" / cfg_key[:16] / "manifest.json").is_file():
             e = Evaluation(p, cfg_key, cached["folder"], cached["bake_seconds"], cached["texels"], cached["errors"],
-                           cached["worst"])
+                           cached["worst"], int(cached.get("rays", 0)))
             self.bakes_reused += 1
         else:
             key, folder, b = self.bake_point(p)
@@ -339,7 +346,7 @@ class Tuner:
                       for m, imgs in self.render_modes(b, self.modes).items()}
             worst = {m: {k: max(errors[m][c][k] for c in errors[m]) for k in METRICS} for m in self.modes}
             st = b.manifest["stats"]
-            e = Evaluation(p, key, str(folder), float(st["seconds"]), int(st["texels"]), errors, worst)
+            e = Evaluation(p, key, str(folder), float(st["seconds"]), int(st["texels"]), errors, worst, int(st["rays"]))
             self._cache[key] = {**e.to_json(), "refs": self._ref_digest(), "modes": self.modes}
             self._write_cache()
         self.evals[p] = e
@@ -402,8 +409,31 @@ class Tuner:
     def cost_of(self, e: Evaluation, mode: str) -> dict:
         return {"bake_seconds": e.bake_seconds, "bytes": self.bytes_of(e, mode), "frame_ms": self.frame_ms[mode]}
 
+    def bake_model(self) -> np.ndarray | None:
+        """Bake seconds ~ a + b rays + c texels, (a, b, c) >= 0 fitted by least squares to every bake
+        measured (None before MODEL_MIN of them): what the search ranks bake time by, as the
+        seconds of one bake on this shared 2-core machine scatter by 2x (docs/tune.md)."""
+        from scipy.optimize import nnls
+
+        pts = [e for e in self.evals.values() if e.rays > 0]
+        if len(pts) < MODEL_MIN:
+            return None
+        x = np.array([[1.0, e.rays / 1e6, e.texels / 1e4] for e in pts])
+        y = np.array([e.bake_seconds for e in pts])
+        return nnls(x, y)[0]
+
+    def model_seconds(self, e: Evaluation, coef: np.ndarray | None) -> float:
+        if coef is None or e.rays <= 0:
+            return e.bake_seconds
+        return float(coef @ [1.0, e.rays / 1e6, e.texels / 1e4])
+
     def scalar_cost(self, e: Evaluation, mode: str) -> float:
-        c, d = self.cost_of(e, mode), self.default_cost
+        """The weighted mean of the pair's costs over the scene as shipped's; bake seconds from the
+        fitted model (bake_model) for both."""
+        coef = self.bake_model()
+        c, d = self.cost_of(e, mode), dict(self.default_cost)
+        c["bake_seconds"] = self.model_seconds(e, coef)
+        d["bake_seconds"] = self.model_seconds(self.evals[self.default_point()], coef)
         return float(np.average([c[k] / max(d[k], 1e-9) for k in COST_KEYS], weights=self.weights))
 
     def best_mode(self, e: Evaluation) -> str:
@@ -558,6 +588,7 @@ class Tuner:
     def remeasure(self, p: Point, mode: str) -> dict:
         """The chosen configuration from a fresh bake (forced, its own folder), measured again."""
         key, folder, b = self.bake_point(p, force=True, folder=self.folder / "fresh.bake")
+        self.fresh = b
         st = b.manifest["stats"]
         return {**self.measure(b, mode), "bake_seconds": float(st["seconds"]), "texels": int(st["texels"])}
 
@@ -573,6 +604,17 @@ class Tuner:
         chosen = {"texel_density": round(self.scene.bake.texel_density * p.density, 6), "samples": p.samples,
                   "bounces": p.bounces, "mode": mode, "render_mode": base, "sun_layer": layer,
                   "texel_scale": {n: 2.0 ** k for n, k in p.mesh}}
+        occ = None
+        if self.occluders and self.scene.occluders:
+            from dirlight.tuneoccluders import tune_occluders
+
+            occ = tune_occluders(self.scene, self.fresh, mode, self.budgets, self.piece_spp, SSAA_OCCLUDERS, self.log)
+            if occ["characters"]:
+                chosen["shadow_scale"] = occ["characters"]["chosen"]["scale"]
+                chosen["character_spheres"] = {i: occ["characters"]["chosen"]["spheres"]
+                                               for i in occ["characters"]["characters"]}
+            if occ["props"]:
+                chosen["prop_resolution"] = occ["props"]["chosen"]["prop_resolution"]
         unresolved = {bd.label(): [c for c, r in self.refs.items() if not r.resolved[bd.metric]] for bd in self.budgets}
         return {
             "command": "tune", "scene": self.scene.name, "budgets": {bd.metric: bd.value for bd in self.budgets},
@@ -585,6 +627,7 @@ class Tuner:
             "default_measured": {k: v for k, v in self.measure(_read(d.folder), self.default_mode).items()
                                  if k != "per_camera"},
             "weights": dict(zip(COST_KEYS, self.weights, strict=True)),
+            "bake_model": _model_json(self.bake_model()),
             "bakes": {"made": self.bakes_made, "reused": self.bakes_reused, "evaluated": len(self.evals)},
             "seconds": round(time.perf_counter() - self.t0, 1), "stopped": self.stopped,
             "references": {c: {"spp": r.spp, "noise": r.noise, "resolved": r.resolved, "seconds": round(r.seconds, 1)}
@@ -592,14 +635,21 @@ class Tuner:
             "unresolved": {k: v for k, v in unresolved.items() if v},
             "frame_ms": self.frame_ms, "bench_size": list(self.bench_size),
             "evaluations": [self._row(q) for q in self.evals], "trace": self.trace,
-            "patch": patch_toml(chosen, self.scene.sun is not None),
+            "occluders": occ, "patch": patch_toml(chosen, self.scene.sun is not None),
         }
 
     def _row(self, q: Point) -> dict:
         e = self.evals[q]
         return {"point": point_json(q), "label": q.label(), "bake_seconds": e.bake_seconds, "texels": e.texels,
+                "rays": e.rays, "bake_seconds_model": self.model_seconds(e, self.bake_model()),
                 "modes": {m: {**e.worst[m], "excess": excess(e.worst[m], self.budgets), **self.cost_of(e, m),
                               "cost": self.scalar_cost(e, m)} for m in self.modes}}
+
+
+def _model_json(coef) -> dict | None:
+    if coef is None:
+        return None
+    return {"seconds": float(coef[0]), "per_million_rays": float(coef[1]), "per_10k_texels": float(coef[2])}
 
 
 def _read(folder):
@@ -616,6 +666,12 @@ def patch_settings(chosen: dict, has_sun: bool) -> dict[str, dict[str, str]]:
            "render": {"mode": json.dumps(chosen["render_mode"])}}
     if has_sun:
         out["sun"] = {"layer": "true" if chosen["sun_layer"] else "false"}
+    if "prop_resolution" in chosen:
+        out["bake"]["prop_resolution"] = str(chosen["prop_resolution"])
+    if "shadow_scale" in chosen:
+        out["shadows"] = {"scale": str(chosen["shadow_scale"])}
+    for i, k in chosen.get("character_spheres", {}).items():
+        out[f"occluder#{int(i)}"] = {"spheres": str(k)}  # the i-th [[occluder]] table (from 0)
     return out
 
 
@@ -624,7 +680,8 @@ def patch_toml(chosen: dict, has_sun: bool) -> str:
     replace the scene's)."""
     lines = []
     for table, keys in patch_settings(chosen, has_sun).items():
-        lines += [f"[{table}]", *(f"{k} = {v}" for k, v in keys.items()), ""]
+        head = f"# [[occluder]] number {int(table.split('#')[1]) + 1}:" if "#" in table else f"[{table}]"
+        lines += [head, *(f"{k} = {v}" for k, v in keys.items()), ""]
     for name, s in sorted(chosen["texel_scale"].items()):
         lines += ["[[mesh]]", f"name = {json.dumps(name)}", f"texel_scale = {s:g}", ""]
     return "\n".join(lines)
@@ -650,11 +707,15 @@ def apply_patch(text: str, chosen: dict, has_sun: bool) -> str:
                 out.pop()
             out.extend(missing + [""])
 
+    n_occ = -1
     for line in text.splitlines():
         h = _HEADER.match(line)
         if h:
             flush(section)
             section = h.group(2) if h.group(1) == "[" else None
+            if h.group(1) == "[[" and h.group(2) == "occluder":
+                n_occ += 1
+                section = f"occluder#{n_occ}"
             skipping = h.group(1) == "[[" and h.group(2) == "mesh"
             if skipping:
                 continue
@@ -669,6 +730,8 @@ def apply_patch(text: str, chosen: dict, has_sun: bool) -> str:
         out.append(line)
     flush(section)
     for sec, keys in want.items():
+        if "#" in sec and any((sec, k) not in done for k in keys):
+            raise DirlightError(f"the patch names [[occluder]] number {int(sec.split('#')[1]) + 1}, which the file lacks")
         if any((sec, k) not in done for k in keys):
             out += ["", f"[{sec}]", *(f"{k} = {v}" for k, v in keys.items())]
     tail = patch_toml({**chosen, "texel_scale": chosen["texel_scale"]}, has_sun).split("[[mesh]]", 1)

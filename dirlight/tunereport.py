@@ -61,9 +61,13 @@ def markdown(result: dict, charts: dict[str, str] | None = None) -> str:
     for k in METRICS:
         lines.append(f"| {METRICS[k]}, worst camera | {result['measured'][k]:.4f} (fresh bake) | "
                      f"{result['default_measured'][k]:.4f} |")
+    model = result.get("bake_model")
     lines += [f"| bake s | {c['bake_seconds']:.1f} (fresh: {c['bake_seconds_fresh']:.1f}) | {d['bake_seconds']:.1f} |",
               f"| lightmap bytes | {c['bytes']:,} | {d['bytes']:,} |",
               f"| frame ms | {c['frame_ms']:.1f} | {d['frame_ms']:.1f} |", "",
+              *([f"Bake seconds modelled as {model['seconds']:.2f} + {model['per_million_rays']:.3f} per M rays + "
+                 f"{model['per_10k_texels']:.3f} per 10k texels (least squares over the bakes measured), what the "
+                 "search ranks bake time by.", ""] if model else []),
               "## References", "", "| camera | spp | halves differ by: FLIP / rel. MAE / MAE 4x4 | resolves the budget |",
               "|---|---|---|---|"]
     for cam, r in result["references"].items():
@@ -79,19 +83,42 @@ def markdown(result: dict, charts: dict[str, str] | None = None) -> str:
         p = t["point"]
         lines.append(f"| {t['phase']} | density x{p['density']:g}, {p['samples']} samples, {p['bounces']} bounces"
                      f"{_mesh(p)}{', ' + t['mode'] if 'mode' in t else ''} | {t['excess']:.3f} |")
+    lines += occluder_lines(result.get("occluders"))
     metric = _metric(result)
     lines += ["", f"## Every configuration measured (best mode of each; {METRICS[metric]} of the worst camera)", "",
-              "| configuration | texels | bake s | best mode | FLIP | rel. MAE | MAE 4x4 | bytes | frame ms |",
+              "| configuration | texels | bake s (model) | best mode | FLIP | rel. MAE | MAE 4x4 | bytes | frame ms |",
               "|---|---|---|---|---|---|---|---|---|"]
     for row in result["evaluations"]:
         mode = min(row["modes"], key=lambda m: (row["modes"][m]["excess"] > 1, row["modes"][m]["cost"]
                                                 if row["modes"][m]["excess"] <= 1 else row["modes"][m]["excess"]))
         m = row["modes"][mode]
-        lines.append(f"| {row['label']} | {row['texels']} | {row['bake_seconds']:.1f} | {mode} | {m['flip']:.4f} | "
+        secs = f"{row['bake_seconds']:.1f} ({row.get('bake_seconds_model', 0):.1f})"
+        lines.append(f"| {row['label']} | {row['texels']} | {secs} | {mode} | {m['flip']:.4f} | "
                      f"{m['rel_mae']:.4f} | {m['rel_mae_block4']:.4f} | {m['bytes']:,} | {m['frame_ms']:.1f} |")
     if charts:
         lines += [""] + [f"![{k}]({Path(v).name})" for k, v in charts.items()]
     return "\n".join(lines) + "\n"
+
+
+def occluder_lines(occ: dict | None) -> list[str]:
+    """The --occluders phase: region error per character level of detail x pass scale, per grid."""
+    if not occ:
+        return []
+    out = ["", "## Dynamic occluders (shadow region of posed frames; chosen: the cheapest within the budget of the finest)"]
+    c = occ.get("characters")
+    if c:
+        out += ["", f"Characters, camera `{c['camera']}`, poses {', '.join(f'{t:.2f}' for t in c['poses'])} s: "
+                f"{c['chosen']['spheres']} primitives, occluder passes at 1/{c['chosen']['scale']} "
+                f"(as shipped: {', '.join(map(str, c['default']['spheres']))} primitives, 1/{c['default']['scale']}).", "",
+                "| primitives | pass scale | region rel. MAE | region FLIP |", "|---|---|---|---|"]
+        out += [f"| {r['spheres']} | 1/{r['scale']} | {r['rel_mae']:.4f} | {r['flip']:.4f} |" for r in c["rows"]]
+    p = occ.get("props")
+    if p:
+        out += ["", f"Props, camera `{p['camera']}`, times {', '.join(f'{t:g}' for t in p['times'])} s: grid "
+                f"{p['chosen']['prop_resolution']} (as shipped: {p['default']['prop_resolution'] or 32}).", "",
+                "| grid | bytes | region rel. MAE | region FLIP |", "|---|---|---|---|"]
+        out += [f"| {r['resolution']} | {r['bytes']:,} | {r['rel_mae']:.4f} | {r['flip']:.4f} |" for r in p["rows"]]
+    return out
 
 
 def _scales(ch: dict) -> str:

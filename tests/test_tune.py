@@ -255,3 +255,92 @@ def test_write_patch_keeps_a_backup_and_refuses_a_patch_that_does_not_load(scene
     with pytest.raises(DirlightError, match="does not load"):
         tune.write_patch(scene, {**chosen, "texel_scale": {"no such mesh": 2.0}})
     assert load_scene(folder / "scene.toml").bake.texel_density == 2.0  # unchanged by the refused patch
+
+
+OCC_TOML = """
+[sun]
+direction = [0.3, 0.8, 0.4]
+irradiance = [3.0, 3.0, 3.0]
+angular_diameter_deg = 2.0
+
+[sky]
+radiance = [0.3, 0.3, 0.35]
+
+[bake]
+texel_density = 3.0
+samples = 16
+bounces = 1
+
+[render]
+size = [64, 48]
+
+[[camera]]
+name = "view"
+position = [0.0, 3.0, 4.0]
+target = [0.0, 0.3, 0.0]
+fov_y_deg = 60.0
+
+[[occluder]]
+kind = "character"
+path = [[-0.8, 0.0, 0.0], [0.8, 0.0, 0.0]]
+speed = 0.5
+height = 1.6
+
+[[occluder]]
+kind = "prop"
+mesh = "prop.glb"
+path = [[0.5, 0.0, -1.2]]
+"""
+
+
+@pytest.fixture(scope="module")
+def occ_scene(tmp_path_factory):
+    import trimesh
+
+    from baker.bake import bake, resolve_config
+    from baker.bakefolder import read_bake
+
+    folder = tmp_path_factory.mktemp("tuneocc") / "occ"
+    path = write_scene(folder, {"ground": quad([0, 0, 0], [6, 6], 1, "ground")}, OCC_TOML)
+    trimesh.creation.box(extents=[0.6, 0.6, 0.6]).apply_translation([0, 0.3, 0]).export(folder / "prop.glb")
+    scene = load_scene(path)
+    b = read_bake(bake(scene, resolve_config(scene, workers=1), log=lambda m: None))
+    return scene, b
+
+
+@pytest.mark.parametrize("value", [0.99, 1e-6])
+def test_the_occluder_knobs_take_the_cheapest_value_within_the_budget_of_the_finest(occ_scene, value):
+    """A budget anything meets picks the fewest primitives, the coarsest pass and the smallest grid;
+    a budget of 1e-6 picks the cheapest value whose region FLIP is no worse than the finest's."""
+    from dirlight import tuneoccluders
+
+    scene, b = occ_scene
+    occ = tuneoccluders.tune_occluders(scene, b, "ad+sun", [tune.Budget("flip", value)], spp=64, ssaa=2,
+                                       log=lambda m: None)
+    c, p = occ["characters"], occ["props"]
+    assert all(n > 0 for n in c["pixels"])  # each pose's shadow region was found
+    assert len(c["rows"]) == 12 and len(p["rows"]) == 5
+    flip = {(r["spheres"], r["scale"]): r["flip"] for r in c["rows"]}
+    grid = {r["resolution"]: r["flip"] for r in p["rows"]}
+    if value > 0.5:
+        assert (c["chosen"]["spheres"], c["chosen"]["scale"], p["chosen"]["prop_resolution"]) == (1, 4, 4)
+        return
+    lod = min(k for k in (1, 3, 6, 13) if flip[(k, 1)] <= flip[(13, 1)] + value)
+    assert c["chosen"]["spheres"] == lod
+    assert c["chosen"]["scale"] == max(s for s in (1, 2, 4) if flip[(lod, s)] <= min(flip[(lod, 1)], flip[(13, 1)]) + value)
+    assert p["chosen"]["prop_resolution"] == min(r for r in grid if grid[r] <= grid[48] + value)
+
+
+def test_the_patch_sets_an_occluder_table_by_its_number(scene_path):
+    text = scene_path.read_text() + '\n[[occluder]]\nkind = "sphere"\ncenter = [0, 1, 0]\nradius = 0.3\n' \
+        '\n[[occluder]]\nkind = "character"\npath = [[0, 0, 0]]\nspheres = 13\n'
+    chosen = {"texel_density": 4, "samples": 16, "bounces": 1, "render_mode": "ad", "sun_layer": False,
+              "texel_scale": {}, "shadow_scale": 2, "prop_resolution": 8, "character_spheres": {1: 3}}
+    out = tune.apply_patch(text, chosen, has_sun=False)
+    path = scene_path.with_name("occ_patched.toml")
+    path.write_text(out)
+    s = load_scene(path)
+    assert (s.occluders[0].kind, s.occluders[1].spheres) == ("sphere", 3)
+    assert (s.shadows.scale, s.bake.prop_resolution) == (2, 8)
+    with pytest.raises(DirlightError, match="number 3"):
+        tune.apply_patch(text, {**chosen, "character_spheres": {2: 3}}, has_sun=False)

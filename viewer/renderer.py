@@ -43,13 +43,14 @@ class Renderer:
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake, precision: str = "auto",
                  mode: str = DEFAULT_MODE, shadows: bool | None = None, occluder_source=None,
-                 shadow_scale: int = 4, prop_meshes: dict | None = None, sun_layer: bool | None = None,
+                 shadow_scale: int | None = None, prop_meshes: dict | None = None, sun_layer: bool | None = None,
                  sun_encoding: str | None = None) -> None:
         """shadows: the deferred path with occluder passes (default: when the scene has occluders);
         occluder_source(time) -> rows (viewer/passes/occluders.py) places them each frame;
         shadow_scale: the occluder passes run at 1/shadow_scale resolution (1, 2 or 4), upsampled;
-        4 by default (docs/shadows.md: 1/13 of the full-resolution cost on llvmpipe,
-        0.002 more error in the courtyard's shadow region, none measurable in the room);
+        default the scene's [shadows] scale, 4 unless set (docs/shadows.md: 1/13 of the
+        full-resolution cost on llvmpipe, 0.002 more error in the courtyard's shadow region, none
+        measurable in the room; `dirlight tune --occluders` picks it per scene);
         prop_meshes: [[occluder]] index -> baker.props.PropMesh (default: the scene's prop files);
         sun_layer: the sun as a layer of its own (issue #13; default: the scene's [sun] layer, when
         the bake holds it; a mode given as "ad+sun" turns it on), its mask in sun_encoding
@@ -62,6 +63,8 @@ class Renderer:
         self.bounds = scene.bounds()
         self.resources = SceneResources(ctx, scene, bake, precision)
         self.targets = Targets(ctx)
+        if shadow_scale is None:
+            shadow_scale = getattr(getattr(scene, "shadows", None), "scale", 4)
         if shadow_scale not in (1, 2, 4):
             self.resources.release()
             raise ValueError(f"shadow_scale must be 1, 2 or 4, got {shadow_scale}")

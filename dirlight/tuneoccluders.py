@@ -1,0 +1,118 @@
+"""`dirlight tune --occluders`: the dynamic occluders' knobs, after the bake's (dirlight/tune.py).
+
+Each is judged where it matters, in the shadow region of posed frames against Mitsuba renders that
+contain the occluders (dirlight/shadowstudy.py's region: the pixels the occluders darken, less
+their own), on the chosen bake in the chosen mode:
+- per character, its level of detail (`spheres` in CHARACTER_LODS primitives), against the
+  reference of the finest (13: the capsule walker itself);
+- the occluder passes' resolution (`[shadows] scale` 1, 2 or 4: 1/scale of the frame per axis);
+- per prop, its occlusion-grid resolution (`[bake] prop_resolution`, dirlight/propstudy.py).
+
+The region's absolute error is set by the method (the talk's cone around the dominant direction
+is not the true visibility: 0.17 rel. MAE for the courtyard's table at any grid), not by the knob;
+so a knob's value meets the budget when its region error exceeds the finest value's by at most the
+budget (`within`), and the cheapest such value is chosen (fewest primitives, coarsest pass,
+smallest grid). Not tuned here: the influence distance and the probe spacing (a probe grid is part
+of the bake; docs/tune.md says why).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from baker.scene import CHARACTER_LODS, SHADOW_SCALES, CharacterOccluder, PropOccluder, Scene
+
+REGION_METRIC = {"flip": "flip", "rel_mae": "rel_mae", "rel_mae_block4": "rel_mae"}  # budget -> region metric
+POSES = 3
+SPP = 1024  # the studies' reference spp (their renders are cached and shared)
+SSAA = 4  # as the studies
+
+
+def nearest_camera(scene: Scene, points: np.ndarray):
+    """The scene camera closest to the mean of `points` (k, 3)."""
+    c = np.asarray(points, np.float64).reshape(-1, 3).mean(0)
+    return min(scene.cameras, key=lambda cam: float(np.linalg.norm(np.asarray(cam.position) - c)))
+
+
+def within(err: dict, best: dict, budgets) -> bool:
+    """err exceeds best by at most each budget, in the budget's region metric."""
+    return all(err[REGION_METRIC[b.metric]] - best[REGION_METRIC[b.metric]] <= b.value for b in budgets)
+
+
+def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
+    """Character level of detail, then the occluder passes' scale at it (module docstring)."""
+    from dirlight.shadowstudy import capsule_mask, choose_poses, region_metrics, render_ours, shadow_region
+    from viewer.camera import View
+    from viewer.context import headless_context
+    from viewer.passes.occluders import scene_rows
+    from viewer.reference import render_reference_timed
+    from viewer.renderer import Renderer
+    from viewer.shading import split_variant
+
+    chars = [i for i, o in enumerate(scene.occluders) if isinstance(o, CharacterOccluder)]
+    if not chars:
+        return None
+    finest = replace(scene, occluders=[replace(o, spheres=CHARACTER_LODS[-1]) if i in chars else o
+                                       for i, o in enumerate(scene.occluders)])
+    cam = nearest_camera(scene, np.concatenate([scene.occluders[i].path for i in chars]))
+    view, size = View.from_camera(cam), tuple(scene.render_size)
+    times = choose_poses(finest, view, POSES)
+    plain = render_reference_timed(scene, cam, size, spp, 0).image
+    refs = []
+    for t in times:
+        rows = scene_rows(finest, t)
+        ref = render_reference_timed(finest, cam, size, spp, 0, occluders=rows).image
+        refs.append((t, ref, shadow_region(ref, plain, capsule_mask(view, size, rows))))
+    base, layer = split_variant(mode)
+    results = {}
+    for lod in CHARACTER_LODS:
+        s = replace(scene, occluders=[replace(o, spheres=lod) if i in chars else o
+                                      for i, o in enumerate(scene.occluders)])
+        for scale in SHADOW_SCALES:
+            r = Renderer(headless_context(), s, bake, shadows=True, shadow_scale=scale, mode=base, sun_layer=layer)
+            r.set_props([])  # the characters alone, as the references hold them
+            try:
+                ms = [region_metrics(render_ours(r, view, size, t, ssaa, True, scene.shadows.method,
+                                                 scene.shadows.cone_deg), ref, reg, scene.exposure)
+                      for t, ref, reg in refs]
+            finally:
+                r.release()
+            results[(lod, scale)] = {k: float(np.mean([m[k] for m in ms])) for k in ("rel_mae", "flip")}
+            log(f"tune: characters at {lod} primitives, occluder passes at 1/{scale}: region rel. MAE "
+                f"{results[(lod, scale)]['rel_mae']:.4f}, FLIP {results[(lod, scale)]['flip']:.4f}")
+    best = results[(CHARACTER_LODS[-1], 1)]
+    lod = min(k for k in CHARACTER_LODS if within(results[(k, 1)], best, budgets))
+    scale = max(s for s in SHADOW_SCALES if within(results[(lod, s)], results[(lod, 1)], budgets)
+                and within(results[(lod, s)], best, budgets))
+    return {"camera": cam.name, "poses": times, "pixels": [int(reg.sum()) for _, _, reg in refs],
+            "rows": [{"spheres": k, "scale": sc, **v} for (k, sc), v in results.items()],
+            "chosen": {"spheres": lod, "scale": scale}, "characters": chars,
+            "default": {"spheres": [scene.occluders[i].spheres for i in chars], "scale": scene.shadows.scale}}
+
+
+def props(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
+    """The smallest prop-grid resolution within the budget of the finest (module docstring)."""
+    from dirlight import propstudy
+
+    owners = [i for i, o in enumerate(scene.occluders) if isinstance(o, PropOccluder)]
+    if not owners:
+        return None
+    cam = nearest_camera(scene, np.concatenate([scene.occluders[i].path for i in owners]))
+    res = propstudy.study(scene, bake, cam, None, propstudy.RESOLUTIONS, (), spp, ssaa, timing=False,
+                          log=log, mode=mode)
+    summ = [s for s in propstudy.summary(res) if s["kind"] == "volume"]
+    best = max(summ, key=lambda s: s["key"])
+    pick = min(s["key"] for s in summ if within(s, best, budgets))
+    return {"camera": cam.name, "times": res["times"],
+            "rows": [{"resolution": s["key"], "rel_mae": s["rel_mae"], "flip": s["flip"], "bytes": s["bytes"]}
+                     for s in summ],
+            "chosen": {"prop_resolution": pick},
+            "default": {"prop_resolution": scene.bake.prop_resolution}}
+
+
+def tune_occluders(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict:
+    """Both phases -> {"characters": ... | None, "props": ... | None}."""
+    return {"characters": characters(scene, bake, mode, budgets, spp, ssaa, log),
+            "props": props(scene, bake, mode, budgets, spp, ssaa, log)}
