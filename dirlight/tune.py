@@ -63,6 +63,7 @@ BENCH_SIZE = (1280, 720)
 SSAA = 8  # the re-measure of the chosen configuration: as compare and accuracy
 SSAA_OCCLUDERS = 4  # the --occluders phase's, as shadowstudy and propstudy
 SEARCH_SSAA = 4  # the search: 5x faster than 8 on the courtyard; FLIP reads 0.000-0.003 higher (docs/tune.md)
+JUDGE_TRIES = 6  # passing pairs re-rendered at the re-measure's ssaa, cheapest first, before the fresh bake
 MODEL_MIN = 4  # bakes measured before bake time is ranked by the fitted model, not each bake's own seconds
 COST_KEYS = ("bake_seconds", "bytes", "frame_ms")  # the cost: their ratios to the scene as shipped, weighted
 
@@ -569,7 +570,7 @@ class Tuner:
                     continue
                 self.evaluate(s)
                 q, m2 = self.chosen()
-                if self.scalar_cost(self.evals[q], m2) < here:
+                if (q, m2) != (p, mode) and self.scalar_cost(self.evals[q], m2) < here:
                     self.trace.append({"phase": "prune", "point": point_json(q), "mode": m2,
                                        "excess": excess(self.evals[q].worst[m2], self.budgets)})
                     improved = True
@@ -592,8 +593,25 @@ class Tuner:
         st = b.manifest["stats"]
         return {**self.measure(b, mode), "bake_seconds": float(st["seconds"]), "texels": int(st["texels"])}
 
+    def judge(self) -> tuple[Point, str]:
+        """The cheapest passing pair that still passes at the re-measure's ssaa (renders of its
+        bake: the search's 4x4 supersampling reads up to 0.003 FLIP off either way), trying at most
+        JUDGE_TRIES pairs by cost; else the search's choice."""
+        ok = sorted(self.passing(), key=lambda pm: self.scalar_cost(self.evals[pm[0]], pm[1]))
+        if self.ssaa == self.search_ssaa:
+            return ok[0] if ok else self.chosen()
+        for p, mode in ok[:JUDGE_TRIES]:
+            m = self.measure(_read(self.evals[p].folder), mode)
+            self.trace.append({"phase": f"judge at ssaa {self.ssaa}", "point": point_json(p), "mode": mode,
+                               "excess": excess(m, self.budgets)})
+            if m["met"]:
+                return p, mode
+            self.log(f"tune: {p.label()}, {mode}: passes at ssaa {self.search_ssaa} but not at {self.ssaa} "
+                     f"({', '.join(f'{METRICS[b.metric]} {m[b.metric]:.4f}' for b in self.budgets)})")
+        return self.chosen()
+
     def result(self) -> dict:
-        p, mode = self.chosen()
+        p, mode = self.judge()
         e = self.evals[p]
         met = excess(e.worst[mode], self.budgets) <= 1.0
         measured = self.remeasure(p, mode)

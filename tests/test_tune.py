@@ -56,8 +56,9 @@ def test_a_budget_met_by_the_cheapest_point_is_taken_without_climbing(scene_path
     t = _tuner(scene_path, tmp_path / "t", [tune.Budget("flip", 0.99)])
     r = t.run()
     assert r["met"] and r["measured"]["met"]
-    assert [s["phase"] for s in r["trace"]] == ["start"] + ["prune"] * (len(r["trace"]) - 1)
-    assert not any(s["phase"] == "ascend" for s in r["trace"])
+    phases = [s["phase"] for s in r["trace"]]
+    assert phases[0] == "start" and not any(ph == "ascend" for ph in phases)
+    assert set(phases[1:]) <= {"prune", "judge at ssaa 2"} and phases[-1] == "judge at ssaa 2"
     p = r["point"]
     assert (p["density"], p["samples"], p["bounces"]) == (0.5, 8, 0)  # every ladder at its cheap end
     assert r["chosen"]["mode"] == "flat"  # the cheapest mode, and every mode passes a budget of 0.99
