@@ -264,6 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--outdir", type=Path, help="report and charts (default: out/tune/SCENE)")
     p.add_argument("--occluders", action="store_true", help="also tune the characters' level of detail, the occluder "
                                                              "passes' scale and the prop grid, on posed frames")
+    p.add_argument("--no-sweep", action="store_true", help="skip the per-knob sweeps through the choice (the "
+                                                            "report's knob charts: up to 12 more bakes)")
     p.add_argument("--write", action="store_true", help="apply the patch to scene.toml, after a backup beside it")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the result as one JSON object")
 
@@ -719,7 +721,7 @@ def cmd_tune(args) -> int:
                        piece_spp=args.ref_spp, max_pieces=max(1, args.max_ref_spp // args.ref_spp), ssaa=args.ssaa,
                        search_ssaa=args.search_ssaa,
                        bench_frames=args.bench_frames, bench_size=args.bench_size, workers=args.workers,
-                       weights=weights, occluders=args.occluders, log=lambda m: print(m, file=sys.stderr))
+                       weights=weights, occluders=args.occluders, sweep=not args.no_sweep, log=lambda m: print(m, file=sys.stderr))
     result = tuner.run()
     charts = tunereport.write_charts(result, outdir, "tune")
     report = outdir / "tune.md"

@@ -63,6 +63,7 @@ BENCH_SIZE = (1280, 720)
 SSAA = 8  # the re-measure of the chosen configuration: as compare and accuracy
 SSAA_OCCLUDERS = 4  # the --occluders phase's, as shadowstudy and propstudy
 SEARCH_SSAA = 4  # the search: 5x faster than 8 on the courtyard; FLIP reads 0.000-0.003 higher (docs/tune.md)
+SWEEP_NOTCHES = 2  # the report's per-knob sweeps: this many notches either way through the choice
 JUDGE_TRIES = 6  # passing pairs re-rendered at the re-measure's ssaa, cheapest first, before the fresh bake
 MODEL_MIN = 4  # bakes measured before bake time is ranked by the fitted model, not each bake's own seconds
 COST_KEYS = ("bake_seconds", "bytes", "frame_ms")  # the cost: their ratios to the scene as shipped, weighted
@@ -231,7 +232,7 @@ class Tuner:
                  bench_frames: int = BENCH_FRAMES,
                  bench_size: tuple[int, int] = BENCH_SIZE, workers: int | None = None, ladders: Ladders | None = None,
                  weights: tuple[float, float, float] = (1.0, 1.0, 1.0), occluders: bool = False,
-                 log=print) -> None:
+                 sweep: bool = True, log=print) -> None:
         if not scene.cameras:
             raise DirlightError(f"{scene.path}: tune measures every [[camera]] of the scene, and it has none")
         if not budgets:
@@ -242,6 +243,7 @@ class Tuner:
         if len(weights) != 3 or min(weights) < 0 or sum(weights) <= 0:
             raise DirlightError(f"cost weights must be three numbers >= 0, not all 0, got {weights}")
         self.weights = tuple(float(w) for w in weights)  # of bake seconds, bytes, frame ms in the cost
+        self.sweep = sweep  # measure each knob through the choice for the report (Tuner.sweeps)
         self.occluders = occluders  # also tune the dynamic occluders' knobs (dirlight/tuneoccluders.py)
         self.modes = list(modes) if modes else self._default_modes()
         self.max_seconds = None if max_minutes is None else 60.0 * max_minutes
@@ -546,7 +548,22 @@ class Tuner:
             self.trace.append({"phase": "ascend", "point": point_json(cur), "excess": self.point_excess(cur)})
         if self.passing():
             self.prune()
+        if self.sweep:
+            self.sweeps()
         return self.result()
+
+    def sweeps(self) -> None:
+        """Each knob SWEEP_NOTCHES notches either way through the search's choice, the others as
+        chosen: the report's per-knob charts (a cheaper passing pair found here is taken too)."""
+        p, _ = self.chosen()
+        for knob in KNOBS:
+            for d in (-1, 1):
+                q = p
+                for _ in range(SWEEP_NOTCHES):
+                    q = self.ladders.step(q, knob, d)
+                    if q is None or self.out_of_time():
+                        break
+                    self.evaluate(q)
 
     def chosen(self) -> tuple[Point, str]:
         ok = self.passing()

@@ -49,7 +49,8 @@ def _tuner(scene_path, folder, budgets, **kw):
     scene = load_scene(scene_path)
     return tune.Tuner(scene, budgets, folder=folder, piece_spp=16, max_pieces=kw.pop("max_pieces", 1), ssaa=2, search_ssaa=1,
                       bench_frames=1, bench_size=(64, 36), workers=1, ladders=LADDERS, log=lambda m: None,
-                      weights=kw.pop("weights", (0.0, 1.0, 0.0)), **kw)  # bytes alone: a cost without timing noise
+                      weights=kw.pop("weights", (0.0, 1.0, 0.0)),  # bytes alone: a cost without timing noise
+                      sweep=kw.pop("sweep", False), **kw)
 
 
 def test_a_budget_met_by_the_cheapest_point_is_taken_without_climbing(scene_path, tmp_path):
@@ -69,6 +70,16 @@ def test_a_budget_met_by_the_cheapest_point_is_taken_without_climbing(scene_path
 def unmet(scene_path, tmp_path_factory):
     """A whole tune for a budget nothing meets: the search goes until no step helps."""
     return _tuner(scene_path, tmp_path_factory.mktemp("unmet") / "t", [tune.Budget("flip", 1e-4)]).run()
+
+
+def test_the_sweeps_measure_each_knob_through_the_choice(scene_path, tmp_path):
+    from dataclasses import replace
+
+    r = _tuner(scene_path, tmp_path / "t", [tune.Budget("flip", 0.99)], sweep=True).run()
+    p = tune.point_from(r["point"])
+    measured = {tune.point_from(e["point"]) for e in r["evaluations"]}
+    for knob, other in (("density", 1.0), ("samples", 16), ("bounces", 1)):
+        assert replace(p, **{knob: other}) in measured
 
 
 def test_a_budget_no_configuration_meets_says_so_and_returns_the_best_found(unmet):
