@@ -212,12 +212,16 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     }
 
 
+def _header(report: dict, title: str, extra: str) -> list[str]:
+    """The two lines every bench table starts with: what was timed, and on what."""
+    w, h = report["size"]
+    return [f"{title}: {report['scene']}  {w}x{h}  {report['frames']} frames (+{report['warmup']} warm-up){extra}",
+            f"renderer: {report['renderer']}  backend: {report.get('backend', 'egl')}  clock: {report['clock']}"]
+
+
 def format_report(report: dict) -> str:
     """The report as a text table (one row per pass, then the frame)."""
-    w, h = report["size"]
-    lines = [f"dirlight bench: {report['scene']}  {w}x{h}  {report['frames']} frames "
-             f"(+{report['warmup']} warm-up)",
-             f"renderer: {report['renderer']}  backend: {report.get('backend', 'egl')}  clock: {report['clock']}",
+    lines = [*_header(report, "dirlight bench", ""),
              f"{'pass':<14}{'median ms':>11}{'p95 ms':>10}{'mean ms':>10}{'share':>8}"]
     total = sum(s["median_ms"] for s in report["passes"].values()) or 1.0
     for name, s in report["passes"].items():
@@ -356,10 +360,7 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
 
 def format_display_report(report: dict) -> str:
     """bench_display's report as a table: each arm's frame median / p95, its own pass, the ratio."""
-    w, h = report["size"]
-    lines = [f"dirlight bench (display): {report['scene']}  {w}x{h}  {report['frames']} frames "
-             f"(+{report['warmup']} warm-up), mode {report['mode']}, arms interleaved",
-             f"renderer: {report['renderer']}  clock: {report['clock']}",
+    lines = [*_header(report, "dirlight bench (display)", f", mode {report['mode']}, arms interleaved"),
              f"{'arm':<8}{'frame median ms':>17}{'p95 ms':>10}{'own pass ms':>13}{'ratio':>8}"]
     for arm, r in report["arms"].items():
         own = r["passes"].get(arm, {}).get("median_ms")
