@@ -267,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ref-spp", type=int, default=1024, help="samples per reference piece (default 1024)")
     p.add_argument("--max-ref-spp", type=int, default=8192, help="most samples per reference half (default 8192)")
     p.add_argument("--ssaa", type=int, default=8, help="supersampling of the chosen configuration's re-measure")
-    p.add_argument("--search-ssaa", type=int, default=4, help="supersampling during the search (at most --ssaa)")
+    p.add_argument("--search-ssaa", type=int, default=8, help="supersampling during the search (at most --ssaa; "
+                                                              "below it, passing pairs are judged again at --ssaa)")
     p.add_argument("--bench-frames", type=int, default=12, help="frames per mode for the frame cost")
     p.add_argument("--bench-size", type=_size, default=(1280, 720), help="WxH of the frame cost (default 1280x720)")
     p.add_argument("--workers", type=int, help="bake processes (default: 2)")

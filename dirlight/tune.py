@@ -62,7 +62,10 @@ BENCH_FRAMES = 12  # frames per mode for frame_ms (1280 x 720, interleaved)
 BENCH_SIZE = (1280, 720)
 SSAA = 8  # the re-measure of the chosen configuration: as compare and accuracy
 SSAA_OCCLUDERS = 4  # the --occluders phase's, as shadowstudy and propstudy
-SEARCH_SSAA = 4  # the search: 5x faster than 8 on the courtyard; FLIP reads 0.000-0.003 higher (docs/tune.md)
+# the search's supersampling: as the re-measure's. At 4 the courtyard's renders were 5x faster but read
+# FLIP 0.0018 higher at its default (0.0316 against 0.0298), and 0.0014 lower at another pair: a
+# budget near a scene's floor became unreachable, and a pair that passed at 4 failed at 8
+SEARCH_SSAA = 8
 SWEEP_NOTCHES = 2  # the report's per-knob sweeps: this many notches either way through the choice
 JUDGE_TRIES = 6  # passing pairs re-rendered at the re-measure's ssaa, cheapest first, before the fresh bake
 MODEL_MIN = 4  # bakes measured before bake time is ranked by the fitted model, not each bake's own seconds
