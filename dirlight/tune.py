@@ -647,11 +647,11 @@ class Tuner:
             from dirlight.tuneoccluders import tune_occluders
 
             occ = tune_occluders(self.scene, self.fresh, mode, self.budgets, self.piece_spp, SSAA_OCCLUDERS, self.log)
-            if occ["characters"]:
+            if occ["characters"] and "chosen" in occ["characters"]:
                 chosen["shadow_scale"] = occ["characters"]["chosen"]["scale"]
                 chosen["character_spheres"] = {i: occ["characters"]["chosen"]["spheres"]
                                                for i in occ["characters"]["characters"]}
-            if occ["props"]:
+            if occ["props"] and "chosen" in occ["props"]:
                 chosen["prop_resolution"] = occ["props"]["chosen"]["prop_resolution"]
         unresolved = {bd.label(): [c for c, r in self.refs.items() if not r.resolved[bd.metric]] for bd in self.budgets}
         return {

@@ -64,7 +64,13 @@ def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int
     for t in times:
         rows = scene_rows(finest, t)
         ref = render_reference_timed(finest, cam, size, spp, 0, occluders=rows).image
-        refs.append((t, ref, shadow_region(ref, plain, capsule_mask(view, size, rows))))
+        region = shadow_region(ref, plain, capsule_mask(view, size, rows))
+        if region.any():  # a pose whose shadow the camera does not see judges nothing
+            refs.append((t, ref, region))
+        else:
+            log(f"tune: characters at t = {t:.2f} s: no shadow region in view of {cam.name}; pose left out")
+    if not refs:
+        return {"camera": cam.name, "skipped": f"no pose shows a character's shadow to camera {cam.name}"}
     base, layer = split_variant(mode)
     results = {}
     for lod in CHARACTER_LODS:
@@ -86,7 +92,7 @@ def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int
     lod = min(k for k in CHARACTER_LODS if within(results[(k, 1)], best, budgets))
     scale = max(s for s in SHADOW_SCALES if within(results[(lod, s)], results[(lod, 1)], budgets)
                 and within(results[(lod, s)], best, budgets))
-    return {"camera": cam.name, "poses": times, "pixels": [int(reg.sum()) for _, _, reg in refs],
+    return {"camera": cam.name, "poses": [t for t, _, _ in refs], "pixels": [int(reg.sum()) for _, _, reg in refs],
             "rows": [{"spheres": k, "scale": sc, **v} for (k, sc), v in results.items()],
             "chosen": {"spheres": lod, "scale": scale}, "characters": chars,
             "default": {"spheres": [scene.occluders[i].spheres for i in chars], "scale": scene.shadows.scale}}
@@ -102,10 +108,16 @@ def props(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SS
     cam = nearest_camera(scene, np.concatenate([scene.occluders[i].path for i in owners]))
     res = propstudy.study(scene, bake, cam, None, propstudy.RESOLUTIONS, (), spp, ssaa, timing=False,
                           log=log, mode=mode)
-    summ = [s for s in propstudy.summary(res) if s["kind"] == "volume"]
+    seen = [i for i, n in enumerate(res["pixels"]) if n > 0]  # placements whose shadow is in view
+    if not seen:
+        return {"camera": cam.name, "skipped": f"no placement shows a prop's shadow to camera {cam.name}"}
+    summ = [{"key": k, "bytes": sel[0]["bytes"],
+             **{m: float(np.mean([r[m] for r in sel])) for m in ("rel_mae", "flip")}}
+            for k in propstudy.RESOLUTIONS
+            for sel in [[r for r in res["rows"] if r["kind"] == "volume" and r["key"] == k and r["placement"] in seen]]]
     best = max(summ, key=lambda s: s["key"])
     pick = min(s["key"] for s in summ if within(s, best, budgets))
-    return {"camera": cam.name, "times": res["times"],
+    return {"camera": cam.name, "times": [res["times"][i] for i in seen],
             "rows": [{"resolution": s["key"], "rel_mae": s["rel_mae"], "flip": s["flip"], "bytes": s["bytes"]}
                      for s in summ],
             "chosen": {"prop_resolution": pick},

@@ -105,15 +105,18 @@ def occluder_lines(occ: dict | None) -> list[str]:
     if not occ:
         return []
     out = ["", "## Dynamic occluders (shadow region of posed frames; chosen: the cheapest within the budget of the finest)"]
+    for k in ("characters", "props"):
+        if occ.get(k) and "skipped" in occ[k]:
+            out += ["", f"{k.capitalize()}: not tuned, {occ[k]['skipped']}."]
     c = occ.get("characters")
-    if c:
+    if c and "chosen" in c:
         out += ["", f"Characters, camera `{c['camera']}`, poses {', '.join(f'{t:.2f}' for t in c['poses'])} s: "
                 f"{c['chosen']['spheres']} primitives, occluder passes at 1/{c['chosen']['scale']} "
                 f"(as shipped: {', '.join(map(str, c['default']['spheres']))} primitives, 1/{c['default']['scale']}).", "",
                 "| primitives | pass scale | region rel. MAE | region FLIP |", "|---|---|---|---|"]
         out += [f"| {r['spheres']} | 1/{r['scale']} | {r['rel_mae']:.4f} | {r['flip']:.4f} |" for r in c["rows"]]
     p = occ.get("props")
-    if p:
+    if p and "chosen" in p:
         out += ["", f"Props, camera `{p['camera']}`, times {', '.join(f'{t:g}' for t in p['times'])} s: grid "
                 f"{p['chosen']['prop_resolution']} (as shipped: {p['default']['prop_resolution'] or 32}).", "",
                 "| grid | bytes | region rel. MAE | region FLIP |", "|---|---|---|---|"]
