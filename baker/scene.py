@@ -410,10 +410,18 @@ def _parse_bake(t: dict) -> BakeSettings:
     )
 
 
+BACK_SUFFIX = " (back)"  # the name of a double-sided mesh's back copy: NAME + this (baker/sides.py)
+
+
+def mesh_key(mesh_name: str) -> str:
+    """The [[mesh]] name of a Mesh: its glTF mesh, without the primitive and back-copy suffixes."""
+    return mesh_name.removesuffix(BACK_SUFFIX).split("/")[0]
+
+
 def mesh_matches(entry: str, mesh_name: str) -> bool:
     """A [[mesh]] name names a mesh of the file, its primitives ("NAME/0", "NAME/1": one Mesh each)
     and the back copy of a double-sided one ("NAME (back)", baker/sides.py)."""
-    base = mesh_name[:-len(" (back)")] if mesh_name.endswith(" (back)") else mesh_name
+    base = mesh_name.removesuffix(BACK_SUFFIX)
     return base == entry or base.startswith(entry + "/")
 
 

@@ -32,7 +32,7 @@ import dataclasses
 import numpy as np
 
 from baker.geometry import is_closed
-from baker.scene import Scene
+from baker.scene import BACK_SUFFIX, Scene
 
 
 def open_double_sided(scene: Scene) -> set[int]:
@@ -73,7 +73,7 @@ def split_double_sided(scene: Scene) -> Scene:
         twin = n + len(backs)
         fronts.append(dataclasses.replace(mesh, material=mi, twin=twin))
         back = dataclasses.replace(
-            mesh, name=mesh.name + " (back)", normals=(-np.asarray(mesh.normals, np.float32)),
+            mesh, name=mesh.name + BACK_SUFFIX, normals=(-np.asarray(mesh.normals, np.float32)),
             indices=np.ascontiguousarray(np.asarray(mesh.indices)[:, [0, 2, 1]]), material=mi, uv1=None,
             tangents=(-mesh_tangents(mesh)).astype(np.float32), twin=len(fronts) - 1, back=True)
         backs.append(back)

@@ -86,16 +86,6 @@ def _scene_meshes(scene: Scene) -> dict:
     return meshes
 
 
-def _render(renderer, view: View, size, t: float, ssaa: int) -> np.ndarray:
-    from viewer.shot import box_downsample
-
-    w, h = size
-    frame = renderer.frame(view, (w * ssaa, h * ssaa), time=t)
-    renderer.render(frame, display=False)
-    img = renderer.read_radiance()
-    return box_downsample(img, ssaa) if ssaa > 1 else img
-
-
 class _Configs:
     """The configurations every placement is rendered and timed with: no shadow, a volume per
     resolution, a fitted sphere set per count."""
@@ -146,6 +136,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     from viewer.passes.props import scene_placements
     from viewer.reference import render_reference_timed
     from viewer.renderer import Renderer
+    from viewer.shot import render_view
 
     cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
     view = View.from_camera(cam)
@@ -177,7 +168,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
             renderer.set_props(placements)
             for kind, key in keys:
                 configs.apply(renderer, kind, key, placements)
-                ours = _render(renderer, view, size, t, ssaa)
+                ours = render_view(renderer, view, size, ssaa, t)
                 nbytes = sum(v.nbytes for v in configs.volumes[key]) if kind in ("volume", "sun") else (
                     48 * key * len(meshes) if kind == "spheres" else 0)  # 3 vec4 per sphere
                 rows.append({"placement": i, "time": t, "kind": kind, "key": key, "bytes": nbytes,

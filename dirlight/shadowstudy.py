@@ -129,16 +129,12 @@ CONES_DEG = (2.0, 5.0, 10.0, 15.0, 20.0, 30.0)
 def render_ours(renderer, view: View, size: tuple[int, int], t: float, ssaa: int, shadows: bool = True,
                 method: str = "exact", cone_deg: float | None = None) -> np.ndarray:
     """Our linear image of the scene at time t (occluders drawn; shadows on or off)."""
-    from viewer.shot import box_downsample
+    from viewer.shot import render_view
 
     renderer.set_shadows(shadows)
     renderer.set_method(method)
     renderer.cone_deg = cone_deg
-    w, h = size
-    frame = renderer.frame(view, (w * ssaa, h * ssaa), time=t)
-    renderer.render(frame, display=False)
-    img = renderer.read_radiance()
-    return box_downsample(img, ssaa) if ssaa > 1 else img
+    return render_view(renderer, view, size, ssaa, t)
 
 
 def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp: int = 1024,

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from baker.errors import DirlightError
-from baker.scene import Scene
+from baker.scene import Scene, mesh_key
 
 DENSITY = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0)  # x the scene's [bake] texel_density
 SAMPLES = (32, 64, 128, 256, 512)  # gather rays per texel per pass
@@ -147,13 +147,12 @@ class Reference:
 
 
 def image_metrics(ours: np.ndarray, ref: np.ndarray, exposure: float) -> dict:
-    """flip, rel_mae (per pixel) and rel_mae_block4 of ours against ref, as viewer.compare has them."""
-    from viewer import metrics
+    """flip, rel_mae (per pixel), rel_mae_block4 and the FLIP map of ours against ref: viewer.compare's."""
+    from viewer.compare import image_metrics as compare_metrics
 
-    res = metrics.compare_images(ours, ref, exposure)
-    block = metrics.relative_mae(metrics.box_downsample(ours, 4), metrics.box_downsample(ref, 4))
-    return {"flip": float(res["flip_mean"]), "rel_mae": float(res["rel_mae"]), "rel_mae_block4": float(block),
-            "flip_map": res["flip_map"]}
+    res = compare_metrics(ours, ref, exposure)
+    return {"flip": float(res["flip_mean"]), "rel_mae": float(res["rel_mae"]),
+            "rel_mae_block4": float(res["rel_mae_block4"]), "flip_map": res["flip_map"]}
 
 
 def render_reference(scene: Scene, camera, budgets: list[Budget], piece_spp: int = PIECE_SPP,
@@ -198,9 +197,6 @@ def mesh_ids(scene: Scene, camera, size: tuple[int, int]) -> np.ndarray:
     return ids.reshape(size[1], size[0]).astype(np.int32)
 
 
-def mesh_key(name: str) -> str:
-    """The [[mesh]] name of a Mesh: its glTF mesh, without the primitive and back-copy suffixes."""
-    return name.removesuffix(" (back)").split("/")[0]
 
 
 # ---------------------------------------------------------------- the tuner
@@ -369,23 +365,19 @@ class Tuner:
         scene (ssaa x ssaa box-filtered; None: the search's), with one Renderer for every mode and camera."""
         from viewer.camera import View
         from viewer.context import headless_context
-        from viewer.metrics import box_downsample
         from viewer.renderer import Renderer
         from viewer.shading import split_variant
+        from viewer.shot import render_view
 
-        w, h = self.scene.render_size
         ssaa = ssaa or self.search_ssaa
         base, on = split_variant(modes[0])
         renderer = Renderer(headless_context(), self.scene, bake, mode=base, shadows=False, sun_layer=on)
         out: dict[str, dict[str, np.ndarray]] = {m: {} for m in modes}
         try:
-            for cam in self.scene.cameras:
-                frame = renderer.frame(View.from_camera(cam), (w * ssaa, h * ssaa), time=0.0)
-                for m in modes:
-                    renderer.set_variant(m)
-                    renderer.render(frame, display=False)
-                    img = renderer.read_radiance()
-                    out[m][cam.name] = box_downsample(img, ssaa) if ssaa > 1 else img
+            for m in modes:
+                renderer.set_variant(m)
+                for cam in self.scene.cameras:
+                    out[m][cam.name] = render_view(renderer, View.from_camera(cam), tuple(self.scene.render_size), ssaa)
         finally:
             renderer.release()
         return out

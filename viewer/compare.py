@@ -37,9 +37,8 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
     ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa, mode=mode, sun_encoding=encoding)
     ref = render_reference_timed(scene, cam, size=size, spp=spp, seed=0)
     log(f"reference: {'cached' if ref.cached else f'rendered in {ref.seconds:.1f} s'} ({ref.path})")
-    res = metrics.compare_images(ours, ref.image, scene.exposure)
-    # per-pixel reference noise dominates dim interiors; 4 x 4 block means keep the bias, not the noise
-    block_mae = metrics.relative_mae(metrics.box_downsample(ours, BLOCK), metrics.box_downsample(ref.image, BLOCK))
+    res = image_metrics(ours, ref.image, scene.exposure)
+    block_mae = res[f"rel_mae_block{BLOCK}"]
     out = {
         "scene": scene.name, "camera": cam.name, "mode": mode, "size": list(size), "spp": spp, "ssaa": ssaa,
         "sun_layer": layer, "sun_mask": encoding,
@@ -63,6 +62,18 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
         (Path(outdir) / f"{stem}.json").write_text(json.dumps(out, indent=2, sort_keys=True))
         out["images"] = {k: str(v) for k, v in paths.items()}
     return out
+
+
+def image_metrics(ours: np.ndarray, ref: np.ndarray, exposure: float) -> dict:
+    """viewer.metrics.compare_images of ours against ref, plus the relative MAE of their BLOCK x
+    BLOCK means ("rel_mae_block4"): per-pixel reference noise dominates dim interiors; block means
+    keep the bias, not the noise."""
+    from viewer import metrics
+
+    res = metrics.compare_images(ours, ref, exposure)
+    res[f"rel_mae_block{BLOCK}"] = metrics.relative_mae(metrics.box_downsample(ours, BLOCK),
+                                                        metrics.box_downsample(ref, BLOCK))
+    return res
 
 
 def _sh_dtype(bake: Bake) -> str:

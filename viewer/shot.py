@@ -67,11 +67,18 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
         raise DirlightError(str(e)) from None
     try:
         renderer.set_seam_view(seams)
-        frame = renderer.frame(view, (w * ssaa, h * ssaa), time=0.0 if time is None else time)
-        renderer.render(frame, display=False)
-        radiance = renderer.read_radiance()
+        return render_view(renderer, view, (w, h), ssaa, 0.0 if time is None else time)
     finally:
         renderer.release()
+
+
+def render_view(renderer: Renderer, view: View, size: tuple[int, int], ssaa: int, time: float = 0.0) -> np.ndarray:
+    """One frame of `renderer` as it is set, (h, w, 3) float32 linear radiance at size (w, h):
+    drawn at ssaa x the size, box-filtered down (the shared tail of every supersampled render)."""
+    w, h = size
+    frame = renderer.frame(view, (w * ssaa, h * ssaa), time=time)
+    renderer.render(frame, display=False)
+    radiance = renderer.read_radiance()
     return box_downsample(radiance, ssaa) if ssaa > 1 else radiance
 
 
