@@ -7,6 +7,7 @@ folder); the bake folder itself is only ever replaced whole.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import multiprocessing as mp
@@ -283,9 +284,12 @@ def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, i
     return atlas, size, work
 
 
-def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = False, log=print) -> Path:
-    """Bake `scene` into its bake folder (reused when its key matches) and return the folder."""
-    from tqdm import tqdm
+def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = False, log=print,
+         dask: str | None = None) -> Path:
+    """Bake `scene` into its bake folder (reused when its key matches) and return the folder.
+    dask: a Dask scheduler address, a scheduler file or "local[:N]" (baker/cluster.py) to run the
+    passes, the probes and the prop volumes on instead of cfg.workers local processes; the bake is
+    the same bit for bit."""
 
     folder = Path(out) if out else default_folder(scene.path)
     key = cfg.key(scene.content_hash)
@@ -303,16 +307,33 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
     labels = filter_labels(texels, size)  # the charts, cut along pushed texels (texels.py)
     normal_map = to_map(texels.normal, texels.index, size)
-    n = len(texels)
-    n_chunks = -(-n // CHUNK_TEXELS)
-    log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {n} texels, "
-        f"{cfg.samples} samples, {cfg.bounces} bounces, {cfg.workers} workers")
+    log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {len(texels)} texels, "
+        f"{cfg.samples} samples, {cfg.bounces} bounces, " + ("on Dask" if dask else f"{cfg.workers} workers"))
     has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
     state = _load_checkpoint(ckpt, key)
+    with contextlib.ExitStack() as stack:  # the cluster, if any, serves the passes, the probes and the props
+        cluster = None
+        if dask:
+            from baker.cluster import DaskPool
+
+            cluster = stack.enter_context(DaskPool(dask, work, size, key, log))
+        folder = _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map,
+                              has_sun, t0, t_setup, cluster, log)
+    return folder
+
+
+def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map, has_sun,
+                 t0, t_setup, cluster, log) -> Path:
+    """bake() from the first pass to the written folder, on local processes or on `cluster`."""
+    from tqdm import tqdm
+
+    tris, texels = work.tris, work.texels
+    n = len(texels)
+    n_chunks = -(-n // CHUNK_TEXELS)
     rays = 0
     t_trace = 0.0
     with tqdm(total=n_chunks * (cfg.bounces + 2), desc="bake", unit="chunk", leave=False,
-              disable=None) as bar, Workers(work, size, cfg.workers) as pool:
+              disable=None) as bar, (contextlib.nullcontext(cluster) if cluster else Workers(work, size, cfg.workers)) as pool:
         if state is None:
             t = time.perf_counter()
             d, r = pool.run_pass("direct", 0, None, bar)
@@ -381,8 +402,9 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     with tqdm(total=n_probes, desc="probes", unit="probe", leave=False, disable=None) as bar:
         probe_grid, probe_stats = probes.bake_probes(
             scene, tris, sh_map, albedo, cfg.probe_spacing, cfg.probe_samples, cfg.light_samples, seed=cfg.seed,
-            workers=cfg.workers, tracer=work.tracer, progress=bar.update)
-    prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers)
+            workers=cfg.workers, tracer=work.tracer, progress=bar.update, cluster=cluster)
+    prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers,
+                                                cluster=cluster)
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
@@ -391,6 +413,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
         "props": prop_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
     }
+    if cluster is not None:
+        stats["dask"] = cluster.stats()
     # the scene relative to the bake folder: a moved or cloned project's bakes name no one's home
     manifest = {"scene": os.path.relpath(Path(scene.path).resolve(), folder.resolve()), "scene_hash": scene.content_hash,
                 "bake_key": key,

@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -326,11 +326,24 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _cluster_task(shared: tuple, task: tuple[int, int, int]) -> tuple:
+    """On a Dask worker (baker.cluster): one chunk of trace_all; the worker's bake tracer when it
+    holds one (the same triangles), else one built once per worker."""
+    from baker import cluster
+
+    w, points = shared
+    if w.tracer is None:
+        w.tracer = cluster.bake_tracer() or w.tris.tracer()
+    chunk, start, stop = task
+    return (start, *trace_layers(w, points[start:stop], chunk))
+
+
 def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
-              parallel_rays: int = PARALLEL_RAYS) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+              parallel_rays: int = PARALLEL_RAYS, cluster=None) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """trace_layers() over points (n, 3) in chunks of CHUNK_PROBES, on `workers` forked processes
-    when there is more than one chunk and at least `parallel_rays` sphere rays; the result does not
-    depend on the worker count. progress(probes) is called as chunks finish.
+    when there is more than one chunk and at least `parallel_rays` sphere rays, or on a Dask
+    cluster (a baker.cluster.DaskPool); the result does not depend on the worker count.
+    progress(probes) is called as chunks finish.
     -> sh (n, 9, 3), backface fraction (n,), rays, sun_sh (n, 9, 3), sun visibility (n,)."""
     global _WORK, _POINTS
     n = len(points)
@@ -342,7 +355,9 @@ def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
     _WORK, _POINTS = w, np.asarray(points, np.float64)
     pool = None
     try:
-        if workers > 1 and len(tasks) > 1 and n * w.samples >= parallel_rays:
+        if cluster is not None:
+            results = cluster.map(_cluster_task, (replace(w, tracer=None), _POINTS), tasks, what="probes")
+        elif workers > 1 and len(tasks) > 1 and n * w.samples >= parallel_rays:
             pool = mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=_ignore_sigint)
             results = pool.imap_unordered(_task, tasks)
         else:
@@ -399,20 +414,22 @@ def fill_invalid(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------- the bake stage
 def bake_probes(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: np.ndarray, spacing: float,
                 samples: int, light_samples: int, seed: int = 0, workers: int = 1, tracer: Tracer | None = None,
-                progress=None) -> tuple[ProbeGrid, dict]:
+                progress=None, cluster=None) -> tuple[ProbeGrid, dict]:
     """The probe grid of a baked scene -> (ProbeGrid, stats).
 
     tris the traced triangles (their uv1 index sh_map), sh_map (H, W, 9, 3) the finished SH
     lightmap, albedo (T, 3) bounce albedo; spacing metres (grid_layout), samples sphere rays per
     probe, light_samples shadow rays per probe to the sun; tracer: one already built for tris in
-    this process (reused when the probes run here). stats: count, invalid, seconds, samples,
+    this process (reused when the probes run here); cluster: a baker.cluster.DaskPool to run them
+    on instead of `workers` processes. stats: count, invalid, seconds, samples,
     rays, shape (nx, ny, nz), spacing (3,)."""
     t0 = time.perf_counter()
     origin, step, dims = grid_layout(*scene.bounds(), spacing)
     work = make_work(scene, tris, sh_map, albedo, samples, light_samples, seed, tracer)
     nx, ny, nz = dims
     grid = ProbeGrid(origin, step, np.zeros((nz, ny, nx, sh.N_COEFFS, 3), np.float32), np.ones((nz, ny, nx), bool))
-    coeffs, back, rays, sun_coeffs, sun_vis = trace_all(work, grid.positions().reshape(-1, 3), workers, progress)
+    coeffs, back, rays, sun_coeffs, sun_vis = trace_all(work, grid.positions().reshape(-1, 3), workers, progress,
+                                                             cluster=cluster)
     from baker.integrate import BACKFACE_REJECT
 
     valid = (back < BACKFACE_REJECT).reshape(nz, ny, nx)

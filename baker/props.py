@@ -162,9 +162,18 @@ def _chunk_task(args: tuple) -> tuple[int, dict]:
     return k, prop_cones(_TRIS, points, rays=rays, seed=seed * 1_000_003 + k)
 
 
+def _cluster_task(tris: np.ndarray, task: tuple) -> tuple[int, dict]:
+    """On a Dask worker (baker.cluster): one chunk of bake_volume."""
+    from baker.propcones import prop_cones
+
+    k, points, rays, seed = task
+    return k, prop_cones(tris, points, rays=rays, seed=seed * 1_000_003 + k)
+
+
 def bake_volume(mesh: PropMesh, margin: float, resolution: int = DEFAULT_RESOLUTION, rays: int = DEFAULT_RAYS,
-                seed: int = 0, workers: int = 1, owner: int = 0) -> tuple[PropVolume, dict]:
-    """One prop's volume and its stats ({"cells", "rays", "seconds", "bytes", "inside"})."""
+                seed: int = 0, workers: int = 1, owner: int = 0, cluster=None) -> tuple[PropVolume, dict]:
+    """One prop's volume and its stats ({"cells", "rays", "seconds", "bytes", "inside"}); on
+    `workers` forked processes, or on a Dask cluster (a baker.cluster.DaskPool)."""
     global _TRIS
     from scipy.ndimage import distance_transform_edt
 
@@ -175,7 +184,9 @@ def bake_volume(mesh: PropMesh, margin: float, resolution: int = DEFAULT_RESOLUT
     chunks = [(k, points[s:s + CHUNK_CELLS], rays, seed) for k, s in enumerate(range(0, len(points), CHUNK_CELLS))]
     _TRIS = mesh.triangles
     try:
-        if workers > 1 and len(chunks) > 1:
+        if cluster is not None:
+            parts = dict(cluster.map(_cluster_task, mesh.triangles, chunks, what="prop volume"))
+        elif workers > 1 and len(chunks) > 1:
             with mp.get_context("fork").Pool(min(workers, len(chunks))) as pool:
                 parts = dict(pool.imap_unordered(_chunk_task, chunks))
         else:
@@ -197,13 +208,14 @@ def bake_volume(mesh: PropMesh, margin: float, resolution: int = DEFAULT_RESOLUT
 
 
 def bake_props(scene, resolution: int = DEFAULT_RESOLUTION, rays: int = DEFAULT_RAYS, seed: int = 0,
-               workers: int = 1, log=None) -> tuple[list[PropVolume], dict]:
+               workers: int = 1, log=None, cluster=None) -> tuple[list[PropVolume], dict]:
     """Every prop of `scene` -> (volumes, stats {"props": [per-prop stats], "seconds"})."""
     vols, stats = [], []
     t0 = time.perf_counter()
     for i, mesh in prop_meshes(scene).items():
         occ = scene.occluders[i]
-        vol, st = bake_volume(mesh, prop_margin(occ, scene, mesh.bounds()), resolution, rays, seed, workers, owner=i)
+        vol, st = bake_volume(mesh, prop_margin(occ, scene, mesh.bounds()), resolution, rays, seed, workers, owner=i,
+                               cluster=cluster)
         vols.append(vol)
         stats.append({"mesh": occ.mesh.name, **st})
         if log is not None:

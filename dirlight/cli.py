@@ -26,6 +26,9 @@ def _add_bake_args(p: argparse.ArgumentParser, out: bool = True) -> None:
     p.add_argument("--bounces", type=int, help="diffuse bounces")
     p.add_argument("--texel-density", type=float, help="texels per metre")
     p.add_argument("--workers", type=int, help="processes (default: 2)")
+    p.add_argument("--dask", metavar="ADDRESS|local[:N]",
+                   help="bake on a Dask cluster: a scheduler address (tcp://host:port), a scheduler file, or "
+                        "local[:N] for a local cluster of N worker processes (default N: 2); the same bake bit for bit")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--filter", type=float, dest="filter_sigma",
                    help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
@@ -329,7 +332,7 @@ def ensure_bake(scene, args) -> Path:
                          prop_resolution=getattr(args, "prop_resolution", None),
                          lightmap_uv=getattr(args, "lightmap_uv", None))
     return bake(scene, cfg, out=args.out, force=getattr(args, "force", False),
-                log=lambda m: print(m, file=sys.stderr))
+                log=lambda m: print(m, file=sys.stderr), dask=getattr(args, "dask", None))
 
 
 def _scene_and_bake(args, camera: str | None = None, props: bool = False, need_camera: bool = False):

@@ -1,0 +1,352 @@
+"""The bake on a Dask cluster (`dirlight bake SCENE --dask ADDRESS | local[:N]`).
+
+The same passes as the local process pool (baker.bake.Workers), run as dask.distributed tasks:
+
+- the integration context (integrate.Work: triangles, texels, lights) goes to every worker once
+  per bake, in a worker plugin keyed by the bake key; the plugin builds the embree scene when it
+  is set up, and again on a worker that joins (or is restarted) mid-bake;
+- each pass's exitant-radiance map is scattered to every worker once (broadcast), and the
+  pass's tasks name it, so a task carries only its texel range;
+- a task is a run of consecutive seed chunks (baker.bake.CHUNK_TEXELS texels each, seeded by
+  their index), so the result is the local bake's bit for bit whatever the worker count or the
+  task size (tests/test_cluster.py);
+- a task is pure: when a worker dies, the scheduler reruns its tasks elsewhere; a lost
+  scheduler ends the bake with one line, and the next bake resumes from the checkpoint of the
+  last finished pass, as an interrupted local bake does.
+
+dask is imported here only: a local bake does not pay for it.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from baker import integrate
+from baker.errors import DirlightError
+
+# to reach the scheduler, and to give up on one lost mid-bake
+CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")
+TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
+TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
+_CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bake key
+
+
+def parse_spec(spec: str) -> tuple[str, int | None]:
+    """'local' | 'local:N' | a scheduler address | a scheduler file -> (address or 'local', N)."""
+    s = spec.strip()
+    if s == "local" or s.startswith("local:"):
+        n = s.partition(":")[2]
+        if n and not (n.isdigit() and 1 <= int(n) <= 256):
+            raise DirlightError(f"--dask local:N needs N in [1, 256], got '{n}'")
+        return "local", int(n) if n else None
+    if not s:
+        raise DirlightError("--dask needs a scheduler address (tcp://host:port), a scheduler file, or local[:N]")
+    return s, None
+
+
+def _bake_plugin_class():
+    from distributed import WorkerPlugin
+
+    class BakePlugin(WorkerPlugin):
+        """Holds one bake's Work on a worker, its embree scene built at setup (once per worker and bake)."""
+
+        def __init__(self, key: str, payload: bytes):
+            self.key = key
+            self.payload = payload
+            self.name = f"dirlight-bake-{key[:16]}"
+
+        def setup(self, worker) -> None:
+            from baker import cluster  # the module's cache, not this (pickled by value) class's globals
+
+            work = pickle.loads(self.payload)
+            work.get_tracer()
+            cluster._CACHE[self.key] = work
+
+        def teardown(self, worker) -> None:
+            from baker import cluster
+
+            cluster._CACHE.pop(self.key, None)
+
+    return BakePlugin
+
+
+def bake_tracer():
+    """On a worker: the tracer of the bake in progress (the probes trace the same triangles)."""
+    for work in _CACHE.values():
+        return work.get_tracer()
+    return None
+
+
+def _work_payload(work: integrate.Work) -> bytes:
+    """The Work without its process-local parts (the embree scene, lazily derived caches)."""
+    return pickle.dumps(replace(work, tracer=None, _near=None, _push=None, _axes=None), protocol=5)
+
+
+def _pass_task(key: str, kind: str, pass_index: int, chunks: list[tuple[int, int, int]], exitant) -> dict:
+    """On a worker: one task of a pass, a run of seed chunks (chunk index, start, stop) -> the
+    per-texel Result fields over [first start, last stop), the rays cast and the seconds."""
+    from distributed import get_worker
+
+    t0, c0 = time.perf_counter(), time.thread_time()
+    work = _CACHE.get(key)
+    if work is None:
+        raise RuntimeError(f"worker holds no bake {key[:16]} (its plugin did not run)")
+    tr = work.get_tracer()
+    before = tr.rays_cast
+    parts: dict[str, list[np.ndarray]] = {}
+    for c, s, e in chunks:
+        sl = slice(s, e)
+        if kind == "direct":
+            res = integrate.direct(work, sl, c)
+        else:
+            res = integrate.gather(work, sl, c, pass_index, exitant)
+        for name in RESULT_FIELDS:
+            value = getattr(res, name)
+            if value is not None:
+                parts.setdefault(name, []).append(np.asarray(value, np.float32).reshape(e - s, -1))
+    fields = {name: np.concatenate(v) for name, v in parts.items()}
+    return {"start": chunks[0][1], "stop": chunks[-1][2], "fields": fields, "rays": tr.rays_cast - before,
+            "seconds": time.perf_counter() - t0, "cpu_seconds": time.thread_time() - c0, "worker": get_worker().address}
+
+
+RESULT_FIELDS = ("sh", "irradiance", "backface", "sun_sh", "sun_e", "sun_sub", "sun_t")
+
+
+def _map_task(fn, shared, task):
+    """On a worker: fn(shared, task) for DaskPool.map, timed."""
+    t0 = time.perf_counter()
+    return fn(shared, task), time.perf_counter() - t0
+
+
+@dataclass
+class PassProfile:
+    """What one pass cost on the cluster: for docs/scale.md's paper estimate at more workers."""
+
+    kind: str
+    tasks: int
+    seconds: float = 0.0  # wall, scatter to last result
+    task_seconds: list[float] = field(default_factory=list)
+    bytes_to_workers: int = 0  # the broadcast bounce map x workers, + the task arguments
+    bytes_from_workers: int = 0  # the tasks' results
+    workers_lost: int = 0
+
+    def summary(self) -> dict:
+        t = np.asarray(self.task_seconds) if self.task_seconds else np.zeros(1)
+        return {"kind": self.kind, "tasks": self.tasks, "seconds": round(self.seconds, 3),
+                "task_seconds_median": round(float(np.median(t)), 4), "task_seconds_max": round(float(t.max()), 4),
+                "task_seconds_sum": round(float(t.sum()), 3), "bytes_to_workers": int(self.bytes_to_workers),
+                "bytes_from_workers": int(self.bytes_from_workers), "workers_lost": self.workers_lost}
+
+
+class DaskPool:
+    """baker.bake.Workers' interface (run_pass, close) on a Dask cluster, and map() for the probes
+    and the prop volumes."""
+
+    def __init__(self, spec: str, work: integrate.Work, size: tuple[int, int], key: str, log=print,
+                 chunks_per_task: int | None = None):
+        from baker.bake import CHUNK_TEXELS
+
+        address, n_local = parse_spec(spec)
+        self.key, self.n, self.size = key, len(work.texels), size
+        self.chunk_texels = CHUNK_TEXELS
+        self.chunks_per_task = chunks_per_task
+        self.profiles: list[PassProfile] = []
+        self.cluster = None
+        self.client = None
+        try:
+            self.client = self._connect(address, n_local)
+            self.threads = max(1, sum(self.client.nthreads().values()))
+            self.workers = len(self.client.nthreads())
+            payload = _work_payload(work)
+            self.payload_bytes = len(payload)
+            t = time.perf_counter()
+            self.plugin = _bake_plugin_class()(key, payload)
+            self.client.register_plugin(self.plugin)  # every worker, now and when one (re)joins
+            self.setup_seconds = time.perf_counter() - t
+        except BaseException:
+            self.close()
+            raise
+        link = getattr(self.client, "dashboard_link", None) or "none"
+        where = f"a local cluster ({self.workers} processes)" if address == "local" else address
+        log(f"dask: {where}, {self.threads} threads; Work {self.payload_bytes / 2**20:.1f} MiB per worker, "
+            f"set up in {self.setup_seconds:.1f} s; dashboard {link}")
+
+    @staticmethod
+    def _silence() -> None:
+        import logging
+
+        for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
+                     "distributed.core", "distributed.comm", "distributed.client"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)  # failures reach the user as one DirlightError
+
+    def _connect(self, address: str, n_local: int | None):
+        import logging
+
+        import dask
+        from distributed import Client, LocalCluster
+
+        self._silence()  # after distributed's import, which sets its loggers' levels
+
+        # process-wide while the pool lives (restored by close): a nanny that restarts a killed worker reads it then
+        self._config = dask.config.set({"distributed.comm.timeouts.connect": CONNECT_TIMEOUT,
+                                        # forked local workers inherit numpy, numba and embreex already
+                                        # imported (spawned ones took ~1.5 s each to import them again)
+                                        "distributed.worker.multiprocessing-method": "fork",
+                                        # the workers' statistical profiler samples the task thread every
+                                        # 10 ms under the GIL: it cost the bake's tasks ~1.4x their time
+                                        "distributed.worker.profile.enabled": False})
+        if address == "local":
+            n = n_local or min(2, os.cpu_count() or 1)
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                        dashboard_address=":0", silence_logs=logging.CRITICAL)
+            return Client(self.cluster)
+        try:
+            if Path(address).is_file():
+                return Client(scheduler_file=address, timeout=CONNECT_TIMEOUT)
+            return Client(address, timeout=CONNECT_TIMEOUT)
+        except (OSError, ValueError, TypeError) as e:
+            raise DirlightError(f"cannot reach the Dask scheduler at {address} ({e})") from None
+
+    def _tasks(self) -> list[list[tuple[int, int, int]]]:
+        """The pass's seed chunks grouped into tasks: TASKS_PER_THREAD per thread, at least one chunk each."""
+        n, c = self.n, self.chunk_texels
+        chunks = [(i, s, min(s + c, n)) for i, s in enumerate(range(0, n, c))]
+        per = self.chunks_per_task or max(1, -(-len(chunks) // (TASKS_PER_THREAD * self.threads)))
+        return [chunks[i:i + per] for i in range(0, len(chunks), per)]
+
+    def run_pass(self, kind: str, pass_index: int, exitant: np.ndarray | None, progress) -> tuple[integrate.Result, int]:
+        """One pass over all texels on the cluster -> the Result (as Workers.run_pass) and the rays."""
+        from distributed import as_completed
+
+        t0 = time.perf_counter()
+        groups = self._tasks()
+        prof = PassProfile(kind=kind, tasks=len(groups))
+        workers_before = set(self.client.nthreads())
+        try:
+            arg = None
+            if exitant is not None:
+                arg = self.client.scatter(np.ascontiguousarray(exitant, np.float32), broadcast=True, hash=False)
+                prof.bytes_to_workers += exitant.nbytes * self.workers
+            futures = {}
+            for i, g in enumerate(groups):
+                f = self.client.submit(_pass_task, self.key, kind, pass_index, g, arg, pure=False,
+                                       key=f"dirlight-{kind}{pass_index}-{i}-{self.key[:8]}-{time.monotonic_ns()}")
+                futures[f] = i
+                prof.bytes_to_workers += 64 + 24 * len(g)
+            out = self._zeros()
+            rays = 0
+            for f in as_completed(futures):
+                r = f.result()
+                sl = slice(r["start"], r["stop"])
+                for name, v in r["fields"].items():
+                    out[name][sl] = v.reshape(out[name][sl].shape)
+                    prof.bytes_from_workers += v.nbytes
+                rays += r["rays"]
+                prof.task_seconds.append(r["seconds"])
+                progress.update(len(groups[futures[f]]))
+                if TASK_HOOK is not None:
+                    TASK_HOOK(self, futures[f])
+                f.release()
+            if arg is not None:
+                arg.release()
+        except DirlightError:
+            raise
+        except Exception as e:  # the scheduler gone, or a task failed on every worker it tried
+            raise self._lost(kind, pass_index, e) from None
+        prof.seconds = time.perf_counter() - t0
+        prof.workers_lost = len(workers_before - set(self.client.nthreads()))
+        self.profiles.append(prof)
+        return integrate.Result(**out), rays
+
+    def _lost(self, kind: str, pass_index: int, e: Exception) -> DirlightError:
+        what = "the direct pass" if kind == "direct" else f"bounce pass {pass_index}"
+        return DirlightError(f"the Dask cluster failed during {what} ({type(e).__name__}: {_first_line(e)}); "
+                             "run the bake again to resume from the last finished pass")
+
+    def _zeros(self) -> dict[str, np.ndarray]:
+        from baker import sunmask
+
+        n = self.n
+        return {"sh": np.zeros((n, 9, 3), np.float32), "irradiance": np.zeros((n, 3), np.float32),
+                "backface": np.zeros(n, np.float32), "sun_sh": np.zeros((n, 9, 3), np.float32),
+                "sun_e": np.zeros((n, 3), np.float32), "sun_sub": np.zeros((n, sunmask.SUBDIV ** 2), np.float32),
+                "sun_t": np.zeros(n, np.float32)}
+
+    def map(self, fn, shared, tasks: list, progress=None, what: str = "tasks"):
+        """fn(shared, task) for every task on the cluster, shared sent once per worker
+        (broadcast); yields the results as they finish (any order), progress(result) per result."""
+        from distributed import as_completed
+
+        t0 = time.perf_counter()
+        prof = PassProfile(kind=what, tasks=len(tasks))
+        try:
+            s = self.client.scatter([shared], broadcast=True, hash=False)[0]  # a tuple would scatter its items
+            prof.bytes_to_workers += _nbytes(shared) * self.workers
+            futures = [self.client.submit(_map_task, fn, s, t, pure=False,
+                                          key=f"dirlight-{what}-{i}-{time.monotonic_ns()}") for i, t in enumerate(tasks)]
+            for f in as_completed(futures):
+                result, sec = f.result()
+                prof.task_seconds.append(sec)
+                prof.bytes_from_workers += _nbytes(result)
+                f.release()
+                yield result
+            s.release()
+        except DirlightError:
+            raise
+        except Exception as e:
+            raise DirlightError(f"the Dask cluster failed during the {what} ({type(e).__name__}: {_first_line(e)}); "
+                                "run the bake again (the lightmap passes resume from their checkpoint)") from None
+        prof.seconds = time.perf_counter() - t0
+        self.profiles.append(prof)
+
+    def stats(self) -> dict:
+        return {"workers": self.workers, "threads": self.threads, "payload_bytes": self.payload_bytes,
+                "setup_seconds": round(self.setup_seconds, 3), "passes": [p.summary() for p in self.profiles]}
+
+    def close(self) -> None:
+        client, cluster = self.client, self.cluster
+        self.client = self.cluster = None
+        try:
+            if client is not None:
+                if cluster is None and getattr(self, "plugin", None) is not None:  # someone else's cluster
+                    try:  # free our Work on its workers
+                        client.unregister_worker_plugin(self.plugin.name)
+                    except Exception:
+                        pass
+                client.close(timeout=10)
+        finally:
+            if cluster is not None:
+                cluster.close(timeout=10)
+            if getattr(self, "_config", None) is not None:
+                self._config.__exit__(None, None, None)
+                self._config = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _first_line(e: Exception) -> str:
+    lines = str(e).strip().splitlines()
+    return lines[0][:160] if lines else ""
+
+
+def _nbytes(x) -> int:
+    """Rough payload size: the arrays in x (nested tuples, lists, dicts, dataclasses)."""
+    if isinstance(x, np.ndarray):
+        return x.nbytes
+    if isinstance(x, (tuple, list)):
+        return sum(_nbytes(v) for v in x)
+    if isinstance(x, dict):
+        return sum(_nbytes(v) for v in x.values())
+    if hasattr(x, "__dataclass_fields__"):
+        return sum(_nbytes(getattr(x, k)) for k in x.__dataclass_fields__)
+    return 0

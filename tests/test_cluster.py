@@ -1,0 +1,160 @@
+"""The bake on a Dask cluster (baker/cluster.py, issue #17): the local bake bit for bit whatever
+the worker count or task size, a worker killed mid-pass changes nothing, a lost scheduler is one
+line and the next bake resumes from the last finished pass."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from scenegen import box, quad, write_scene
+from test_bad_input import _assert_same_bake
+
+from baker import cluster
+from baker.errors import DirlightError
+from dirlight.cli import main
+
+pytest.importorskip("distributed")
+
+# a ground with three blocks under a sun and a sky: ~11k texels = 11 seed chunks of baker.bake.CHUNK_TEXELS,
+# with shadows and bounced light between the blocks and the ground; cheap (16 samples)
+TOML = ('[sky]\nradiance = [0.5, 0.6, 0.8]\n[sun]\ndirection = [0.3, 1.0, 0.2]\nirradiance = [2, 2, 2]\n'
+        '[bake]\ntexel_density = 12\nsamples = 16\nbounces = {bounces}\n'
+        '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')
+
+
+def _scene(tmp_path: Path, bounces: int = 2) -> Path:
+    meshes = {"ground": quad([0, 0, 0], [8, 8], 1, "ground"),
+              "block": box([0.5, 0.5, 0.3], [1, 1, 1], "block", color=(0.7, 0.3, 0.2)),
+              "tower": box([-1.5, 1.0, -1.0], [0.8, 2, 0.8], "tower", color=(0.3, 0.6, 0.3)),
+              "slab": box([1.5, 0.25, -1.5], [2, 0.5, 1], "slab", color=(0.8, 0.8, 0.8))}
+    return write_scene(tmp_path / "scene", meshes, TOML.format(bounces=bounces))
+
+
+@pytest.fixture(scope="module")
+def local_bake(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cluster")
+    path = _scene(tmp)
+    out = tmp / "local.bake"
+    assert main(["bake", str(path), "--workers", "2", "--out", str(out)]) == 0
+    return path, out
+
+
+def test_spec_is_checked():
+    assert cluster.parse_spec("local") == ("local", None)
+    assert cluster.parse_spec("local:3") == ("local", 3)
+    assert cluster.parse_spec("tcp://10.0.0.1:8786") == ("tcp://10.0.0.1:8786", None)
+    for bad in ("local:0", "local:x", "local:-1", " "):
+        with pytest.raises(DirlightError):
+            cluster.parse_spec(bad)
+
+
+def test_unreachable_scheduler_is_one_line(local_bake, capsys, monkeypatch, tmp_path):
+    path, _ = local_bake
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", "2s")
+    code = main(["bake", str(path), "--dask", "tcp://127.0.0.1:9", "--out", str(tmp_path / "x.bake")])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip() and "texels" not in line]
+    assert code == 2 and len(err) == 1 and "cannot reach the Dask scheduler" in err[0], err
+    assert not (tmp_path / "x.bake").exists()
+
+
+@pytest.mark.parametrize("spec,tasks_per_thread", [("local:2", cluster.TASKS_PER_THREAD), ("local:1", 1)])
+def test_dask_bake_equals_the_local_bake(local_bake, tmp_path, monkeypatch, spec, tasks_per_thread):
+    """Every EXR, the atlas and the probes: identical bytes on 2 workers with small tasks and on
+    1 worker with one task per pass (seeds belong to chunks, not to tasks or workers)."""
+    path, local = local_bake
+    monkeypatch.setattr(cluster, "TASKS_PER_THREAD", tasks_per_thread)
+    out = tmp_path / "dask.bake"
+    assert main(["bake", str(path), "--dask", spec, "--out", str(out)]) == 0
+    _assert_same_bake(local, out)
+    import json
+
+    stats = json.loads((out / "manifest.json").read_text())["stats"]["dask"]
+    passes = [p for p in stats["passes"] if p["kind"] in ("direct", "gather")]
+    assert len(passes) == 1 + 3  # direct + gather passes 0..2
+    workers = int(spec.partition(":")[2])
+    chunks = -(-json.loads((out / "manifest.json").read_text())["stats"]["texels"] // 1024)
+    per = -(-chunks // (tasks_per_thread * workers))
+    assert chunks >= 8 and all(p["tasks"] == -(-chunks // per) for p in passes)
+    assert stats["workers"] == workers
+
+
+def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypatch):
+    """SIGKILL one of two workers after the first task of bounce pass 1 has come back: its tasks
+    rerun on the other (and on the nanny's restarted worker); the bake is the local one, bit for bit."""
+    path, local = local_bake
+    monkeypatch.setattr(cluster, "TASKS_PER_THREAD", 100)  # one seed chunk per task: ~11 tasks per pass
+    killed = []
+
+    def kill_one(pool, index):
+        prof_kinds = [p.kind for p in pool.profiles]
+        if killed or prof_kinds.count("gather") != 1:  # in the second gather pass (the first is not in profiles yet)
+            return
+        pids = pool.client.run(os.getpid)
+        victim = sorted(pids.items())[0]
+        os.kill(victim[1], signal.SIGKILL)
+        killed.append(victim)
+
+    monkeypatch.setattr(cluster, "TASK_HOOK", kill_one)
+    out = tmp_path / "killed.bake"
+    assert main(["bake", str(path), "--dask", "local:2", "--out", str(out)]) == 0
+    assert killed
+    import json
+
+    passes = json.loads((out / "manifest.json").read_text())["stats"]["dask"]["passes"]
+    assert sum(p["workers_lost"] for p in passes) >= 1
+    _assert_same_bake(local, out)
+
+
+def _spawn(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def test_a_lost_scheduler_is_one_line_and_the_bake_resumes(tmp_path, local_bake):
+    """A scheduler and a worker as separate processes (as on a real cluster); the scheduler is
+    killed once the first pass's checkpoint exists: the bake stops with one line and exit 2, the
+    checkpoint stays, and a local bake resumes from it and equals an uninterrupted bake."""
+    path = _scene(tmp_path, bounces=6)  # long enough to be killed mid-bake
+    sched_file = tmp_path / "scheduler.json"
+    dask_cli = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    sched = _spawn([*dask_cli, "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)],
+                   tmp_path / "scheduler.log")
+    worker = None
+    try:
+        for _ in range(200):
+            if sched_file.is_file() and sched_file.stat().st_size:
+                break
+            time.sleep(0.1)
+        worker = _spawn([sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
+                         "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], tmp_path / "worker.log")
+        out = tmp_path / "a.bake"
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p), "DIRLIGHT_DASK_TIMEOUT": "5s"}
+        bake = subprocess.Popen([sys.executable, "-m", "dirlight", "bake", str(path), "--dask", str(sched_file),
+                                 "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        ckpt = tmp_path / "a.bake.partial" / "state.npz"
+        for _ in range(1200):
+            if ckpt.is_file() or bake.poll() is not None:
+                break
+            time.sleep(0.1)
+        assert ckpt.is_file(), bake.communicate()
+        os.killpg(sched.pid, signal.SIGKILL)
+        _, err = bake.communicate(timeout=120)
+    finally:
+        for p in (sched, worker):
+            if p is not None and p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith(("scene:", "dask:"))]
+    assert bake.returncode == 2, err
+    assert len(lines) == 1 and lines[0].startswith("dirlight: error: the Dask cluster failed during"), lines
+    assert ckpt.is_file() and not out.exists()
+    resumed = subprocess.run([sys.executable, "-m", "dirlight", "bake", str(path), "--workers", "2", "--out", str(out)],
+                             capture_output=True, text=True, env=env)
+    assert resumed.returncode == 0 and "resuming after pass" in resumed.stderr, resumed.stderr
+    fresh = tmp_path / "fresh.bake"
+    assert main(["bake", str(path), "--workers", "2", "--out", str(fresh)]) == 0
+    _assert_same_bake(out, fresh)
