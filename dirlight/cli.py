@@ -299,6 +299,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="PNG (default: out/chart_SCENE.png)")
     p.add_argument("--json", action="store_true")
 
+    p = sub.add_parser("daskbench", help="the local bake against --dask local:1 and local:2, interleaved: seconds, "
+                                         "overhead, identical or not, task profile, estimate at 8-64 workers")
+    p.add_argument("scenes", type=Path, nargs="+")
+    p.add_argument("--quality", default="default", choices=["draft", "default", "high"])
+    p.add_argument("--repeat", type=int, default=1, help="runs of each, interleaved; medians are reported")
+    p.add_argument("--json", type=Path, help="also write the rows as JSON")
+
     p = sub.add_parser("raybench", help="bake's ray rate against raw embreex casting the same rays")
     p.add_argument("scene", type=Path)
     p.add_argument("--json", action="store_true")
@@ -474,6 +481,18 @@ def cmd_demo(args) -> int:
                             scene.exposure)
         print(f"no display: wrote {png}")
     return 0
+
+
+def cmd_daskbench(args) -> int:
+    import json
+
+    from dirlight import daskbench
+
+    rows = daskbench.run(args.scenes, args.quality, max(1, args.repeat), log=lambda m: print(m, file=sys.stderr))
+    print(daskbench.markdown(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1, sort_keys=True))
+    return 0 if all(all(r["identical"].values()) for r in rows) else 1
 
 
 def cmd_raybench(args) -> int:
@@ -783,7 +802,8 @@ COMMANDS = {"tune": cmd_tune, "accuracy": cmd_accuracy, "sunstudy": cmd_sunstudy
             "propstudy": cmd_propstudy, "dirstudy": cmd_dirstudy,
             "seambench": cmd_seambench,
             "chart": cmd_chart, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "bench": cmd_bench,
-            "walk": cmd_walk, "demo": cmd_demo, "init": cmd_init, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres}
+            "walk": cmd_walk, "demo": cmd_demo, "init": cmd_init, "raybench": cmd_raybench, "fitspheres": cmd_fitspheres,
+            "daskbench": cmd_daskbench}
 
 
 def _check_outputs(args) -> None:
