@@ -300,26 +300,27 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         log(f"bake is current: {folder}")
         return folder
     t0 = time.perf_counter()
-    scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
-    atlas, size, work = prepare(scene, cfg, log)
-    tris, texels = work.tris, work.texels
-    t_setup = time.perf_counter() - t0
-    albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
-    labels = filter_labels(texels, size)  # the charts, cut along pushed texels (texels.py)
-    normal_map = to_map(texels.normal, texels.index, size)
-    log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {len(texels)} texels, "
-        f"{cfg.samples} samples, {cfg.bounces} bounces, " + ("on Dask" if dask else f"{cfg.workers} workers"))
-    has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
-    state = _load_checkpoint(ckpt, key)
-    with contextlib.ExitStack() as stack:  # the cluster, if any, serves the passes, the probes and the props
-        cluster = None
+    with contextlib.ExitStack() as stack:
+        # a Dask cluster, if any, starts while the atlas is built, then serves the passes, the probes and the props
+        connecting = None
         if dask:
-            from baker.cluster import DaskPool
+            from baker.cluster import Connecting
 
-            cluster = stack.enter_context(DaskPool(dask, work, size, key, log))
-        folder = _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map,
-                              has_sun, t0, t_setup, cluster, log)
-    return folder
+            connecting = stack.enter_context(Connecting(dask, log))
+        scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
+        atlas, size, work = prepare(scene, cfg, log)
+        tris, texels = work.tris, work.texels
+        t_setup = time.perf_counter() - t0
+        albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
+        labels = filter_labels(texels, size)  # the charts, cut along pushed texels (texels.py)
+        normal_map = to_map(texels.normal, texels.index, size)
+        log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {len(texels)} texels, "
+            f"{cfg.samples} samples, {cfg.bounces} bounces, " + ("on Dask" if dask else f"{cfg.workers} workers"))
+        has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
+        state = _load_checkpoint(ckpt, key)
+        cluster = connecting.pool(work, size, key) if connecting else None
+        return _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map,
+                            has_sun, t0, t_setup, cluster, log)
 
 
 def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map, has_sun,

@@ -148,34 +148,43 @@ class DaskPool:
     """baker.bake.Workers' interface (run_pass, close) on a Dask cluster, and map() for the probes
     and the prop volumes."""
 
-    def __init__(self, spec: str, work: integrate.Work, size: tuple[int, int], key: str, log=print,
-                 chunks_per_task: int | None = None):
+    def __init__(self, spec: str, log=print):
+        """Connect to the cluster `spec` names (parse_spec), or start a local one."""
         from baker.bake import CHUNK_TEXELS
 
         address, n_local = parse_spec(spec)
-        self.key, self.n, self.size = key, len(work.texels), size
+        self.where = "a local cluster" if address == "local" else address
+        self.log = log
         self.chunk_texels = CHUNK_TEXELS
-        self.chunks_per_task = chunks_per_task
+        self.chunks_per_task = None
         self.profiles: list[PassProfile] = []
         self.cluster = None
         self.client = None
+        self.plugin = None
+        self.payload_bytes = 0
+        self.setup_seconds = 0.0
         try:
             self.client = self._connect(address, n_local)
             self.threads = max(1, sum(self.client.nthreads().values()))
             self.workers = len(self.client.nthreads())
-            payload = _work_payload(work)
-            self.payload_bytes = len(payload)
-            t = time.perf_counter()
-            self.plugin = _bake_plugin_class()(key, payload)
-            self.client.register_plugin(self.plugin)  # every worker, now and when one (re)joins
-            self.setup_seconds = time.perf_counter() - t
         except BaseException:
             self.close()
             raise
+
+    def attach(self, work: integrate.Work, size: tuple[int, int], key: str) -> DaskPool:
+        """Send the bake's Work to every worker (a plugin: now, and to any worker that joins later),
+        which builds its embree scene from it; returns self."""
+        self.key, self.n, self.size = key, len(work.texels), size
+        payload = _work_payload(work)
+        self.payload_bytes = len(payload)
+        t = time.perf_counter()
+        self.plugin = _bake_plugin_class()(key, payload)
+        self.client.register_plugin(self.plugin)
+        self.setup_seconds = time.perf_counter() - t
         link = getattr(self.client, "dashboard_link", None) or "none"
-        where = f"a local cluster ({self.workers} processes)" if address == "local" else address
-        log(f"dask: {where}, {self.threads} threads; Work {self.payload_bytes / 2**20:.1f} MiB per worker, "
-            f"set up in {self.setup_seconds:.1f} s; dashboard {link}")
+        self.log(f"dask: {self.where}, {self.workers} workers, {self.threads} threads; Work {self.payload_bytes / 2**20:.1f} "
+                 f"MiB per worker, set up in {self.setup_seconds:.1f} s; dashboard {link}")
+        return self
 
     @staticmethod
     def _silence() -> None:
@@ -241,8 +250,7 @@ class DaskPool:
                 prof.bytes_to_workers += 64 + 24 * len(g)
             out = self._zeros()
             rays = 0
-            for f in as_completed(futures):
-                r = f.result()
+            for f, r in as_completed(futures, with_results=True):  # results fetched in the background
                 sl = slice(r["start"], r["stop"])
                 for name, v in r["fields"].items():
                     out[name][sl] = v.reshape(out[name][sl].shape)
@@ -290,8 +298,7 @@ class DaskPool:
             prof.bytes_to_workers += _nbytes(shared) * self.workers
             futures = [self.client.submit(_map_task, fn, s, t, pure=False,
                                           key=f"dirlight-{what}-{i}-{time.monotonic_ns()}") for i, t in enumerate(tasks)]
-            for f in as_completed(futures):
-                result, sec = f.result()
+            for f, (result, sec) in as_completed(futures, with_results=True):
                 prof.task_seconds.append(sec)
                 prof.bytes_from_workers += _nbytes(result)
                 f.release()
@@ -332,6 +339,32 @@ class DaskPool:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class Connecting:
+    """A DaskPool being made on a thread (bake() builds the atlas meanwhile: a local cluster's
+    processes and its dashboard take ~2 s to start); closes the pool on exit."""
+
+    def __init__(self, spec: str, log=print):
+        from concurrent.futures import ThreadPoolExecutor
+
+        parse_spec(spec)  # a bad spec fails here, before any work
+        self._executor = ThreadPoolExecutor(1, thread_name_prefix="dirlight-dask")
+        self._future = self._executor.submit(DaskPool, spec, log)
+
+    def pool(self, work: integrate.Work, size: tuple[int, int], key: str) -> DaskPool:
+        return self._future.result().attach(work, size, key)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._executor.shutdown(wait=True)
+        try:
+            pool = self._future.result()
+        except BaseException:  # it never connected: the error, if the bake got that far, was raised by pool()
+            return
+        pool.close()
 
 
 def _first_line(e: Exception) -> str:

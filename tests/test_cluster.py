@@ -24,16 +24,16 @@ pytest.importorskip("distributed")
 # a ground with three blocks under a sun and a sky: ~11k texels = 11 seed chunks of baker.bake.CHUNK_TEXELS,
 # with shadows and bounced light between the blocks and the ground; cheap (16 samples)
 TOML = ('[sky]\nradiance = [0.5, 0.6, 0.8]\n[sun]\ndirection = [0.3, 1.0, 0.2]\nirradiance = [2, 2, 2]\n'
-        '[bake]\ntexel_density = 12\nsamples = 16\nbounces = {bounces}\n'
+        '[bake]\ntexel_density = {density}\nsamples = 16\nbounces = {bounces}\n'
         '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')
 
 
-def _scene(tmp_path: Path, bounces: int = 2) -> Path:
+def _scene(tmp_path: Path, bounces: int = 2, density: float = 12) -> Path:
     meshes = {"ground": quad([0, 0, 0], [8, 8], 1, "ground"),
               "block": box([0.5, 0.5, 0.3], [1, 1, 1], "block", color=(0.7, 0.3, 0.2)),
               "tower": box([-1.5, 1.0, -1.0], [0.8, 2, 0.8], "tower", color=(0.3, 0.6, 0.3)),
               "slab": box([1.5, 0.25, -1.5], [2, 0.5, 1], "slab", color=(0.8, 0.8, 0.8))}
-    return write_scene(tmp_path / "scene", meshes, TOML.format(bounces=bounces))
+    return write_scene(tmp_path / "scene", meshes, TOML.format(bounces=bounces, density=density))
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +119,7 @@ def test_a_lost_scheduler_is_one_line_and_the_bake_resumes(tmp_path, local_bake)
     """A scheduler and a worker as separate processes (as on a real cluster); the scheduler is
     killed once the first pass's checkpoint exists: the bake stops with one line and exit 2, the
     checkpoint stays, and a local bake resumes from it and equals an uninterrupted bake."""
-    path = _scene(tmp_path, bounces=6)  # long enough to be killed mid-bake
+    path = _scene(tmp_path, bounces=6, density=6)  # long enough to be killed mid-bake
     sched_file = tmp_path / "scheduler.json"
     dask_cli = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
     sched = _spawn([*dask_cli, "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)],
