@@ -1,8 +1,17 @@
-"""Small image functions on lightmaps driven by a validity mask (ands/lightmapper style)."""
+"""Small image functions on lightmaps driven by a validity mask (ands/lightmapper style).
+
+chart_filter and dilate run as compiled kernels (baker/postkernels.py) over the valid texels;
+chart_filter_reference and dilate_reference are the numpy versions they replaced, kept as the
+tests' references (tests/test_postkernels.py): dilate agrees to the bit, the filter to float32
+rounding of its weights (numpy raises float32 cosines to the 8th power in float32, the kernel in
+float64).
+"""
 
 from __future__ import annotations
 
 import numpy as np
+
+from baker import postkernels
 
 DILATE_RINGS = 8  # texels of fill beyond chart borders: covers the padding and rejected texels
 
@@ -19,8 +28,18 @@ def dilate(img: np.ndarray, valid: np.ndarray, rings: int = DILATE_RINGS) -> tup
     """Fill invalid texels ring by ring with the mean of their valid 8-neighbours.
 
     img (H, W, ...) float, valid (H, W) bool -> (filled copy, grown mask). Values of valid texels
-    never change.
+    never change. The compiled kernel (postkernels.dilate_rings) of dilate_reference.
     """
+    h, w = valid.shape
+    out = np.array(img, order="C", copy=True)
+    grown = np.array(valid, bool, order="C", copy=True)
+    if out.size:
+        postkernels.dilate_rings(out.reshape(h, w, -1), grown, int(rings))
+    return out, grown
+
+
+def dilate_reference(img: np.ndarray, valid: np.ndarray, rings: int = DILATE_RINGS) -> tuple[np.ndarray, np.ndarray]:
+    """dilate in numpy (the kernel's reference in the tests)."""
     img = img.copy()
     valid = valid.copy()
     h, w = valid.shape
@@ -55,8 +74,41 @@ def chart_labels(covered: np.ndarray) -> np.ndarray:
     return labels.astype(np.int32)
 
 
+def _offsets(sigma: float) -> tuple[int, list[tuple[int, int]]]:
+    """The filter window's radius and offsets (dy, dx): those whose Gaussian is at least 1e-3."""
+    r = int(np.ceil(2 * sigma))
+    return r, [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1)
+               if np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)) >= 1e-3]
+
+
 def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals: np.ndarray,
                  sigma: float, normal_power: float = 8.0, order: int = 0) -> np.ndarray:
+    """chart_filter_reference (its docstring has the filter) as compiled kernels over the valid
+    texels (baker/postkernels.py): the same result to float32 rounding of the weights."""
+    if sigma <= 0:
+        return img
+    _, offsets = _offsets(sigma)
+    oy = np.array([o[0] for o in offsets], np.int64)
+    ox = np.array([o[1] for o in offsets], np.int64)
+    g = np.exp(-(ox * ox + oy * oy) / (2 * sigma * sigma))
+    valid = np.ascontiguousarray(valid, bool)
+    labels = np.ascontiguousarray(labels)
+    normals = np.ascontiguousarray(normals)
+    rows, cols = np.nonzero(valid)
+    power = normals.dtype.type(normal_power)  # the cosine's power in the normals' precision, as the reference
+    if order == 2:
+        lead, quad = _compiled_quadratic(valid, labels, normals, sigma, power, rows, cols, oy, ox, g)
+    else:
+        lead, quad = np.zeros((len(rows), 6)), np.zeros(len(rows), bool)
+    values, ok = postkernels.filter_apply(np.ascontiguousarray(img), valid, labels, normals, rows, cols, oy, ox, g,
+                                          power, lead, quad, int(order))
+    out = img.copy()
+    out[rows[ok], cols[ok]] = values[ok].astype(img.dtype)
+    return out
+
+
+def chart_filter_reference(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals: np.ndarray,
+                           sigma: float, normal_power: float = 8.0, order: int = 0) -> np.ndarray:
     """Cross-bilateral Gaussian blur of a lightmap, within each chart only.
 
     img (H, W, C), valid (H, W) bool, labels (H, W) chart ids, normals (H, W, 3) unit. Texel j
@@ -73,7 +125,7 @@ def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals
     """
     if sigma <= 0:
         return img
-    r = int(np.ceil(2 * sigma))
+    r, offsets = _offsets(sigma)
     h, w = valid.shape
     c = img.shape[2]
     pad = [(r, r), (r, r)]
@@ -81,8 +133,6 @@ def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals
     pv = np.pad(valid, pad)
     pl = np.pad(labels, pad, constant_values=-1)
     pn = np.pad(normals, pad + [(0, 0)])
-    offsets = [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1)
-               if np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)) >= 1e-3]
 
     def weight(dy: int, dx: int) -> tuple[tuple[slice, slice], np.ndarray]:
         g = np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma))
@@ -118,15 +168,50 @@ def chart_filter(img: np.ndarray, valid: np.ndarray, labels: np.ndarray, normals
 _QUADRATIC_CACHE: dict = {}  # the last map's regression weights: a bake filters every pass over the same charts
 
 
+def _lead(gram: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gram matrices (n, 6, 6) of the quadratic fit -> (lead (n, 6): the first row of each inverse
+    where the fit is well-posed, else 0; well (n,) bool)."""
+    scale = np.array([1.0, 1 / sigma, 1 / sigma, 1 / sigma**2, 1 / sigma**2, 1 / sigma**2])
+    g_s = gram * scale[:, None] * scale[None]  # unit-free, for the condition test
+    eig = np.linalg.eigvalsh(g_s)
+    well = (eig[:, 0] > 1e-4 * np.maximum(eig[:, -1], 1e-30)) & (eig[:, 0] > 0)
+    lead = np.zeros((len(gram), 6))
+    if well.any():
+        e1 = np.broadcast_to(np.eye(6)[:, :1], (int(well.sum()), 6, 1))
+        lead[well] = np.linalg.solve(g_s[well], e1)[..., 0] * scale  # G^-1 e1: its first row (G symmetric)
+    return lead, well
+
+
+def _maps_key(valid, labels, normals, sigma, normal_power) -> tuple:
+    import hashlib
+
+    return (hashlib.sha1(np.ascontiguousarray(valid).tobytes() + np.ascontiguousarray(labels).tobytes()
+                         + np.ascontiguousarray(normals).tobytes()).hexdigest(), float(sigma), float(normal_power))
+
+
+def _compiled_quadratic(valid, labels, normals, sigma, normal_power, rows, cols, oy, ox, g):
+    """(lead (n, 6), quad (n,) bool) of the valid texels (rows, cols), the Gram matrices by the
+    kernel; cached like _quadratic_weights (one bake filters every pass over the same charts)."""
+    key = ("compiled", *_maps_key(valid, labels, normals, sigma, normal_power))
+    if _QUADRATIC_CACHE.get("key") == key:
+        return _QUADRATIC_CACHE["value"]
+    gram, _ = postkernels.filter_gram(valid, labels, normals, rows, cols, oy, ox, g, normal_power)
+    scale = np.array([1.0, 1 / sigma, 1 / sigma, 1 / sigma**2, 1 / sigma**2, 1 / sigma**2])
+    lead, well = np.zeros((len(gram), 6)), np.zeros(len(gram), bool)
+    postkernels.quadratic_lead(gram, scale, lead, well)  # _lead per texel, compiled
+    value = (lead, well)
+    _QUADRATIC_CACHE.clear()
+    _QUADRATIC_CACHE.update(key=key, value=value)
+    return value
+
+
 def _quadratic_weights(valid, labels, normals, sigma, normal_power, offsets, weight):
     """(lead (H, W, 6), quad (H, W) bool, wsum (H, W)): per texel the first row of the inverse
     normal matrix of the quadratic fit over its window (the weight of texel j is
-    w_j lead . phi(j - i)), where that fit is well-posed, and the window's weight sum."""
-    import hashlib
-
+    w_j lead . phi(j - i)), where that fit is well-posed, and the window's weight sum (numpy: the
+    reference's)."""
     h, w = valid.shape
-    key = (hashlib.sha1(np.ascontiguousarray(valid).tobytes() + np.ascontiguousarray(labels).tobytes()
-                        + np.ascontiguousarray(normals).tobytes()).hexdigest(), float(sigma), float(normal_power))
+    key = _maps_key(valid, labels, normals, sigma, normal_power)
     if _QUADRATIC_CACHE.get("key") == key:
         return _QUADRATIC_CACHE["value"]
     k = np.nonzero(valid.ravel())[0]
@@ -137,14 +222,9 @@ def _quadratic_weights(valid, labels, normals, sigma, normal_power, offsets, wei
         wsum += wt
         phi = np.array([1.0, dx, dy, dx * dx, dx * dy, dy * dy])
         gram += wt.ravel()[k][:, None, None] * np.outer(phi, phi)
-    scale = np.array([1.0, 1 / sigma, 1 / sigma, 1 / sigma**2, 1 / sigma**2, 1 / sigma**2])
-    g_s = gram * scale[:, None] * scale[None]  # unit-free, for the condition test
-    eig = np.linalg.eigvalsh(g_s)
-    well = (eig[:, 0] > 1e-4 * np.maximum(eig[:, -1], 1e-30)) & (eig[:, 0] > 0)
+    lead_k, well = _lead(gram, sigma)
     lead = np.zeros((h * w, 6))
-    if well.any():
-        e1 = np.broadcast_to(np.eye(6)[:, :1], (int(well.sum()), 6, 1))
-        lead[k[well]] = np.linalg.solve(g_s[well], e1)[..., 0] * scale  # G^-1 e1: its first row (G symmetric)
+    lead[k] = lead_k
     quad = np.zeros(h * w, bool)
     quad[k[well]] = True
     value = (lead.reshape(h, w, 6), quad.reshape(h, w), wsum)

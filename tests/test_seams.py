@@ -271,3 +271,41 @@ def test_a_solve_that_does_not_converge_is_reported_and_stored(monkeypatch):
     S.stitch_named(system, {"ambient": img}, stats)
     assert stats["converged"] is False and stats["cg_iterations"] == 1
     assert S.summary(stats).startswith("seams: WARNING: the stitch solve did not converge in 1 ")
+
+
+# --- the vertex welding at scale (issue #17) ---------------------------------------------------
+
+def test_row_ids_are_np_unique_inverse():
+    """The column-lexsort welding gives np.unique(axis=0)'s ids exactly (so every seam, stitch
+    point and row of S is where it was), with duplicates, negative keys and a 4th (side) column."""
+    rng = np.random.default_rng(0)
+    for cols in (3, 4):
+        key = rng.integers(-5, 5, size=(2000, cols)).astype(np.int64)
+        key[1000:] = key[rng.integers(0, 1000, 1000)]  # many exact repeats
+        want = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+        assert np.array_equal(S._row_ids(key), want)
+    assert S._row_ids(np.zeros((0, 3), np.int64)).shape == (0,)
+
+
+def test_stitched_maps_equal_np_unique_welding(monkeypatch):
+    """A bake's seams on a mesh with shared corners, creases and charts in random order, stitched
+    with the welding of before issue #17 (np.unique over rows) and now: the same maps."""
+    from baker import seambench
+
+    tris, size = seambench.grid_of_charts(12, cell=4, pad=2)
+    rng = np.random.default_rng(1)
+    order = rng.permutation(len(tris.positions))  # triangles in a shuffled order, as a level's are
+    tris = Triangles(positions=tris.positions[order], normals=tris.normals[order], uv0=tris.uv0[order],
+                     uv1=tris.uv1[order], material=tris.material[order], face_normal=tris.face_normal[order],
+                     area=tris.area[order], closed=tris.closed[order])
+    w, h = size
+    maps = {"sh": rng.random((h, w, 9, 3)).astype(np.float32), "irradiance": rng.random((h, w, 3)).astype(np.float32)}
+    system, _ = S.prepare(tris, size)
+    now = S.stitch_named(system, maps, {})
+    monkeypatch.setattr(S, "_row_ids", lambda key: np.unique(key, axis=0, return_inverse=True)[1].reshape(-1))
+    old_system, _ = S.prepare(tris, size)
+    before = S.stitch_named(old_system, maps, {})
+    assert system.points > 0 and np.array_equal(system.idx, old_system.idx) and np.array_equal(system.w, old_system.w)
+    for name in maps:
+        np.testing.assert_allclose(now[name], before[name], rtol=0, atol=0)
+        assert not np.array_equal(now[name], maps[name])

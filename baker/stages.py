@@ -1,0 +1,158 @@
+"""Where a bake's time goes: one bake with every stage timed (issue #17's "whole bake at most
+1.1x its trace time").
+
+    python3 -m baker.stages SCENE [--quality draft] [--workers 2] [--json F] [bake flags...]
+
+Wraps the functions baker.bake calls (by name, in its module: nothing in bake.py changes) with
+timers that charge each second to the innermost stage running (directional_maps' own dilations
+count as "dilate", not twice), bakes into a temporary folder, and prints one table: each stage's
+seconds, share of the bake and calls, the trace (the worker passes), and what no stage claimed
+("other": the loop's own numpy, the bake key, the manifest). The numbers are the bake's own
+wall clock (time.perf_counter), on the bake's worker count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+# (module attribute path, stage name). Order: the table's rows.
+STAGES = (
+    ("bake.prepare", "setup: atlas + texels + push"),
+    ("bake.filter_labels", "setup: chart labels"),
+    ("integrate.bounce_albedo", "setup: bounce albedo"),
+    ("bake.Workers.__init__", "workers: fork + BVH"),
+    ("bake.Workers.run_pass", "trace (worker passes)"),
+    ("bake.chart_filter", "chart filter (order 2, gather)"),
+    ("post.chart_filter", "chart filter (order 0, directions)"),
+    ("bake.dilate", "dilate"),
+    ("bake.to_map", "to_map"),
+    ("bake._save_checkpoint", "checkpoint"),
+    ("bake.constrain_normal_irradiance", "exact-normal constraint"),
+    ("bake.sun_mask_map", "sun mask"),
+    ("seams.prepare", "seams: find + build"),
+    ("seams.stitch_named", "seams: solve"),
+    ("directional.directional_texels", "directional fit"),
+    ("bake.directional_maps", "directional maps (rest)"),
+    ("probes.bake_probes", "probes"),
+    ("props.bake_props", "prop volumes"),
+    ("bake.write_bake", "write bake folder"),
+)
+
+
+class Timers:
+    """Exclusive (self) time per stage: a stack of running stages; time goes to the top one."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+        self.stack: list[list] = []  # [name, start of its current self-time slice]
+
+    def wrap(self, name: str, fn):
+        def timed(*args, **kwargs):
+            now = time.perf_counter()
+            if self.stack:
+                top = self.stack[-1]
+                self.seconds[top[0]] += now - top[1]
+            self.stack.append([name, now])
+            self.calls[name] += 1
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                end = time.perf_counter()
+                n, start = self.stack.pop()
+                self.seconds[n] += end - start
+                if self.stack:
+                    self.stack[-1][1] = end
+
+        timed.__wrapped__ = fn
+        return timed
+
+
+def _patch(timers: Timers) -> list:
+    """Install the timers; -> what to restore."""
+    import importlib
+
+    undo = []
+    for path, name in STAGES:
+        mod_name, *attrs = path.split(".")
+        owner = importlib.import_module(f"baker.{mod_name}")
+        for a in attrs[:-1]:
+            owner = getattr(owner, a)
+        old = getattr(owner, attrs[-1])
+        setattr(owner, attrs[-1], timers.wrap(name, old))
+        undo.append((owner, attrs[-1], old))
+    return undo
+
+
+def profile_bake(scene, cfg) -> dict:
+    """Bake `scene` with `cfg` into a temporary folder, every stage timed -> the stage table as a
+    dict: rows (stage, seconds, calls), total seconds, trace seconds and the bake's stats."""
+    from baker import bake
+    from baker.bakefolder import read_manifest
+
+    timers = Timers()
+    undo = _patch(timers)
+    try:
+        with tempfile.TemporaryDirectory(prefix="dirlight-stages-") as tmp:
+            folder = Path(tmp) / "s.bake"
+            t = time.perf_counter()
+            bake.bake(scene, cfg, out=folder, force=True, log=lambda *a: None)
+            total = time.perf_counter() - t
+            stats = read_manifest(folder)["stats"]
+    finally:
+        for owner, attr, old in reversed(undo):
+            setattr(owner, attr, old)
+    rows = [(name, timers.seconds.get(name, 0.0), timers.calls.get(name, 0)) for _, name in STAGES]
+    other = total - sum(s for _, s, _ in rows)
+    rows.append(("other (unclaimed)", other, 0))
+    trace = timers.seconds.get("trace (worker passes)", 0.0)
+    return {"scene": scene.name, "quality": cfg.quality, "workers": cfg.workers, "texels": stats["texels"],
+            "triangles": stats["triangles"], "total_seconds": total, "trace_seconds": trace,
+            "ratio": total / trace if trace > 0 else None,
+            "rows": [{"stage": n, "seconds": s, "calls": c} for n, s, c in rows],
+            "manifest_seconds": stats["seconds"], "manifest_trace_seconds": stats["trace_seconds"],
+            "rays_per_second": stats["rays_per_second"]}
+
+
+def markdown(res: dict) -> str:
+    total = res["total_seconds"]
+    lines = [f"{res['scene']} ({res['quality']}, {res['workers']} workers, {res['triangles']} triangles, "
+             f"{res['texels']} texels): bake {total:.1f} s, trace {res['trace_seconds']:.1f} s, "
+             f"bake / trace {res['ratio']:.2f}x",
+             "", "| stage | seconds | share | calls |", "|---|---|---|---|"]
+    for r in res["rows"]:
+        if r["seconds"] >= 0.0005 or r["calls"]:
+            lines.append(f"| {r['stage']} | {r['seconds']:.2f} | {r['seconds'] / total:.1%} | {r['calls']} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from baker import bake
+    from baker.scene import load_scene
+
+    ap = argparse.ArgumentParser(description="one bake with every stage timed")
+    ap.add_argument("scene")
+    ap.add_argument("--quality", default="default")
+    ap.add_argument("--samples", type=int)
+    ap.add_argument("--bounces", type=int)
+    ap.add_argument("--texel-density", type=float)
+    ap.add_argument("--workers", type=int)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    scene = load_scene(a.scene)
+    cfg = bake.resolve_config(scene, quality=a.quality, samples=a.samples, bounces=a.bounces,
+                              texel_density=a.texel_density, workers=a.workers)
+    res = profile_bake(scene, cfg)
+    print(markdown(res))
+    if a.json:
+        a.json.write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
