@@ -165,10 +165,12 @@ def _moments(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray) -> tuple[np
                                np.ascontiguousarray(d, np.float64), q, w)
 
 
-def fit_irradiance(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fit_irradiance(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray,
+                   moments: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Hemisphere-irradiance fit (see the module docstring). coeffs (n, 9, 3), d, normals (n, 3)
-    -> a, c (n, 3). Normal equations [[2 pi^3, pi g1], [pi g1, g2]] (a, c) = (pi e0, e1)."""
-    g, e = _moments(coeffs, d, normals)
+    -> a, c (n, 3). Normal equations [[2 pi^3, pi g1], [pi g1, g2]] (a, c) = (pi e0, e1).
+    moments: _moments(coeffs, d, normals) when the caller has them."""
+    g, e = _moments(coeffs, d, normals) if moments is None else moments
     k = len(d)
     m = np.stack([np.stack([np.full(k, 2 * np.pi ** 3), np.pi * g[:, 0]], -1),
                   np.stack([np.pi * g[:, 0], g[:, 1]], -1)], -2)  # (k, 2, 2)
@@ -178,13 +180,13 @@ def fit_irradiance(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray) -> tu
 
 
 def fit_irradiance_exact(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray,
-                         e0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                         e0: np.ndarray, moments: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The hemisphere fit with pi a + c k = e0 at the normal (k = max(0, n0.d)); e0 (n, 3).
 
     With a = (e0 - c k) / pi the objective is a convex quadratic in c alone; its minimiser
     c* = (alpha (beta M00 - M01) - beta b0 + b1) / (beta^2 M00 - 2 beta M01 + M11), alpha = e0/pi,
     beta = k/pi, clamped to [0, e0 / k] keeps both a and c non-negative."""
-    g, e = _moments(coeffs, d, normals)
+    g, e = _moments(coeffs, d, normals) if moments is None else moments
     k = np.maximum(np.sum(normals * d, axis=1), 0.0)[:, None]  # (n, 1)
     m00, m01, m11 = 2 * np.pi ** 3, np.pi * g[:, :1], g[:, 1:]
     b0, b1 = np.pi * e[:, 0], e[:, 1]
@@ -200,27 +202,28 @@ def fit_irradiance_exact(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray,
 
 
 def fit(coeffs: np.ndarray, d: np.ndarray, normals: np.ndarray, measure: str = "irradiance",
-        e0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        e0: np.ndarray | None = None, moments: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The pair for one measure (FITS); "irradiance" needs e0 (n, 3), the irradiance at the normal
-    (default: max(0, E_SH(n0)))."""
+    (default: max(0, E_SH(n0))). moments: _moments(coeffs, d, normals) when the caller has them."""
     if measure == "sh":
         return fit_sh(coeffs, d)
     if measure == "irradiance-lsq":
-        return fit_irradiance(coeffs, d, normals)
+        return fit_irradiance(coeffs, d, normals, moments)
     if measure == "irradiance":
         if e0 is None:
             e0 = np.maximum(sh.irradiance(coeffs, normals), 0.0)
-        return fit_irradiance_exact(coeffs, d, normals, e0)
+        return fit_irradiance_exact(coeffs, d, normals, e0, moments)
     raise ValueError(f"fit measure must be one of {FITS}, got {measure!r}")
 
 
 def hemisphere_error(coeffs: np.ndarray, normals: np.ndarray, a: np.ndarray, c: np.ndarray,
-                     d: np.ndarray) -> float:
+                     d: np.ndarray, moments: tuple | None = None) -> float:
     """Relative RMS error of the pair's irradiance pi a + c max(0, n.d) against max(0, E_SH(n))
     over the hemisphere of normals around each texel's normal, pooled over texels and channels,
     as a fraction of the mean irradiance. Expanded from the moments:
-    int (pi a + c cos - E)^2 = 2 pi^3 a^2 + c^2 g2 + e2 + 2 pi a c g1 - 2 pi a e0 - 2 c e1."""
-    g, e = _moments(coeffs, d, normals)
+    int (pi a + c cos - E)^2 = 2 pi^3 a^2 + c^2 g2 + e2 + 2 pi a c g1 - 2 pi a e0 - 2 c e1.
+    moments: _moments(coeffs, d, normals) when the caller has them."""
+    g, e = _moments(coeffs, d, normals) if moments is None else moments
     g1, g2 = g[:, :1], g[:, 1:]
     err2 = (2 * np.pi ** 3 * a * a + c * c * g2 + e[:, 2] + 2 * np.pi * a * c * g1
             - 2 * np.pi * a * e[:, 0] - 2 * c * e[:, 1])
@@ -256,9 +259,12 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     out: dict[str, np.ndarray] = {}
     stats: dict = {"fit": measure, "direction_sigma": float(sigma),
                    "fallback_texels": int(np.sum(~(np.linalg.norm(b, axis=1) > BAND1_EPS * np.abs(l00))))}
+    ok = valid_map.ravel()[index]  # rejected texels are refilled later: keep them out of the error
     for suffix, d in (("", filtered), ("_unfiltered", raw)):
-        a, c = fit(coeffs, d, normals, measure, irradiance)
+        # the hemisphere moments once for the fit and its error (per texel: a subset's are its rows)
+        g, e = _moments(coeffs, d, normals)
+        a, c = fit(coeffs, d, normals, measure, irradiance, moments=(g, e))
         out["direction" + suffix], out["ambient" + suffix], out["directional" + suffix] = d, a, c
-        ok = valid_map.ravel()[index]  # rejected texels are refilled later: keep them out of the error
-        stats["hemisphere_rms" + suffix] = round(hemisphere_error(coeffs[ok], normals[ok], a[ok], c[ok], d[ok]), 5)
+        stats["hemisphere_rms" + suffix] = round(hemisphere_error(coeffs[ok], normals[ok], a[ok], c[ok], d[ok],
+                                                                  moments=(g[ok], e[ok])), 5)
     return out, stats

@@ -128,13 +128,14 @@ def filter_apply(img, valid, labels, normals, rows, cols, oy, ox, g, power, lead
     return out, ok
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
+@numba.njit(cache=True, nogil=True)
 def dilate_rings(img, valid, rings):
     """In place: fill invalid texels of img (H, W, C) ring by ring with the mean of their valid
     8-neighbours (valid (H, W) bool, grown in place), at most `rings` rings. The neighbours are
     summed in the numpy reference's order, in img's own precision, so a finite result is the same
     to the bit (the reference also multiplies the invalid neighbours by 0, which turns an inf or
-    NaN there into NaN; this skips them)."""
+    NaN there into NaN; this skips them). One thread: a ring is a few milliseconds of work, and a
+    parallel region per ring waited on a starved thread on a loaded machine."""
     h, w = valid.shape
     c = img.shape[2]
     grow = np.zeros((h, w), np.bool_)
@@ -143,8 +144,8 @@ def dilate_rings(img, valid, rings):
     for _ in range(rings):
         n_invalid = 0
         n_grow = 0
-        for y in numba.prange(h):
-            acc = np.empty(c, img.dtype)
+        acc = np.empty(c, img.dtype)
+        for y in range(h):
             for x in range(w):
                 grow[y, x] = False
                 if valid[y, x]:
@@ -168,7 +169,7 @@ def dilate_rings(img, valid, rings):
                         img[y, x, k] = acc[k] / cnt
         if n_invalid == 0 or n_grow == 0:
             break
-        for y in numba.prange(h):
+        for y in range(h):
             for x in range(w):
                 if grow[y, x]:
                     valid[y, x] = True

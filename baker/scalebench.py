@@ -21,6 +21,7 @@ versions alternate, so their ratio is the robust number).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -55,37 +56,48 @@ def post_bench(scene_path: str, quality: str = "draft", repeats: int = 3) -> dic
     post.chart_filter(gathered[:8, :8], valid[:8, :8], labels[:8, :8], normal_map[:8, :8], sigma, order=2)  # compile
     post.dilate(exitant[:8, :8], valid[:8, :8])
     times: dict = {(k, s): [] for k in impl for s in ("filter_first", "filter_cached", "dilate")}
+    cpu: dict = {k: [] for k in times}
     results = {}
+
+    def timed(key, fn, *args, **kw):
+        t, c = time.perf_counter(), time.process_time()
+        value = fn(*args, **kw)
+        times[key].append(time.perf_counter() - t)
+        cpu[key].append(time.process_time() - c)
+        return value
+
     for _ in range(repeats):
         for name, (filt, dil) in impl.items():
             post._QUADRATIC_CACHE.clear()
-            t = time.perf_counter()
-            results[name] = filt(gathered, valid, labels, normal_map, sigma, order=2)
-            times[(name, "filter_first")].append(time.perf_counter() - t)
-            t = time.perf_counter()
-            filt(gathered, valid, labels, normal_map, sigma, order=2)
-            times[(name, "filter_cached")].append(time.perf_counter() - t)
-            t = time.perf_counter()
-            dil(exitant, valid)
-            times[(name, "dilate")].append(time.perf_counter() - t)
+            results[name] = timed((name, "filter_first"), filt, gathered, valid, labels, normal_map, sigma, order=2)
+            timed((name, "filter_cached"), filt, gathered, valid, labels, normal_map, sigma, order=2)
+            timed((name, "dilate"), dil, exitant, valid)
     med = {k: float(np.median(v)) for k, v in times.items()}
+    med_cpu = {k: float(np.median(v)) for k, v in cpu.items()}
     diff = float(np.abs(results["numpy"].astype(np.float64) - results["compiled"]).max())
     return {"scene": scene.name, "quality": quality, "map": f"{size[0]}x{size[1]}", "texels": n,
-            "repeats": repeats, "median": {f"{a}/{b}": v for (a, b), v in med.items()}, "max_abs_diff": diff}
+            "repeats": repeats, "median": {f"{a}/{b}": v for (a, b), v in med.items()},
+            "median_cpu": {f"{a}/{b}": v for (a, b), v in med_cpu.items()}, "max_abs_diff": diff,
+            "load": os.getloadavg()[0]}
 
 
 def post_markdown(r: dict) -> str:
-    m = r["median"]
-    lines = [f"{r['scene']} ({r['quality']}: map {r['map']}, {r['texels']} texels), median of {r['repeats']}:", "",
-             "| per bounce pass | numpy s | compiled s | speed-up |", "|---|---|---|---|"]
+    m, c = r["median"], r["median_cpu"]
+    lines = [f"{r['scene']} ({r['quality']}: map {r['map']}, {r['texels']} texels), median of {r['repeats']} "
+             f"(load average {r['load']:.1f} at the end):", "",
+             "| per bounce pass | numpy s (CPU s) | compiled s (CPU s, 2 threads) | speed-up wall (CPU) |",
+             "|---|---|---|---|"]
     for key, label in (("filter_first", "chart filter, order 2, 30 ch. (first pass: + regression weights)"),
                        ("filter_cached", "chart filter, order 2, 30 ch. (later passes: cached weights)"),
                        ("dilate", "dilate, 3 ch.")):
-        a, b = m[f"numpy/{key}"], m[f"compiled/{key}"]
-        lines.append(f"| {label} | {a:.3f} | {b:.3f} | {a / b:.1f}x |")
+        a, b, ca, cb = m[f"numpy/{key}"], m[f"compiled/{key}"], c[f"numpy/{key}"], c[f"compiled/{key}"]
+        lines.append(f"| {label} | {a:.3f} ({ca:.3f}) | {b:.3f} ({cb:.3f}) | {a / b:.1f}x ({ca / cb:.1f}x) |")
     a = m["numpy/filter_cached"] + m["numpy/dilate"]
     b = m["compiled/filter_cached"] + m["compiled/dilate"]
-    lines.append(f"| **a later pass's filter + dilate** | **{a:.3f}** | **{b:.3f}** | **{a / b:.1f}x** |")
+    ca = c["numpy/filter_cached"] + c["numpy/dilate"]
+    cb = c["compiled/filter_cached"] + c["compiled/dilate"]
+    lines.append(f"| **a later pass's filter + dilate** | **{a:.3f} ({ca:.3f})** | **{b:.3f} ({cb:.3f})** | "
+                 f"**{a / b:.1f}x ({ca / cb:.1f}x)** |")
     lines.append("")
     lines.append(f"largest difference of the filtered maps: {r['max_abs_diff']:.3g}")
     return "\n".join(lines)

@@ -8,13 +8,18 @@ timers that charge each second to the innermost stage running (directional_maps'
 count as "dilate", not twice), bakes into a temporary folder, and prints one table: each stage's
 seconds, share of the bake and calls, the trace (the worker passes), and what no stage claimed
 ("other": the loop's own numpy, the bake key, the manifest). The numbers are the bake's own
-wall clock (time.perf_counter), on the bake's worker count.
+wall clock (time.perf_counter), on the bake's worker count, and the main process's CPU time
+per stage (time.process_time: all its threads; the trace's rays are cast in the workers, so its
+CPU column is only the parent's waiting). On a shared machine the CPU column is the steadier
+measure of what a stage costs. Run it once before timing: a first run in a fresh checkout also
+compiles the numba kernels (cached in __pycache__ after that).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from collections import defaultdict
@@ -49,25 +54,29 @@ class Timers:
 
     def __init__(self):
         self.seconds: dict[str, float] = defaultdict(float)
+        self.cpu: dict[str, float] = defaultdict(float)  # this process's CPU seconds (all its threads)
         self.calls: dict[str, int] = defaultdict(int)
-        self.stack: list[list] = []  # [name, start of its current self-time slice]
+        self.stack: list[list] = []  # [name, wall and CPU start of its current self-time slice]
 
     def wrap(self, name: str, fn):
         def timed(*args, **kwargs):
-            now = time.perf_counter()
+            now, cpu = time.perf_counter(), time.process_time()
             if self.stack:
                 top = self.stack[-1]
                 self.seconds[top[0]] += now - top[1]
-            self.stack.append([name, now])
+                self.cpu[top[0]] += cpu - top[2]
+            self.stack.append([name, now, cpu])
             self.calls[name] += 1
             try:
                 return fn(*args, **kwargs)
             finally:
-                end = time.perf_counter()
-                n, start = self.stack.pop()
+                end, cend = time.perf_counter(), time.process_time()
+                n, start, cstart = self.stack.pop()
                 self.seconds[n] += end - start
+                self.cpu[n] += cend - cstart
                 if self.stack:
                     self.stack[-1][1] = end
+                    self.stack[-1][2] = cend
 
         timed.__wrapped__ = fn
         return timed
@@ -107,14 +116,16 @@ def profile_bake(scene, cfg) -> dict:
     finally:
         for owner, attr, old in reversed(undo):
             setattr(owner, attr, old)
-    rows = [(name, timers.seconds.get(name, 0.0), timers.calls.get(name, 0)) for _, name in STAGES]
-    other = total - sum(s for _, s, _ in rows)
-    rows.append(("other (unclaimed)", other, 0))
+    rows = [(name, timers.seconds.get(name, 0.0), timers.calls.get(name, 0), timers.cpu.get(name, 0.0))
+            for _, name in STAGES]
+    other = total - sum(r[1] for r in rows)
+    rows.append(("other (unclaimed)", other, 0, None))
     trace = timers.seconds.get("trace (worker passes)", 0.0)
     return {"scene": scene.name, "quality": cfg.quality, "workers": cfg.workers, "texels": stats["texels"],
             "triangles": stats["triangles"], "total_seconds": total, "trace_seconds": trace,
             "ratio": total / trace if trace > 0 else None,
-            "rows": [{"stage": n, "seconds": s, "calls": c} for n, s, c in rows],
+            "rows": [{"stage": n, "seconds": s, "calls": c, "cpu_seconds": u} for n, s, c, u in rows],
+            "load_average": os.getloadavg()[0],
             "manifest_seconds": stats["seconds"], "manifest_trace_seconds": stats["trace_seconds"],
             "rays_per_second": stats["rays_per_second"]}
 
@@ -123,11 +134,12 @@ def markdown(res: dict) -> str:
     total = res["total_seconds"]
     lines = [f"{res['scene']} ({res['quality']}, {res['workers']} workers, {res['triangles']} triangles, "
              f"{res['texels']} texels): bake {total:.1f} s, trace {res['trace_seconds']:.1f} s, "
-             f"bake / trace {res['ratio']:.2f}x",
-             "", "| stage | seconds | share | calls |", "|---|---|---|---|"]
+             f"bake / trace {res['ratio']:.2f}x (load average {res['load_average']:.1f} at the end)",
+             "", "| stage | seconds | share | calls | main-process CPU s |", "|---|---|---|---|---|"]
     for r in res["rows"]:
         if r["seconds"] >= 0.0005 or r["calls"]:
-            lines.append(f"| {r['stage']} | {r['seconds']:.2f} | {r['seconds'] / total:.1%} | {r['calls']} |")
+            cpu = "" if r["cpu_seconds"] is None else f"{r['cpu_seconds']:.2f}"
+            lines.append(f"| {r['stage']} | {r['seconds']:.2f} | {r['seconds'] / total:.1%} | {r['calls']} | {cpu} |")
     return "\n".join(lines)
 
 

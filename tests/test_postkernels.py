@@ -100,3 +100,26 @@ def test_dilate_leaves_inputs_and_valid_texels():
     assert np.array_equal(img, before) and np.array_equal(valid, vb)
     assert np.array_equal(out[valid], img[valid])
     assert grown.sum() > valid.sum()
+
+
+def test_directional_moments_of_a_subset_are_its_rows():
+    """directional_texels computes the hemisphere moments once and hands the valid texels' rows to
+    hemisphere_error: the same error as the moments computed on those texels alone."""
+    from baker import directional, sh
+
+    rng = np.random.default_rng(7)
+    n = 300
+    normals = rng.normal(size=(n, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    coeffs = rng.normal(size=(n, 9, 3)) * 0.2
+    coeffs[:, 0] += 1.0
+    d = directional.dominant_direction(coeffs, normals)
+    e0 = np.maximum(sh.irradiance(coeffs, normals), 0.0)
+    g, e = directional._moments(coeffs, d, normals)
+    a, c = directional.fit(coeffs, d, normals, "irradiance", e0, moments=(g, e))
+    a2, c2 = directional.fit(coeffs, d, normals, "irradiance", e0)
+    assert np.array_equal(a, a2) and np.array_equal(c, c2)
+    ok = rng.random(n) > 0.3
+    want = directional.hemisphere_error(coeffs[ok], normals[ok], a[ok], c[ok], d[ok])
+    got = directional.hemisphere_error(coeffs[ok], normals[ok], a[ok], c[ok], d[ok], moments=(g[ok], e[ok]))
+    assert got == want and want > 0
