@@ -59,6 +59,7 @@ MODES = ("auto", "generate", "TEXCOORD_1")  # [bake] lightmap_uv (baker.scene.LI
 BOX_HALF = 1.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it (its footprint)
 MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
 CHILD_TRIES = 4  # xatlas runs in a child process (_xatlas); tries before giving up
+REPACK = True  # xatlas's charts repacked into a smaller map (baker/atlaspack.py); False: xatlas's own packing
 
 
 def _threads() -> set[int]:
@@ -283,15 +284,21 @@ def _report(meshes, out, groups, reasons, size, log) -> None:
         f"{used} texels), {len(meshes) - n_art} charted by xatlas; atlas {size[0]}x{size[1]}")
 
 
-def _xatlas(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+def _xatlas(meshes: list[Mesh], texel_density: float, pack: dict | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
     """Every mesh charted and packed by xatlas, in a child interpreter that is tried again if a
     signal kills it. xatlas 0.0.11 segfaults now and then inside Atlas.generate (a crash in one of
     its native threads: a timing race). Measured: after one Mitsuba llvm_ad_rgb render in the
     process, 2 of 3 loops of 60 atlases of the leak room crashed and so did 2 of 3 full-suite
     runs; without Dr.Jit, 0 of 6 loops of 20 and 0 of 40 fresh processes, but 1 of 6 runs of the
     bake tests; children crashed too (2 of 60) while their parent held Dr.Jit's threads. A child
-    costs about 0.2 s per atlas."""
-    return _xatlas_isolated(meshes, texel_density)
+    costs about 0.2 s per atlas. Its charts are then repacked (baker/atlaspack.py) unless
+    REPACK is off."""
+    atlas, size = _xatlas_isolated(meshes, texel_density, pack)
+    if not REPACK:
+        return atlas, size
+    from baker.atlaspack import repack  # numba: imported where used (the xatlas child never is)
+
+    return repack([m.positions for m in meshes], atlas, size, MAX_SIZE)
 
 
 @dataclass
@@ -303,14 +310,15 @@ class _Geometry:
     normals: np.ndarray
 
 
-def _xatlas_isolated(meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+def _xatlas_isolated(meshes: list[Mesh], texel_density: float,
+                     pack: dict | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
     """_xatlas_here in a fresh interpreter (not multiprocessing: that re-imports the caller's
     __main__), the geometry in and the atlas or the DirlightError out as a pickle, up to
     CHILD_TRIES times."""
     import pickle
     import subprocess
 
-    geometry = pickle.dumps(([_Geometry(m.positions, m.indices, m.normals) for m in meshes], texel_density))
+    geometry = pickle.dumps(([_Geometry(m.positions, m.indices, m.normals) for m in meshes], texel_density, pack))
     for _ in range(CHILD_TRIES):  # a child killed by a signal (xatlas's crash) is tried again
         r = subprocess.run([sys.executable, "-c", "import baker.atlas as a; a._child()"], input=geometry,
                            capture_output=True)
@@ -328,22 +336,22 @@ def _child() -> None:
     """The child of _xatlas_isolated: pickled (geometry, density) on stdin, (ok, result) on stdout."""
     import pickle
 
-    geometry, density = pickle.loads(sys.stdin.buffer.read())
+    geometry, density, pack = pickle.loads(sys.stdin.buffer.read())
     try:
-        out = (True, _xatlas_here(geometry, density))
+        out = (True, _xatlas_here(geometry, density, pack))
     except DirlightError as e:
         out = (False, str(e))
     sys.stdout.buffer.write(pickle.dumps(out))
 
 
-def _xatlas_here(meshes: list, texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+def _xatlas_here(meshes: list, texel_density: float, pack: dict | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
     import xatlas
 
     before = _threads()
     atlas = xatlas.Atlas()
     workers = _threads() - before
     try:
-        return _generate(atlas, meshes, texel_density)
+        return _generate(atlas, meshes, texel_density, pack)
     finally:
         if _settle(workers):
             del atlas  # freed here, with its workers asleep
@@ -353,7 +361,7 @@ def _xatlas_here(meshes: list, texel_density: float) -> tuple[list[AtlasMesh], t
                   "unfreed until the process ends", file=sys.stderr)
 
 
-def _generate(atlas, meshes: list[Mesh], texel_density: float) -> tuple[list[AtlasMesh], tuple[int, int]]:
+def _generate(atlas, meshes: list[Mesh], texel_density: float, options: dict | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
     import xatlas
 
     for m in meshes:
@@ -364,7 +372,10 @@ def _generate(atlas, meshes: list[Mesh], texel_density: float) -> tuple[list[Atl
     pack.bilinear = True
     pack.resolution = 0
     pack.rotate_charts = True
-    atlas.generate(xatlas.ChartOptions(), pack)
+    chart = xatlas.ChartOptions()
+    for k, v in (options or {}).items():
+        setattr(chart if hasattr(chart, k) and not hasattr(pack, k) else pack, k, v)
+    atlas.generate(chart, pack)
     if atlas.atlas_count != 1:
         raise DirlightError(f"xatlas made {atlas.atlas_count} atlases; expected one (lower --texel-density)")
     w, h = int(atlas.width), int(atlas.height)

@@ -10,13 +10,15 @@ at integers (baker/texels.py's convention). It is valid when
   exact) and no point of a 2x supersampled texel-centre grid strictly inside two triangles;
 * its charts (UV islands: triangles joined by edges that share both position and UV) leave room
   for the bake's bilinear padding. Chart A's bilinear lookups read the texels whose centres lie
-  within Chebyshev distance < 1 of A (its footprint F_A); the bake's dilation (baker/post.py)
+  within Chebyshev distance < 1 of A (its footprint F_A; a centre within FOOTPRINT_TOL of distance 1
+  is read with a weight under FOOTPRINT_TOL and left out); the bake's dilation (baker/post.py)
   then fills each footprint texel from its 8 neighbours. So no footprint texel of one chart may
   be the 8-neighbour of another chart's footprint: dilate8(F_A) and F_B are disjoint. dilate8(F_A)
   is exactly the texels within Chebyshev distance < 2 of A. Depending on how the charts sit on
   the texel grid this needs a gap of 2 to 3 texels between charts (over 3 always suffices,
-  under 2 never does); xatlas's packing with padding 2 and bilinear on leaves that
-  (tests/test_lightmap_uv.py checks it).
+  under 2 never does; exactly 2 where both charts' edges sit on texel centres, as xatlas's do);
+  xatlas's packing with padding 2 and bilinear on leaves that, and so does baker/atlaspack.py's
+  repacking, with one empty texel between footprints (tests/test_lightmap_uv.py, tests/test_atlaspack.py).
 
 The footprint and the sample grid are rasterised over each triangle's bounding box with exact
 separating-axis and edge-function tests (numba loops into dense maps of the layout's size).
@@ -36,6 +38,10 @@ DEGENERATE = 1e-3  # a triangle whose UV area is below this fraction of its worl
 RES_TOL = 1e-3  # texels: a resolution this close above an integer is that integer (float32 UV areas)
 SUPERSAMPLE = 2  # overlap samples per texel along each axis
 SAMPLE_EPS = 1e-7  # texels: samples this close to an edge count as outside (shared edges are not overlaps)
+# texels: a centre within this of Chebyshev distance 1 of a chart is outside its footprint. Bilinear
+# reads it with weight 1 - d < FOOTPRINT_TOL, and float32 UVs put charts whose edges sit exactly on
+# texel centres (xatlas's, baker/atlaspack.py's) up to 1e-5 texel either side of them
+FOOTPRINT_TOL = 1e-3
 
 
 @dataclass
@@ -148,16 +154,17 @@ def _cover(y, gw, gh, eps, count):
 
 
 @numba.njit(cache=True)
-def _footprint(x, label, w, h, fmap):
+def _footprint(x, label, w, h, fmap, reach):
     """Mark in fmap (h * w int32, zero) chart + 1 of every texel centre within Chebyshev distance
-    < 1 of each triangle x (T, 3, 2), -1 where two charts' footprints meet. The triangle meets the
-    open unit square around the centre (separating axes: the two box axes, by the loop's range,
-    and the three edge normals); centres off the map clamp to its border (CLAMP_TO_EDGE)."""
+    < reach (1 - FOOTPRINT_TOL) of each triangle x (T, 3, 2), -1 where two charts' footprints meet.
+    The triangle meets the open square of half-width reach around the centre (separating axes:
+    the two box axes, by the loop's range, and the three edge normals); centres off the map clamp
+    to its border (CLAMP_TO_EDGE)."""
     for t in range(x.shape[0]):
-        lx = int(np.floor(min(x[t, 0, 0], x[t, 1, 0], x[t, 2, 0]) - 1.0)) + 1
-        hx = int(np.ceil(max(x[t, 0, 0], x[t, 1, 0], x[t, 2, 0]) + 1.0)) - 1
-        ly = int(np.floor(min(x[t, 0, 1], x[t, 1, 1], x[t, 2, 1]) - 1.0)) + 1
-        hy = int(np.ceil(max(x[t, 0, 1], x[t, 1, 1], x[t, 2, 1]) + 1.0)) - 1
+        lx = int(np.floor(min(x[t, 0, 0], x[t, 1, 0], x[t, 2, 0]) - reach)) + 1
+        hx = int(np.ceil(max(x[t, 0, 0], x[t, 1, 0], x[t, 2, 0]) + reach)) - 1
+        ly = int(np.floor(min(x[t, 0, 1], x[t, 1, 1], x[t, 2, 1]) - reach)) + 1
+        hy = int(np.ceil(max(x[t, 0, 1], x[t, 1, 1], x[t, 2, 1]) + reach)) - 1
         v = label[t] + 1
         for j in range(ly, hy + 1):
             for i in range(lx, hx + 1):
@@ -170,7 +177,7 @@ def _footprint(x, label, w, h, fmap):
                     sa = nx * x[t, a, 0] + ny * x[t, a, 1]
                     sm = nx * x[t, m, 0] + ny * x[t, m, 1]
                     sc = nx * i + ny * j
-                    r = abs(nx) + abs(ny)
+                    r = reach * (abs(nx) + abs(ny))
                     if not (min(sa, sm) < sc + r and max(sa, sm) > sc - r):
                         hit = False
                         break
@@ -211,10 +218,11 @@ def _clashes(fmap, w, h):
 
 def footprint_map(x: np.ndarray, label: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """(H, W) int32: chart + 1 of every texel the bilinear lookups of x (T, 3, 2) texel
-    coordinates read, -1 where two charts read it, 0 elsewhere."""
+    coordinates read (with a weight over FOOTPRINT_TOL), -1 where two charts read it, 0 elsewhere."""
     w, h = size
     fmap = np.zeros(h * w, np.int32)
-    _footprint(np.ascontiguousarray(x, np.float64), np.ascontiguousarray(label, np.int32), w, h, fmap)
+    _footprint(np.ascontiguousarray(x, np.float64), np.ascontiguousarray(label, np.int32), w, h, fmap,
+               1.0 - FOOTPRINT_TOL)
     return fmap.reshape(h, w)
 
 
