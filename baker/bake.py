@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, probes, props, seams, sh, sunmask
+from baker import directional, integrate, probes, props, reflections, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -383,20 +383,22 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             scene, tris, sh_map, albedo, cfg.probe_spacing, cfg.probe_samples, cfg.light_samples, seed=cfg.seed,
             workers=cfg.workers, tracer=work.tracer, progress=bar.update)
     prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers)
+    refl, refl_stats = reflections.bake_reflections(scene, tris, sh_map, albedo, seed=cfg.seed,
+                                                    light_samples=cfg.light_samples, tracer=work.tracer, log=log)
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
         "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
-        "props": prop_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
+        "props": prop_stats, "reflections": refl_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
     }
     # the scene relative to the bake folder: a moved or cloned project's bakes name no one's home
     manifest = {"scene": os.path.relpath(Path(scene.path).resolve(), folder.resolve()), "scene_hash": scene.content_hash,
                 "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
     write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
-               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"))
+               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"), reflection_set=refl)
     shutil.rmtree(ckpt, ignore_errors=True)
     if rays:
         log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
@@ -405,6 +407,8 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
         log(seams.summary(seam_stats))
         log(probes.summary(probe_stats))
+        if refl_stats["count"]:
+            log(reflections.summary(refl_stats))
         for st in prop_stats["props"]:
             log(f"prop {st['mesh']}: {'x'.join(map(str, st['shape']))} cells ({cfg.prop_resolution} along the longest "
                 f"axis), {st['rays'] / 1e6:.1f} M rays in {st['seconds']:.2f} s, {st['bytes'] / 1024:.0f} KiB of 3D texture")

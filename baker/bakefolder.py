@@ -21,6 +21,11 @@ Layout of NAME.bake/:
                  sh (nz, ny, nx, 9, 3) float32, valid (nz, ny, nx) bool); from format 3 on
   props.npz      the occlusion volumes of the rigid props (baker/props.py: per prop its grid,
                  cone (nz, ny, nx, 4) float16, occupancy); from format 4 on, when the scene has props
+  reflections.json the reflection probes (baker/reflections.py: per probe its position, box, blend,
+                 roughness per level, SH and the sun's SH share) and reflection_<i>.exr its
+                 prefiltered octahedral levels packed in one RGB half-float image; only when the
+                 scene names [[reflection_probe]] entries (older bakes and scenes without: none,
+                 Bake.reflections is None)
 Map arrays are (H, W, ...) with row 0 at v = 0 (OpenGL texture order); the EXR files are
 flipped on write and read so that image viewers show them upright.
 """
@@ -37,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import probes, props
+from baker import probes, props, reflections
 from baker.atlasmesh import AtlasMesh  # noqa: F401  (read_bake's atlas; its home is baker/atlasmesh.py)
 from baker.errors import DirlightError
 from baker.probes import ProbeGrid
@@ -87,6 +92,7 @@ class Bake:
     probes: ProbeGrid | None = None  # the SH probe grid; None in bakes from before format 3
     props: list[props.PropVolume] = field(default_factory=list)  # occlusion volumes, one per prop
     sh_nosun: np.ndarray | None = None  # (H, W, 9, 3) the SH without the sun's direct light (format 5, a sun)
+    reflections: reflections.ReflectionSet | None = None  # the reflection probes, when the scene names any
 
     @property
     def has_sun_layer(self) -> bool:
@@ -155,11 +161,13 @@ def sh_channels(sh: np.ndarray) -> dict[str, np.ndarray]:
 def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict,
                maps: dict[str, np.ndarray] | None = None, valid: np.ndarray | None = None,
                probe_grid: ProbeGrid | None = None, prop_volumes: list | None = None,
-               sh_nosun: np.ndarray | None = None) -> None:
+               sh_nosun: np.ndarray | None = None,
+               reflection_set: reflections.ReflectionSet | None = None) -> None:
     """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake).
 
     sh (H, W, 9, 3); maps: MAPS names -> (H, W, 3); valid (H, W) bool; probe_grid -> probes.npz;
-    prop_volumes (baker/props.py PropVolume) -> props.npz when there are any."""
+    prop_volumes (baker/props.py PropVolume) -> props.npz when there are any; reflection_set
+    (baker/reflections.py) -> reflections.json + reflection_<i>.exr when there are any."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     recover(folder)
@@ -190,6 +198,8 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
             probes.write(tmp / probes.FILE, probe_grid)
         if prop_volumes:
             props.write(tmp / props.FILE, prop_volumes)
+        if reflection_set is not None and len(reflection_set):
+            reflections.write(tmp, reflection_set)
         manifest = dict(manifest, format_version=FORMAT_VERSION,
                         lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
                         files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})
@@ -273,8 +283,14 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
             volumes = props.read(folder / props.FILE)
         except (OSError, KeyError, ValueError) as e:
             raise DirlightError(f"{folder}: cannot read {props.FILE} ({e}); rebake") from None
+    refl = None
+    if reflections.FILE in manifest.get("files", {}):
+        try:
+            refl = reflections.read(folder)
+        except (OSError, KeyError, ValueError) as e:
+            raise DirlightError(f"{folder}: cannot read {reflections.FILE} ({e}); rebake") from None
     return Bake(folder=folder, manifest=manifest, sh=sh, atlas=atlas, maps=maps, valid=valid,
-                probes=grid, props=volumes, sh_nosun=sh_nosun)
+                probes=grid, props=volumes, sh_nosun=sh_nosun, reflections=refl)
 
 
 def _read_sh(path: Path) -> np.ndarray:

@@ -251,6 +251,18 @@ class PropOccluder(Occluder):
 
 
 @dataclass
+class ReflectionProbe:
+    """[[reflection_probe]]: a point whose view of the baked scene glossy surfaces reflect
+    (baker/reflections.py), with the box its reflections are parallax-corrected against."""
+
+    position: np.ndarray  # (3,) metres, inside the box
+    box_min: np.ndarray  # (3,) the parallax box (the room's walls), metres
+    box_max: np.ndarray  # (3,) > box_min
+    resolution: int = 64  # octahedral map texels a side: a power of two in [8, 256]
+    blend: float = 0.25  # metres outside the box over which its influence fades to 0, (0, 10]
+
+
+@dataclass
 class Scene:
     path: Path
     meshes: list[Mesh]
@@ -266,6 +278,7 @@ class Scene:
     content_hash: str = ""
     shadows: Shadows = field(default_factory=Shadows)
     render_mode: str = "ad"  # [render] mode: the shading mode the scene is viewed in, before its sun layer
+    reflection_probes: list[ReflectionProbe] = field(default_factory=list)  # [[reflection_probe]]
 
     @property
     def name(self) -> str:
@@ -285,7 +298,9 @@ class Scene:
 
 
 # ---------------------------------------------------------------- scene.toml schema
-_TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows", "mesh"}
+_TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows", "mesh", "reflection_probe"}
+_REFLECTION_KEYS = {"position", "box_min", "box_max", "resolution", "blend"}
+MAX_REFLECTION_PROBES = 4  # per scene (baker/reflections.py MAX_PROBES: one sampler each)
 _MESH_KEYS = {"name", "texel_scale"}
 TEXEL_SCALE_RANGE = (1.0 / 16.0, 16.0)
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg", "layer", "mask"}
@@ -590,6 +605,27 @@ def _sphere_list(value, where: str) -> np.ndarray:
     return arr
 
 
+def _parse_reflection_probe(t, i: int) -> ReflectionProbe:
+    where = f"[[reflection_probe]] {i}"
+    if not isinstance(t, dict):
+        raise DirlightError(f"{where} must be a table")
+    _check_keys(t, _REFLECTION_KEYS, where)
+    for key in ("position", "box_min", "box_max"):
+        if key not in t:
+            raise DirlightError(f"{where} needs {key} = [x, y, z]")
+    p = _vec(t["position"], 3, f"{where}.position")
+    lo, hi = _vec(t["box_min"], 3, f"{where}.box_min"), _vec(t["box_max"], 3, f"{where}.box_max")
+    if not np.all(hi > lo):
+        raise DirlightError(f"{where}: box_max {hi.tolist()} must exceed box_min {lo.tolist()} on every axis")
+    if not (np.all(p > lo) and np.all(p < hi)):
+        raise DirlightError(f"{where}: position {p.tolist()} must lie inside its box {lo.tolist()}..{hi.tolist()}")
+    res = _int(t.get("resolution", 64), f"{where}.resolution", 8, 256)
+    if res & (res - 1):
+        raise DirlightError(f"{where}.resolution must be a power of two in [8, 256], got {res}")
+    blend = _num(t.get("blend", 0.25), f"{where}.blend", 1e-3, 10.0)
+    return ReflectionProbe(position=p, box_min=lo, box_max=hi, resolution=res, blend=blend)
+
+
 def _parse_render(t: dict) -> tuple[tuple[int, int], float]:
     _check_keys(t, _RENDER_KEYS, "[render]")
     if t.get("mode", "ad") not in RENDER_MODES:
@@ -668,6 +704,12 @@ def load_scene(path: str | Path) -> Scene:
     shadows = _parse_shadows(doc.get("shadows", {}))
     if shadows.light == "sun" and sun is None:
         raise DirlightError(f"{path}: shadows.light = \"sun\" needs a [sun]")
+    refl = doc.get("reflection_probe", [])
+    if not isinstance(refl, list):
+        raise DirlightError(f"{path}: reflection probes are [[reflection_probe]] tables")
+    if len(refl) > MAX_REFLECTION_PROBES:
+        raise DirlightError(f"{path}: at most {MAX_REFLECTION_PROBES} [[reflection_probe]] entries, got {len(refl)}")
+    reflection_probes = [_parse_reflection_probe(t, i) for i, t in enumerate(refl)]
     meshes, materials, lights, geo_files = load_geometry_files(geo_path)
     bake.texel_scale = _parse_meshes(doc.get("mesh", []), meshes, path)
     return Scene(
@@ -675,5 +717,5 @@ def load_scene(path: str | Path) -> Scene:
         cameras=cameras, bake=bake, occluders=occluders, render_size=size, exposure=exposure,
         content_hash=_hash_files([path, *geo_files, *sorted({o.mesh for o in occluders if isinstance(o, PropOccluder)})],
                                  text if is_gltf(path) else ""),
-        shadows=shadows, render_mode=render_mode,
+        shadows=shadows, render_mode=render_mode, reflection_probes=reflection_probes,
     )

@@ -15,6 +15,9 @@
 // shaded here per pixel times its baked mask (include/sun.glsl; SUN_DISTANCE picks the encoding);
 // in the deferred path into the G-buffer's spare alpha channels (no extra target), for the
 // lighting pass to dim by the occluders' cone around the sun.
+// With PROBES (mode ad+probes, issue #19; MODE_AD only) the specular comes from the baked reflection
+// probes (reflections.glsl: PROBE_COUNT of them, parallax-corrected, normalised to the pair's
+// irradiance); the pair's own specular where no probe box reaches.
 // With DEBUG_VIEW (walk's debug views, viewer/passes/debug.py) u_parts weighs the ambient part,
 // the directional part and the sun layer, and u_debug replaces the lighting by a display colour
 // (TonemapPass.raw shows it as it is): 1 the lightmap texel checker, 2 the dominant direction.
@@ -22,6 +25,9 @@
 
 #if !defined MODE_FLAT && !defined MODE_SH && !defined MODE_DOMINANT && !defined MODE_AD
 #error "lightmap.glsl needs one of MODE_FLAT, MODE_SH, MODE_DOMINANT, MODE_AD"
+#endif
+#if defined PROBES && !defined MODE_AD
+#error "PROBES needs MODE_AD"
 #endif
 
 #if defined VERTEX_SHADER
@@ -56,6 +62,9 @@ void main()
 
 #elif defined FRAGMENT_SHADER
 #include "include/shading.glsl"
+#if defined PROBES
+#include "reflections.glsl"
+#endif
 #if defined ALPHA_TEST
 #include "include/alpha.glsl"
 uniform float u_alpha;         // baseColorFactor[3]
@@ -157,7 +166,11 @@ void main()
     d = decode_direction(texture(u_direction, v_uv1).rgb, n0);
     vec4 ambient = texture(u_ambient, v_uv1);  // (a.rgb, c.r): viewer/resources.py lightmap_upload
     vec3 directional = vec3(ambient.a, texture(u_directional, v_uv1).rg);  // (c.g, c.b)
+#if defined PROBES
+    ad_probe_parts(s, v_position, ambient.rgb, directional, d, u_spec_lut, lit_ambient, lit_directional);
+#else
     ad_parts(s, ambient.rgb, directional, d, u_spec_lut, lit_ambient, lit_directional);
+#endif
 #endif
     vec3 lit_sun = vec3(0.0);
 #if defined SUN_LAYER

@@ -31,6 +31,7 @@ from viewer.passes.characters import CharacterPass
 from viewer.passes.lighting import LightingPass
 from viewer.passes.occluders import OccluderPass, scene_rows
 from viewer.passes.props import PropMeshPass, PropOcclusionPass, scene_placements
+from viewer.passes.reflections import ReflectionProbes
 from viewer.passes.seams import SeamPass
 from viewer.resources import SceneResources
 from viewer.shading import DEFAULT_MODE, SUN_VARIANT, default_variant, split_variant, sun_layer_available
@@ -62,11 +63,13 @@ class Renderer:
         self._seams: SeamPass | None = None
         self.bounds = scene.bounds()
         self.resources = SceneResources(ctx, scene, bake, precision)
+        self.probes = ReflectionProbes(ctx, getattr(bake, "reflections", None))  # read by mode ad+probes
         self.targets = Targets(ctx)
         if shadow_scale is None:
             shadow_scale = getattr(getattr(scene, "shadows", None), "scale", 4)
         if shadow_scale not in (1, 2, 4):
             self.resources.release()
+            self.probes.release()
             raise ValueError(f"shadow_scale must be 1, 2 or 4, got {shadow_scale}")
         self.targets.shadow_scale = shadow_scale
         self.deferred = bool(scene.occluders) if shadows is None else bool(shadows)
@@ -77,9 +80,10 @@ class Renderer:
             layer = self._check_sun_layer(sun_layer)
             encoding = sun_encoding or (scene.sun.mask if scene.sun is not None else None)
             self.lighting = LightmapPass(ctx, self.resources, mode, deferred=self.deferred, sun=scene.sun,
-                                         sun_layer=layer, sun_encoding=encoding)
+                                         sun_layer=layer, sun_encoding=encoding, probes=self.probes)
         except BaseException:  # a bad mode or a missing map: free what was uploaded
             self.resources.release()
+            self.probes.release()
             raise
         self.scene_passes: list[Pass] = [self.lighting]
         self.occluders: OccluderPass | None = None
@@ -421,3 +425,4 @@ class Renderer:
         self._release_output()
         self.targets.release()
         self.resources.release()
+        self.probes.release()

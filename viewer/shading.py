@@ -22,6 +22,11 @@ make_surface in the GLSL.
   ad             the talk's pair: ambient part (W_amb albedo + S(v)) a, directional part
                  W(d) albedo / pi c max(0, n.d) + c spec(d)
   ad-unfiltered  the same with the pair fitted along the unfiltered direction
+  ad+probes      ad with the specular from the baked reflection probes (issue #19, docs/reflections.md):
+                 ambient part W_amb albedo a + S(v) (P + (1 - w) a), directional part
+                 W(d) albedo / pi c max(0, n.d) + k c spec(d), k = 1 - w + w h(roughness), with
+                 P, w the probes' blended normalised radiance and weight (baker.reflections
+                 probe_radiance) and h the share of the pair's highlight kept under a probe
 
 The sun layer (issue #13; baker/sunmask.py): with it every mode reads its maps without the sun's
 direct light (the "_nosun" maps) and adds the sun per pixel, shade_sun:
@@ -40,8 +45,13 @@ import numpy as np
 
 from baker import brdf, sh
 
-MODES = ("flat", "sh", "dominant", "ad", "ad-unfiltered")
+PROBE_MODE = "ad+probes"  # the ad pair with the reflection probes' specular (issue #19)
+MODES = ("flat", "sh", "dominant", "ad", "ad-unfiltered", PROBE_MODE)
 DEFAULT_MODE = "ad"
+# the share of the pair's directional highlight kept where a probe covers a pixel, at roughness 0
+# and 1 (linear between): measured in docs/reflections.md ("replace" (0, 0), "add" (1, 1))
+PROBE_HIGHLIGHT = (0.0, 1.0)
+PROBE_NORM_RANGE = (0.25, 4.0)  # clamp of the probes' normalisation ratio E_pixel / E_probe
 # lightmaps each mode samples (Bake.maps keys; "sh" = the SH texture array)
 MODE_MAPS = {
     "flat": ("irradiance",),
@@ -49,6 +59,7 @@ MODE_MAPS = {
     "dominant": ("irradiance", "direction"),
     "ad": ("ambient", "directional", "direction"),
     "ad-unfiltered": ("ambient_unfiltered", "directional_unfiltered", "direction_unfiltered"),
+    PROBE_MODE: ("ambient", "directional", "direction"),
 }
 # bytes per texel of each map as the bake folder stores it (RGB16F colour, RGB8 direction, 27 halves of SH) ...
 MAP_STORAGE_BYTES = {"irradiance": 6, "ambient": 6, "directional": 6, "direction": 3, "sh": 54}
@@ -121,11 +132,20 @@ def sun_layer_available(scene, bake) -> bool:
     return getattr(scene, "sun", None) is not None and bool(getattr(bake, "has_sun_layer", False))
 
 
+def probes_available(bake) -> bool:
+    """Whether the bake holds reflection probes (baker/reflections.py)."""
+    refl = getattr(bake, "reflections", None)
+    return refl is not None and len(refl) > 0
+
+
 def default_variant(scene, bake, mode: str | None = None) -> str:
-    """`mode` (None: the scene's [render] mode, "ad" unless set) with the scene's [sun] layer
-    default: "+sun" where the scene has a sun whose layer is on (the default) and the bake holds
-    the layer; else the plain mode."""
-    mode = getattr(scene, "render_mode", DEFAULT_MODE) if mode is None else mode
+    """`mode` (None: the scene's [render] mode, "ad" unless set, and "ad+probes" for "ad" where
+    the bake holds reflection probes) with the scene's [sun] layer default: "+sun" where the scene
+    has a sun whose layer is on (the default) and the bake holds the layer; else the plain mode."""
+    if mode is None:
+        mode = getattr(scene, "render_mode", DEFAULT_MODE)
+        if mode == "ad" and probes_available(bake):
+            mode = PROBE_MODE
     return mode + SUN_VARIANT if sun_layer_available(scene, bake) and scene.sun.layer else mode
 
 
@@ -311,3 +331,19 @@ def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d, *, spec
     lit_ambient, lit_directional = ad_parts(albedo, metallic, roughness, n, v, ambient, directional, d,
                                             specular_factor=specular_factor, specular_color=specular_color)
     return lit_ambient + lit_directional
+
+
+def ad_probe_parts(albedo, metallic, roughness, n, v, ambient, directional, d, probe, weight, *,
+                   highlight=PROBE_HIGHLIGHT, specular_factor=1.0, specular_color=1.0) -> tuple[np.ndarray, np.ndarray]:
+    """ad+probes: the pair's parts with the probes' specular (module doc; shaders/reflections.glsl
+    ad_probe_parts). probe (..., 3), weight (...,) from baker.reflections.probe_radiance."""
+    a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
+    w = np.asarray(weight, np.float64)[..., None]
+    dif, spec = _ambient(albedo, metallic, roughness, n, v, specular_factor, specular_color)
+    lit_ambient = dif * a + spec * (np.asarray(probe, np.float64) + (1 - w) * a)
+    h = highlight[0] + (highlight[1] - highlight[0]) * clamp_roughness(roughness)[..., None]
+    keep = 1 - w + w * h
+    wd = diffuse_light_weight(n, d, v, metallic, specular_factor, specular_color) * np.maximum(_dot(n, d), 0.0)
+    lit_directional = (wd[..., None] * np.asarray(albedo, np.float64) / np.pi * c
+                       + keep * c * specular_light(n, d, v, albedo, metallic, roughness, specular_factor, specular_color))
+    return lit_ambient, lit_directional

@@ -129,6 +129,10 @@ def scene_room(texsets):
             {"kind": "prop", "mesh": "crate.glb", "path": [[-2.1, 0.0, -0.5], [-2.1, 0.0, 0.1]], "speed": 0.1,
              "rotation_deg": [0.0, -15.0, 0.0], "influence": 1.0},
         ],
+        # the varnished floor reflects the window (issue #19): one probe, its box the room's inside
+        "reflection_probe": [
+            {"position": [0.0, 1.3, 0.3], "box_min": [-X, 0.0, -Z], "box_max": [X, H, Z], "resolution": 64},
+        ],
     }
     return sc, cfg, "interior with a west window, sun patch on the floor"
 

@@ -33,7 +33,7 @@ def write_toml(path: Path, cfg: dict, comment: str):
         if section in cfg:
             lines += ["", f"[{section}]"]
             lines += [f"{k} = {_tv(v)}" for k, v in cfg[section].items()]
-    for table in ("camera", "occluder"):
+    for table in ("camera", "occluder", "reflection_probe"):
         for entry in cfg.get(table, []):
             lines += ["", f"[[{table}]]"]
             lines += [f"{k} = {_tv(v)}" for k, v in entry.items()]

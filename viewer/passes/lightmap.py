@@ -56,7 +56,7 @@ import numpy as np
 from viewer.frame import GBUFFER, Frame
 from viewer.resources import SceneResources
 from viewer.shaders import load_program, set_uniforms
-from viewer.shading import DEFAULT_MODE, check_mode, layer_maps
+from viewer.shading import DEFAULT_MODE, PROBE_MODE, check_mode, layer_maps
 
 # texture units
 BASE_COLOR_UNIT = 0
@@ -72,6 +72,7 @@ PROGRAMS = {
     "dominant": ("MODE_DOMINANT", ("u_irradiance", "u_direction")),
     "ad": ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),
     "ad-unfiltered": ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),
+    PROBE_MODE: ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),  # + PROBES (viewer/passes/reflections.py)
 }
 USES_NORMAL_MAP = {m: m != "flat" for m in PROGRAMS}
 USES_SPEC_LUT = {m: m != "dominant" for m in PROGRAMS}
@@ -108,9 +109,10 @@ class LightmapPass:
 
     def __init__(self, ctx: moderngl.Context, resources: SceneResources, mode: str = DEFAULT_MODE,
                  depth_prepass: bool = True, deferred: bool = False, sun=None, sun_layer: bool = False,
-                 sun_encoding: str | None = None) -> None:
+                 sun_encoding: str | None = None, probes=None) -> None:
         """sun: the scene's baker.scene.Sun (the sun layer's direction and irradiance); sun_layer:
-        draw the sun as its own layer (needs a sun and a bake that holds the layer)."""
+        draw the sun as its own layer (needs a sun and a bake that holds the layer); probes: the
+        bake's viewer.passes.reflections.ReflectionProbes, which the ad+probes programs read."""
         from baker.sunmask import DEFAULT_ENCODING, check_encoding
 
         self.ctx = ctx
@@ -133,6 +135,7 @@ class LightmapPass:
         self._programs: dict[tuple, _ModeProgram] = {}
         self.debug = None  # a viewer.passes.debug.DebugView, or None: the lighting programs
         self.lightmap_size = (1, 1)  # atlas (W, H) texels, for the texel checker (Renderer sets it)
+        self.probes = probes  # owned by the Renderer
         self.mode = check_mode(mode)
         self.program(self.mode)
 
@@ -153,6 +156,8 @@ class LightmapPass:
             defines["ALPHA_TEST"] = 1
         if self.debug is not None:
             defines["DEBUG_VIEW"] = 1
+        if mode == PROBE_MODE:
+            defines.update(self.probes.defines() if self.probes is not None else {"PROBES": 1, "PROBE_COUNT": 0})
         prog = load_program(self.ctx, "lightmap", defines)
         units = {"u_base_color_texture": BASE_COLOR_UNIT, "u_metallic_roughness": METALLIC_ROUGHNESS_UNIT}
         if USES_NORMAL_MAP[mode]:
@@ -161,6 +166,8 @@ class LightmapPass:
             units["u_spec_lut"] = SPEC_LUT_UNIT
         for k, sampler in enumerate(samplers):
             units[sampler] = LIGHTMAP_UNIT + k
+        if mode == PROBE_MODE and self.probes is not None:
+            units.update(self.probes.units())
         set_uniforms(prog, units)
         if self.sun_layer:
             set_uniforms(prog, {"u_sun_direction": np.asarray(self.sun.direction, np.float32),
@@ -248,6 +255,8 @@ class LightmapPass:
         for prog in (mp.prog, mp.alpha_prog):
             if prog is not None:
                 set_uniforms(prog, frame_values)
+                if self.mode == PROBE_MODE and self.probes is not None:
+                    self.probes.bind(prog, sun_in_pair=not self.sun_layer)
         for vao, mat_index in mp.vaos:
             mat = materials[mat_index]
             self._cull(mat)

@@ -1,0 +1,143 @@
+// Baked reflection probes (issue #19, docs/reflections.md): the specular of the ad+probes mode.
+// Numpy twins: baker/reflections.py (oct_encode, box_weight, parallax_direction, sample_levels)
+// and viewer/shading.py shade_ad_probes. Needs PROBE_COUNT (0..4) defined and include/shading.glsl
+// and include/sh.glsl included before it.
+//
+// Per probe i: an octahedral map u_probe_map<i> with its prefiltered levels as mips (level m at
+// roughness m / (K - 1): lod = roughness u_probe_lods[i], u_probe_lods = K - 1), its capture point,
+// its parallax box and the luminance SH of its irradiance (u_probe_irr[9 i + k], e_k = lum(L_k) A_k,
+// the sun's share added on the CPU where the lightmap holds the sun).
+//   parallax (Lagarde & Zanuttini 2012): the reflection ray p + t r leaves the box at t = the least
+//     far-slab distance; the map is read along hit - capture point;
+//   weight: 1 inside the box, smoothstep to 0 at u_probe_blend[i] metres outside it;
+//   normalisation (Unreal's reflection captures): x E_pixel(n) / E_probe(n) in luminance, clamped
+//     to [u_probe_norm.x, u_probe_norm.y] (E_pixel: the pair's irradiance pi a + c max(0, n.d)).
+// Overlapping boxes: sum w_i L_i / max(1, sum w_i); where the weights sum below 1 the rest,
+// 1 - sum w_i, is the caller's fallback (the pair's own specular): no step at any box face.
+#ifndef REFLECTIONS_GLSL
+#define REFLECTIONS_GLSL
+
+#ifndef PROBE_COUNT
+#define PROBE_COUNT 0
+#endif
+#if PROBE_COUNT > 0  // uniform array sizes: exactly the probes drawn (an array's unused tail may be optimised out)
+#define PROBE_SLOTS PROBE_COUNT
+#else
+#define PROBE_SLOTS 1
+#endif
+
+uniform vec3 u_probe_pos[PROBE_SLOTS];
+uniform vec3 u_probe_min[PROBE_SLOTS];
+uniform vec3 u_probe_max[PROBE_SLOTS];
+uniform float u_probe_blend[PROBE_SLOTS];
+uniform float u_probe_lods[PROBE_SLOTS];
+uniform float u_probe_irr[9 * PROBE_SLOTS];
+uniform vec2 u_probe_norm = vec2(0.25, 4.0);      // the normalisation's clamp (1, 1: off)
+uniform vec2 u_probe_highlight = vec2(0.0, 1.0);  // the pair's highlight kept under a probe, at roughness 0 and 1
+#if PROBE_COUNT > 0
+uniform sampler2D u_probe_map0;
+#endif
+#if PROBE_COUNT > 1
+uniform sampler2D u_probe_map1;
+#endif
+#if PROBE_COUNT > 2
+uniform sampler2D u_probe_map2;
+#endif
+#if PROBE_COUNT > 3
+uniform sampler2D u_probe_map3;
+#endif
+
+const vec3 PROBE_LUMINANCE = vec3(0.2126, 0.7152, 0.0722);
+
+// Unit d -> [0, 1]^2; world +y is the map's centre, x and z its axes (Cigolle et al. 2014).
+vec2 oct_encode(vec3 d)
+{
+    vec2 p = vec2(d.x, d.z) / (abs(d.x) + abs(d.y) + abs(d.z));
+    if (d.y < 0.0)
+        p = (1.0 - abs(p.yx)) * vec2(p.x >= 0.0 ? 1.0 : -1.0, p.y >= 0.0 ? 1.0 : -1.0);
+    return p * 0.5 + 0.5;
+}
+
+float probe_box_weight(vec3 p, vec3 lo, vec3 hi, float blend)
+{
+    vec3 o = max(max(lo - p, p - hi), vec3(0.0));
+    float t = clamp(1.0 - length(o) / max(blend, 1e-6), 0.0, 1.0);
+    return t * t * (3.0 - 2.0 * t);
+}
+
+vec3 probe_parallax(vec3 p, vec3 r, vec3 lo, vec3 hi, vec3 centre)
+{
+    vec3 rs = vec3(r.x >= 0.0 ? 1.0 : -1.0, r.y >= 0.0 ? 1.0 : -1.0, r.z >= 0.0 ? 1.0 : -1.0) * max(abs(r), vec3(1e-8));
+    vec3 tf = max((lo - p) / rs, (hi - p) / rs);
+    float t = max(min(min(tf.x, tf.y), tf.z), 0.0);
+    vec3 d = p + t * r - centre;
+    float l = length(d);
+    return l > 1e-6 ? d / l : r;
+}
+
+float probe_irradiance(int i, float y[9])
+{
+    float e = 0.0;
+    for (int k = 0; k < 9; ++k)
+        e += u_probe_irr[9 * i + k] * y[k];
+    return e;
+}
+
+// One probe's share: its weight and weighted, normalised radiance added to wsum and acc.
+void probe_take(int i, sampler2D map, vec3 p, vec3 r, float roughness, float e_pixel, float y[9],
+                inout vec3 acc, inout float wsum)
+{
+    float w = probe_box_weight(p, u_probe_min[i], u_probe_max[i], u_probe_blend[i]);
+    if (w > 0.0) {
+        vec3 dir = probe_parallax(p, r, u_probe_min[i], u_probe_max[i], u_probe_pos[i]);
+        vec3 L = textureLod(map, oct_encode(dir), roughness * u_probe_lods[i]).rgb;
+        float ratio = clamp(e_pixel / max(probe_irradiance(i, y), 1e-6), u_probe_norm.x, u_probe_norm.y);
+        acc += w * ratio * L;
+        wsum += w;
+    }
+}
+
+// The probes' blended, normalised radiance along r seen from p (surface normal n, perceptual
+// roughness, the pixel's irradiance luminance e_pixel) and their total weight min(1, sum w_i).
+vec3 probe_radiance(vec3 p, vec3 n, vec3 r, float roughness, float e_pixel, out float weight)
+{
+    vec3 acc = vec3(0.0);
+    float wsum = 0.0;
+    float y[9];
+    sh_basis(n, y);
+#if PROBE_COUNT > 0
+    probe_take(0, u_probe_map0, p, r, roughness, e_pixel, y, acc, wsum);
+#endif
+#if PROBE_COUNT > 1
+    probe_take(1, u_probe_map1, p, r, roughness, e_pixel, y, acc, wsum);
+#endif
+#if PROBE_COUNT > 2
+    probe_take(2, u_probe_map2, p, r, roughness, e_pixel, y, acc, wsum);
+#endif
+#if PROBE_COUNT > 3
+    probe_take(3, u_probe_map3, p, r, roughness, e_pixel, y, acc, wsum);
+#endif
+    weight = min(wsum, 1.0);
+    return acc / max(wsum, 1.0);
+}
+
+// The ad pair with the probes' specular (twin viewer/shading.py ad_probe_parts):
+//   ambient part     W_amb albedo a + S(v) (P + (1 - w) a)    P, w = probe_radiance(...)
+//   directional part W(d) albedo / pi c max(0, n.d) + k c spec(d),  k = mix(1, h, w),
+//                    h = mix(u_probe_highlight.x, .y, roughness): the share of the pair's
+//                    highlight kept where a probe covers the pixel (docs/reflections.md measures it)
+void ad_probe_parts(Surface s, vec3 p, vec3 ambient, vec3 directional, vec3 d, sampler2D lut,
+                    out vec3 lit_ambient, out vec3 lit_directional)
+{
+    vec3 abc = ambient_terms(s, lut);
+    float e_pixel = dot(PI * ambient + directional * max(dot(s.n, d), 0.0), PROBE_LUMINANCE);
+    float w;
+    vec3 probe = probe_radiance(p, s.n, reflect(-s.v, s.n), s.roughness, e_pixel, w);
+    lit_ambient = diffuse_ambient_weight(s, abc) * s.albedo * ambient
+                  + specular_ambient(s, abc) * (probe + (1.0 - w) * ambient);
+    float keep = mix(1.0, mix(u_probe_highlight.x, u_probe_highlight.y, s.roughness), w);
+    lit_directional = diffuse_light_weight(s, d) * s.albedo / PI * directional * max(dot(s.n, d), 0.0)
+                      + keep * directional * specular_light(s, d);
+}
+
+#endif

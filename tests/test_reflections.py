@@ -1,0 +1,315 @@
+"""Baked reflection probes (issue #19; baker/reflections.py, shaders/reflections.glsl).
+
+The bake side against independent estimates: the octahedral map's solid angles, the GGX
+prefilter against Karis's importance-sampled loop (Monte Carlo), the split sum's environment BRDF
+(the LUT's scale and bias) against a Monte Carlo directional albedo. The GLSL functions against
+their numpy twins. The renderer (headless EGL, the session context) on hand-built scenes: a pixel
+outside every box, the camera inside a box, roughness 0 and 1, two overlapping boxes; and a tiny
+bake with probes inside geometry (moved, refused, one line each)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import constant_sh, make_bake, make_scene, quad
+from glprobe import MicroRender
+
+from baker import brdf
+from baker import reflections as refl
+from baker.reflections import BakedProbe, ReflectionSet
+from baker.scene import Camera, Material
+from viewer.shaders import set_uniforms
+
+MC_SAMPLES = 200_000  # Monte Carlo samples per estimate
+
+
+def test_octahedral_map_round_trips_and_its_solid_angles_sum_to_the_sphere():
+    d, dw = refl.texel_grid(32)
+    assert np.abs(refl.oct_decode(refl.oct_encode(d)) - d).max() < 1e-12
+    assert np.isclose(dw.sum(), 4 * np.pi)
+    # the upper hemisphere (+y) is the map's inner diamond: half the sphere; the texels whose
+    # centres lie on the diamond's edge (y = 0) are cut in two by it
+    y = d[..., 1]
+    assert np.isclose(dw[y > 1e-9].sum() + 0.5 * dw[np.abs(y) <= 1e-9].sum(), 2 * np.pi, rtol=2e-3)
+    # the solid angles before normalising: dx dy |d|_1^3 integrates to 4 pi already
+    raw = (2.0 / 256) ** 2 * np.sum(np.abs(refl.texel_grid(256)[0]), -1) ** 3
+    assert np.isclose(raw.sum(), 4 * np.pi, rtol=1e-3)
+
+
+def _env(x: np.ndarray) -> np.ndarray:
+    """A smooth test environment: 1 + 3 max(0, x.a)^8."""
+    a = np.array([0.3, 0.8, 0.52])
+    return 1 + 3 * np.maximum(x @ (a / np.linalg.norm(a)), 0) ** 8
+
+
+def _karis_mc(r: np.ndarray, roughness: float, rng) -> tuple[float, float]:
+    """Karis 2013's prefilter loop with n = v = r: H ~ GGX, L = reflect(-V, H),
+    sum L(l) n.l / sum n.l -> (estimate, its standard error)."""
+    a = float(brdf.alpha(roughness))
+    u1, u2 = rng.random(MC_SAMPLES), rng.random(MC_SAMPLES)
+    ct = np.sqrt((1 - u1) / (1 + (a * a - 1) * u1))
+    st, ph = np.sqrt(1 - ct * ct), 2 * np.pi * u2
+    t = np.cross(r, [0.0, 0.0, 1.0] if abs(r[2]) < 0.9 else [1.0, 0.0, 0.0])
+    t /= np.linalg.norm(t)
+    b = np.cross(r, t)
+    h = (st * np.cos(ph))[:, None] * t + (st * np.sin(ph))[:, None] * b + ct[:, None] * r
+    l_dir = 2 * (h @ r)[:, None] * h - r
+    nl = np.maximum(l_dir @ r, 0)
+    x = _env(l_dir) * nl
+    est = x.sum() / nl.sum()
+    se = np.std(x - est * nl) / np.mean(nl) / np.sqrt(MC_SAMPLES)  # ratio estimator's error
+    return float(est), float(se)
+
+
+@pytest.mark.parametrize("roughness", [0.25, 0.5, 1.0])
+def test_prefilter_matches_karis_importance_sampling(roughness):
+    rng = np.random.default_rng(7)
+    src = _env(refl.texel_grid(64)[0].reshape(-1, 3)).reshape(64, 64, 1).repeat(3, -1)
+    out = refl.prefilter(refl.downsample(src, 32), 16, roughness)
+    dirs = refl.texel_grid(16)[0]
+    for j, i in ((3, 5), (8, 8), (12, 2), (1, 14)):
+        est, se = _karis_mc(dirs[j, i], roughness, rng)
+        # 4 standard errors + 0.5% for the 32^2 source's discretisation of the lobe
+        assert abs(out[j, i, 0] - est) < 4 * se + 5e-3 * est, (j, i, out[j, i, 0], est, se)
+
+
+@pytest.mark.parametrize("i_nv,i_r", [(28, 9), (16, 19), (6, 31)])
+def test_split_sum_scale_and_bias_match_monte_carlo(i_nv, i_r):
+    """The environment BRDF half: int f_spec n.l dl with Schlick F = F0 + (1 - F0)(1 - v.h)^5 is
+    F0 A + B, the LUT's (scale, bias), for F0 = 0.04 and 1 (GGX-importance MC), at table nodes."""
+    nv, roughness = (i_nv + 0.5) / brdf.SPEC_LUT_SIZE, (i_r + 0.5) / brdf.SPEC_LUT_SIZE
+    rng = np.random.default_rng(3)
+    a = float(brdf.alpha(roughness))
+    u1, u2 = rng.random(MC_SAMPLES), rng.random(MC_SAMPLES)
+    ct = np.sqrt((1 - u1) / (1 + (a * a - 1) * u1))
+    st, ph = np.sqrt(1 - ct * ct), 2 * np.pi * u2
+    h = np.stack([st * np.cos(ph), st * np.sin(ph), ct], 1)
+    v = np.array([np.sqrt(1 - nv * nv), 0, nv])
+    vh = h @ v
+    l_dir = 2 * vh[:, None] * h - v
+    nl = l_dir[:, 2]
+    ok = (nl > 0) & (vh > 0)
+    # pdf(l) = D n.h / (4 v.h): f n.l / pdf = Vis F n.l 4 v.h / n.h
+    g = np.where(ok, brdf.smith_vis(nl, nv, a) * np.maximum(nl, 0) * 4 * vh / ct, 0)
+    w = (1 - np.clip(vh, 0, 1)) ** 5
+    terms = brdf.lut_lookup(brdf.specular_lut(), nv, roughness)
+    for f0 in (0.04, 1.0):
+        x = g * (f0 + (1 - f0) * w)
+        est, se = x.mean(), x.std() / np.sqrt(MC_SAMPLES)
+        assert abs(f0 * terms[0] + terms[1] - est) < 4 * se + 2e-3 * est, (f0, terms, est)
+
+
+def test_levels_pack_and_prefilter_keep_a_constant():
+    levels = refl.prefilter_levels(np.full((32, 32, 3), 0.7, np.float32))
+    assert [lv.shape[0] for lv in levels] == [32, 16, 8, 4]
+    for lv in levels:
+        assert np.allclose(lv, 0.7, rtol=1e-5)
+    back = refl.unpack_levels(refl.pack_levels(levels))
+    assert all(np.array_equal(a, b) for a, b in zip(levels, back, strict=True))
+
+
+# ---------------------------------------------------------------- GLSL twins
+PROBE = """#version 330 core
+#include "include/common.glsl"
+#if defined VERTEX_SHADER
+void main() { gl_Position = vec4(fullscreen_position(gl_VertexID), 0.0, 1.0); }
+#elif defined FRAGMENT_SHADER
+#include "include/shading.glsl"
+#define PROBE_COUNT 1
+#include "reflections.glsl"
+uniform sampler2D u_in0;
+uniform sampler2D u_in1;
+out vec4 f;
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec3 a = texelFetch(u_in0, px, 0).xyz, b = texelFetch(u_in1, px, 0).xyz;
+#if defined PROBE_oct
+    f = vec4(oct_encode(normalize(a)), 0.0, 1.0);
+#elif defined PROBE_weight
+    f = vec4(probe_box_weight(a, u_probe_min[0], u_probe_max[0], u_probe_blend[0]), 0.0, 0.0, 1.0);
+#elif defined PROBE_parallax
+    f = vec4(probe_parallax(a, normalize(b), u_probe_min[0], u_probe_max[0], u_probe_pos[0]), 1.0);
+#endif
+}
+#endif
+"""
+SIZE = 16
+
+
+@pytest.fixture
+def twin(ctx, tmp_path):
+    mr = MicroRender(ctx, tmp_path, PROBE, SIZE)
+    yield mr
+    mr.release()
+
+
+BOX = (np.array([-1.0, 0.0, -2.0]), np.array([2.0, 3.0, 1.0]), np.array([0.2, 1.1, -0.4]), 0.5)
+
+
+def _box_uniforms(prog):
+    lo, hi, pos, blend = BOX
+    values = {"u_probe_min": lo.astype(np.float32), "u_probe_max": hi.astype(np.float32),
+              "u_probe_pos": pos.astype(np.float32), "u_probe_blend": np.float32([blend])}
+    set_uniforms(prog, {k: v for k, v in values.items() if k in prog})
+
+
+def test_glsl_octahedral_weight_and_parallax_match_their_twins(twin):
+    rng = np.random.default_rng(5)
+    n = SIZE * SIZE
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    gl = twin.run("oct", [d])[:, :2]
+    assert np.abs(gl - refl.oct_encode(d)).max() < 1e-5
+    lo, hi, pos, blend = BOX
+    p = rng.uniform(lo - 0.8, hi + 0.8, (n, 3))
+    gl = twin.run("weight", [p], setup=_box_uniforms)[:, 0]
+    want = refl.box_weight(p, lo, hi, blend)
+    assert np.abs(gl - want).max() < 1e-5 and (want == 1).any() and (want == 0).any() and ((want > 0) & (want < 1)).any()
+    p = rng.uniform(lo, hi, (n, 3))  # inside the box: the ray leaves it
+    gl = twin.run("parallax", [p, d], setup=_box_uniforms)[:, :3]
+    assert np.abs(gl - refl.parallax_direction(p, d, lo, hi, pos)).max() < 1e-4
+
+
+def test_parallax_hits_the_box_face():
+    """From the box's centre the lookup is the reflection itself; from elsewhere it points at
+    where the ray leaves the box (here: the floor y = 0 straight below an off-centre point)."""
+    lo, hi = np.array([-1.0, 0, -1]), np.array([1.0, 2, 1])
+    c = np.array([0.0, 1, 0])
+    r = np.array([[0.6, -0.8, 0.0]])
+    assert np.allclose(refl.parallax_direction(c[None], r, lo, hi, c), r)
+    p = np.array([[0.5, 1.0, 0.5]])
+    d = refl.parallax_direction(p, np.array([[0.0, -1, 0]]), lo, hi, c)
+    want = np.array([0.5, -1.0, 0.5]) / np.linalg.norm([0.5, -1.0, 0.5])
+    assert np.allclose(d[0], want)
+
+
+# ---------------------------------------------------------------- the renderer
+def _floor_scene(roughness: float, size=(64, 48)):
+    mat = Material("floor", np.array([0.6, 0.6, 0.6]), np.zeros(3), roughness=roughness)
+    floor = quad([0, 0, 0], [4, 0, 0], [0, 0, -4], 0, "floor")  # normal +y
+    cam = Camera("c", np.array([0.0, 1.5, 3.0]), np.array([0.0, 0.0, 0.0]), 60.0)
+    scene = make_scene([floor], [mat], [cam], size=size)
+    bake = make_bake(scene, [constant_sh([0.5, 0.5, 0.5])])
+    return scene, bake, cam
+
+
+def _probe(value, box_min, box_max, position, levels=5, blend=0.25) -> BakedProbe:
+    """A probe whose every level is a constant (value: one number, or one per level)."""
+    vals = np.broadcast_to(np.asarray(value, np.float64), (levels,))
+    imgs = [np.full((64 >> m, 64 >> m, 3), vals[m], np.float32) for m in range(levels)]
+    return BakedProbe(position=np.asarray(position, np.float64), box_min=np.asarray(box_min, np.float64),
+                      box_max=np.asarray(box_max, np.float64), blend=blend, levels=imgs,
+                      roughness=refl.level_roughness(levels), sh=constant_sh([vals[0]] * 3).astype(np.float64),
+                      sun_sh=np.zeros((9, 3)))
+
+
+def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None):
+    from viewer.camera import View
+    from viewer.renderer import Renderer
+    from viewer.shot import render_view
+
+    bake.reflections = ReflectionSet(list(probes or []))
+    r = Renderer(ctx, scene, bake, mode=mode, shadows=False, sun_layer=False)
+    try:
+        if highlight is not None:
+            r.probes.highlight = highlight
+        if norm is not None:
+            r.probes.norm = norm
+        return render_view(r, View.from_camera(cam), scene.render_size, 1).astype(np.float64)
+    finally:
+        r.release()
+
+
+ROOM = ([-5.0, -1.0, -5.0], [5.0, 5.0, 5.0], [0.0, 1.0, 0.0])  # a box around the floor and the camera
+
+
+def test_a_pixel_outside_every_box_is_the_pairs_specular(ctx):
+    scene, bake, cam = _floor_scene(0.3)
+    ad = _render(ctx, scene, bake, cam, "ad")
+    far = _probe(9.0, [20, 0, 20], [21, 1, 21], [20.5, 0.5, 20.5])
+    assert np.allclose(_render(ctx, scene, bake, cam, "ad+probes", [far]), ad, rtol=1e-5, atol=1e-7)
+    assert np.allclose(_render(ctx, scene, bake, cam, "ad+probes", []), ad, rtol=1e-5, atol=1e-7)  # none at all
+    near = _render(ctx, scene, bake, cam, "ad+probes", [_probe(9.0, *ROOM)])
+    assert (near > ad + 1e-3).all(axis=-1).mean() > 0.3  # the floor (the lower part of the frame) changes
+
+
+def test_camera_inside_a_box_the_probe_replaces_the_ambient_specular(ctx):
+    """Inside the box (weight 1), normalisation off, the highlight dropped: ad+probes - ad =
+    S(v) (P - a), linear in the probe's radiance P: (P1 - a) / (P2 - a) at every floor pixel."""
+    scene, bake, cam = _floor_scene(0.4)
+    a = float(bake.maps["ambient"][0, 0, 0])
+    ad = _render(ctx, scene, bake, cam, "ad")
+    one = _render(ctx, scene, bake, cam, "ad+probes", [_probe(2.0, *ROOM)], highlight=(0, 0), norm=(1, 1))
+    two = _render(ctx, scene, bake, cam, "ad+probes", [_probe(4.0, *ROOM)], highlight=(0, 0), norm=(1, 1))
+    floor = (ad > 1e-3).all(-1)
+    assert floor.mean() > 0.3 and np.isfinite(one).all()
+    ratio = (one - ad)[floor] / (two - ad)[floor]
+    assert np.allclose(ratio, (2.0 - a) / (4.0 - a), rtol=2e-3), (ratio.min(), ratio.max(), (2.0 - a) / (4.0 - a))
+
+
+@pytest.mark.parametrize("roughness", [0.0, 1.0])
+def test_roughness_0_and_1_read_the_levels_they_should(ctx, roughness):
+    """Level m holds 1 + m: roughness r reads lod r (K - 1) (roughness clamped to MIN_ROUGHNESS),
+    i.e. the value 1 + lod: the same frame as a probe that holds that value at every level."""
+    scene, bake, cam = _floor_scene(roughness)
+    lod = max(roughness, brdf.MIN_ROUGHNESS) * 4
+    ramp = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0 + np.arange(5), *ROOM)], norm=(1, 1))
+    flat = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0 + lod, *ROOM)], norm=(1, 1))
+    low = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0, *ROOM)], norm=(1, 1))
+    assert np.isfinite(ramp).all() and (ramp >= 0).all()
+    floor = (low > 1e-3).all(-1)
+    assert np.allclose(ramp[floor], flat[floor], rtol=5e-3, atol=1e-5)
+    if roughness == 1.0:  # the coarsest level, far from the finest
+        assert (ramp[floor] > low[floor] + 1e-3).all()
+
+
+def test_two_overlapping_boxes_blend_without_a_step(ctx):
+    """Box A (x < 0.2) holds P = 1, box B (x > -0.2) P = 3, each fading over 0.4 m outside: from A through the overlap into B
+    the probe part changes by the full step, yet between neighbouring pixels by at most a quarter
+    of it (a hard switch would jump by all of it in one pixel)."""
+    scene, bake, cam = _floor_scene(0.5, size=(160, 120))
+    a_box = _probe(1.0, [-5, -1, -5], [0.2, 5, 5], [-1.0, 1.0, 0.0], blend=0.4)
+    b_box = _probe(3.0, [-0.2, -1, -5], [5, 5, 5], [1.0, 1.0, 0.0], blend=0.4)
+    kw = dict(highlight=(0, 0), norm=(1, 1))
+    ad = _render(ctx, scene, bake, cam, "ad")
+    both = _render(ctx, scene, bake, cam, "ad+probes", [a_box, b_box], **kw)
+    only_a = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0, *ROOM)], **kw)
+    only_b = _render(ctx, scene, bake, cam, "ad+probes", [_probe(3.0, *ROOM)], **kw)
+    row = both.shape[0] * 3 // 4  # a row of floor in front of the camera
+    part = (both - ad)[row, :, 1]
+    step = (only_b - only_a)[row, :, 1]
+    assert part[5] < part[-5] and np.isclose(part[5], (only_a - ad)[row, 5, 1], rtol=1e-2)
+    assert np.isclose(part[-5], (only_b - ad)[row, -5, 1], rtol=1e-2)
+    jump = np.abs(np.diff(part)).max()
+    assert jump < 0.25 * np.median(step), (jump, np.median(step))
+
+
+# ---------------------------------------------------------------- a bake with probes in geometry
+def test_probes_inside_geometry_are_moved_or_refused_with_one_line_each(tmp_path):
+    from scenegen import box as solid
+    from scenegen import quad as plane
+    from scenegen import write_scene
+
+    from baker.bake import bake, resolve_config
+    from baker.bakefolder import read_bake
+    from baker.scene import load_scene
+
+    probe = "[[reflection_probe]]\nposition = {}\nbox_min = [-3, 0, -3]\nbox_max = [3, 3, 3]\nresolution = 16\n"
+    toml = ("[sky]\nradiance = [0.4, 0.4, 0.5]\n[bake]\ntexel_density = 2\nsamples = 16\nbounces = 1\n"
+            '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n'
+            + probe.format("[-2, 1, -2]")  # free
+            + probe.format("[0.95, 1, 0]")  # 5 cm inside the block's +x face
+            + probe.format("[0, 1, 0]"))  # at the block's centre, 1 m from every face
+    meshes = {"ground": plane([0, 0, 0], [6, 6], 1, "ground"), "block": solid([0, 1, 0], [2, 2, 2], "block")}
+    scene = load_scene(write_scene(tmp_path, meshes, toml))
+    lines: list[str] = []
+    b = read_bake(bake(scene, resolve_config(scene, workers=1), log=lines.append))
+    moved = [x for x in lines if x.startswith("reflection probe 1 ")]
+    refused = [x for x in lines if x.startswith("reflection probe 2 ")]
+    assert len(moved) == 1 and "moved 0.10 m" in moved[0], lines
+    assert len(refused) == 1 and "refused" in refused[0], lines
+    assert not [x for x in lines if x.startswith("reflection probe 0 ")]
+    assert b.reflections is not None and len(b.reflections) == 2
+    assert np.allclose(b.reflections.probes[0].position, [-2, 1, -2])
+    assert b.reflections.probes[1].position[0] > 1.0  # out of the block
+    assert b.manifest["stats"]["reflections"]["refused"] == 1
