@@ -359,9 +359,9 @@ def test_dominant_without_normal_map_is_the_weighted_diffuse():
 
 def test_storage_claims():
     assert {m: shading.storage_bytes(m) for m in shading.MODES} == {
-        "flat": 6, "sh": 54, "dominant": 9, "ad": 15, "ad-unfiltered": 15}
+        "flat": 6, "sh": 54, "dominant": 9, "ad": 15, "ad-unfiltered": 15, "ad+probes": 15}  # + the probes
     assert {m: shading.gpu_bytes(m) for m in shading.MODES} == {
-        "flat": 8, "sh": 56, "dominant": 12, "ad": 16, "ad-unfiltered": 16}  # SH: 7 packed RGBA16F layers
+        "flat": 8, "sh": 56, "dominant": 12, "ad": 16, "ad-unfiltered": 16, "ad+probes": 16}  # SH: 7 packed RGBA16F layers
     assert shading.gpu_bytes("sh", "f4") == 112
     with pytest.raises(ValueError, match="unknown shading mode"):
         shading.storage_bytes("phong")

@@ -23,7 +23,7 @@ def test_mode_option(command, capsys):
 
 def test_modes_lists(capsys):
     ap = build_parser()
-    assert ap.parse_args(["bench", "s.toml", "--modes", "flat,sh,dominant,ad,ad-unfiltered"]).modes == list(MODES)
+    assert ap.parse_args(["bench", "s.toml", "--modes", "flat,sh,dominant,ad,ad-unfiltered,ad+probes"]).modes == list(MODES)
     assert ap.parse_args(["bench", "s.toml", "--modes", "ad, flat,ad"]).modes == ["ad", "flat"]
     assert ap.parse_args(["bench", "s.toml"]).modes is None
     assert ap.parse_args(["accuracy", "a.toml", "b.toml", "--modes", "flat,ad"]).modes == ["flat", "ad"]

@@ -93,9 +93,10 @@ def test_each_mode_matches_its_twin_through_the_whole_pass(ctx, mode):
 
 def test_modes_differ_where_they_should(ctx):
     scene, bake = mapped_quad_scene(np.random.default_rng(22))
-    imgs = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, mode=m) for m in MODES}
-    for a in MODES:
-        for b in MODES:
+    modes = [m for m in MODES if m != "ad+probes"]  # a bake without probes: ad (tests/test_reflections.py)
+    imgs = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, mode=m) for m in modes}
+    for a in modes:
+        for b in modes:
             if a < b:
                 assert np.abs(imgs[a] - imgs[b]).max() > 1e-3, f"{a} and {b} render the same"
 

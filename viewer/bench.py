@@ -36,6 +36,7 @@ CLOCK_CPU = "cpu-finish"  # perf_counter around each pass with ctx.finish() befo
 CLOCK_GPU = "gl-timer-query"  # GL_TIME_ELAPSED per pass
 BENCH_FPS = 30.0  # the dynamic occluders move as if the frames were this far apart
 MODE_BUDGET = 1.5  # the goal: no shading mode's median frame above this multiple of "flat"
+PROBE_BUDGET = 1.2  # the goal: ad+probes' median frame at most this multiple of ad's (issue #19)
 
 
 def camera_path(scene: Scene, frames: int) -> list[View]:
@@ -243,7 +244,34 @@ def format_report(report: dict) -> str:
             verdict = "met" if modes[worst]["ratio"] <= MODE_BUDGET else "MISSED"
             lines.append(f"goal: no mode above {MODE_BUDGET}x flat: {verdict} (worst: {worst} "
                          f"{modes[worst]['ratio']:.2f}x)")
+        for c in probe_costs(report):
+            verdict = "met" if c["frame_ratio"] <= PROBE_BUDGET else "MISSED"
+            lines.append(f"probes ({c['mode']} against {c['without']}): {c['pass']} pass {c['pass_ms']:.3f} ms against "
+                         f"{c['without_ms']:.3f} ms: {c['probes_ms']:+.3f} ms; frame {c['frame_ratio']:.3f}x "
+                         f"(goal <= {PROBE_BUDGET}x: {verdict})")
     return "\n".join(lines)
+
+
+def probe_costs(report: dict) -> list[dict]:
+    """The reflection probes' own cost per pair of modes timed side by side (ad and ad+probes,
+    ad+sun and ad+probes+sun): they are drawn inside the lightmap (or G-buffer) pass
+    (viewer/passes/reflections.py says why), so their pass is that pass's difference between the
+    two modes. -> [{mode, without, pass, pass_ms, without_ms, probes_ms, frame_ratio}]."""
+    from viewer.shading import PROBE_MODE
+
+    modes = report.get("modes", {})
+    out = []
+    for m in modes:
+        base, layer = split_variant(m)
+        other = "ad" + ("+sun" if layer else "")
+        if base != PROBE_MODE or other not in modes:
+            continue
+        name = "gbuffer" if "gbuffer" in modes[m]["passes"] else "lightmap"
+        with_ms, without_ms = modes[m]["passes"][name]["median_ms"], modes[other]["passes"][name]["median_ms"]
+        out.append({"mode": m, "without": other, "pass": name, "pass_ms": with_ms, "without_ms": without_ms,
+                    "probes_ms": with_ms - without_ms,
+                    "frame_ratio": modes[m]["frame"]["median_ms"] / modes[other]["frame"]["median_ms"]})
+    return out
 
 
 def write_chart(report: dict, out_png: str | Path) -> Path:

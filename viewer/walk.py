@@ -1,7 +1,8 @@
 """Interactive walkthrough in a glfw window: WASD + mouse look, frame time on screen.
 
 Keys: W/S forward/back, A/D left/right, Q/E down/up, Shift faster, -/= exposure down/up a half
-stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), L the sun
+stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), R the
+reflection probes on / off (ad <-> ad+probes, issue #19; bakes with probes), L the sun
 as its own layer on / off (issue #13; scenes with a sun; "+sun" after the mode name), K seam view
 (lightmap UV seams painted: green stitched, orange creases); with dynamic occluders O toggles their
 shadows, [ and ] narrow / widen the light cone by 2 degrees, P pauses their animation; F1 shows /
@@ -31,7 +32,7 @@ from viewer.frame import Frame
 from viewer.panel import Panel, TimingHistory, WalkState
 from viewer.passes import TextOverlayPass
 from viewer.renderer import Renderer
-from viewer.shading import MODES, check_mode, default_variant, split_variant
+from viewer.shading import MODES, PROBE_MODE, check_mode, default_variant, probes_available, split_variant
 
 DEFAULT_SIZE = (1280, 720)  # window, pixels
 SPEED_PER_DIAGONAL = 0.25  # walking speed as a fraction of the scene box diagonal per second
@@ -72,6 +73,15 @@ class FrameClock:
 def next_mode(mode: str) -> str:
     """The mode after `mode` in MODES, wrapping around (key M)."""
     return MODES[(MODES.index(check_mode(mode)) + 1) % len(MODES)]
+
+
+def toggle_probes(renderer) -> bool:
+    """Key R: ad+probes <-> ad (from any other mode: ad+probes), where the bake holds reflection
+    probes -> whether anything changed."""
+    if not probes_available(renderer.bake):
+        return False
+    renderer.set_mode("ad" if renderer.mode == PROBE_MODE else PROBE_MODE)
+    return True
 
 
 CONE_STEP_DEG = 2.0  # [ and ] change the light-cone half-angle by this much
@@ -216,6 +226,8 @@ def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | 
                 state.exposure *= EXPOSURE_STEP
             elif key == glfw.KEY_M:
                 renderer.set_mode(next_mode(renderer.mode))
+            elif key == glfw.KEY_R:
+                toggle_probes(renderer)
             elif key == glfw.KEY_L:
                 toggle_sun_layer(renderer)
             elif key == glfw.KEY_K:
