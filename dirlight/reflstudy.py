@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -138,27 +140,32 @@ def bake_table(scene, bake, resolutions, repeats: int, log=print) -> list[dict]:
     for res in resolutions:
         for e in sc.reflection_probes:
             e.resolution = int(res)
-        secs, stats = [], None
+        secs, stats, made = [], None, None
         for _ in range(repeats):
             t = time.perf_counter()
-            _, stats = reflections.bake_reflections(sc, tris, bake.sh, albedo, tracer=tracer, log=lambda m: None)
+            made, stats = reflections.bake_reflections(sc, tris, bake.sh, albedo, tracer=tracer, log=lambda m: None)
             secs.append(time.perf_counter() - t)
         per = [p for p in stats["probes"] if "resolution" in p]
+        with tempfile.TemporaryDirectory() as tmp:  # the files as the bake folder holds them
+            reflections.write(Path(tmp), made)
+            exr = sum(f.stat().st_size for f in Path(tmp).glob("reflection_*.exr")) / max(len(per), 1)
         rows.append({"resolution": int(res), "probes": len(per), "levels": per[0]["levels"],
                      "seconds_per_probe": float(np.median(secs)) / max(len(per), 1),
                      "capture_seconds": float(np.median([p["capture_seconds"] for p in per])),
-                     "bytes_per_probe": per[0]["bytes"], "rays_per_probe": per[0]["rays"]})
+                     "bytes_per_probe": per[0]["bytes"], "exr_bytes_per_probe": exr,
+                     "rays_per_probe": per[0]["rays"]})
         log(f"resolution {res}: {rows[-1]['seconds_per_probe']:.2f} s per probe")
     return rows
 
 
 def format_bake(rows, scene_name: str, repeats: int) -> str:
     lines = [f"{scene_name}: reflection probes captured from the bake's SH lightmap (median of {repeats})",
-             "| resolution | levels | rays | bake s / probe | of it capture s | stored KiB / probe (half RGB) |",
-             "|---|---|---|---|---|---|"]
+             "| resolution | levels | rays | bake s / probe | of it capture s | KiB / probe as uploaded (RGB16F) "
+             "| KiB / probe in the bake folder (EXR, zip) |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['resolution']} | {r['levels']} | {r['rays_per_probe']} | {r['seconds_per_probe']:.2f} | "
-                     f"{r['capture_seconds']:.2f} | {r['bytes_per_probe'] / 1024:.1f} |")
+                     f"{r['capture_seconds']:.2f} | {r['bytes_per_probe'] / 1024:.1f} | {r['exr_bytes_per_probe'] / 1024:.1f} |")
     return "\n".join(lines)
 
 

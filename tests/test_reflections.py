@@ -119,11 +119,26 @@ void main() { gl_Position = vec4(fullscreen_position(gl_VertexID), 0.0, 1.0); }
 #include "reflections.glsl"
 uniform sampler2D u_in0;
 uniform sampler2D u_in1;
+#if defined PROBE_parts
+uniform sampler2D u_in2;
+uniform sampler2D u_in3;
+uniform sampler2D u_in4;
+uniform sampler2D u_in5;
+uniform sampler2D u_in6;
+uniform sampler2D u_spec_lut;
+#endif
 out vec4 f;
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec3 a = texelFetch(u_in0, px, 0).xyz, b = texelFetch(u_in1, px, 0).xyz;
-#if defined PROBE_oct
+#if defined PROBE_parts
+    vec4 i0 = texelFetch(u_in0, px, 0), i1 = texelFetch(u_in1, px, 0), i2 = texelFetch(u_in2, px, 0);
+    Surface s = make_surface(i0.xyz, i0.xyz, i1.xyz, i2.rgb, i0.w, i1.w, 1.0);
+    vec3 la, ld;
+    ad_probe_parts(s, texelFetch(u_in6, px, 0).xyz, texelFetch(u_in3, px, 0).rgb, texelFetch(u_in4, px, 0).rgb,
+                   texelFetch(u_in5, px, 0).xyz, u_spec_lut, la, ld);
+    f = vec4(la + ld, 1.0);
+#elif defined PROBE_oct
     f = vec4(oct_encode(normalize(a)), 0.0, 1.0);
 #elif defined PROBE_weight
     f = vec4(probe_box_weight(a, u_probe_min[0], u_probe_max[0], u_probe_blend[0]), 0.0, 0.0, 1.0);
@@ -168,6 +183,67 @@ def test_glsl_octahedral_weight_and_parallax_match_their_twins(twin):
     p = rng.uniform(lo, hi, (n, 3))  # inside the box: the ray leaves it
     gl = twin.run("parallax", [p, d], setup=_box_uniforms)[:, :3]
     assert np.abs(gl - refl.parallax_direction(p, d, lo, hi, pos)).max() < 1e-4
+
+
+def _toward(rng, n, spread):
+    v = n + spread * rng.normal(size=n.shape)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    flip = np.sum(v * n, 1) < 0.05
+    v[flip] = n[flip]
+    return v
+
+
+def test_glsl_ad_probe_parts_match_the_numpy_twin(twin, ctx):
+    """The whole ad+probes shading of random surfaces under one probe with smooth, different
+    levels, points inside, near and outside its box: GLSL against viewer.shading.ad_probe_parts
+    with baker.reflections.probe_radiance (the lookup's trilinear filter is llvmpipe's: 1%)."""
+    from viewer import shading
+    from viewer.passes.reflections import ReflectionProbes
+
+    rng = np.random.default_rng(11)
+    n_px = SIZE * SIZE
+    nrm = rng.normal(size=(n_px, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    v = _toward(rng, nrm, 0.8)
+    d = _toward(rng, nrm, 1.0)
+    rough, metal = rng.uniform(0.0, 1.0, n_px), rng.uniform(0, 1, n_px)
+    albedo, amb, dirl = rng.uniform(0, 1, (n_px, 3)), rng.uniform(0.05, 1, (n_px, 3)), rng.uniform(0, 2, (n_px, 3))
+    lo, hi, pos, blend = BOX
+    p = rng.uniform(lo - 0.6, hi + 0.6, (n_px, 3))
+    levels = []
+    for m, size in enumerate(refl.level_sizes(32)):
+        dirs = refl.texel_grid(size)[0]
+        val = 1.0 + 0.5 * m + 0.4 * np.stack([dirs[..., 0], dirs[..., 1] ** 2, dirs[..., 2]], -1)
+        levels.append(val.astype(np.float16).astype(np.float32))
+    probe = BakedProbe(position=pos, box_min=lo, box_max=hi, blend=blend, levels=levels,
+                       roughness=refl.level_roughness(len(levels)), sh=constant_sh([0.6, 0.5, 0.4]).astype(np.float64),
+                       sun_sh=np.zeros((9, 3)))
+    probe.sh[1:4] = [[0.1, 0.1, 0.1], [0.3, 0.2, 0.1], [-0.1, 0, 0.1]]  # a directional irradiance
+    gpu = ReflectionProbes(ctx, ReflectionSet([probe]))
+    lut = ctx.texture((brdf.SPEC_LUT_SIZE,) * 2, brdf.LUT_CHANNELS, shading.spec_lut().astype(np.float32).tobytes(),
+                      dtype="f4")
+    lut.repeat_x = lut.repeat_y = False
+
+    def setup(prog):
+        lut.use(10)
+        set_uniforms(prog, {"u_spec_lut": 10, **gpu.units()})
+        gpu.bind(prog, sun_in_pair=False)
+
+    try:
+        inputs = [np.c_[nrm, rough], np.c_[v, metal], albedo, amb, dirl, d, p]
+        gl = twin.run("parts", [x.astype(np.float32) for x in inputs], setup=setup)[:, :3]
+    finally:
+        gpu.release()
+        lut.release()
+    r = shading.reflect(-v, nrm)
+    e_pix = (np.pi * amb + dirl * np.maximum(np.sum(nrm * d, 1), 0)[:, None]) @ refl.LUMINANCE
+    cr = shading.clamp_roughness(rough)
+    pr, w = refl.probe_radiance(ReflectionSet([probe]), p, nrm, r, cr, e_pix, norm=shading.PROBE_NORM_RANGE)
+    la, ld = shading.ad_probe_parts(albedo, metal, rough, nrm, v, amb, dirl, d, pr, w)
+    want = la + ld
+    assert (w == 1).any() and (w == 0).any() and ((w > 0) & (w < 1)).any()
+    err = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
+    assert err.max() < 1e-2, err.max()
 
 
 def test_parallax_hits_the_box_face():
