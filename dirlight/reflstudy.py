@@ -9,6 +9,10 @@
         the probes captured again from the scene's bake at each resolution: bake seconds (median
         of the repeats) and stored bytes per probe.
 
+    python3 -m dirlight.reflstudy frames SCENE OUT.npz [--ssaa 2]   then   ... diff A.npz B.npz
+        every camera's frame in the scene's default mode, saved; the largest difference per
+        camera between two such files (the same bake drawn by two checkouts: PYTHONPATH picks).
+
 Not a `dirlight` subcommand: dirlight/cli.py is being reworked elsewhere (the Dask backend).
 """
 
@@ -185,16 +189,36 @@ def main(argv=None) -> int:
     b.add_argument("scene")
     b.add_argument("--resolutions", default="16,32,64,128")
     b.add_argument("--repeats", type=int, default=3)
-    for p in (a, b):
+    f = sub.add_parser("frames")
+    f.add_argument("scene")
+    f.add_argument("out")
+    f.add_argument("--ssaa", type=int, default=2)
+    d = sub.add_parser("diff")
+    d.add_argument("a")
+    d.add_argument("b")
+    for p in (a, b, f):
         p.add_argument("--bake-dir", help="default: the scene's NAME.bake")
     args = ap.parse_args(argv)
+    if args.what == "diff":
+        fa, fb = np.load(args.a), np.load(args.b)
+        for k in fa.files:
+            print(f"{k}: largest difference {float(np.abs(fa[k] - fb[k]).max()):.3g} (mean radiance {float(fa[k].mean()):.4f})")
+        return 0
     try:
         from baker.bakefolder import default_folder
 
         scene = load_scene(args.scene)
         bake = read_bake(args.bake_dir or default_folder(scene.path))
         log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-        if args.what == "accuracy":
+        if args.what == "frames":
+            import baker
+            from viewer.shading import default_variant
+            from viewer.shot import render_linear
+
+            frames = {c.name: render_linear(scene, bake, c, ssaa=args.ssaa) for c in scene.cameras}
+            np.savez(args.out, **frames)
+            print(f"{args.out}: {', '.join(frames)} in {default_variant(scene, bake)} (code: {Path(baker.__file__).parent.parent})")
+        elif args.what == "accuracy":
             cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
             print(format_accuracy(accuracy(scene, bake, cams, args.spp, args.ssaa, log)))
         else:
