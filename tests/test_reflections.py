@@ -389,3 +389,27 @@ def test_probes_inside_geometry_are_moved_or_refused_with_one_line_each(tmp_path
     assert np.allclose(b.reflections.probes[0].position, [-2, 1, -2])
     assert b.reflections.probes[1].position[0] > 1.0  # out of the block
     assert b.manifest["stats"]["reflections"]["refused"] == 1
+
+
+def test_walk_key_r_toggles_the_probes_where_the_bake_has_them(ctx):
+    from viewer.renderer import Renderer
+    from viewer.shading import default_variant
+    from viewer.walk import toggle_probes
+
+    scene, bake, _ = _floor_scene(0.3)
+    assert default_variant(scene, bake) == "ad"
+    r = Renderer(ctx, scene, bake, mode="ad", shadows=False, sun_layer=False)
+    try:
+        assert not toggle_probes(r) and r.mode == "ad"  # no probes: the key does nothing
+    finally:
+        r.release()
+    bake.reflections = ReflectionSet([_probe(1.0, *ROOM)])
+    assert default_variant(scene, bake) == "ad+probes"  # the default where the bake has probes
+    r = Renderer(ctx, scene, bake, mode="ad", shadows=False, sun_layer=False)
+    try:
+        assert toggle_probes(r) and r.mode == "ad+probes"
+        assert toggle_probes(r) and r.mode == "ad"
+        r.set_mode("flat")
+        assert toggle_probes(r) and r.mode == "ad+probes"
+    finally:
+        r.release()
