@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, probes, props, seams, sh, sunmask
+from baker import directional, integrate, probes, props, reflections, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -29,7 +29,7 @@ from baker.scene import TEXEL_SCALE_RANGE, Scene, mesh_matches
 from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
-BAKER_VERSION = 14  # part of the bake key: bump when the algorithm changes what a bake holds
+BAKER_VERSION = 15  # part of the bake key: bump when the algorithm changes what a bake holds
 EDGE_INSET = 4.0  # x the ray offset: how far edge samples move into their triangle
 CHUNK_TEXELS = 1024  # texels per worker task; ~260k rays at 256 samples
 QUALITY = {  # multipliers on the scene's [bake] settings
@@ -406,13 +406,15 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo
             workers=cfg.workers, tracer=work.tracer, progress=bar.update, cluster=cluster)
     prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers,
                                                 cluster=cluster)
+    refl, refl_stats = reflections.bake_reflections(scene, tris, sh_map, albedo, seed=cfg.seed,
+                                                    light_samples=cfg.light_samples, tracer=work.tracer, log=log)
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
         "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
-        "props": prop_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
+        "props": prop_stats, "reflections": refl_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
     }
     if cluster is not None:
         stats["dask"] = cluster.stats()
@@ -421,7 +423,7 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo
                 "bake_key": key,
                 "settings": asdict(cfg), "stats": stats}
     write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
-               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"))
+               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"), reflection_set=refl)
     shutil.rmtree(ckpt, ignore_errors=True)
     if rays:
         log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
@@ -430,6 +432,8 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo
             f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
         log(seams.summary(seam_stats))
         log(probes.summary(probe_stats))
+        if refl_stats["count"]:
+            log(reflections.summary(refl_stats))
         for st in prop_stats["props"]:
             log(f"prop {st['mesh']}: {'x'.join(map(str, st['shape']))} cells ({cfg.prop_resolution} along the longest "
                 f"axis), {st['rays'] / 1e6:.1f} M rays in {st['seconds']:.2f} s, {st['bytes'] / 1024:.0f} KiB of 3D texture")
