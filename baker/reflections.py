@@ -2,7 +2,7 @@
 
 A probe is a point that the scene names ([[reflection_probe]], baker/scene.py) with a box around
 it. The bake captures the baked scene's radiance seen from the point, prefilters it per roughness
-for the GGX lobe and stores it with the box; the viewer (shaders/reflections.glsl) looks it up
+for the GGX lobe and stores it with the box; the viewer (shaders/include/reflections.glsl) looks it up
 along the parallax-corrected reflection vector and weighs it by the split-sum environment BRDF.
 
 Capture: an octahedral map (Cigolle et al. 2014, "A Survey of Efficient Representations for
@@ -205,7 +205,7 @@ def irradiance_luminance(coeffs: np.ndarray) -> np.ndarray:
     return (np.asarray(coeffs, np.float64) @ LUMINANCE) * sh.A_HAT
 
 
-# ---------------------------------------------------------------- runtime twins (shaders/reflections.glsl)
+# ---------------------------------------------------------------- runtime twins (shaders/include/reflections.glsl)
 def box_weight(p: np.ndarray, box_min, box_max, blend: float) -> np.ndarray:
     """(n, 3) points -> (n,) influence: 1 inside the box, falling smoothly (smoothstep) to 0 at
     `blend` metres outside it; 0 beyond."""
@@ -493,7 +493,7 @@ def read(folder: Path) -> ReflectionSet:
 
 def probe_radiance(refl: ReflectionSet, p: np.ndarray, n: np.ndarray, r: np.ndarray, roughness, e_pixel,
                    with_sun: bool = False, norm: tuple[float, float] = (0.25, 4.0)) -> tuple[np.ndarray, np.ndarray]:
-    """The twin of shaders/reflections.glsl probe_radiance: points p, normals n, reflection
+    """The twin of shaders/include/reflections.glsl probe_radiance: points p, normals n, reflection
     directions r (k, 3), roughness, e_pixel (k,) -> the probes' blended normalised radiance
     (k, 3) and their weight min(1, sum w_i) (k,)."""
     p = np.asarray(p, np.float64)

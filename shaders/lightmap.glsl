@@ -63,7 +63,7 @@ void main()
 #elif defined FRAGMENT_SHADER
 #include "include/shading.glsl"
 #if defined PROBES
-#include "reflections.glsl"
+#include "include/reflections.glsl"
 #endif
 #if defined ALPHA_TEST
 #include "include/alpha.glsl"

@@ -1,4 +1,4 @@
-"""Baked reflection probes (issue #19; baker/reflections.py, shaders/reflections.glsl).
+"""Baked reflection probes (issue #19; baker/reflections.py, shaders/include/reflections.glsl).
 
 The bake side against independent estimates: the octahedral map's solid angles, the GGX
 prefilter against Karis's importance-sampled loop (Monte Carlo), the split sum's environment BRDF
@@ -116,7 +116,7 @@ void main() { gl_Position = vec4(fullscreen_position(gl_VertexID), 0.0, 1.0); }
 #elif defined FRAGMENT_SHADER
 #include "include/shading.glsl"
 #define PROBE_COUNT 1
-#include "reflections.glsl"
+#include "include/reflections.glsl"
 uniform sampler2D u_in0;
 uniform sampler2D u_in1;
 #if defined PROBE_parts

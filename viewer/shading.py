@@ -335,7 +335,7 @@ def shade_ad(albedo, metallic, roughness, n, v, ambient, directional, d, *, spec
 
 def ad_probe_parts(albedo, metallic, roughness, n, v, ambient, directional, d, probe, weight, *,
                    highlight=PROBE_HIGHLIGHT, specular_factor=1.0, specular_color=1.0) -> tuple[np.ndarray, np.ndarray]:
-    """ad+probes: the pair's parts with the probes' specular (module doc; shaders/reflections.glsl
+    """ad+probes: the pair's parts with the probes' specular (module doc; shaders/include/reflections.glsl
     ad_probe_parts). probe (..., 3), weight (...,) from baker.reflections.probe_radiance."""
     a, c = np.asarray(ambient, np.float64), np.asarray(directional, np.float64)
     w = np.asarray(weight, np.float64)[..., None]

@@ -1,0 +1,151 @@
+"""The atlas study (issue #17, docs/atlas.md): what the repacking (baker/atlaspack.py) saves and
+what it costs. Run as a module:
+
+    python3 -m baker.atlasbench fill SCENE... [--quality draft|default|high]
+        per scene xatlas's own packing against the repacked one, at the same texel density: the map,
+        its texels (the bake's, baker/texels.py), the share of the map they fill, texels per m^2 of
+        surface (both sides of double-sided meshes) and the atlas seconds;
+    python3 -m baker.atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
+        the scene baked twice into temporary folders, xatlas's packing and the repacked one (the
+        same settings and seed), each drawn in the scene's default mode and compared with the
+        cached Mitsuba reference: FLIP, rel. MAE and 4x4 MAE per camera, and the bake seconds.
+
+A study, not a pipeline stage: it flips baker.atlas.REPACK for the "xatlas" rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def packing(repack: bool):
+    from baker import atlas
+
+    old = atlas.REPACK
+    atlas.REPACK = repack
+    try:
+        yield
+    finally:
+        atlas.REPACK = old
+
+
+def surface_area(scene) -> float:
+    """m^2 of every triangle the bake gives texels (both sides of double-sided meshes)."""
+    from baker.sides import split_double_sided
+
+    total = 0.0
+    for m in split_double_sided(scene).meshes:
+        p = m.positions.astype(np.float64)[m.indices]  # (T, 3, 3)
+        total += float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+    return total
+
+
+def fill_row(scene, quality: str) -> dict:
+    from baker import bake
+
+    cfg = bake.resolve_config(scene, quality=quality)
+    area = surface_area(scene)
+    row = {"scene": scene.name, "quality": quality, "density": cfg.texel_density, "area_m2": area}
+    for name, repack in (("xatlas", False), ("repacked", True)):
+        with packing(repack):
+            t = time.perf_counter()
+            _, (w, h), work = bake.prepare(scene, cfg)
+            secs = time.perf_counter() - t
+        n = len(work.texels)
+        row[name] = {"map": [w, h], "texels": n, "fill": n / (w * h), "texels_per_m2": n / area, "seconds": secs}
+        row["triangles"] = len(work.tris)
+    return row
+
+
+def format_fill(rows: list[dict]) -> str:
+    lines = ["| scene | quality | texels/m | triangles | surface m² | xatlas map | repacked map | texels | "
+             "texels/m² | fill xatlas → repacked | map texels saved | atlas s xatlas / repacked |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        a, b = r["xatlas"], r["repacked"]
+        saved = 1 - (b["map"][0] * b["map"][1]) / (a["map"][0] * a["map"][1])
+        same = "" if a["texels"] == b["texels"] else f" (xatlas {a['texels']})"
+        lines.append(f"| {r['scene']} | {r['quality']} | {r['density']:g} | {r['triangles']} | {r['area_m2']:.0f} | "
+                     f"{a['map'][0]}x{a['map'][1]} | {b['map'][0]}x{b['map'][1]} | {b['texels']}{same} | "
+                     f"{b['texels_per_m2']:.1f} | {a['fill']:.0%} → {b['fill']:.0%} | {saved:.0%} | "
+                     f"{a['seconds']:.1f} / {b['seconds']:.1f} |")
+    return "\n".join(lines)
+
+
+def error_rows(scene, cameras: list[str], quality: str, spp: int, ssaa: int, log) -> dict:
+    from baker import bake
+    from baker.bakefolder import read_bake
+    from viewer.compare import BLOCK, compare
+
+    cfg = bake.resolve_config(scene, quality=quality)
+    out = {"scene": scene.name, "quality": quality, "spp": spp, "ssaa": ssaa, "rows": {}}
+    with tempfile.TemporaryDirectory(prefix="atlasbench-") as tmp:
+        for name, repack in (("xatlas", False), ("repacked", True)):
+            folder = Path(tmp) / name
+            with packing(repack):
+                t = time.perf_counter()
+                bake.bake(scene, cfg, out=folder, force=True, log=lambda m: None)
+                secs = time.perf_counter() - t
+            b = read_bake(folder)
+            cams = {}
+            for cam in cameras:
+                r = compare(scene, b, cam, spp=spp, ssaa=ssaa, log=log)
+                cams[cam] = {"flip": r["flip_mean"], "rel_mae": r["rel_mae"], "mae4": r[f"rel_mae_block{BLOCK}"]}
+            out["rows"][name] = {"seconds": secs, "cameras": cams, "texels": b.manifest["stats"]["texels"],
+                                 "map": [int(b.sh.shape[1]), int(b.sh.shape[0])]}
+            log(f"{name}: baked in {secs:.1f} s")
+    return out
+
+
+def format_error(res: dict) -> str:
+    cams = list(next(iter(res["rows"].values()))["cameras"])
+    lines = [f"{res['scene']} ({res['quality']} bake, ours at ssaa {res['ssaa']} against Mitsuba {res['spp']} spp)", "",
+             "| packing | map | texels | bake s | " + " | ".join(f"{c} FLIP / rel. MAE / 4x4 MAE" for c in cams) + " |",
+             "|---|---|---|---|" + "---|" * len(cams)]
+    for name, r in res["rows"].items():
+        cells = " | ".join(f"{r['cameras'][c]['flip']:.4f} / {r['cameras'][c]['rel_mae']:.2%} / "
+                           f"{r['cameras'][c]['mae4']:.2%}" for c in cams)
+        lines.append(f"| {name} | {r['map'][0]}x{r['map'][1]} | {r['texels']} | {r['seconds']:.1f} | {cells} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from baker.errors import DirlightError
+    from baker.scene import load_scene
+
+    ap = argparse.ArgumentParser(prog="python3 -m baker.atlasbench")
+    sub = ap.add_subparsers(dest="what", required=True)
+    f = sub.add_parser("fill")
+    f.add_argument("scenes", nargs="+")
+    e = sub.add_parser("error")
+    e.add_argument("scene")
+    e.add_argument("--cameras")
+    e.add_argument("--spp", type=int, default=1024)
+    e.add_argument("--ssaa", type=int, default=8)
+    for p in (f, e):
+        p.add_argument("--quality", default="default", choices=("draft", "default", "high"))
+    args = ap.parse_args(argv)
+    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    try:
+        if args.what == "fill":
+            print(format_fill([fill_row(load_scene(s), args.quality) for s in args.scenes]))
+        else:
+            scene = load_scene(args.scene)
+            cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
+            print(format_error(error_rows(scene, cams, args.quality, args.spp, args.ssaa, log)))
+    except DirlightError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
