@@ -1,7 +1,7 @@
 """`dirlight daskbench SCENE...`: the local two-process bake against the same bake on a local Dask
 cluster of 1 and 2 workers, interleaved: wall seconds, the overhead ratio, whether the bakes are
 identical bit for bit, the task profile per pass (time per task, bytes moved), and from it a paper
-estimate of the bake at 8-64 workers (docs/scale.md)."""
+estimate of the bake at 8-64 workers (docs/dask.md)."""
 
 from __future__ import annotations
 
