@@ -60,6 +60,7 @@ BOX_HALF = 1.0  # texels: a block's box holds every texel centre within this Che
 MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
 CHILD_TRIES = 4  # xatlas runs in a child process (_xatlas); tries before giving up
 REPACK = True  # xatlas's charts repacked into a smaller map (baker/atlaspack.py); False: xatlas's own packing
+PACK_OPTIONS: dict = {}  # extra xatlas Chart/PackOptions for every atlas (a study's knob: baker/atlasbench.py)
 
 
 def _threads() -> set[int]:
@@ -293,7 +294,7 @@ def _xatlas(meshes: list[Mesh], texel_density: float, pack: dict | None = None) 
     bake tests; children crashed too (2 of 60) while their parent held Dr.Jit's threads. A child
     costs about 0.2 s per atlas. Its charts are then repacked (baker/atlaspack.py) unless
     REPACK is off."""
-    atlas, size = _xatlas_isolated(meshes, texel_density, pack)
+    atlas, size = _xatlas_isolated(meshes, texel_density, {**PACK_OPTIONS, **(pack or {})})
     if not REPACK:
         return atlas, size
     from baker.atlaspack import repack  # numba: imported where used (the xatlas child never is)

@@ -2,15 +2,16 @@
 what it costs. Run as a module:
 
     python3 -m baker.atlasbench fill SCENE... [--quality draft|default|high]
-        per scene xatlas's own packing against the repacked one, at the same texel density: the map,
-        its texels (the bake's, baker/texels.py), the share of the map they fill, texels per m^2 of
-        surface (both sides of double-sided meshes) and the atlas seconds;
+        per scene xatlas's own packing, xatlas's brute-force packer (PackOptions.bruteForce) and the
+        repacked one, at the same texel density: the map, its texels (the bake's, baker/texels.py),
+        the share of the map they fill, texels per m^2 of surface (both sides of double-sided
+        meshes) and the atlas seconds;
     python3 -m baker.atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
         the scene baked twice into temporary folders, xatlas's packing and the repacked one (the
         same settings and seed), each drawn in the scene's default mode and compared with the
         cached Mitsuba reference: FLIP, rel. MAE and 4x4 MAE per camera, and the bake seconds.
 
-A study, not a pipeline stage: it flips baker.atlas.REPACK for the "xatlas" rows.
+A study, not a pipeline stage: it sets baker.atlas.REPACK and PACK_OPTIONS for the xatlas rows.
 """
 
 from __future__ import annotations
@@ -24,17 +25,20 @@ from pathlib import Path
 
 import numpy as np
 
+# the packings compared: (baker.atlas.REPACK, extra xatlas PackOptions)
+PACKINGS = {"xatlas": (False, {}), "xatlas brute force": (False, {"bruteForce": True}), "repacked": (True, {})}
+
 
 @contextlib.contextmanager
-def packing(repack: bool):
+def packing(repack: bool, options: dict | None = None):
     from baker import atlas
 
-    old = atlas.REPACK
-    atlas.REPACK = repack
+    old = atlas.REPACK, atlas.PACK_OPTIONS
+    atlas.REPACK, atlas.PACK_OPTIONS = repack, dict(options or {})
     try:
         yield
     finally:
-        atlas.REPACK = old
+        atlas.REPACK, atlas.PACK_OPTIONS = old
 
 
 def surface_area(scene) -> float:
@@ -54,8 +58,8 @@ def fill_row(scene, quality: str) -> dict:
     cfg = bake.resolve_config(scene, quality=quality)
     area = surface_area(scene)
     row = {"scene": scene.name, "quality": quality, "density": cfg.texel_density, "area_m2": area}
-    for name, repack in (("xatlas", False), ("repacked", True)):
-        with packing(repack):
+    for name, (repack, options) in PACKINGS.items():
+        with packing(repack, options):
             t = time.perf_counter()
             _, (w, h), work = bake.prepare(scene, cfg)
             secs = time.perf_counter() - t
@@ -66,17 +70,17 @@ def fill_row(scene, quality: str) -> dict:
 
 
 def format_fill(rows: list[dict]) -> str:
-    lines = ["| scene | quality | texels/m | triangles | surface m² | xatlas map | repacked map | texels | "
-             "texels/m² | fill xatlas → repacked | map texels saved | atlas s xatlas / repacked |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scene | quality | texels/m | triangles | surface m² | map xatlas / brute force / repacked | texels | "
+             "texels/m² | fill xatlas / brute force / repacked | map texels saved | atlas s xatlas / brute force / repacked |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        a, b = r["xatlas"], r["repacked"]
+        a, f, b = r["xatlas"], r["xatlas brute force"], r["repacked"]
         saved = 1 - (b["map"][0] * b["map"][1]) / (a["map"][0] * a["map"][1])
-        same = "" if a["texels"] == b["texels"] else f" (xatlas {a['texels']})"
+        same = "" if a["texels"] == b["texels"] == f["texels"] else f" (xatlas {a['texels']}, brute force {f['texels']})"
         lines.append(f"| {r['scene']} | {r['quality']} | {r['density']:g} | {r['triangles']} | {r['area_m2']:.0f} | "
-                     f"{a['map'][0]}x{a['map'][1]} | {b['map'][0]}x{b['map'][1]} | {b['texels']}{same} | "
-                     f"{b['texels_per_m2']:.1f} | {a['fill']:.0%} → {b['fill']:.0%} | {saved:.0%} | "
-                     f"{a['seconds']:.1f} / {b['seconds']:.1f} |")
+                     f"{a['map'][0]}x{a['map'][1]} / {f['map'][0]}x{f['map'][1]} / {b['map'][0]}x{b['map'][1]} | "
+                     f"{b['texels']}{same} | {b['texels_per_m2']:.1f} | {a['fill']:.0%} / {f['fill']:.0%} / {b['fill']:.0%} | "
+                     f"{saved:.0%} | {a['seconds']:.1f} / {f['seconds']:.1f} / {b['seconds']:.1f} |")
     return "\n".join(lines)
 
 
