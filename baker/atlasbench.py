@@ -2,10 +2,11 @@
 what it costs. Run as a module:
 
     python3 -m baker.atlasbench fill SCENE... [--quality draft|default|high]
-        per scene xatlas's own packing, xatlas's brute-force packer (PackOptions.bruteForce) and the
-        repacked one, at the same texel density: the map, its texels (the bake's, baker/texels.py),
-        the share of the map they fill, texels per m^2 of surface (both sides of double-sided
-        meshes) and the atlas seconds;
+        per scene xatlas's own packing, with padding 1, with its brute-force packer
+        (PackOptions.bruteForce) and the repacked one, at the same texel density: the map, its
+        texels (the bake's, baker/texels.py), the share of the map they fill, texels per m^2 of
+        surface (both sides of double-sided meshes), whether it passes the bake's padding rule
+        (baker/lightmapuv.check) and the atlas seconds;
     python3 -m baker.atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
         the scene baked twice into temporary folders, xatlas's packing and the repacked one (the
         same settings and seed), each drawn in the scene's default mode and compared with the
@@ -26,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 # the packings compared: (baker.atlas.REPACK, extra xatlas PackOptions)
-PACKINGS = {"xatlas": (False, {}), "xatlas brute force": (False, {"bruteForce": True}), "repacked": (True, {})}
+PACKINGS = {"xatlas": (False, {}), "xatlas padding 1": (False, {"padding": 1}),
+            "xatlas brute force": (False, {"bruteForce": True}), "repacked": (True, {})}
 
 
 @contextlib.contextmanager
@@ -53,7 +55,7 @@ def surface_area(scene) -> float:
 
 
 def fill_row(scene, quality: str) -> dict:
-    from baker import bake
+    from baker import bake, lightmapuv
 
     cfg = bake.resolve_config(scene, quality=quality)
     area = surface_area(scene)
@@ -64,23 +66,28 @@ def fill_row(scene, quality: str) -> dict:
             _, (w, h), work = bake.prepare(scene, cfg)
             secs = time.perf_counter() - t
         n = len(work.texels)
-        row[name] = {"map": [w, h], "texels": n, "fill": n / (w * h), "texels_per_m2": n / area, "seconds": secs}
+        # the bake's padding rule (baker/lightmapuv.py), on the whole atlas at its own size
+        rule = lightmapuv.check(work.tris.positions, work.tris.uv1, (w, h), cfg.texel_density)
+        row[name] = {"map": [w, h], "texels": n, "fill": n / (w * h), "texels_per_m2": n / area, "seconds": secs,
+                     "rule_ok": bool(rule.ok), "rule": rule.reason}
         row["triangles"] = len(work.tris)
     return row
 
 
 def format_fill(rows: list[dict]) -> str:
-    lines = ["| scene | quality | texels/m | triangles | surface m² | map xatlas / brute force / repacked | texels | "
-             "texels/m² | fill xatlas / brute force / repacked | map texels saved | atlas s xatlas / brute force / repacked |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    names = list(PACKINGS)
+    lines = ["| scene | quality | texels/m | triangles | surface m² | texels | texels/m² | packing | map | fill | "
+             "map texels vs xatlas | padding rule | atlas s |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        a, f, b = r["xatlas"], r["xatlas brute force"], r["repacked"]
-        saved = 1 - (b["map"][0] * b["map"][1]) / (a["map"][0] * a["map"][1])
-        same = "" if a["texels"] == b["texels"] == f["texels"] else f" (xatlas {a['texels']}, brute force {f['texels']})"
-        lines.append(f"| {r['scene']} | {r['quality']} | {r['density']:g} | {r['triangles']} | {r['area_m2']:.0f} | "
-                     f"{a['map'][0]}x{a['map'][1]} / {f['map'][0]}x{f['map'][1]} / {b['map'][0]}x{b['map'][1]} | "
-                     f"{b['texels']}{same} | {b['texels_per_m2']:.1f} | {a['fill']:.0%} / {f['fill']:.0%} / {b['fill']:.0%} | "
-                     f"{saved:.0%} | {a['seconds']:.1f} / {f['seconds']:.1f} / {b['seconds']:.1f} |")
+        base = r["xatlas"]["map"][0] * r["xatlas"]["map"][1]
+        for i, name in enumerate(names):
+            p = r[name]
+            head = (f"| {r['scene']} | {r['quality']} | {r['density']:g} | {r['triangles']} | {r['area_m2']:.0f} | "
+                    f"{r['repacked']['texels']} | {r['repacked']['texels_per_m2']:.1f} " if i == 0 else "| | | | | | | ")
+            rule = "ok" if p["rule_ok"] else "FAILS: " + p["rule"]
+            texels = "" if p["texels"] == r["repacked"]["texels"] else f" ({p['texels']} texels)"
+            lines.append(head + f"| {name}{texels} | {p['map'][0]}x{p['map'][1]} | {p['fill']:.0%} | "
+                         f"{p['map'][0] * p['map'][1] / base:.2f} | {rule} | {p['seconds']:.1f} |")
     return "\n".join(lines)
 
 
