@@ -40,6 +40,7 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -315,19 +316,28 @@ def _xatlas_isolated(meshes: list[Mesh], texel_density: float,
                      pack: dict | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
     """_xatlas_here in a fresh interpreter (not multiprocessing: that re-imports the caller's
     __main__), the geometry in and the atlas or the DirlightError out as a pickle, up to
-    CHILD_TRIES times."""
+    CHILD_TRIES times. The pickles go through files, not pipes: a process forked while the child
+    runs (a local Dask cluster's workers start on a thread beside the atlas: baker/cluster.py)
+    inherits a copy of a pipe's write end, so the child would never see its input's end, nor the
+    parent its output's (it hung so once in a `daskbench`); a file ends where it ends, and the
+    parent waits for the child's exit."""
     import pickle
     import subprocess
+    import tempfile
 
     geometry = pickle.dumps(([_Geometry(m.positions, m.indices, m.normals) for m in meshes], texel_density, pack))
-    for _ in range(CHILD_TRIES):  # a child killed by a signal (xatlas's crash) is tried again
-        r = subprocess.run([sys.executable, "-c", "import baker.atlas as a; a._child()"], input=geometry,
-                           capture_output=True)
-        if r.returncode >= 0:
-            break
-    if r.returncode != 0:
-        raise RuntimeError(f"xatlas child process failed ({r.returncode}): {r.stderr.decode(errors='replace')[-2000:]}")
-    ok, value = pickle.loads(r.stdout)
+    with tempfile.TemporaryDirectory(prefix="dirlight-xatlas-") as tmp:
+        src, dst, err = Path(tmp) / "in.pickle", Path(tmp) / "out.pickle", Path(tmp) / "err.txt"
+        src.write_bytes(geometry)
+        for _ in range(CHILD_TRIES):  # a child killed by a signal (xatlas's crash) is tried again
+            with open(src, "rb") as fin, open(dst, "wb") as fout, open(err, "wb") as ferr:
+                rc = subprocess.run([sys.executable, "-c", "import baker.atlas as a; a._child()"],
+                                    stdin=fin, stdout=fout, stderr=ferr).returncode
+            if rc >= 0:
+                break
+        if rc != 0:
+            raise RuntimeError(f"xatlas child process failed ({rc}): {err.read_bytes().decode(errors='replace')[-2000:]}")
+        ok, value = pickle.loads(dst.read_bytes())
     if not ok:
         raise DirlightError(value)
     return value

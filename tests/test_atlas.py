@@ -79,3 +79,39 @@ def test_workers_that_never_settle_keep_their_atlas_unfreed(monkeypatch, capsys)
     assert type(atlas._UNFREED[-1]).__name__ == "Atlas"
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("dirlight: note: xatlas's workers did not settle")
+
+
+def test_a_process_forked_beside_the_xatlas_child_does_not_hang_the_atlas(monkeypatch):
+    """A local Dask cluster forks its workers on a thread while the atlas is built: a process forked
+    then inherits every descriptor the parent holds at that moment. Here one is forked at the worst
+    moment (the child's stdin/stdout already set up, as Popen execs it) and holds them for 120 s;
+    the atlas must come back while it still holds them (with pipes the child waited for its input's
+    end, and the parent for its output's, until the holder exited)."""
+    import os
+    import signal
+    import time
+
+    holders = []
+    real = subprocess.Popen._execute_child
+
+    def fork_then_exec(self, *a, **k):
+        pid = os.fork()
+        if pid == 0:  # the holder: every descriptor of the parent, open, for 120 s
+            time.sleep(120)
+            os._exit(0)
+        holders.append(pid)
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(subprocess.Popen, "_execute_child", fork_then_exec)
+    try:
+        charts, (w, h) = atlas._xatlas_isolated([_box_mesh()], 8.0)
+        assert holders, "the child was not started through Popen"
+        assert os.waitpid(holders[0], os.WNOHANG) == (0, 0)  # still holding: the atlas did not wait for it
+        assert len(charts) == 1 and w > 0 and h > 0
+    finally:
+        for pid in holders:
+            try:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            except (ProcessLookupError, ChildProcessError):  # already exited and reaped
+                pass
