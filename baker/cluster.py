@@ -32,6 +32,18 @@ from baker.errors import DirlightError
 
 # to reach the scheduler, and to give up on one lost mid-bake
 CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")
+# How a local cluster starts its workers. Not "fork": a worker forked from the client copies its
+# threads' state but not its threads, and distributed's offload executor (a module-level pool of one
+# thread that deserialises large messages) then believes its thread exists and never runs a job: the
+# second local cluster in one process, or a worker a nanny restarts, hung on the bake's Work (> 10 MiB)
+# for ever (daskbench, the courtyard's second cluster). Not "spawn": each worker would import numpy,
+# numba and embreex again (~1.5 s). "forkserver": one clean process, started once per client process
+# with FORKSERVER_PRELOAD imported, forks every worker.
+START_METHOD = "forkserver"
+PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                     "OPENBLAS_NUM_THREADS": 1}
+FORKSERVER_PRELOAD = ("distributed", "numpy", "numba", "embreex", "baker.cluster", "baker.integrate",
+                      "baker.tracer", "baker.probes", "baker.props", "baker.sunmask")
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
 TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
 _CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bake key
@@ -48,6 +60,17 @@ def parse_spec(spec: str) -> tuple[str, int | None]:
     if not s:
         raise DirlightError("--dask needs a scheduler address (tcp://host:port), a scheduler file, or local[:N]")
     return s, None
+
+
+def _preload_forkserver() -> None:
+    """What the forkserver imports before it forks the first worker (no effect once it runs)."""
+    import multiprocessing
+
+    from distributed.utils import get_mp_context
+
+    if START_METHOD == "forkserver":
+        get_mp_context()  # distributed sets its own preload list on its first call: ours replaces it
+        multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
 
 
 def _bake_plugin_class():
@@ -191,7 +214,8 @@ class DaskPool:
         import logging
 
         for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
-                     "distributed.core", "distributed.comm", "distributed.client"):
+                     "distributed.core", "distributed.comm", "distributed.client",
+                     "tornado.application"):  # its "Exception in callback" when a lost scheduler resets the socket
             logging.getLogger(name).setLevel(logging.CRITICAL)  # failures reach the user as one DirlightError
 
     def _connect(self, address: str, n_local: int | None):
@@ -204,13 +228,17 @@ class DaskPool:
 
         # process-wide while the pool lives (restored by close): a nanny that restarts a killed worker reads it then
         self._config = dask.config.set({"distributed.comm.timeouts.connect": CONNECT_TIMEOUT,
-                                        # forked local workers inherit numpy, numba and embreex already
-                                        # imported (spawned ones took ~1.5 s each to import them again)
-                                        "distributed.worker.multiprocessing-method": "fork",
+                                        # local workers forked from a clean server process (START_METHOD)
+                                        "distributed.worker.multiprocessing-method": START_METHOD,
+                                        # distributed's default MALLOC_TRIM_THRESHOLD_=65536 for its workers
+                                        # fixes glibc's mmap threshold at 128 KiB: every temporary array of a
+                                        # chunk is then mmapped and faulted in afresh (PRE_SPAWN_ENVIRON)
+                                        "distributed.nanny.pre-spawn-environ": PRE_SPAWN_ENVIRON,
                                         # the workers' statistical profiler samples the task thread every
                                         # 10 ms under the GIL: it cost the bake's tasks ~1.4x their time
                                         "distributed.worker.profile.enabled": False})
         if address == "local":
+            _preload_forkserver()
             n = n_local or min(2, os.cpu_count() or 1)
             self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                         dashboard_address=":0", silence_logs=logging.CRITICAL)

@@ -158,3 +158,24 @@ def test_a_lost_scheduler_is_one_line_and_the_bake_resumes(tmp_path, local_bake)
     fresh = tmp_path / "fresh.bake"
     assert main(["bake", str(path), "--workers", "2", "--out", str(fresh)]) == 0
     _assert_same_bake(out, fresh)
+
+
+def test_a_second_local_cluster_takes_large_messages_and_its_workers_keep_glibcs_malloc(monkeypatch):
+    """Two local clusters one after the other in one process (daskbench, the tests; a nanny's
+    restart is the same case), each sent an array above distributed's offload threshold (10 MiB).
+    With workers forked from the client, the second cluster's workers inherited distributed's offload
+    executor without its thread and hung on the message for ever; forked from the forkserver they
+    take it. Their environment holds no MALLOC_TRIM_THRESHOLD_ (distributed's default, which pins
+    glibc's mmap threshold and cost the bake's tasks ~1.7x their time)."""
+    import numpy as np
+
+    big = np.arange(3 * 2**20, dtype=np.float32)  # 12 MiB
+    for _ in range(2):
+        pool = cluster.DaskPool("local:1", log=lambda m: None)
+        try:
+            f = pool.client.submit(np.sum, pool.client.scatter(big), dtype=np.float64, pure=False)
+            assert f.result(timeout=60) == big.sum(dtype=np.float64)
+            env = pool.client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_")
+            assert list(env.values()) == [None]
+        finally:
+            pool.close()
