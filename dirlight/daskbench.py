@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,30 +35,45 @@ def same_bake(a: Path, b: Path) -> bool:
                       for f in a.iterdir() if f.suffix in (".exr", ".npz", ".png"))
 
 
-def _one(scene, cfg, out: Path, dask: str | None) -> tuple[float, dict]:
-    t = time.perf_counter()
-    bake(scene, cfg, out=out, force=True, log=lambda m: None, dask=dask)
-    wall = time.perf_counter() - t
+def _one(path: Path, quality: str, out: Path, dask: str | None) -> tuple[float, dict]:
+    """One bake in a fresh interpreter, as `dirlight bake` runs it (a cluster's processes, the
+    forkserver and the client's memory are not carried from one measured bake to the next):
+    the bake's own wall seconds (imports excluded) and its manifest's stats."""
+    args = json.dumps([str(path), quality, str(out), dask])
+    r = subprocess.run([sys.executable, "-c", "import sys; from dirlight.daskbench import _child; _child(sys.argv[1])", args],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"the bake failed ({r.returncode}): {r.stderr[-2000:]}")
+    wall = float(r.stdout.strip().splitlines()[-1])
     return wall, json.loads((out / "manifest.json").read_text())["stats"]
+
+
+def _child(args: str) -> None:
+    path, quality, out, dask = json.loads(args)
+    scene = load_scene(Path(path))
+    cfg = resolve_config(scene, quality)
+    t = time.perf_counter()
+    bake(scene, cfg, out=Path(out), force=True, log=lambda m: None, dask=dask)
+    print(time.perf_counter() - t)
 
 
 def estimate(stats: dict, workers: int) -> dict:
     """The bake's seconds at `workers` single-thread workers, from one run's stats on a local
-    cluster: per pass, the tasks' summed seconds spread over min(workers, chunks) workers (a task
-    is at least one seed chunk), plus the broadcast of the bounce map to every worker at BANDWIDTH
-    through one link, plus a scheduler round trip per task wave; everything that is not a pass (the
-    atlas, the filter and dilation between passes, the seams, the fit, the probes, writing) stays
-    serial on the client (Amdahl)."""
+    cluster: per pass, its summed task seconds spread in waves over the workers, one unit of work
+    per wave each (a ray pass's unit is a seed chunk, the smallest task there can be; the probes'
+    and the prop volumes' is their own task), a scheduler round trip per wave, and the bounce map's
+    broadcast to every worker at BANDWIDTH through one link; everything outside the passes (the
+    atlas, the filter and dilation between passes, the seams, the fit, the reflection probes,
+    writing) stays serial on the client (Amdahl)."""
     d = stats["dask"]
     chunks = -(-stats["texels"] // CHUNK_TEXELS)
-    passes = [p for p in d["passes"] if p["kind"] in ("direct", "gather")]
-    serial = stats["seconds"] - sum(p["seconds"] for p in passes)
+    serial = stats["seconds"] - sum(p["seconds"] for p in d["passes"])
     t = 0.0
-    for p in passes:
-        chunk_s = p["task_seconds_sum"] / chunks
-        waves = -(-chunks // workers)
+    for p in d["passes"]:
+        units = chunks if p["kind"] in ("direct", "gather") else max(p["tasks"], 1)
+        waves = -(-units // workers)
         bcast = (p["bytes_to_workers"] / max(d["workers"], 1)) * workers / BANDWIDTH
-        t += waves * (chunk_s + LATENCY) + bcast
+        t += waves * (p["task_seconds_sum"] / units + LATENCY) + bcast
     return {"workers": workers, "seconds": round(serial + t, 1), "serial_seconds": round(serial, 1),
             "speedup_vs_measured": round(stats["seconds"] / (serial + t), 2)}
 
@@ -66,7 +83,6 @@ def run(scenes: list[Path], quality: str = "default", repeat: int = 1, workers: 
     rows = []
     for path in scenes:
         scene = load_scene(path)
-        cfg = resolve_config(scene, quality)
         tmp = Path(tempfile.mkdtemp(prefix="daskbench-"))
         try:
             modes = ["local"] + [f"local:{n}" for n in workers]
@@ -74,7 +90,7 @@ def run(scenes: list[Path], quality: str = "default", repeat: int = 1, workers: 
             stats: dict[str, dict] = {}
             for r in range(repeat):
                 for m in (modes if r % 2 == 0 else modes[::-1]):  # A B C, C B A, ...: drift cancels
-                    wall, st = _one(scene, cfg, tmp / m.replace(":", "_"), None if m == "local" else m)
+                    wall, st = _one(path, quality, tmp / m.replace(":", "_"), None if m == "local" else m)
                     walls[m].append(wall)
                     stats[m] = st
                     log(f"{scene.name} {m}: {wall:.1f} s")
@@ -112,8 +128,9 @@ def markdown(rows: list[dict]) -> str:
             out.append(f"| {r['scene']} | {p['kind']} | {p['tasks']} | {p['seconds']:.2f} | {p['task_seconds_median']:.3f} | "
                        f"{p['task_seconds_max']:.3f} | {p['bytes_to_workers'] / 2**20:.2f} | "
                        f"{p['bytes_from_workers'] / 2**20:.2f} |")
-    out += ["", f"Estimate at more workers (serial client work + per pass: chunk waves, a {LATENCY * 1e3:.0f} ms round "
-            f"trip each, the bounce map broadcast at {BANDWIDTH / 1e9:.2f} GB/s):", "",
+    out += ["", f"Estimate at more workers (the serial client work + per pass: waves of seed chunks, or of the probes' "
+            f"and prop volumes' tasks, a {LATENCY * 1e3:.0f} ms round trip each, the bounce map broadcast at "
+            f"{BANDWIDTH / 1e9:.2f} GB/s):", "",
             "| scene | serial s | 8 workers s | 16 s | 32 s | 64 s |", "|---|---|---|---|---|---|"]
     for r in rows:
         e = r["estimate"]
