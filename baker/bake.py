@@ -64,6 +64,8 @@ class BakeConfig:
     lightmap_uv: str = "auto"  # scene [bake] lightmap_uv: "auto" | "generate" | "TEXCOORD_1" (baker/atlas.py)
     # per-mesh multipliers of texel_density, sorted (mesh name, scale) pairs (scene [[mesh]] texel_scale)
     texel_scale: tuple = ()
+    # texels a side of every [[reflection_probe]], overriding the scene's (dirlight tune's knob); 0 = as named
+    reflection_resolution: int = 0
     workers: int = 2  # processes; embreex traces on one core each
 
     def key(self, scene_hash: str) -> str:
@@ -71,6 +73,8 @@ class BakeConfig:
         d.pop("workers")  # results do not depend on the process count
         if not d["texel_scale"]:  # no per-mesh scales: the key of the bakes made before they existed
             d.pop("texel_scale")
+        if not d["reflection_resolution"]:  # the scene's own probe resolutions: the key as before the override
+            d.pop("reflection_resolution")
         return hashlib.sha256(json.dumps([BAKER_VERSION, scene_hash, d], sort_keys=True).encode()).hexdigest()
 
 
@@ -82,7 +86,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                    stitch_density: float | None = None, probe_spacing: float | None = None,
                    probe_samples: int | None = None, prop_resolution: int | None = None,
                    prop_rays: int | None = None, lightmap_uv: str | None = None,
-                   texel_scale: dict[str, float] | None = None) -> BakeConfig:
+                   texel_scale: dict[str, float] | None = None,
+                   reflection_resolution: int | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -107,6 +112,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         prop_rays=int(props.DEFAULT_RAYS if prop_rays is None else prop_rays),
         lightmap_uv=str(lightmap_uv or b.lightmap_uv),
         texel_scale=_texel_scale(b.texel_scale if texel_scale is None else texel_scale),
+        reflection_resolution=int(reflection_resolution or 0),
         workers=int(min(2, os.cpu_count() or 1) if workers is None else workers),
     )
     for name, value, ok, want in (("samples", cfg.samples, 1 <= cfg.samples <= 1 << 16, "an integer in [1, 65536]"),
@@ -407,7 +413,8 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo
     prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers,
                                                 cluster=cluster)
     refl, refl_stats = reflections.bake_reflections(scene, tris, sh_map, albedo, seed=cfg.seed,
-                                                    light_samples=cfg.light_samples, tracer=work.tracer, log=log)
+                                                    light_samples=cfg.light_samples, tracer=work.tracer, log=log,
+                                                    resolution=cfg.reflection_resolution or None)
     elapsed = time.perf_counter() - t0
     stats = {
         "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),

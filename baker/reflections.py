@@ -35,6 +35,7 @@ with one log line either way.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -45,6 +46,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from baker import sh
+from baker.errors import DirlightError
 
 if TYPE_CHECKING:
     from baker.geometry import Triangles
@@ -372,14 +374,20 @@ def sun_share(w: ProbeWork, point: np.ndarray, samples: int, seed: int = 0) -> n
 
 
 def bake_reflections(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: np.ndarray, seed: int = 0,
-                     light_samples: int = 32, tracer=None, log=print) -> tuple[ReflectionSet | None, dict]:
+                     light_samples: int = 32, tracer=None, log=print,
+                     resolution: int | None = None) -> tuple[ReflectionSet | None, dict]:
     """The scene's [[reflection_probe]] entries captured from the finished SH lightmap ->
     (ReflectionSet, or None when the scene names none; stats). tris, sh_map (H, W, 9, 3), albedo
-    (T, 3) bounce albedo and tracer as baker/probes.py bake_probes takes them."""
+    (T, 3) bounce albedo and tracer as baker/probes.py bake_probes takes them; `resolution`
+    (a power of two in [8, 256]) replaces every entry's own (BakeConfig.reflection_resolution)."""
     from baker.integrate import BACKFACE_REJECT
     from baker.probes import make_work
 
     entries = list(getattr(scene, "reflection_probes", []) or [])
+    if resolution:
+        if resolution & (resolution - 1) or not 8 <= resolution <= 256:
+            raise DirlightError(f"reflection probe resolution must be a power of two in [8, 256], got {resolution}")
+        entries = [dataclasses.replace(e, resolution=int(resolution)) for e in entries]
     if not entries:
         glossy = glossy_materials(scene)
         if glossy:

@@ -9,7 +9,12 @@ What it searches (the knobs that cost bake time, bytes or frame time):
   MAE budgets, attributed through embree primary rays) is refined; the meshes with less than
   COARSEN_SHARE of the mean error per pixel, and those no camera sees, are coarsened together;
 - the representation: every mode of `MODES` (flat, dominant, ad, sh and, with a sun layer, their
-  +sun twins) is measured on every bake: one bake holds them all, so a mode costs renders, not bakes.
+  +sun twins) is measured on every bake: one bake holds them all, so a mode costs renders, not bakes;
+- the reflection probes (issue #19), where the scene names [[reflection_probe]] entries: their
+  resolution (`PROBE_RESOLUTIONS`, the scene's own added; the knob `probes`) and whether to use
+  them at all (mode ad+probes, and its +sun twin, among the modes, their bytes in its cost). A
+  choice without them drops the scene's [[reflection_probe]] tables from the patch: a scene whose
+  budget the pair meets alone bakes and stores no probes.
 
 The search (`Tuner.run`) is greedy coordinate descent from the cheap end, not the product of the
 knobs: from the cheapest point it bakes each one-notch step up (density, samples, bounces, refine
@@ -52,7 +57,8 @@ SAMPLES = (32, 64, 128, 256, 512)  # gather rays per texel per pass
 BOUNCES = (1, 2, 3, 4, 6, 8, 12)
 MESH_EXPONENTS = (-2, -1, 0, 1, 2)  # [[mesh]] texel_scale = 2^k
 MODES = ("flat", "dominant", "ad", "sh")  # cheapest first (viewer.shading.storage_bytes); + their +sun twins
-KNOBS = ("density", "samples", "bounces")
+KNOBS = ("density", "samples", "bounces")  # + "probes" where the scene names reflection probes
+PROBE_RESOLUTIONS = (16, 32, 64, 128)  # texels a side of every reflection probe (baker/reflections.py)
 COARSEN_SHARE = 0.75  # the prune coarsens, together, the meshes with less than this x the mean error per pixel
 METRICS = {"flip": "FLIP", "rel_mae": "rel. MAE", "rel_mae_block4": "rel. MAE 4x4"}
 PIECE_SPP = 1024  # samples per reference piece: the spp the other commands' references use (cached)
@@ -89,6 +95,7 @@ class Point:
     samples: int
     bounces: int
     mesh: tuple = ()
+    probes: int = 0  # texels a side of every reflection probe; 0 where the scene names none
 
     def scales(self) -> dict[str, float]:
         return {name: 2.0 ** k for name, k in self.mesh}
@@ -103,7 +110,8 @@ class Point:
 
     def label(self) -> str:
         m = ", ".join(f"{n} x{2.0 ** k:g}" for n, k in self.mesh)
-        return f"density x{self.density:g}, {self.samples} samples, {self.bounces} bounces" + (f", {m}" if m else "")
+        return (f"density x{self.density:g}, {self.samples} samples, {self.bounces} bounces"
+                + (f", probes {self.probes}²" if self.probes else "") + (f", {m}" if m else ""))
 
 
 @dataclass
@@ -111,12 +119,18 @@ class Ladders:
     density: tuple
     samples: tuple
     bounces: tuple
+    probes: tuple = (0,)  # reflection probe resolutions; (0,): the scene names none
 
     @staticmethod
     def of(scene: Scene) -> Ladders:
         b = scene.bake
+        named = scene_probe_resolution(scene)
         return Ladders(tuple(sorted(set(DENSITY) | {1.0})), tuple(sorted(set(SAMPLES) | {b.samples})),
-                       tuple(sorted(set(BOUNCES) | {b.bounces})))
+                       tuple(sorted(set(BOUNCES) | {b.bounces})),
+                       tuple(sorted(set(PROBE_RESOLUTIONS) | {named})) if named else (0,))
+
+    def knobs(self) -> tuple[str, ...]:
+        return KNOBS + (("probes",) if len(self.probes) > 1 else ())
 
     def step(self, p: Point, knob: str, d: int) -> Point | None:
         """p with `knob` one notch up (d = 1) or down (d = -1); None past the ladder's end."""
@@ -125,7 +139,21 @@ class Ladders:
         return replace(p, **{knob: ladder[i]}) if 0 <= i < len(ladder) else None
 
     def cheapest(self) -> Point:
-        return Point(self.density[0], self.samples[0], self.bounces[0])
+        return Point(self.density[0], self.samples[0], self.bounces[0], probes=self.probes[0])
+
+
+def scene_probe_resolution(scene: Scene) -> int:
+    """The resolution of the scene's [[reflection_probe]] entries (the largest where they differ), 0
+    where it names none: the probes knob's value at the scene as shipped."""
+    return max((int(e.resolution) for e in getattr(scene, "reflection_probes", []) or []), default=0)
+
+
+def probe_bytes(scene: Scene, resolution: int) -> int:
+    """Stored bytes of the scene's reflection probes at `resolution` (baker.reflections.stored_bytes)."""
+    from baker.reflections import level_sizes
+
+    n = len(getattr(scene, "reflection_probes", []) or [])
+    return n * sum(k * k * 3 * 2 for k in level_sizes(resolution)) if n and resolution else 0
 
 
 def excess(errors: dict, budgets: list[Budget]) -> float:
@@ -217,11 +245,13 @@ class Evaluation:
 
 
 def point_json(p: Point) -> dict:
-    return {"density": p.density, "samples": p.samples, "bounces": p.bounces, "mesh": [list(m) for m in p.mesh]}
+    return {"density": p.density, "samples": p.samples, "bounces": p.bounces, "mesh": [list(m) for m in p.mesh],
+            "probes": p.probes}
 
 
 def point_from(d: dict) -> Point:
-    return Point(float(d["density"]), int(d["samples"]), int(d["bounces"]), tuple((str(n), int(k)) for n, k in d["mesh"]))
+    return Point(float(d["density"]), int(d["samples"]), int(d["bounces"]), tuple((str(n), int(k)) for n, k in d["mesh"]),
+                 int(d.get("probes", 0)))
 
 
 class Tuner:
@@ -262,14 +292,16 @@ class Tuner:
 
     # ------------------------------------------------------------ setup
     def _default_modes(self) -> list[str]:
-        from viewer.shading import SUN_VARIANT
+        from viewer.shading import PROBE_MODE, SUN_VARIANT
 
         sun = self.scene.sun is not None and float(np.max(self.scene.sun.irradiance)) > 0
-        return list(MODES) + ([m + SUN_VARIANT for m in MODES] if sun else [])
+        modes = list(MODES) + ([PROBE_MODE] if scene_probe_resolution(self.scene) else [])
+        return modes + ([m + SUN_VARIANT for m in modes] if sun else [])
 
     def default_point(self) -> Point:
         return Point(1.0, self.scene.bake.samples, self.scene.bake.bounces,
-                     tuple(sorted((n, round(math.log2(s))) for n, s in self.scene.bake.texel_scale)))
+                     tuple(sorted((n, round(math.log2(s))) for n, s in self.scene.bake.texel_scale)),
+                     scene_probe_resolution(self.scene))
 
     def _cache_path(self) -> Path:
         return self.folder / "evaluations.json"
@@ -303,7 +335,8 @@ class Tuner:
         b = self.scene.bake
         return resolve_config(self.scene, samples=p.samples, bounces=p.bounces,
                               texel_density=b.texel_density * p.density, workers=self.workers,
-                              texel_scale=p.scales())
+                              texel_scale=p.scales(),  # the scene's own probe resolution: the plain bake key
+                              reflection_resolution=None if p.probes == scene_probe_resolution(self.scene) else p.probes)
 
     def out_of_time(self) -> bool:
         if self.max_seconds is not None and time.perf_counter() - self.t0 > self.max_seconds:
@@ -399,10 +432,11 @@ class Tuner:
         return self.frame_ms
 
     def bytes_of(self, e: Evaluation, mode: str) -> int:
-        from viewer.shading import split_variant, storage_bytes
+        from viewer.shading import PROBE_MODE, split_variant, storage_bytes
 
         base, layer = split_variant(mode)
-        return int(e.texels * storage_bytes(base, layer, self.scene.sun.mask if layer else None))
+        probes = probe_bytes(self.scene, e.point.probes) if base == PROBE_MODE else 0
+        return int(e.texels * storage_bytes(base, layer, self.scene.sun.mask if layer else None)) + probes
 
     def cost_of(self, e: Evaluation, mode: str) -> dict:
         return {"bake_seconds": e.bake_seconds, "bytes": self.bytes_of(e, mode), "frame_ms": self.frame_ms[mode]}
@@ -519,7 +553,7 @@ class Tuner:
         climbed = {cur}  # the ascent's own points: the scene as shipped does not stop it
         self.trace.append({"phase": "start", "point": point_json(cur), "excess": self.point_excess(cur)})
         while not self.passing(climbed) and not self.out_of_time():
-            steps = [s for s in (self.ladders.step(cur, k, 1) for k in KNOBS) if s is not None]
+            steps = [s for s in (self.ladders.step(cur, k, 1) for k in self.ladders.knobs()) if s is not None]
             r = self.refine_step(cur)
             if r is not None:
                 steps.append(r)
@@ -551,7 +585,7 @@ class Tuner:
         """Each knob SWEEP_NOTCHES notches either way through the search's choice, the others as
         chosen: the report's per-knob charts (a cheaper passing pair found here is taken too)."""
         p, _ = self.chosen()
-        for knob in KNOBS:
+        for knob in self.ladders.knobs():
             for d in (-1, 1):
                 q = p
                 for _ in range(SWEEP_NOTCHES):
@@ -572,7 +606,7 @@ class Tuner:
         while not self.out_of_time():
             p, mode = self.chosen()
             here = self.scalar_cost(self.evals[p], mode)
-            steps = [s for s in (self.ladders.step(p, k, -1) for k in KNOBS) if s is not None]
+            steps = [s for s in (self.ladders.step(p, k, -1) for k in self.ladders.knobs()) if s is not None]
             c = self.coarsen_step(p)
             if c is not None:
                 steps.append(c)
@@ -628,12 +662,14 @@ class Tuner:
         met = excess(e.worst[mode], self.budgets) <= 1.0
         measured = self.remeasure(p, mode)
         d = self.evals[self.default_point()]
-        from viewer.shading import split_variant
+        from viewer.shading import PROBE_MODE, split_variant
 
         base, layer = split_variant(mode)
         chosen = {"texel_density": round(self.scene.bake.texel_density * p.density, 6), "samples": p.samples,
                   "bounces": p.bounces, "mode": mode, "render_mode": base, "sun_layer": layer,
                   "texel_scale": {n: 2.0 ** k for n, k in p.mesh}}
+        if scene_probe_resolution(self.scene):  # the probes: kept at the chosen resolution, or dropped
+            chosen["reflection_probes"] = p.probes if base == PROBE_MODE else 0
         occ = None
         if self.occluders and self.scene.occluders:
             from dirlight.tuneoccluders import tune_occluders
@@ -693,7 +729,8 @@ def patch_settings(chosen: dict, has_sun: bool) -> dict[str, dict[str, str]]:
     """The chosen settings as {table: {key: TOML value}}."""
     out = {"bake": {"texel_density": f"{chosen['texel_density']:g}", "samples": str(chosen["samples"]),
                     "bounces": str(chosen["bounces"])},
-           "render": {"mode": json.dumps(chosen["render_mode"])}}
+           # [render] mode "ad" draws ad+probes where the bake holds probes (viewer.shading.default_variant)
+           "render": {"mode": json.dumps("ad" if chosen["render_mode"] == PROBE_MODE_NAME else chosen["render_mode"])}}
     if has_sun:
         out["sun"] = {"layer": "true" if chosen["sun_layer"] else "false"}
     if "prop_resolution" in chosen:
@@ -702,6 +739,8 @@ def patch_settings(chosen: dict, has_sun: bool) -> dict[str, dict[str, str]]:
         out["shadows"] = {"scale": str(chosen["shadow_scale"])}
     for i, k in chosen.get("character_spheres", {}).items():
         out[f"occluder#{int(i)}"] = {"spheres": str(k)}  # the i-th [[occluder]] table (from 0)
+    if chosen.get("reflection_probes"):  # every [[reflection_probe]] table (0: they are dropped)
+        out[PROBE_TABLES] = {"resolution": str(int(chosen["reflection_probes"]))}
     return out
 
 
@@ -710,20 +749,27 @@ def patch_toml(chosen: dict, has_sun: bool) -> str:
     replace the scene's)."""
     lines = []
     for table, keys in patch_settings(chosen, has_sun).items():
-        head = f"# [[occluder]] number {int(table.split('#')[1]) + 1}:" if "#" in table else f"[{table}]"
+        head = f"# [[occluder]] number {int(table.split('#')[1]) + 1}:" if "#" in table else \
+            "# every [[reflection_probe]]:" if table == PROBE_TABLES else f"[{table}]"
         lines += [head, *(f"{k} = {v}" for k, v in keys.items()), ""]
+    if chosen.get("reflection_probes") == 0:
+        lines += ["# the [[reflection_probe]] tables are removed: the chosen mode draws without them", ""]
     for name, s in sorted(chosen["texel_scale"].items()):
         lines += ["[[mesh]]", f"name = {json.dumps(name)}", f"texel_scale = {s:g}", ""]
     return "\n".join(lines)
 
 
+PROBE_MODE_NAME = "ad+probes"  # viewer.shading.PROBE_MODE (not imported here: the patch needs no GL)
+PROBE_TABLES = "reflection_probe*"  # patch_settings' name for the keys set in every [[reflection_probe]]
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.-]+)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r"^\s*([A-Za-z0-9_-]+)\s*=")
 
 
 def apply_patch(text: str, chosen: dict, has_sun: bool) -> str:
     """scene.toml text with the patch applied: keys replaced in place (comments elsewhere kept),
-    missing keys and tables added, the [[mesh]] tables replaced by the chosen ones."""
+    missing keys and tables added, the [[mesh]] tables replaced by the chosen ones, the
+    [[reflection_probe]] tables given the chosen resolution or, where the choice draws without
+    them (chosen["reflection_probes"] == 0), removed."""
     want = patch_settings(chosen, has_sun)
     done: set[tuple[str, str]] = set()
     out: list[str] = []
@@ -746,7 +792,11 @@ def apply_patch(text: str, chosen: dict, has_sun: bool) -> str:
             if h.group(1) == "[[" and h.group(2) == "occluder":
                 n_occ += 1
                 section = f"occluder#{n_occ}"
-            skipping = h.group(1) == "[[" and h.group(2) == "mesh"
+            if h.group(1) == "[[" and h.group(2) == "reflection_probe":
+                section = PROBE_TABLES  # each such table gets the keys: forget the last one's
+                done = {(sec, k) for sec, k in done if sec != PROBE_TABLES}
+            drop_probes = chosen.get("reflection_probes") == 0 and section == PROBE_TABLES
+            skipping = h.group(1) == "[[" and (h.group(2) == "mesh" or drop_probes)
             if skipping:
                 continue
         elif skipping:
@@ -762,7 +812,7 @@ def apply_patch(text: str, chosen: dict, has_sun: bool) -> str:
     for sec, keys in want.items():
         if "#" in sec and any((sec, k) not in done for k in keys):
             raise DirlightError(f"the patch names [[occluder]] number {int(sec.split('#')[1]) + 1}, which the file lacks")
-        if any((sec, k) not in done for k in keys):
+        if sec != PROBE_TABLES and any((sec, k) not in done for k in keys):
             out += ["", f"[{sec}]", *(f"{k} = {v}" for k, v in keys.items())]
     tail = patch_toml({**chosen, "texel_scale": chosen["texel_scale"]}, has_sun).split("[[mesh]]", 1)
     if len(tail) == 2:

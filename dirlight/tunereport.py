@@ -125,11 +125,13 @@ def occluder_lines(occ: dict | None) -> list[str]:
 
 
 def _scales(ch: dict) -> str:
-    return "".join(f", {n} x{s:g}" for n, s in sorted(ch["texel_scale"].items()))
+    probes = ch.get("reflection_probes")
+    return ("" if probes is None else f", reflection probes {probes}²" if probes else ", no reflection probes") + \
+        "".join(f", {n} x{s:g}" for n, s in sorted(ch["texel_scale"].items()))
 
 
 def _mesh(p: dict) -> str:
-    return "".join(f", {n} x{2.0 ** k:g}" for n, k in p["mesh"])
+    return (f", probes {p['probes']}²" if p.get("probes") else "") + "".join(f", {n} x{2.0 ** k:g}" for n, k in p["mesh"])
 
 
 def write_charts(result: dict, outdir: Path, stem: str) -> dict[str, str]:
@@ -170,17 +172,19 @@ def write_charts(result: dict, outdir: Path, stem: str) -> dict[str, str]:
     fig.savefig(out["pareto"], dpi=100)
     plt.close(fig)
 
-    knobs = ("density", "samples", "bounces")
+    knobs = ("density", "samples", "bounces") + (("probes",) if chosen_point.get("probes") else ())
     fig, axes = plt.subplots(1, len(knobs) + 1, figsize=(16, 4))
     for ax, knob in zip(axes, knobs, strict=False):
-        line = [r for r in rows if r["mode"] == chosen_mode and all(r["point"][k] == chosen_point[k] for k in
-                                                                     ("density", "samples", "bounces", "mesh") if k != knob)]
+        line = [r for r in rows if r["mode"] == chosen_mode and all(r["point"].get(k) == chosen_point.get(k) for k in
+                                                                     ("density", "samples", "bounces", "mesh", "probes")
+                                                                     if k != knob)]
         line.sort(key=lambda r: r["point"][knob])
         xs = [r["point"][knob] for r in line]
         ax.plot(xs, [r[metric] for r in line], "-o", c="C0", label=METRICS[metric])
         ax.axvline(chosen_point[knob], c="C3", lw=1, label="chosen")
         ax.axhline(budget, ls="--", c="C2", lw=1)
-        ax.set_xlabel(knob + (" (x scene's texel density)" if knob == "density" else ""))
+        ax.set_xlabel(knob + (" (x scene's texel density)" if knob == "density" else
+                              " (reflection probe texels a side)" if knob == "probes" else ""))
         ax.set_ylabel(f"{METRICS[metric]} ({chosen_mode})")
         ax2 = ax.twinx()
         ax2.plot(xs, [r["bake_seconds"] for r in line], "--s", c="C1", ms=3, label="bake s")

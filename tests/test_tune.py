@@ -356,3 +356,71 @@ def test_the_patch_sets_an_occluder_table_by_its_number(scene_path):
     assert (s.shadows.scale, s.bake.prop_resolution) == (2, 8)
     with pytest.raises(DirlightError, match="number 3"):
         tune.apply_patch(text, {**chosen, "character_spheres": {2: 3}}, has_sun=False)
+
+
+# ---------------------------------------------------------------- the reflection probes (issue #19)
+PROBE = "\n[[reflection_probe]]\nposition = [0.0, 1.5, 0.0]\nbox_min = [-2.0, 0.0, -2.0]\nbox_max = [2.0, 3.0, 2.0]\n"
+
+
+@pytest.fixture(scope="module")
+def probe_scene_path(tmp_path_factory):
+    meshes = {"ground": quad([0, 0, 0], [4, 4], 1, "ground", color=(0.6, 0.6, 0.6)),
+              "block": box([0, 0.5, 0], [1, 1, 1], "block", color=(0.7, 0.3, 0.2))}
+    return write_scene(tmp_path_factory.mktemp("tune_probes") / "tiny", meshes, TOML + PROBE + "resolution = 32\n")
+
+
+def test_the_probes_are_a_knob_and_a_mode_only_where_the_scene_names_them(scene_path, probe_scene_path):
+    plain, probed = load_scene(scene_path), load_scene(probe_scene_path)
+    assert tune.Ladders.of(plain).knobs() == tune.KNOBS and tune.Ladders.of(plain).probes == (0,)
+    lad = tune.Ladders.of(probed)
+    assert lad.knobs() == (*tune.KNOBS, "probes") and lad.probes == (16, 32, 64, 128)
+    assert lad.cheapest().probes == 16 and lad.step(lad.cheapest(), "probes", 1).probes == 32
+    t = tune.Tuner(probed, [tune.Budget("flip", 0.5)], folder=probe_scene_path.parent / "t", log=lambda m: None)
+    assert "ad+probes" in t.modes and "ad+probes" not in tune.Tuner(plain, [tune.Budget("flip", 0.5)]).modes
+    # the scene as shipped keeps the plain bake key; another resolution is another bake
+    from baker.bake import resolve_config
+
+    assert t.default_point().probes == 32
+    plain_key = resolve_config(probed, workers=t.workers).key(probed.content_hash)
+    assert t.config(t.default_point()).key(probed.content_hash) == plain_key
+    assert t.config(lad.cheapest()).reflection_resolution == 16
+    # the probe mode's bytes: the lightmap's and the probe's levels, 6 bytes a texel (32, 16, 8, 4 a side)
+    e = tune.Evaluation(lad.cheapest(), "k", "f", 1.0, 100, {})
+    assert t.bytes_of(e, "ad+probes") - t.bytes_of(e, "ad") == 6 * (16 * 16 + 8 * 8 + 4 * 4)
+    assert tune.probe_bytes(probed, 32) == 6 * (32 * 32 + 16 * 16 + 8 * 8 + 4 * 4)
+
+
+def test_a_bake_at_the_knobs_resolution_captures_its_probes_at_it(probe_scene_path, tmp_path):
+    from baker.bake import bake, resolve_config
+    from baker.bakefolder import read_bake
+
+    scene = load_scene(probe_scene_path)
+    b = read_bake(bake(scene, resolve_config(scene, workers=1, reflection_resolution=16), out=tmp_path / "b",
+                       log=lambda m: None))
+    assert b.manifest["stats"]["reflections"]["probes"][0]["resolution"] == 16
+    assert b.reflections.probes[0].levels[0].shape[:2] == (16, 16)
+    with pytest.raises(DirlightError, match="power of two"):
+        bake(scene, resolve_config(scene, workers=1, reflection_resolution=24), out=tmp_path / "c", log=lambda m: None)
+
+
+def test_a_budget_the_pair_meets_alone_drops_the_probes_from_the_patch(probe_scene_path, tmp_path):
+    t = _tuner(probe_scene_path, tmp_path / "t", [tune.Budget("flip", 0.99)])
+    r = t.run()
+    assert r["met"] and r["chosen"]["mode"] == "flat" and r["chosen"]["reflection_probes"] == 0
+    text = tune.apply_patch(probe_scene_path.read_text(), r["chosen"], has_sun=False)
+    path = probe_scene_path.with_name("no_probes.toml")
+    path.write_text(text)
+    assert "reflection_probe" not in text and load_scene(path).reflection_probes == []
+    assert "[[reflection_probe]] tables are removed" in r["patch"]
+
+
+def test_the_patch_sets_every_probes_resolution(probe_scene_path):
+    text = probe_scene_path.read_text() + PROBE.replace("0.0, 1.5, 0.0", "1.0, 1.5, 1.0")  # a second, without the key
+    chosen = {"texel_density": 4, "samples": 16, "bounces": 1, "render_mode": "ad+probes", "sun_layer": False,
+              "texel_scale": {}, "reflection_probes": 64}
+    path = probe_scene_path.with_name("probes_64.toml")
+    path.write_text(tune.apply_patch(text, chosen, has_sun=False))
+    s = load_scene(path)
+    # [render] mode "ad": drawn as ad+probes where the bake holds probes ("ad+probes" is no [render] mode)
+    assert [p.resolution for p in s.reflection_probes] == [64, 64] and s.render_mode == "ad"
+    assert [list(p.position) for p in s.reflection_probes] == [[0, 1.5, 0], [1, 1.5, 1]]
