@@ -42,12 +42,13 @@ from make_scenes import read_glb, srgb_to_linear  # noqa: E402
 
 SCENES = Path(__file__).resolve().parent / "scenes"
 TOML_KEYS = {
-    "": {"geometry", "sun", "sky", "bake", "render", "camera", "shadows", "occluder"},
+    "": {"geometry", "sun", "sky", "bake", "render", "camera", "shadows", "occluder", "reflection_probe"},
     "sun": {"direction", "irradiance", "angular_diameter_deg"},
     "sky": {"radiance", "zenith", "horizon"},
     "bake": {"texel_density", "samples", "bounces", "light_samples"},
     "render": {"size", "exposure"},
     "camera": {"name", "position", "target", "fov_y_deg"},
+    "reflection_probe": {"position", "box_min", "box_max", "resolution", "blend"},
 }
 # open one-sided surfaces (everything else must be a closed solid)
 OPEN_OK = {"cornell": {"floor", "ceiling", "back", "green_wall", "red_wall", "light"}}
@@ -232,12 +233,15 @@ def check_scene(name, rep: Report, verbose=True):
     for sec, allowed in TOML_KEYS.items():
         if sec == "":
             bad = set(cfg) - allowed
-        elif sec == "camera":
-            bad = set().union(*[set(c) - allowed for c in cfg.get("camera", [])])
+        elif sec in ("camera", "reflection_probe"):  # arrays of tables
+            bad = set().union(*[set(c) - allowed for c in cfg.get(sec, [])])
         else:
             bad = set(cfg.get(sec, {})) - allowed
         if bad:
             rep.err(f"{name}: unknown toml keys in [{sec}]: {sorted(bad)}")
+    for i, p in enumerate(cfg.get("reflection_probe", [])):
+        if not all(lo < x < hi for x, lo, hi in zip(p["position"], p["box_min"], p["box_max"], strict=True)):
+            rep.err(f"{name}: reflection_probe {i} at {p['position']} is outside its box")
     glb = d / cfg["geometry"]
     gltf, blob = read_glb(glb)
     sc, meshes = geometries(glb)
