@@ -247,32 +247,27 @@ def trace(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple[np.ndarray,
     return trace_layers(w, points, chunk)[:3]
 
 
-def trace_layers(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple:
-    """trace() and the sun layer: + the sun's direct share of sh (n, 9, 3) and its visibility
-    from each point (n,) (zeros without a sun)."""
-    from baker.integrate import _punctual_falloff, bilinear  # the compiled kernels: bake side only
+def shade_rays(w: ProbeWork, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radiance along rays (m, 3) from the baked scene -> (m, 3) float32 and (m,) bool "hit the
+    back face of a closed mesh": a front face is albedo / pi E(n) + emission from the SH lightmap,
+    the back of a split double-sided triangle is seen through its twin's texels (baker/sides.py),
+    a miss sees the sky. The probes' and the reflection probes' (baker/reflections.py) shading."""
+    from baker.integrate import bilinear  # the compiled kernels: bake side only
 
-    tr = w.get_tracer()
-    before = tr.rays_cast
-    rng = np.random.default_rng([w.seed, 3, chunk])
-    p = np.asarray(points, np.float64)
-    n, k = len(p), w.samples
-    # float32 from here to the projection: the lookups are memory-bound (float64 doubles their cost)
-    dirs = np.matmul(random_rotations(rng, n), fibonacci_sphere(k).T).transpose(0, 2, 1).astype(np.float32)
-    flat = dirs.reshape(-1, 3)
-    hits = tr.intersect(np.repeat(p, k, 0), flat)
+    flat = np.ascontiguousarray(dirs, np.float32)
+    hits = w.get_tracer().intersect(origins, flat)  # (float32 there)
     prim = np.where(hits["geomID"] >= 0, hits["primID"], -1)
-    rad = np.zeros((n * k, 3), np.float32)
+    rad = np.zeros((len(flat), 3), np.float32)
     miss = prim < 0
     if w.sky is not None:
         rad[miss] = w.sky.radiance(flat[miss])
     hit = np.nonzero(~miss)[0]
     tri = prim[hit]
     front = np.einsum("mc,mc->m", w.tris.face_normal[tri], flat[hit]) < 0
-    back = np.zeros(n * k, bool)
+    back = np.zeros(len(flat), bool)
     back[hit] = ~front & w.tris.closed[tri]
     twin_uv1, has_twin = w.tris.back_uv1()
-    seen = front | has_twin[tri]  # the back of a split double-sided triangle has texels of its own (baker/sides.py)
+    seen = front | has_twin[tri]
     hit, tri, front = hit[seen], tri[seen], front[seen]
     if len(hit):
         u, v = hits["u"][hit], hits["v"][hit]
@@ -284,6 +279,23 @@ def trace_layers(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple:
         coeffs = bilinear(w.sh_map.reshape(hh, ww, -1), uv).reshape(-1, sh.N_COEFFS, 3)
         e = np.maximum(np.matmul((sh.basis(nrm) * sh.A_HAT).astype(np.float32)[:, None], coeffs)[:, 0], 0)
         rad[hit] = w.albedo[tri] * e + w.emission[tri]
+    return rad, back
+
+
+def trace_layers(w: ProbeWork, points: np.ndarray, chunk: int = 0) -> tuple:
+    """trace() and the sun layer: + the sun's direct share of sh (n, 9, 3) and its visibility
+    from each point (n,) (zeros without a sun)."""
+    from baker.integrate import _punctual_falloff  # the compiled kernels: bake side only
+
+    tr = w.get_tracer()
+    before = tr.rays_cast
+    rng = np.random.default_rng([w.seed, 3, chunk])
+    p = np.asarray(points, np.float64)
+    n, k = len(p), w.samples
+    # float32 from here to the projection: the lookups are memory-bound (float64 doubles their cost)
+    dirs = np.matmul(random_rotations(rng, n), fibonacci_sphere(k).T).transpose(0, 2, 1).astype(np.float32)
+    flat = dirs.reshape(-1, 3)
+    rad, back = shade_rays(w, np.repeat(p, k, 0), flat)
     basis = sh.basis(dirs)  # (n, k, 9)
     out = np.matmul(basis.transpose(0, 2, 1), rad.reshape(n, k, 3)).astype(np.float64) * (4 * np.pi / k)
 

@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from baker import sh
+from baker import probes, sh
 from baker.errors import DirlightError
 
 if TYPE_CHECKING:
@@ -282,48 +282,12 @@ def glossy_materials(scene: Scene) -> list[str]:
     return out
 
 
-def shade_rays(w: ProbeWork, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Radiance along rays (m, 3) from the baked scene -> (m, 3) float32 and (m,) bool "hit the
-    back face of a closed mesh". The shading of baker/probes.py trace_layers (front face:
-    albedo / pi E(n) + emission from the SH lightmap, the back of a split double-sided triangle
-    through its twin's texels, a miss the sky), for arbitrary rays."""
-    from baker.integrate import bilinear as bilinear_map
-
-    tr = w.get_tracer()
-    flat = np.ascontiguousarray(dirs, np.float32)
-    hits = tr.intersect(np.asarray(origins, np.float32), flat)
-    prim = np.where(hits["geomID"] >= 0, hits["primID"], -1)
-    rad = np.zeros((len(flat), 3), np.float32)
-    miss = prim < 0
-    if w.sky is not None:
-        rad[miss] = w.sky.radiance(flat[miss])
-    hit = np.nonzero(~miss)[0]
-    tri = prim[hit]
-    front = np.einsum("mc,mc->m", w.tris.face_normal[tri], flat[hit]) < 0
-    back = np.zeros(len(flat), bool)
-    back[hit] = ~front & w.tris.closed[tri]
-    twin_uv1, has_twin = w.tris.back_uv1()
-    seen = front | has_twin[tri]
-    hit, tri, front = hit[seen], tri[seen], front[seen]
-    if len(hit):
-        u, v = hits["u"][hit], hits["v"][hit]
-        bary = np.stack([1 - u - v, u, v], 1)[:, None]
-        uv = np.matmul(bary, np.where(front[:, None, None], w.tris.uv1[tri], twin_uv1[tri]))[:, 0]
-        nrm = np.matmul(bary, w.tris.normals[tri])[:, 0] * np.where(front, 1, -1).astype(np.float32)[:, None]
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), np.float32(1e-12))
-        hh, ww = w.sh_map.shape[:2]
-        coeffs = bilinear_map(w.sh_map.reshape(hh, ww, -1), uv).reshape(-1, sh.N_COEFFS, 3)
-        e = np.maximum(np.matmul((sh.basis(nrm) * sh.A_HAT).astype(np.float32)[:, None], coeffs)[:, 0], 0)
-        rad[hit] = w.albedo[tri] * e + w.emission[tri]
-    return rad, back
-
-
 def backface_fraction(w: ProbeWork, point: np.ndarray, rays: int = INSIDE_RAYS) -> float:
     """The share of `rays` Fibonacci-sphere rays from point (3,) that hit a closed mesh's back face."""
     from baker.probes import fibonacci_sphere
 
     d = fibonacci_sphere(rays)
-    return float(shade_rays(w, np.repeat(np.asarray(point, np.float64)[None], rays, 0), d)[1].mean())
+    return float(probes.shade_rays(w, np.repeat(np.asarray(point, np.float64)[None], rays, 0), d)[1].mean())
 
 
 def free_spot(w: ProbeWork, point, box_min, box_max, reject: float) -> tuple[np.ndarray | None, float]:
@@ -355,7 +319,7 @@ def capture(w: ProbeWork, point: np.ndarray, resolution: int, seed: int = 0) -> 
     u, v = np.meshgrid(c, c)
     uv = np.stack([u, v], -1) + (rng.random((fine, fine, 2)) - 0.5) / fine
     d = oct_decode(np.clip(uv, 0, 1)).reshape(-1, 3)
-    rad, _ = shade_rays(w, np.repeat(np.asarray(point, np.float64)[None], len(d), 0), d)
+    rad, _ = probes.shade_rays(w, np.repeat(np.asarray(point, np.float64)[None], len(d), 0), d)
     return downsample(rad.reshape(fine, fine, 3).astype(np.float64), n).astype(np.float32), len(d)
 
 
