@@ -218,6 +218,19 @@ def box_weight(p: np.ndarray, box_min, box_max, blend: float) -> np.ndarray:
     return t * t * (3 - 2 * t)
 
 
+def distance_ratio(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
+    """(k,) t / l: how far the reflection ray p + t r travels to leave the box, over the distance l
+    from the capture point to where it leaves (1 where l is 0): the ratio of the angle the
+    pixel's lobe covers, seen from the probe, to the lobe's own (distance-based roughness, Lagarde
+    & Zanuttini 2012; the twin of reflections.glsl probe_parallax_ratio's .w)."""
+    p, r = np.asarray(p, np.float64), np.asarray(r, np.float64)
+    rs = np.where(r >= 0, 1.0, -1.0) * np.maximum(np.abs(r), 1e-8)
+    tf = np.maximum((np.asarray(box_min) - p) / rs, (np.asarray(box_max) - p) / rs)
+    t = np.maximum(tf.min(-1), 0.0)
+    length = np.linalg.norm(p + t[..., None] * r - np.asarray(position, np.float64), axis=-1)
+    return np.where(length > 1e-6, t / np.maximum(length, 1e-12), 1.0)
+
+
 def parallax_direction(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
     """Lagarde & Zanuttini 2012: the ray p + t r (n, 3) leaves the box at t = min over axes of the
     far slab distance; the lookup direction is normalize(hit - probe position). A point outside the
@@ -463,18 +476,26 @@ def read(folder: Path) -> ReflectionSet:
     return out
 
 
-def probe_radiance(refl: ReflectionSet, p: np.ndarray, n: np.ndarray, r: np.ndarray, roughness, e_pixel,
-                   with_sun: bool = False, norm: tuple[float, float] = (0.25, 4.0)) -> tuple[np.ndarray, np.ndarray]:
-    """The twin of shaders/include/reflections.glsl probe_radiance: points p, normals n, reflection
-    directions r (k, 3), roughness, e_pixel (k,) -> the probes' blended normalised radiance
-    (k, 3) and their weight min(1, sum w_i) (k,)."""
+def probe_radiance(refl: ReflectionSet, p: np.ndarray, q: np.ndarray, r: np.ndarray, roughness, e_pixel,
+                   with_sun: bool = False, norm: tuple[float, float] = (0.25, 1.0),
+                   fade: tuple[float, float] = (0.5, 0.7), distance_roughness: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The twin of shaders/include/reflections.glsl probe_radiance: points p, the directions q both
+    irradiances of the normalisation are taken at (the reflection vector, or the normal), reflection
+    directions r (k, 3), roughness, e_pixel (k,) the pixel's irradiance luminance at q -> the probes'
+    blended normalised radiance (k, 3) and their weight min(1, sum w_i) (k,), both times the
+    roughness fade 1 - smoothstep(fade[0], fade[1], roughness) (viewer.shading.PROBE_ROUGHNESS_FADE);
+    with distance_roughness each lookup's roughness is roughness x min(1, t / l) (distance_ratio)."""
     p = np.asarray(p, np.float64)
     acc, wsum = np.zeros((len(p), 3)), np.zeros(len(p))
     for probe in refl.probes:
         w = box_weight(p, probe.box_min, probe.box_max, probe.blend)
         d = parallax_direction(p, r, probe.box_min, probe.box_max, probe.position)
-        L = sample_levels(probe.levels, d, roughness)
-        ratio = np.clip(np.asarray(e_pixel) / np.maximum(probe.irradiance(n, with_sun), 1e-6), *norm)
+        scale = np.minimum(distance_ratio(p, r, probe.box_min, probe.box_max, probe.position), 1) \
+            if distance_roughness else 1.0
+        L = sample_levels(probe.levels, d, np.asarray(roughness, np.float64) * scale)
+        ratio = np.clip(np.asarray(e_pixel) / np.maximum(probe.irradiance(q, with_sun), 1e-6), *norm)
         acc += (w * ratio)[:, None] * L
         wsum += w
-    return acc / np.maximum(wsum, 1)[:, None], np.minimum(wsum, 1)
+    t = np.clip((np.asarray(roughness, np.float64) - fade[0]) / max(fade[1] - fade[0], 1e-9), 0.0, 1.0)
+    keep = 1.0 - t * t * (3.0 - 2.0 * t)
+    return keep[..., None] * acc / np.maximum(wsum, 1)[:, None], keep * np.minimum(wsum, 1)

@@ -29,10 +29,26 @@ import numpy as np
 # the floor in front of the room's barrel (world x, z ranges on y = 0): where the window's glossy
 # reflection lands for the inside camera (the issue's FLIP map); its pixels' bounding box is the region
 REGION = {"room": {"inside": ((-1.3, 0.0), (0.3, 1.6))}}
-# the highlight blends compared: the share of the pair's directional highlight kept under a probe
-# at roughness 0 and 1 (viewer.shading.PROBE_HIGHLIGHT is the default)
-BLENDS = {"replace": (0.0, 0.0), "by roughness": (0.0, 1.0), "add": (1.0, 1.0)}
-NORMS = {"clamped 1/4..4": (0.25, 4.0), "off": (1.0, 1.0), "unclamped": (1e-6, 1e6)}
+# the alternatives compared, each as ReflectionProbes attributes on top of the defaults (viewer.shading):
+# the share of the pair's directional highlight kept under a probe at roughness 0 and 1; the
+# normalisation's clamp, and the direction its irradiances are taken at; the roughness fade
+ALTERNATIVES = {
+    "highlight: replace (default)": {"highlight": (0.0, 0.0)},
+    "highlight: by roughness": {"highlight": (0.0, 1.0)},
+    "highlight: add": {"highlight": (1.0, 1.0)},
+    "normalisation: at the normal, darkening only, 1/4..1 (default)": {"norm": (0.25, 1.0)},
+    "normalisation: at the normal, 1/4..4": {"norm": (0.25, 4.0)},
+    "normalisation: at the normal, unclamped": {"norm": (1e-6, 1e6)},
+    "normalisation: along r, 1/4..1": {"norm_at_r": True},
+    "normalisation: along r, 1/4..4": {"norm_at_r": True, "norm": (0.25, 4.0)},
+    "normalisation: off": {"norm": (1.0, 1.0)},
+    "roughness fade 0.5-0.7 (default)": {"fade": (0.5, 0.7)},
+    "no roughness fade": {"fade": (2.0, 3.0)},
+    "distance-based roughness (default)": {"distance_roughness": True},
+    "no distance-based roughness": {"distance_roughness": False},
+    "as first built: at the normal, 1/4..4, by roughness, no fade or distance": {
+        "fade": (2.0, 3.0), "norm_at_r": False, "norm": (0.25, 4.0), "highlight": (0.0, 1.0), "distance_roughness": False},
+}
 
 
 def region_box(scene, camera, size) -> tuple[int, int, int, int] | None:
@@ -53,7 +69,7 @@ def region_box(scene, camera, size) -> tuple[int, int, int, int] | None:
     return int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
 
 
-def _render(scene, bake, camera, size, ssaa, mode, highlight=None, norm=None):
+def _render(scene, bake, camera, size, ssaa, mode, **probe_attrs):
     from viewer.camera import View
     from viewer.context import headless_context
     from viewer.renderer import Renderer
@@ -63,10 +79,8 @@ def _render(scene, bake, camera, size, ssaa, mode, highlight=None, norm=None):
     base, layer = split_variant(mode)
     r = Renderer(headless_context(), scene, bake, mode=base, shadows=False, sun_layer=layer)
     try:
-        if highlight is not None:
-            r.probes.highlight = highlight
-        if norm is not None:
-            r.probes.norm = norm
+        for k, v in probe_attrs.items():
+            setattr(r.probes, k, v)
         return render_view(r, View.from_camera(camera), size, ssaa)
     finally:
         r.release()
@@ -87,7 +101,7 @@ def metrics_row(ours, ref, exposure, box) -> dict:
 
 def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
     """Per camera: the metrics of ad and ad+probes (their +sun forms where the scene's default has
-    the sun layer), and of ad+probes with each BLENDS and NORMS alternative."""
+    the sun layer), and of ad+probes with each of the ALTERNATIVES."""
     from viewer.reference import render_reference_timed
     from viewer.shading import default_variant, split_variant
 
@@ -103,12 +117,9 @@ def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
         rows = {}
         for mode in ("ad" + sfx, "ad+probes" + sfx):
             rows[mode] = metrics_row(_render(scene, bake, cam, size, ssaa, mode), ref.image, scene.exposure, box)
-        for label, hl in BLENDS.items():
-            img = _render(scene, bake, cam, size, ssaa, "ad+probes" + sfx, highlight=hl)
-            rows[f"blend: {label}"] = metrics_row(img, ref.image, scene.exposure, box)
-        for label, nr in NORMS.items():
-            img = _render(scene, bake, cam, size, ssaa, "ad+probes" + sfx, norm=nr)
-            rows[f"normalisation: {label}"] = metrics_row(img, ref.image, scene.exposure, box)
+        for label, attrs in ALTERNATIVES.items():
+            img = _render(scene, bake, cam, size, ssaa, "ad+probes" + sfx, **attrs)
+            rows[label] = metrics_row(img, ref.image, scene.exposure, box)
         out["cameras"][name] = {"region_box": box, "rows": rows}
     return out
 
@@ -119,10 +130,10 @@ def format_accuracy(res: dict) -> str:
         box = c["region_box"]
         reg = f"  region rows {box[0]}:{box[1]}, cols {box[2]}:{box[3]}" if box else ""
         lines += ["", f"camera {name}{reg}",
-                  f"| {'shading':<28} | FLIP | rel. MAE | 4x4 MAE |" + (" region FLIP | region rel. MAE |" if box else ""),
+                  f"| {'shading':<72} | FLIP | rel. MAE | 4x4 MAE |" + (" region FLIP | region rel. MAE |" if box else ""),
                   "|---|---|---|---|" + ("---|---|" if box else "")]
         for label, r in c["rows"].items():
-            line = f"| {label:<28} | {r['flip']:.4f} | {r['rel_mae']:.2%} | {r['mae4']:.2%} |"
+            line = f"| {label:<72} | {r['flip']:.4f} | {r['rel_mae']:.2%} | {r['mae4']:.2%} |"
             if box:
                 line += f" {r['region_flip']:.4f} | {r['region_mae']:.2%} |"
             lines.append(line)

@@ -236,14 +236,28 @@ def test_glsl_ad_probe_parts_match_the_numpy_twin(twin, ctx):
         gpu.release()
         lut.release()
     r = shading.reflect(-v, nrm)
-    e_pix = (np.pi * amb + dirl * np.maximum(np.sum(nrm * d, 1), 0)[:, None]) @ refl.LUMINANCE
+    q = r if shading.PROBE_NORM_AT_R else nrm  # the normalisation's irradiances along r
+    e_pix = (np.pi * amb + dirl * np.maximum(np.sum(q * d, 1), 0)[:, None]) @ refl.LUMINANCE
     cr = shading.clamp_roughness(rough)
-    pr, w = refl.probe_radiance(ReflectionSet([probe]), p, nrm, r, cr, e_pix, norm=shading.PROBE_NORM_RANGE)
+    pr, w = refl.probe_radiance(ReflectionSet([probe]), p, q, r, cr, e_pix, norm=shading.PROBE_NORM_RANGE,
+                                fade=shading.PROBE_ROUGHNESS_FADE)
     la, ld = shading.ad_probe_parts(albedo, metal, rough, nrm, v, amb, dirl, d, pr, w)
     want = la + ld
     assert (w == 1).any() and (w == 0).any() and ((w > 0) & (w < 1)).any()
+    assert ((cr > 0.5) & (cr < 0.7) & (w > 0)).any()  # some pixels inside the box are in the roughness fade
     err = np.abs(gl - want) / np.maximum(np.abs(want), 1e-2)
     assert err.max() < 1e-2, err.max()
+
+
+def test_distance_ratio_is_the_pixels_distance_to_the_box_over_the_probes():
+    """Box [-1, 1]^3 around its capture point at the origin: a ray from the centre has t = l
+    (ratio 1); from x = 0.5 along +x it leaves at x = 1 after t = 0.5, 1 from the probe (0.5);
+    from x = -0.5 along +x, t = 1.5 (1.5: the lookup keeps the pixel's own roughness, min(1, .))."""
+    lo, hi, c = np.full(3, -1.0), np.full(3, 1.0), np.zeros(3)
+    p = np.array([[0.0, 0, 0], [0.5, 0, 0], [-0.5, 0, 0], [0.5, 0.5, 0]])
+    r = np.array([[0.0, 1, 0], [1.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0]])
+    want = [1.0, 0.5, 1.5, 0.5 / np.hypot(0.5, 1.0)]
+    assert np.allclose(refl.distance_ratio(p, r, lo, hi, c), want)
 
 
 def test_parallax_hits_the_box_face():
@@ -279,7 +293,7 @@ def _probe(value, box_min, box_max, position, levels=5, blend=0.25) -> BakedProb
                       sun_sh=np.zeros((9, 3)))
 
 
-def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None):
+def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None, fade=None, distance_roughness=False):
     from viewer.camera import View
     from viewer.renderer import Renderer
     from viewer.shot import render_view
@@ -291,6 +305,9 @@ def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None)
             r.probes.highlight = highlight
         if norm is not None:
             r.probes.norm = norm
+        if fade is not None:
+            r.probes.fade = fade
+        r.probes.distance_roughness = distance_roughness  # off unless a test asks: its lookups are the plain lod
         return render_view(r, View.from_camera(cam), scene.render_size, 1).astype(np.float64)
     finally:
         r.release()
@@ -329,14 +346,29 @@ def test_roughness_0_and_1_read_the_levels_they_should(ctx, roughness):
     i.e. the value 1 + lod: the same frame as a probe that holds that value at every level."""
     scene, bake, cam = _floor_scene(roughness)
     lod = max(roughness, brdf.MIN_ROUGHNESS) * 4
-    ramp = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0 + np.arange(5), *ROOM)], norm=(1, 1))
-    flat = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0 + lod, *ROOM)], norm=(1, 1))
-    low = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0, *ROOM)], norm=(1, 1))
+    nofade = (2.0, 3.0)  # the lookup at every roughness (the default fades the probes out above 0.5)
+    ramp = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0 + np.arange(5), *ROOM)], norm=(1, 1), fade=nofade)
+    flat = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0 + lod, *ROOM)], norm=(1, 1), fade=nofade)
+    low = _render(ctx, scene, bake, cam, "ad+probes", [_probe(1.0, *ROOM)], norm=(1, 1), fade=nofade)
     assert np.isfinite(ramp).all() and (ramp >= 0).all()
     floor = (low > 1e-3).all(-1)
     assert np.allclose(ramp[floor], flat[floor], rtol=5e-3, atol=1e-5)
     if roughness == 1.0:  # the coarsest level, far from the finest
         assert (ramp[floor] > low[floor] + 1e-3).all()
+
+
+@pytest.mark.parametrize("roughness, share", [(0.3, 1.0), (0.6, 0.5), (0.8, 0.0)])
+def test_the_probes_share_fades_out_with_roughness(ctx, roughness, share):
+    """Below the fade (0.5-0.7) the probe replaces the ambient specular in full, in its middle by
+    half, above it not at all (the frame is ad's): ad+probes - ad is that share of the full change."""
+    scene, bake, cam = _floor_scene(roughness)
+    ad = _render(ctx, scene, bake, cam, "ad")
+    full = _render(ctx, scene, bake, cam, "ad+probes", [_probe(4.0, *ROOM)], norm=(1, 1), fade=(2.0, 3.0))
+    faded = _render(ctx, scene, bake, cam, "ad+probes", [_probe(4.0, *ROOM)], norm=(1, 1))
+    floor = np.abs(full - ad).max(-1) > 1e-3
+    assert floor.mean() > 0.3
+    got = (faded - ad)[floor] / (full - ad)[floor]
+    assert np.allclose(got, share, atol=2e-3), (got.min(), got.max())
 
 
 def test_two_overlapping_boxes_blend_without_a_step(ctx):

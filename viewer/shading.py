@@ -26,7 +26,8 @@ make_surface in the GLSL.
                  ambient part W_amb albedo a + S(v) (P + (1 - w) a), directional part
                  W(d) albedo / pi c max(0, n.d) + k c spec(d), k = 1 - w + w h(roughness), with
                  P, w the probes' blended normalised radiance and weight (baker.reflections
-                 probe_radiance) and h the share of the pair's highlight kept under a probe
+                 probe_radiance, faded out with roughness: PROBE_ROUGHNESS_FADE) and h the share
+                 of the pair's highlight kept under a probe (PROBE_HIGHLIGHT: none)
 
 The sun layer (issue #13; baker/sunmask.py): with it every mode reads its maps without the sun's
 direct light (the "_nosun" maps) and adds the sun per pixel, shade_sun:
@@ -50,8 +51,17 @@ MODES = ("flat", "sh", "dominant", "ad", "ad-unfiltered", PROBE_MODE)
 DEFAULT_MODE = "ad"
 # the share of the pair's directional highlight kept where a probe covers a pixel, at roughness 0
 # and 1 (linear between): measured in docs/reflections.md ("replace" (0, 0), "add" (1, 1))
-PROBE_HIGHLIGHT = (0.0, 1.0)
-PROBE_NORM_RANGE = (0.25, 4.0)  # clamp of the probes' normalisation ratio E_pixel / E_probe
+PROBE_HIGHLIGHT = (0.0, 0.0)
+# clamp of the probes' normalisation ratio E_pixel / E_probe: it darkens a probe where the pixel's
+# light is dimmer than the capture point's (the point of Unreal's normalisation), never brightens it
+PROBE_NORM_RANGE = (0.25, 1.0)
+PROBE_NORM_AT_R = False  # both irradiances of the normalisation at the normal (True: along the reflection vector)
+# the probes' share fades to 0 over this roughness range (smoothstep): the glossy materials'
+# threshold of baker.reflections.glossy_materials (0.6) in its middle
+PROBE_ROUGHNESS_FADE = (0.5, 0.7)
+# the lookup's roughness x min(1, t / l), t the pixel's and l the capture point's distance to the
+# box (Lagarde & Zanuttini 2012's distance-based roughness, sharpening only)
+PROBE_DISTANCE_ROUGHNESS = True
 # lightmaps each mode samples (Bake.maps keys; "sh" = the SH texture array)
 MODE_MAPS = {
     "flat": ("irradiance",),

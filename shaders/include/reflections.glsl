@@ -10,8 +10,16 @@
 //   parallax (Lagarde & Zanuttini 2012): the reflection ray p + t r leaves the box at t = the least
 //     far-slab distance; the map is read along hit - capture point;
 //   weight: 1 inside the box, smoothstep to 0 at u_probe_blend[i] metres outside it;
-//   normalisation (Unreal's reflection captures): x E_pixel(n) / E_probe(n) in luminance, clamped
-//     to [u_probe_norm.x, u_probe_norm.y] (E_pixel: the pair's irradiance pi a + c max(0, n.d)).
+//   distance-based roughness (Lagarde & Zanuttini 2012): the pixel's lobe covers a patch of the box
+//     t alpha across (t: pixel to hit), which the probe sees under an angle t / l times the lobe's
+//     (l: capture point to hit): the lookup's roughness is roughness min(1, t / l) where
+//     u_probe_distance_roughness is 1 (a pixel nearer the hit reads a sharper level; one farther
+//     keeps its own, as a wider lookup would spread light past the box's walls);
+//   normalisation (Unreal's reflection captures): x E_pixel(q) / E_probe(q) in luminance, clamped
+//     to [u_probe_norm.x, u_probe_norm.y] = [1/4, 1] (E_pixel: the pair's irradiance pi a + c max(0, q.d)),
+//     q the normal n (the default) or, with u_probe_norm_at_r = 1, the reflection vector r;
+//   roughness: the probes' share fades to 0 from u_probe_rough.x to .y (smoothstep); a rougher
+//     surface keeps the pair's own specular (a per-texel estimate, where one capture point is not).
 // Overlapping boxes: sum w_i L_i / max(1, sum w_i); where the weights sum below 1 the rest,
 // 1 - sum w_i, is the caller's fallback (the pair's own specular): no step at any box face.
 #ifndef REFLECTIONS_GLSL
@@ -32,8 +40,11 @@ uniform vec3 u_probe_max[PROBE_SLOTS];
 uniform float u_probe_blend[PROBE_SLOTS];
 uniform float u_probe_lods[PROBE_SLOTS];
 uniform float u_probe_irr[9 * PROBE_SLOTS];
-uniform vec2 u_probe_norm = vec2(0.25, 4.0);      // the normalisation's clamp (1, 1: off)
-uniform vec2 u_probe_highlight = vec2(0.0, 1.0);  // the pair's highlight kept under a probe, at roughness 0 and 1
+uniform vec2 u_probe_norm = vec2(0.25, 1.0);      // the normalisation's clamp (1, 1: off): it only darkens
+uniform vec2 u_probe_highlight = vec2(0.0, 0.0);  // the pair's highlight kept under a probe, at roughness 0 and 1
+uniform vec2 u_probe_rough = vec2(0.5, 0.7);      // the probes' share fades out over this roughness range
+uniform float u_probe_norm_at_r = 0.0;            // the normalisation at the normal (0) or along r (1)
+uniform float u_probe_distance_roughness = 1.0;   // the lookup's roughness scaled by min(1, t / l) (1) or not (0)
 #if PROBE_COUNT > 0
 uniform sampler2D u_probe_map0;
 #endif
@@ -65,14 +76,21 @@ float probe_box_weight(vec3 p, vec3 lo, vec3 hi, float blend)
     return t * t * (3.0 - 2.0 * t);
 }
 
-vec3 probe_parallax(vec3 p, vec3 r, vec3 lo, vec3 hi, vec3 centre)
+// The lookup direction (hit - centre) / l and, in .w, the distance ratio t / l (pixel to hit over
+// capture point to hit).
+vec4 probe_parallax_ratio(vec3 p, vec3 r, vec3 lo, vec3 hi, vec3 centre)
 {
     vec3 rs = vec3(r.x >= 0.0 ? 1.0 : -1.0, r.y >= 0.0 ? 1.0 : -1.0, r.z >= 0.0 ? 1.0 : -1.0) * max(abs(r), vec3(1e-8));
     vec3 tf = max((lo - p) / rs, (hi - p) / rs);
     float t = max(min(min(tf.x, tf.y), tf.z), 0.0);
     vec3 d = p + t * r - centre;
     float l = length(d);
-    return l > 1e-6 ? d / l : r;
+    return l > 1e-6 ? vec4(d / l, t / l) : vec4(r, 1.0);
+}
+
+vec3 probe_parallax(vec3 p, vec3 r, vec3 lo, vec3 hi, vec3 centre)
+{
+    return probe_parallax_ratio(p, r, lo, hi, centre).xyz;
 }
 
 float probe_irradiance(int i, float y[9])
@@ -89,22 +107,24 @@ void probe_take(int i, sampler2D map, vec3 p, vec3 r, float roughness, float e_p
 {
     float w = probe_box_weight(p, u_probe_min[i], u_probe_max[i], u_probe_blend[i]);
     if (w > 0.0) {
-        vec3 dir = probe_parallax(p, r, u_probe_min[i], u_probe_max[i], u_probe_pos[i]);
-        vec3 L = textureLod(map, oct_encode(dir), roughness * u_probe_lods[i]).rgb;
+        vec4 dir = probe_parallax_ratio(p, r, u_probe_min[i], u_probe_max[i], u_probe_pos[i]);
+        float lookup = roughness * (u_probe_distance_roughness > 0.5 ? min(dir.w, 1.0) : 1.0);
+        vec3 L = textureLod(map, oct_encode(dir.xyz), lookup * u_probe_lods[i]).rgb;
         float ratio = clamp(e_pixel / max(probe_irradiance(i, y), 1e-6), u_probe_norm.x, u_probe_norm.y);
         acc += w * ratio * L;
         wsum += w;
     }
 }
 
-// The probes' blended, normalised radiance along r seen from p (surface normal n, perceptual
-// roughness, the pixel's irradiance luminance e_pixel) and their total weight min(1, sum w_i).
-vec3 probe_radiance(vec3 p, vec3 n, vec3 r, float roughness, float e_pixel, out float weight)
+// The probes' blended, normalised radiance along r seen from p (q the direction both irradiances of
+// the normalisation are taken at, perceptual roughness, the pixel's irradiance luminance e_pixel at
+// q) and their total weight min(1, sum w_i), both faded by roughness.
+vec3 probe_radiance(vec3 p, vec3 q, vec3 r, float roughness, float e_pixel, out float weight)
 {
     vec3 acc = vec3(0.0);
     float wsum = 0.0;
     float y[9];
-    sh_basis(n, y);
+    sh_basis(q, y);
 #if PROBE_COUNT > 0
     probe_take(0, u_probe_map0, p, r, roughness, e_pixel, y, acc, wsum);
 #endif
@@ -117,8 +137,9 @@ vec3 probe_radiance(vec3 p, vec3 n, vec3 r, float roughness, float e_pixel, out 
 #if PROBE_COUNT > 3
     probe_take(3, u_probe_map3, p, r, roughness, e_pixel, y, acc, wsum);
 #endif
-    weight = min(wsum, 1.0);
-    return acc / max(wsum, 1.0);
+    float fade = 1.0 - smoothstep(u_probe_rough.x, u_probe_rough.y, roughness);
+    weight = fade * min(wsum, 1.0);
+    return fade * acc / max(wsum, 1.0);
 }
 
 // The ad pair with the probes' specular (twin viewer/shading.py ad_probe_parts):
@@ -130,9 +151,11 @@ void ad_probe_parts(Surface s, vec3 p, vec3 ambient, vec3 directional, vec3 d, s
                     out vec3 lit_ambient, out vec3 lit_directional)
 {
     vec3 abc = ambient_terms(s, lut);
-    float e_pixel = dot(PI * ambient + directional * max(dot(s.n, d), 0.0), PROBE_LUMINANCE);
+    vec3 r = reflect(-s.v, s.n);
+    vec3 q = u_probe_norm_at_r > 0.5 ? r : s.n;
+    float e_pixel = dot(PI * ambient + directional * max(dot(q, d), 0.0), PROBE_LUMINANCE);
     float w;
-    vec3 probe = probe_radiance(p, s.n, reflect(-s.v, s.n), s.roughness, e_pixel, w);
+    vec3 probe = probe_radiance(p, q, r, s.roughness, e_pixel, w);
     lit_ambient = diffuse_ambient_weight(s, abc) * s.albedo * ambient
                   + specular_ambient(s, abc) * (probe + (1.0 - w) * ambient);
     float keep = mix(1.0, mix(u_probe_highlight.x, u_probe_highlight.y, s.roughness), w);

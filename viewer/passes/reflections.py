@@ -20,7 +20,7 @@ import numpy as np
 
 from baker.reflections import ReflectionSet, irradiance_luminance
 from viewer.shaders import set_uniforms
-from viewer.shading import PROBE_HIGHLIGHT, PROBE_NORM_RANGE
+from viewer.shading import PROBE_DISTANCE_ROUGHNESS, PROBE_HIGHLIGHT, PROBE_NORM_AT_R, PROBE_NORM_RANGE, PROBE_ROUGHNESS_FADE
 
 PROBE_UNIT = 12  # texture units PROBE_UNIT .. PROBE_UNIT + 3 (the lightmap pass uses 0 .. 8)
 
@@ -33,6 +33,9 @@ class ReflectionProbes:
         self.refl = refl if refl is not None else ReflectionSet()
         self.highlight = tuple(PROBE_HIGHLIGHT)  # the pair's highlight kept under a probe, roughness 0 and 1
         self.norm = tuple(PROBE_NORM_RANGE)  # the normalisation's clamp; (1, 1) turns it off
+        self.norm_at_r = PROBE_NORM_AT_R  # the normalisation along the reflection vector, else at the normal
+        self.fade = tuple(PROBE_ROUGHNESS_FADE)  # the roughness over which the probes' share fades out
+        self.distance_roughness = PROBE_DISTANCE_ROUGHNESS  # the lookup's roughness x min(1, t / l)
         self.textures: list[moderngl.Texture] = []
         for probe in self.refl.probes:
             levels = probe.levels
@@ -73,9 +76,11 @@ class ReflectionProbes:
         for i, tex in enumerate(self.textures):
             tex.use(PROBE_UNIT + i)
         values = self.uniforms(sun_in_pair)
-        for name, value in (("u_probe_highlight", self.highlight), ("u_probe_norm", self.norm)):
+        for name, value in (("u_probe_highlight", self.highlight), ("u_probe_norm", self.norm),
+                            ("u_probe_rough", self.fade), ("u_probe_norm_at_r", (float(self.norm_at_r),)),
+                            ("u_probe_distance_roughness", (float(self.distance_roughness),))):
             if name in prog:
-                values[name] = tuple(float(x) for x in value)
+                values[name] = tuple(float(x) for x in value) if len(value) > 1 else float(value[0])
         set_uniforms(prog, values)
 
     def gpu_bytes(self) -> int:
