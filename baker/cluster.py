@@ -202,7 +202,11 @@ class DaskPool:
         self.payload_bytes = len(payload)
         t = time.perf_counter()
         self.plugin = _bake_plugin_class()(key, payload)
-        self.client.register_plugin(self.plugin)
+        try:
+            self.client.register_plugin(self.plugin)
+        except Exception as e:  # the scheduler gone, or the plugin failed on the workers
+            raise DirlightError(f"the Dask cluster failed while it took the bake's Work ({type(e).__name__}: "
+                                f"{_first_line(e)}); nothing was baked yet") from None
         self.setup_seconds = time.perf_counter() - t
         link = getattr(self.client, "dashboard_link", None) or "none"
         self.log(f"dask: {self.where}, {self.workers} workers, {self.threads} threads; Work {self.payload_bytes / 2**20:.1f} "
@@ -264,8 +268,8 @@ class DaskPool:
         t0 = time.perf_counter()
         groups = self._tasks()
         prof = PassProfile(kind=kind, tasks=len(groups))
-        workers_before = set(self.client.nthreads())
-        try:
+        try:  # every call to the scheduler inside: it may be gone between two passes, or during one
+            workers_before = set(self.client.nthreads())
             arg = None
             if exitant is not None:
                 arg = self.client.scatter(np.ascontiguousarray(exitant, np.float32), broadcast=True, hash=False)
@@ -291,12 +295,12 @@ class DaskPool:
                 f.release()
             if arg is not None:
                 arg.release()
+            prof.workers_lost = len(workers_before - set(self.client.nthreads()))
         except DirlightError:
             raise
         except Exception as e:  # the scheduler gone, or a task failed on every worker it tried
             raise self._lost(kind, pass_index, e) from None
         prof.seconds = time.perf_counter() - t0
-        prof.workers_lost = len(workers_before - set(self.client.nthreads()))
         self.profiles.append(prof)
         return integrate.Result(**out), rays
 
