@@ -25,7 +25,7 @@ from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.post import chart_filter, dilate, to_map
-from baker.scene import TEXEL_SCALE_RANGE, Scene, mesh_matches
+from baker.scene import TEXEL_SCALE_RANGE, Scene, check_probe_resolution, mesh_matches
 from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
@@ -122,6 +122,8 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                                    ("workers", cfg.workers, 1 <= cfg.workers <= 256, "an integer in [1, 256]")):
         if not ok:  # 0 is not "the default" (issue #15): a zero asked for is refused, not replaced
             raise DirlightError(f"bake {name} must be {want}, got {value}")
+    if cfg.reflection_resolution:  # before any work: the probes bake last
+        check_probe_resolution(cfg.reflection_resolution, "bake reflection probe resolution")
     # follows the resolved samples, within its own range
     cfg.probe_samples = int(min(max(64, 4 * cfg.samples), 1 << 16) if probe_samples is None else probe_samples)
     if cfg.fit not in directional.FITS:

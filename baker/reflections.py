@@ -46,7 +46,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from baker import probes, sh
-from baker.errors import DirlightError
 
 if TYPE_CHECKING:
     from baker.geometry import Triangles
@@ -218,31 +217,32 @@ def box_weight(p: np.ndarray, box_min, box_max, blend: float) -> np.ndarray:
     return t * t * (3 - 2 * t)
 
 
-def distance_ratio(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
-    """(k,) t / l: how far the reflection ray p + t r travels to leave the box, over the distance l
-    from the capture point to where it leaves (1 where l is 0): the ratio of the angle the
-    pixel's lobe covers, seen from the probe, to the lobe's own (distance-based roughness, Lagarde
-    & Zanuttini 2012; the twin of reflections.glsl probe_parallax_ratio's .w)."""
+def parallax_lookup(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> tuple[np.ndarray, np.ndarray]:
+    """Lagarde & Zanuttini 2012, the twin of reflections.glsl probe_parallax_ratio: the ray p + t r
+    (k, 3) leaves the box at t = min over axes of the far slab distance; returns the lookup
+    direction normalize(hit - probe position) (k, 3) and the distance ratio t / l (k,), l = |hit -
+    probe position| (r and 1 where l is 0). A point outside the box whose ray misses it looks up
+    along p - position + r (t clamped to 0). t / l is the ratio of the angle the pixel's lobe
+    covers, seen from the probe, to the lobe's own (the distance-based roughness)."""
     p, r = np.asarray(p, np.float64), np.asarray(r, np.float64)
     rs = np.where(r >= 0, 1.0, -1.0) * np.maximum(np.abs(r), 1e-8)
     tf = np.maximum((np.asarray(box_min) - p) / rs, (np.asarray(box_max) - p) / rs)
     t = np.maximum(tf.min(-1), 0.0)
-    length = np.linalg.norm(p + t[..., None] * r - np.asarray(position, np.float64), axis=-1)
-    return np.where(length > 1e-6, t / np.maximum(length, 1e-12), 1.0)
+    d = p + t[..., None] * r - np.asarray(position, np.float64)
+    length = np.linalg.norm(d, axis=-1)
+    far = length > 1e-6
+    safe = np.maximum(length, 1e-12)
+    return np.where(far[..., None], d / safe[..., None], r), np.where(far, t / safe, 1.0)
 
 
 def parallax_direction(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
-    """Lagarde & Zanuttini 2012: the ray p + t r (n, 3) leaves the box at t = min over axes of the
-    far slab distance; the lookup direction is normalize(hit - probe position). A point outside the
-    box whose ray misses it looks up along p - position + r (t clamped to 0)."""
-    p, r = np.asarray(p, np.float64), np.asarray(r, np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.where(np.abs(r) > 1e-8, r, np.copysign(1e-8, r))
-    t1, t2 = (np.asarray(box_min) - p) * inv, (np.asarray(box_max) - p) * inv
-    t = np.maximum(np.min(np.maximum(t1, t2), -1), 0)
-    d = p + t[:, None] * r - np.asarray(position)
-    length = np.linalg.norm(d, axis=-1, keepdims=True)
-    return np.where(length > 1e-6, d / np.maximum(length, 1e-12), r)
+    """parallax_lookup's direction alone (reflections.glsl probe_parallax_ratio(...).xyz)."""
+    return parallax_lookup(p, r, box_min, box_max, position)[0]
+
+
+def distance_ratio(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
+    """parallax_lookup's t / l alone (reflections.glsl probe_parallax_ratio(...).w)."""
+    return parallax_lookup(p, r, box_min, box_max, position)[1]
 
 
 # ---------------------------------------------------------------- baked probes
@@ -361,9 +361,7 @@ def bake_reflections(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: 
     from baker.probes import make_work
 
     entries = list(getattr(scene, "reflection_probes", []) or [])
-    if resolution:
-        if resolution & (resolution - 1) or not 8 <= resolution <= 256:
-            raise DirlightError(f"reflection probe resolution must be a power of two in [8, 256], got {resolution}")
+    if resolution:  # checked by baker.bake.resolve_config (scene.check_probe_resolution)
         entries = [dataclasses.replace(e, resolution=int(resolution)) for e in entries]
     if not entries:
         glossy = glossy_materials(scene)
@@ -413,9 +411,14 @@ def summary(stats: dict) -> str:
 
 
 # ---------------------------------------------------------------- bake folder
+def bytes_at(resolution: int) -> int:
+    """Half-float RGB bytes of a probe's levels at `resolution` (what the viewer uploads, less RGBA padding)."""
+    return sum(k * k * 3 * 2 for k in level_sizes(resolution))
+
+
 def stored_bytes(probe: BakedProbe) -> int:
-    """Half-float RGB bytes of the probe's levels (what the viewer uploads, less RGBA padding)."""
-    return int(sum(lv.shape[0] * lv.shape[1] * 3 * 2 for lv in probe.levels))
+    """bytes_at the probe's resolution."""
+    return bytes_at(probe.levels[0].shape[0])
 
 
 def pack_levels(levels: list[np.ndarray]) -> np.ndarray:
@@ -489,9 +492,8 @@ def probe_radiance(refl: ReflectionSet, p: np.ndarray, q: np.ndarray, r: np.ndar
     acc, wsum = np.zeros((len(p), 3)), np.zeros(len(p))
     for probe in refl.probes:
         w = box_weight(p, probe.box_min, probe.box_max, probe.blend)
-        d = parallax_direction(p, r, probe.box_min, probe.box_max, probe.position)
-        scale = np.minimum(distance_ratio(p, r, probe.box_min, probe.box_max, probe.position), 1) \
-            if distance_roughness else 1.0
+        d, ratio_d = parallax_lookup(p, r, probe.box_min, probe.box_max, probe.position)
+        scale = np.minimum(ratio_d, 1) if distance_roughness else 1.0
         L = sample_levels(probe.levels, d, np.asarray(roughness, np.float64) * scale)
         ratio = np.clip(np.asarray(e_pixel) / np.maximum(probe.irradiance(q, with_sun), 1e-6), *norm)
         acc += (w * ratio)[:, None] * L

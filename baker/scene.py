@@ -605,6 +605,14 @@ def _sphere_list(value, where: str) -> np.ndarray:
     return arr
 
 
+def check_probe_resolution(value, where: str) -> int:
+    """A reflection probe's texels a side: a power of two in [8, 256] (else one DirlightError)."""
+    res = _int(value, where, 8, 256)
+    if res & (res - 1):
+        raise DirlightError(f"{where} must be a power of two in [8, 256], got {res}")
+    return res
+
+
 def _parse_reflection_probe(t, i: int) -> ReflectionProbe:
     where = f"[[reflection_probe]] {i}"
     if not isinstance(t, dict):
@@ -619,9 +627,7 @@ def _parse_reflection_probe(t, i: int) -> ReflectionProbe:
         raise DirlightError(f"{where}: box_max {hi.tolist()} must exceed box_min {lo.tolist()} on every axis")
     if not (np.all(p > lo) and np.all(p < hi)):
         raise DirlightError(f"{where}: position {p.tolist()} must lie inside its box {lo.tolist()}..{hi.tolist()}")
-    res = _int(t.get("resolution", 64), f"{where}.resolution", 8, 256)
-    if res & (res - 1):
-        raise DirlightError(f"{where}.resolution must be a power of two in [8, 256], got {res}")
+    res = check_probe_resolution(t.get("resolution", 64), f"{where}.resolution")
     blend = _num(t.get("blend", 0.25), f"{where}.blend", 1e-3, 10.0)
     return ReflectionProbe(position=p, box_min=lo, box_max=hi, resolution=res, blend=blend)
 

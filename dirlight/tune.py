@@ -149,11 +149,11 @@ def scene_probe_resolution(scene: Scene) -> int:
 
 
 def probe_bytes(scene: Scene, resolution: int) -> int:
-    """Stored bytes of the scene's reflection probes at `resolution` (baker.reflections.stored_bytes)."""
-    from baker.reflections import level_sizes
+    """Stored bytes of the scene's reflection probes at `resolution` (baker.reflections.bytes_at)."""
+    from baker.reflections import bytes_at
 
     n = len(getattr(scene, "reflection_probes", []) or [])
-    return n * sum(k * k * 3 * 2 for k in level_sizes(resolution)) if n and resolution else 0
+    return n * bytes_at(resolution) if n and resolution else 0
 
 
 def excess(errors: dict, budgets: list[Budget]) -> float:
@@ -727,10 +727,11 @@ def _read(folder):
 # ---------------------------------------------------------------- scene.toml patch
 def patch_settings(chosen: dict, has_sun: bool) -> dict[str, dict[str, str]]:
     """The chosen settings as {table: {key: TOML value}}."""
+    from viewer.shading import PROBE_MODE
     out = {"bake": {"texel_density": f"{chosen['texel_density']:g}", "samples": str(chosen["samples"]),
                     "bounces": str(chosen["bounces"])},
            # [render] mode "ad" draws ad+probes where the bake holds probes (viewer.shading.default_variant)
-           "render": {"mode": json.dumps("ad" if chosen["render_mode"] == PROBE_MODE_NAME else chosen["render_mode"])}}
+           "render": {"mode": json.dumps("ad" if chosen["render_mode"] == PROBE_MODE else chosen["render_mode"])}}
     if has_sun:
         out["sun"] = {"layer": "true" if chosen["sun_layer"] else "false"}
     if "prop_resolution" in chosen:
@@ -759,7 +760,6 @@ def patch_toml(chosen: dict, has_sun: bool) -> str:
     return "\n".join(lines)
 
 
-PROBE_MODE_NAME = "ad+probes"  # viewer.shading.PROBE_MODE (not imported here: the patch needs no GL)
 PROBE_TABLES = "reflection_probe*"  # patch_settings' name for the keys set in every [[reflection_probe]]
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.-]+)\s*\]\]?\s*(#.*)?$")
 _KEY = re.compile(r"^\s*([A-Za-z0-9_-]+)\s*=")

@@ -143,7 +143,7 @@ void main() {
 #elif defined PROBE_weight
     f = vec4(probe_box_weight(a, u_probe_min[0], u_probe_max[0], u_probe_blend[0]), 0.0, 0.0, 1.0);
 #elif defined PROBE_parallax
-    f = vec4(probe_parallax(a, normalize(b), u_probe_min[0], u_probe_max[0], u_probe_pos[0]), 1.0);
+    f = probe_parallax_ratio(a, normalize(b), u_probe_min[0], u_probe_max[0], u_probe_pos[0]);
 #endif
 }
 #endif
@@ -181,8 +181,10 @@ def test_glsl_octahedral_weight_and_parallax_match_their_twins(twin):
     want = refl.box_weight(p, lo, hi, blend)
     assert np.abs(gl - want).max() < 1e-5 and (want == 1).any() and (want == 0).any() and ((want > 0) & (want < 1)).any()
     p = rng.uniform(lo, hi, (n, 3))  # inside the box: the ray leaves it
-    gl = twin.run("parallax", [p, d], setup=_box_uniforms)[:, :3]
-    assert np.abs(gl - refl.parallax_direction(p, d, lo, hi, pos)).max() < 1e-4
+    gl = twin.run("parallax", [p, d], setup=_box_uniforms)
+    want_dir, want_ratio = refl.parallax_lookup(p, d, lo, hi, pos)
+    assert np.abs(gl[:, :3] - want_dir).max() < 1e-4
+    assert (np.abs(gl[:, 3] - want_ratio) / np.maximum(want_ratio, 1)).max() < 1e-4  # the distance ratio t / l
 
 
 def _toward(rng, n, spread):

@@ -88,11 +88,6 @@ vec4 probe_parallax_ratio(vec3 p, vec3 r, vec3 lo, vec3 hi, vec3 centre)
     return l > 1e-6 ? vec4(d / l, t / l) : vec4(r, 1.0);
 }
 
-vec3 probe_parallax(vec3 p, vec3 r, vec3 lo, vec3 hi, vec3 centre)
-{
-    return probe_parallax_ratio(p, r, lo, hi, centre).xyz;
-}
-
 float probe_irradiance(int i, float y[9])
 {
     float e = 0.0;
@@ -121,6 +116,10 @@ void probe_take(int i, sampler2D map, vec3 p, vec3 r, float roughness, float e_p
 // q) and their total weight min(1, sum w_i), both faded by roughness.
 vec3 probe_radiance(vec3 p, vec3 q, vec3 r, float roughness, float e_pixel, out float weight)
 {
+    float fade = 1.0 - smoothstep(u_probe_rough.x, u_probe_rough.y, roughness);
+    weight = 0.0;
+    if (fade <= 0.0)  // a rough surface keeps the pair: no lookups
+        return vec3(0.0);
     vec3 acc = vec3(0.0);
     float wsum = 0.0;
     float y[9];
@@ -137,7 +136,6 @@ vec3 probe_radiance(vec3 p, vec3 q, vec3 r, float roughness, float e_pixel, out 
 #if PROBE_COUNT > 3
     probe_take(3, u_probe_map3, p, r, roughness, e_pixel, y, acc, wsum);
 #endif
-    float fade = 1.0 - smoothstep(u_probe_rough.x, u_probe_rough.y, roughness);
     weight = fade * min(wsum, 1.0);
     return fade * acc / max(wsum, 1.0);
 }

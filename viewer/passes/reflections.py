@@ -18,7 +18,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from baker.reflections import ReflectionSet, irradiance_luminance
+from baker.reflections import ReflectionSet, irradiance_luminance, stored_bytes
 from viewer.shaders import set_uniforms
 from viewer.shading import PROBE_DISTANCE_ROUGHNESS, PROBE_HIGHLIGHT, PROBE_NORM_AT_R, PROBE_NORM_RANGE, PROBE_ROUGHNESS_FADE
 
@@ -75,17 +75,14 @@ class ReflectionProbes:
         are optimised out of a program without probes)."""
         for i, tex in enumerate(self.textures):
             tex.use(PROBE_UNIT + i)
-        values = self.uniforms(sun_in_pair)
-        for name, value in (("u_probe_highlight", self.highlight), ("u_probe_norm", self.norm),
-                            ("u_probe_rough", self.fade), ("u_probe_norm_at_r", (float(self.norm_at_r),)),
-                            ("u_probe_distance_roughness", (float(self.distance_roughness),))):
-            if name in prog:
-                values[name] = tuple(float(x) for x in value) if len(value) > 1 else float(value[0])
-        set_uniforms(prog, values)
+        knobs = {"u_probe_highlight": tuple(map(float, self.highlight)), "u_probe_norm": tuple(map(float, self.norm)),
+                 "u_probe_rough": tuple(map(float, self.fade)), "u_probe_norm_at_r": float(self.norm_at_r),
+                 "u_probe_distance_roughness": float(self.distance_roughness)}
+        set_uniforms(prog, {**self.uniforms(sun_in_pair), **{k: v for k, v in knobs.items() if k in prog}})
 
     def gpu_bytes(self) -> int:
         """Bytes as uploaded (RGB16F, every level)."""
-        return sum(lv.shape[0] * lv.shape[1] * 3 * 2 for p in self.refl.probes for lv in p.levels)
+        return sum(stored_bytes(p) for p in self.refl.probes)
 
     def release(self) -> None:
         for tex in self.textures:
