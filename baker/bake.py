@@ -308,13 +308,10 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         log(f"bake is current: {folder}")
         return folder
     t0 = time.perf_counter()
-    with contextlib.ExitStack() as stack:
-        # a Dask cluster, if any, starts while the atlas is built, then serves the passes, the probes and the props
-        connecting = None
-        if dask:
-            from baker.cluster import Connecting
-
-            connecting = stack.enter_context(Connecting(dask, log))
+    if dask:
+        from baker.cluster import Connecting
+    # a Dask cluster, if any, starts while the atlas is built, then serves the passes, the probes and the props
+    with Connecting(dask, log) if dask else contextlib.nullcontext() as connecting:
         scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
         atlas, size, work = prepare(scene, cfg, log)
         tris, texels = work.tris, work.texels

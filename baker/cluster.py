@@ -263,7 +263,6 @@ class DaskPool:
 
     def run_pass(self, kind: str, pass_index: int, exitant: np.ndarray | None, progress) -> tuple[integrate.Result, int]:
         """One pass over all texels on the cluster -> the Result (as Workers.run_pass) and the rays."""
-        from distributed import as_completed
 
         t0 = time.perf_counter()
         groups = self._tasks()
@@ -282,7 +281,7 @@ class DaskPool:
                 prof.bytes_to_workers += 64 + 24 * len(g)
             out = self._zeros()
             rays = 0
-            for f, r in as_completed(futures, with_results=True):  # results fetched in the background
+            for f, r in self._completed(futures):  # results fetched in the background
                 sl = slice(r["start"], r["stop"])
                 for name, v in r["fields"].items():
                     out[name][sl] = v.reshape(out[name][sl].shape)
@@ -304,6 +303,27 @@ class DaskPool:
         self.profiles.append(prof)
         return integrate.Result(**out), rays
 
+    def _completed(self, futures):
+        """(future, result) as each finishes, like distributed's as_completed(futures, with_results=True),
+        but ended when the scheduler is lost: once the client gives up on it (status "closed", its
+        futures cancelled) that iterator can wait for ever for results it will never fetch (the
+        lost-scheduler test hung in 1 run of 6)."""
+        from distributed import as_completed
+
+        pending = set(futures)
+        ac = as_completed(pending, with_results=True)
+        while not ac.is_empty():
+            batch = ac.next_batch(block=False)
+            if not batch:
+                if self.client.status == "closed" or any(f.cancelled() for f in pending):
+                    raise ConnectionError(f"the scheduler is gone (client {self.client.status})")
+                time.sleep(0.005)
+            for f, r in batch:
+                if f.cancelled():  # as_completed hands a cancelled future's FutureCancelledError as its result
+                    raise ConnectionError(f"the scheduler is gone (a task cancelled, client {self.client.status})")
+                pending.discard(f)
+                yield f, r
+
     def _lost(self, kind: str, pass_index: int, e: Exception) -> DirlightError:
         what = "the direct pass" if kind == "direct" else f"bounce pass {pass_index}"
         return DirlightError(f"the Dask cluster failed during {what} ({type(e).__name__}: {_first_line(e)}); "
@@ -321,7 +341,6 @@ class DaskPool:
     def map(self, fn, shared, tasks: list, progress=None, what: str = "tasks"):
         """fn(shared, task) for every task on the cluster, shared sent once per worker
         (broadcast); yields the results as they finish (any order), progress(result) per result."""
-        from distributed import as_completed
 
         t0 = time.perf_counter()
         prof = PassProfile(kind=what, tasks=len(tasks))
@@ -330,7 +349,7 @@ class DaskPool:
             prof.bytes_to_workers += _nbytes(shared) * self.workers
             futures = [self.client.submit(_map_task, fn, s, t, pure=False,
                                           key=f"dirlight-{what}-{i}-{time.monotonic_ns()}") for i, t in enumerate(tasks)]
-            for f, (result, sec) in as_completed(futures, with_results=True):
+            for f, (result, sec) in self._completed(futures):
                 prof.task_seconds.append(sec)
                 prof.bytes_from_workers += _nbytes(result)
                 f.release()
