@@ -39,8 +39,14 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     rad = np.zeros((3, k), np.float32)  # one texel's rays, channel-major so the dot products vectorise
     basis = np.zeros((10, k), np.float32)  # their 9 SH basis values (baker.sh.basis) and cos at the normal
     c0, c1, c2, c3, c4 = np.float32(0.282095), np.float32(0.488603), np.float32(1.092548), np.float32(0.315392), np.float32(0.546274)
+    # one texel's rays whose taps were pushed out from behind a wall (rare): s, ya, xa, yb, xb and
+    # the four bilinear weights, read after its other rays. Keeping that path out of the per-ray
+    # loop makes the loop ~20 % faster (its code there cost registers on every ray), bit for bit.
+    pend_i = np.zeros((k, 5), np.int64)
+    pend_f = np.zeros((k, 4), np.float64)
     for t in range(n):
         nb = 0
+        npend = 0
         rad[:] = 0
         fx_, fy_, fz_ = texel_face[t, 0], texel_face[t, 1], texel_face[t, 2]
         nx_, ny_, nz_ = texel_normal[t, 0], texel_normal[t, 1], texel_normal[t, 2]
@@ -73,19 +79,22 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
                 g = sky_horizon[1] + (sky_zenith[1] - sky_horizon[1]) * y
                 b = sky_horizon[2] + (sky_zenith[2] - sky_horizon[2]) * y
             else:
-                fn = face_normal[p]
-                tab = uv1
-                if fn[0] * dirs[i, 0] + fn[1] * dirs[i, 1] + fn[2] * dirs[i, 2] >= 0:
+                twin = False  # scalar loads: a row view (face_normal[p]) costs a reference count a ray
+                if face_normal[p, 0] * dirs[i, 0] + face_normal[p, 1] * dirs[i, 1] + face_normal[p, 2] * dirs[i, 2] >= 0:
                     if not has_twin[p]:
                         if closed[p] or (one_sided[p] and tfar[i] < near[t]):
                             nb += 1  # the back of a solid, or of a wall right beside: the texel is inside or behind it
                         continue
-                    tab = twin_uv1  # the back side of a split double-sided triangle: its own texels
+                    twin = True
                 if h == 0:
                     continue
                 a0 = np.float32(1.0) - u[i] - v[i]
-                x = (a0 * tab[p, 0, 0] + u[i] * tab[p, 1, 0] + v[i] * tab[p, 2, 0]) * w - np.float32(0.5)
-                yy = (a0 * tab[p, 0, 1] + u[i] * tab[p, 1, 1] + v[i] * tab[p, 2, 1]) * h - np.float32(0.5)
+                if twin:
+                    x = (a0 * twin_uv1[p, 0, 0] + u[i] * twin_uv1[p, 1, 0] + v[i] * twin_uv1[p, 2, 0]) * w - np.float32(0.5)
+                    yy = (a0 * twin_uv1[p, 0, 1] + u[i] * twin_uv1[p, 1, 1] + v[i] * twin_uv1[p, 2, 1]) * h - np.float32(0.5)
+                else:
+                    x = (a0 * uv1[p, 0, 0] + u[i] * uv1[p, 1, 0] + v[i] * uv1[p, 2, 0]) * w - np.float32(0.5)
+                    yy = (a0 * uv1[p, 0, 1] + u[i] * uv1[p, 1, 1] + v[i] * uv1[p, 2, 1]) * h - np.float32(0.5)
                 x0 = np.int32(np.floor(x))
                 y0 = np.int32(np.floor(yy))
                 fx = x - x0
@@ -103,15 +112,35 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
                     r = w00 * exitant[ya, xa, 0] + w01 * exitant[ya, xb, 0] + w10 * exitant[yb, xa, 0] + w11 * exitant[yb, xb, 0]
                     g = w00 * exitant[ya, xa, 1] + w01 * exitant[ya, xb, 1] + w10 * exitant[yb, xa, 1] + w11 * exitant[yb, xb, 1]
                     b = w00 * exitant[ya, xa, 2] + w01 * exitant[ya, xb, 2] + w10 * exitant[yb, xa, 2] + w11 * exitant[yb, xb, 2]
-                else:  # a tap was pushed out from behind a wall: the hit may lie behind it
-                    px = origins[i, 0] + dirs[i, 0] * tfar[i]
-                    py = origins[i, 1] + dirs[i, 1] * tfar[i]
-                    pz = origins[i, 2] + dirs[i, 2] * tfar[i]
-                    for ty, tx, wt in ((ya, xa, w00), (ya, xb, w01), (yb, xa, w10), (yb, xb, w11)):
-                        sy, sx = _behind_wall(push_id, push_wall, push_donor, ty, tx, px, py, pz, w)
-                        r += wt * exitant[sy, sx, 0]
-                        g += wt * exitant[sy, sx, 1]
-                        b += wt * exitant[sy, sx, 2]
+                else:  # a tap was pushed out from behind a wall: after this texel's other rays
+                    pend_i[npend, 0] = s
+                    pend_i[npend, 1] = ya
+                    pend_i[npend, 2] = xa
+                    pend_i[npend, 3] = yb
+                    pend_i[npend, 4] = xb
+                    pend_f[npend, 0] = w00
+                    pend_f[npend, 1] = w01
+                    pend_f[npend, 2] = w10
+                    pend_f[npend, 3] = w11
+                    npend += 1
+            rad[0, s] = r
+            rad[1, s] = g
+            rad[2, s] = b
+        for q in range(npend):  # the pushed taps: the hit may lie behind the wall (_behind_wall)
+            s = pend_i[q, 0]
+            i = t * k + s
+            px = origins[i, 0] + dirs[i, 0] * tfar[i]
+            py = origins[i, 1] + dirs[i, 1] * tfar[i]
+            pz = origins[i, 2] + dirs[i, 2] * tfar[i]
+            ya, xa, yb, xb = pend_i[q, 1], pend_i[q, 2], pend_i[q, 3], pend_i[q, 4]
+            r = np.float32(0.0)
+            g = np.float32(0.0)
+            b = np.float32(0.0)
+            for ty, tx, wt in ((ya, xa, pend_f[q, 0]), (ya, xb, pend_f[q, 1]), (yb, xa, pend_f[q, 2]), (yb, xb, pend_f[q, 3])):
+                sy, sx = _behind_wall(push_id, push_wall, push_donor, ty, tx, px, py, pz, w)
+                r += wt * exitant[sy, sx, 0]
+                g += wt * exitant[sy, sx, 1]
+                b += wt * exitant[sy, sx, 2]
             rad[0, s] = r
             rad[1, s] = g
             rad[2, s] = b

@@ -38,8 +38,28 @@ def test_gather_rays_matches_numpy():
         assert np.allclose(d.reshape(n, k, 3), np.einsum("nkj,njc->nkc", expect, frames), atol=1e-5)
 
 
-@pytest.mark.parametrize("twins", [False, True])
-def test_shade_gather_matches_numpy(twins):
+def _bilinear_pushed(exitant, st, points, push_id, wall, donor):
+    """integrate.bilinear, but a tap pushed out from behind a wall (push_id >= 0) reads its donor
+    texel where the hit point lies behind that wall (numpy twin of kernels._behind_wall)."""
+    h, w = exitant.shape[:2]
+    flat = exitant.reshape(h * w, 3)
+    x, y = st[:, 0] * w - 0.5, st[:, 1] * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    out = np.zeros((len(st), 3))
+    for dx, dy, wt in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        tx = np.clip(x0.astype(int) + dx, 0, w - 1)
+        ty = np.clip(y0.astype(int) + dy, 0, h - 1)
+        idx = ty * w + tx
+        j = push_id[ty, tx]
+        js = np.maximum(j, 0)
+        behind = (j >= 0) & (donor[js] >= 0) & (np.einsum("nc,nc->n", wall[js, :3], points) < wall[js, 3])
+        out += wt * flat[np.where(behind, donor[js], idx)]
+    return out
+
+
+@pytest.mark.parametrize("twins,pushed", [(False, False), (True, False), (False, True)])
+def test_shade_gather_matches_numpy(twins, pushed):
     rng, normals, frames, local, pos = _setup()
     n, k = len(normals), local.shape[1]
     tris_n, h, w = 7, 5, 6
@@ -63,21 +83,38 @@ def test_shade_gather_matches_numpy(twins):
     near = (rng.random(n) + 0.5).astype(np.float32)
     origins = np.repeat(pos, k, 0).astype(np.float32)
     none = (np.zeros((0, 0), np.int32), np.zeros((0, 4), np.float32), np.zeros(0, np.int64))
+    push = none
+    if pushed:  # a third of the texels pushed out from behind a wall (a random plane), one without a donor
+        ids = np.nonzero(rng.random(h * w) < 0.35)[0]
+        push_id = np.full(h * w, -1, np.int32)
+        push_id[ids] = np.arange(len(ids))
+        wall = rng.normal(size=(len(ids), 4)).astype(np.float32)
+        wall[:, :3] /= np.linalg.norm(wall[:, :3], axis=1, keepdims=True)
+        donor = rng.integers(0, h * w, len(ids)).astype(np.int64)
+        donor[0] = -1
+        push = (push_id.reshape(h, w), wall, donor)
     # split double-sided triangles (baker/sides.py): their back faces read the back copy's texels
     twin_uv1 = rng.random((tris_n, 3, 2)).astype(np.float32)
     has_twin = (rng.random(tris_n) < 0.5) if twins else np.zeros(tris_n, bool)
     acc, back = kernels.shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1,
-                                     twin_uv1, has_twin, exitant, *none, zen, hor, True, face, normals, weight, k)
+                                     twin_uv1, has_twin, exitant, *push, zen, hor, True, face, normals, weight, k)
     # numpy reference: world-space basis per ray
     hit = geom >= 0
     rad = np.where(hit[:, None], 0.0, hor + (zen - hor) * np.clip(dirs[:, 1:2], 0, 1))
     front = hit & (np.einsum("ij,ij->i", face_normal[prim], dirs) < 0)
     bary = np.stack([1 - u - v, u, v], 1)
     st = np.einsum("nk,nkc->nc", bary, uv1[prim])
-    rad[front] = bilinear(exitant, st[front])
+    points = origins + dirs * tfar[:, None]
+
+    def lookup(sel, coords):
+        if not pushed:
+            return bilinear(exitant, coords[sel])
+        return _bilinear_pushed(exitant, coords[sel], points[sel], *push)
+
+    rad[front] = lookup(front, st)
     twin_back = hit & ~front & has_twin[prim]
     assert not twins or twin_back.sum() > 20
-    rad[twin_back] = bilinear(exitant, np.einsum("nk,nkc->nc", bary, twin_uv1[prim])[twin_back])
+    rad[twin_back] = lookup(twin_back, np.einsum("nk,nkc->nc", bary, twin_uv1[prim]))
     below = (np.einsum("nc,nkc->nk", face, dirs.reshape(n, k, 3)) <= 0).ravel()
     rad[below] = 0
     rad = rad.reshape(n, k, 3)
@@ -88,3 +125,7 @@ def test_shade_gather_matches_numpy(twins):
     assert np.allclose(acc[:, :, :9].transpose(0, 2, 1), expect_sh, atol=1e-5)
     assert np.allclose(acc[:, :, 9], expect_e, atol=1e-5)
     assert np.allclose(back, backfaces)
+    if pushed:  # the donors were read: the plain lookup gives another answer
+        plain, _ = kernels.shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1,
+                                        twin_uv1, has_twin, exitant, *none, zen, hor, True, face, normals, weight, k)
+        assert not np.allclose(plain, acc, atol=1e-3)
