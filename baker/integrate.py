@@ -364,11 +364,11 @@ def _texel_frames(w: Work, sl: slice, rng: np.random.Generator) -> np.ndarray:
     return np.stack([c * t + s * b, c * b - s * t, n_s], 1)
 
 
-def gather_rays(w: Work, sl: slice, chunk: int, bounce_pass: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def gather_rays(w: Work, sl: slice, chunk: int, bounce_pass: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The gather rays of texels[sl].
 
     Every texel has its own stratified uniform-hemisphere pattern: returns origins (n*k, 3),
-    world dirs (n, k, 3), frames (n, 3, 3) and the local patterns (n, k, 3). The pattern's
+    world dirs (n, k, 3) and frames (n, 3, 3) (the local pattern is dirs @ frames.T). The pattern's
     azimuths (one jittered row per stratum) are shared by the chunk and turned by each texel's
     random frame; its cos(theta) are jittered per texel (kernels.gather_rays). Turning alone
     is not enough: a chunk that shared the whole pattern gave every sample the same cos(theta) on
@@ -385,9 +385,9 @@ def gather_rays(w: Work, sl: slice, chunk: int, bounce_pass: int) -> tuple[np.nd
     azimuth = np.ascontiguousarray(np.stack([np.cos(phi), np.sin(phi)], 1), np.float32)
     jitter = rng.random((n, k), dtype=np.float32)  # cos(theta) within each sample's stratum
     frames = _texel_frames(w, sl, rng)
-    o, d, local = kernels.gather_rays(w.texels.position[sl], w.texels.face_normal[sl], frames, azimuth, jitter,
-                                      np.float32(w.eps))
-    return o, d.reshape(n, k, 3), frames, local
+    o, d = kernels.gather_rays(w.texels.position[sl], w.texels.face_normal[sl], frames, azimuth, jitter,
+                               np.float32(w.eps))
+    return o, d.reshape(n, k, 3), frames
 
 
 def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray | None) -> Result:
@@ -397,7 +397,7 @@ def gather(w: Work, sl: slice, chunk: int, bounce_pass: int, exitant: np.ndarray
     The per-ray work (radiance lookup, SH accumulation) is one compiled loop (baker.kernels).
     """
     tr = w.get_tracer()
-    o, dirs, frames, _ = gather_rays(w, sl, chunk, bounce_pass)
+    o, dirs, frames = gather_rays(w, sl, chunk, bounce_pass)
     n, k = dirs.shape[:2]
     flat = dirs.reshape(-1, 3)
     hits = tr.intersect(o, flat)

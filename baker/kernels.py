@@ -171,8 +171,8 @@ def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
 
     position, face_normal (n, 3), frames (n, 3, 3) rows (t, b, n), azimuth (k, 2) the
     (cos, sin) of each sample's phi, shared by the chunk (each texel's frame turns it), jitter
-    (n, k) uniform in [0, 1) per texel -> origins, dirs (n*k, 3) float32 and the local
-    directions (n, k, 3). Sample s < gx gy (gx = floor(sqrt k), gy = k // gx; the layout of
+    (n, k) uniform in [0, 1) per texel -> origins, dirs (n*k, 3) float32 (the local directions
+    are dirs in the frame's rows; not written out, the bake does not need them). Sample s < gx gy (gx = floor(sqrt k), gy = k // gx; the layout of
     baker.sampling.stratified) has cos(theta) = (s % gx + jitter) / gx, the rest cos(theta) =
     jitter. Origins are offset by eps along the face normal."""
     n, k = position.shape[0], jitter.shape[1]
@@ -187,7 +187,6 @@ def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
         scale[s] = np.float32(1.0) / np.float32(gx)
     o = np.empty((n * k, 3), np.float32)
     d = np.empty((n * k, 3), np.float32)
-    local = np.empty((n, k, 3), np.float32)
     for t in range(n):
         ox = position[t, 0] + face_normal[t, 0] * eps
         oy = position[t, 1] + face_normal[t, 1] * eps
@@ -197,13 +196,10 @@ def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
             r = np.sqrt(max(np.float32(0.0), np.float32(1.0) - z * z))
             lx = r * azimuth[s, 0]
             ly = r * azimuth[s, 1]
-            local[t, s, 0] = lx
-            local[t, s, 1] = ly
-            local[t, s, 2] = z
             i = t * k + s
             o[i, 0] = ox
             o[i, 1] = oy
             o[i, 2] = oz
             for c in range(3):
                 d[i, c] = lx * frames[t, 0, c] + ly * frames[t, 1, c] + z * frames[t, 2, c]
-    return o, d, local
+    return o, d

@@ -25,7 +25,7 @@ def _raw_worker(chunks: list[tuple[int, int, int]]) -> tuple[int, float]:
     tr = w.get_tracer()
     rays = []
     for chunk, start, stop in chunks:
-        o, dirs, _, _ = integrate.gather_rays(w, slice(start, stop), chunk, 1)
+        o, dirs, _ = integrate.gather_rays(w, slice(start, stop), chunk, 1)
         rays.append((o, np.ascontiguousarray(dirs.reshape(-1, 3), np.float32)))
     _BARRIER.wait()
     t = time.perf_counter()

@@ -28,7 +28,8 @@ def test_gather_rays_matches_numpy():
         phi = 2 * np.pi * rng.random(k)
         azimuth = np.stack([np.cos(phi), np.sin(phi)], 1).astype(np.float32)
         jitter = rng.random((n, k), dtype=np.float32)
-        o, d, local = kernels.gather_rays(pos, normals, frames, azimuth, jitter, np.float32(0.01))
+        o, d = kernels.gather_rays(pos, normals, frames, azimuth, jitter, np.float32(0.01))
+        local = np.einsum("nkc,njc->nkj", d.reshape(n, k, 3), frames)  # the pattern in each texel's frame
         s = np.arange(k)
         z = np.where(s < 30, (s % 5 + jitter) / 5, jitter)  # sampling.stratified's layout
         r = np.sqrt(1 - z * z)
