@@ -173,8 +173,8 @@ def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
     (cos, sin) of each sample's phi, shared by the chunk (each texel's frame turns it), jitter
     (n, k) uniform in [0, 1) per texel -> origins, dirs (n*k, 3) float32 (the local directions
     are dirs in the frame's rows; not written out, the bake does not need them). Sample
-    s < gx gy (gx = floor(sqrt k), gy = k // gx; the layout of baker.sampling.stratified) has cos(theta) = (s % gx + jitter) / gx, the rest cos(theta) =
-    jitter. Origins are offset by eps along the face normal."""
+    s < gx gy (gx = floor(sqrt k), gy = k // gx; the layout of baker.sampling.stratified) has
+    cos(theta) = (s % gx + jitter) / gx, the rest cos(theta) = jitter. Origins are offset by eps along the face normal."""
     n, k = position.shape[0], jitter.shape[1]
     gx = 1
     while (gx + 1) * (gx + 1) <= k:
