@@ -43,7 +43,7 @@ START_METHOD = "forkserver"
 PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
                      "OPENBLAS_NUM_THREADS": 1}
 FORKSERVER_PRELOAD = ("distributed", "numpy", "numba", "embreex", "baker.cluster", "baker.integrate",
-                      "baker.tracer", "baker.probes", "baker.props", "baker.sunmask")
+                      "baker.tracer", "baker.probes", "baker.props", "baker.sunmask", "baker.kernelwarm")
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
 TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
 _CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bake key

@@ -203,3 +203,21 @@ def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
             for c in range(3):
                 d[i, c] = lx * frames[t, 0, c] + ly * frames[t, 1, c] + z * frames[t, 2, c]
     return o, d
+
+
+def warm() -> None:
+    """Load (or compile) both gather kernels for the argument types the bake passes them, on one
+    texel of two rays. The Dask forkserver imports baker.kernelwarm, which calls this, before it
+    forks the workers: each worker then inherits the loaded code instead of spending ~0.5 s of its
+    first gather pass on numba's cache (tests/test_kernels.py checks that a bake's gather needs
+    no other signature)."""
+    n, k, t = 1, 2, 1
+    f32, i32 = np.float32, np.int32
+    o, d = gather_rays(np.zeros((n, 3), f32), np.array([[0, 0, 1]], f32), np.eye(3, dtype=f32)[None].copy(),
+                       np.array([[1, 0], [0, 1]], f32), np.full((n, k), 0.5, f32), f32(0.01))
+    shade_gather(np.zeros(n * k, i32), np.zeros(n * k, i32), np.zeros(n * k, f32), np.zeros(n * k, f32),
+                 np.ones(n * k, f32), o, d, np.zeros((t, 3), f32), np.zeros(t, bool), np.zeros(t, bool),
+                 np.zeros(n, f32), np.zeros((t, 3, 2), f32), np.zeros((t, 3, 2), f32), np.zeros(t, bool),
+                 np.zeros((1, 1, 3), f32), np.zeros((0, 0), i32), np.zeros((0, 4), f32), np.zeros(0, np.int64),
+                 np.ones(3, f32), np.ones(3, f32), True, np.array([[0, 0, 1]], f32), np.array([[0, 0, 1]], f32),
+                 f32(np.pi), k)

@@ -130,3 +130,34 @@ def test_shade_gather_matches_numpy(twins, pushed):
         plain, _ = kernels.shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1,
                                         twin_uv1, has_twin, exitant, *none, zen, hor, True, face, normals, weight, k)
         assert not np.allclose(plain, acc, atol=1e-3)
+
+
+WARM_CHECK = """
+import numpy as np
+from baker import integrate, kernels
+from baker.bake import prepare, resolve_config
+from baker.scene import load_scene
+
+kernels.warm()
+before = (len(kernels.gather_rays.signatures), len(kernels.shade_gather.signatures))
+scene = load_scene({path!r})
+_, size, work = prepare(scene, resolve_config(scene, "draft", None, None, None, 0, 1))
+integrate.gather(work, slice(0, 64), 0, 0, None)  # pass 0: no exitant map
+integrate.gather(work, slice(64, 128), 1, 1, np.ones((size[1], size[0], 3), np.float32))
+print(before, (len(kernels.gather_rays.signatures), len(kernels.shade_gather.signatures)))
+"""
+
+
+def test_warm_compiles_the_signatures_a_bake_uses():
+    """kernels.warm (the Dask forkserver's preload) must load the very signatures a bake's gather
+    calls, or every worker still compiles or loads its own: in a fresh process, a gather after it
+    adds none."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "assets" / "scenes" / "cornell" / "scene.toml"
+    out = subprocess.run([sys.executable, "-c", WARM_CHECK.format(path=str(scene))], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split("\n")[-2] == "(1, 1) (1, 1)", out.stdout

@@ -1,0 +1,6 @@
+"""Imported by the Dask forkserver before it forks the workers (baker.cluster.FORKSERVER_PRELOAD):
+loads the compiled gather kernels once, so every worker it forks starts with them (kernels.warm)."""
+
+from baker import kernels
+
+kernels.warm()
