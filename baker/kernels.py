@@ -39,9 +39,10 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     rad = np.zeros((3, k), np.float32)  # one texel's rays, channel-major so the dot products vectorise
     basis = np.zeros((10, k), np.float32)  # their 9 SH basis values (baker.sh.basis) and cos at the normal
     c0, c1, c2, c3, c4 = np.float32(0.282095), np.float32(0.488603), np.float32(1.092548), np.float32(0.315392), np.float32(0.546274)
-    # one texel's rays whose taps were pushed out from behind a wall (rare): s, ya, xa, yb, xb and
-    # the four bilinear weights, read after its other rays. Keeping that path out of the per-ray
-    # loop makes the loop ~20 % faster (its code there cost registers on every ray), bit for bit.
+    # one texel's rays whose taps were pushed out from behind a wall (3.6 % of the room's texels, a
+    # quarter of the street's): s, ya, xa, yb, xb and the four bilinear weights, read after its
+    # other rays. Out of the per-ray loop, that path makes the kernel ~20 % faster on the room, bit
+    # for bit (presumably its code there cost every ray registers: docs/bake.md#ray-rate).
     pend_i = np.zeros((k, 5), np.int64)
     pend_f = np.zeros((k, 4), np.float64)
     for t in range(n):
