@@ -235,15 +235,6 @@ def parallax_lookup(p: np.ndarray, r: np.ndarray, box_min, box_max, position) ->
     return np.where(far[..., None], d / safe[..., None], r), np.where(far, t / safe, 1.0)
 
 
-def parallax_direction(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
-    """parallax_lookup's direction alone (reflections.glsl probe_parallax_ratio(...).xyz)."""
-    return parallax_lookup(p, r, box_min, box_max, position)[0]
-
-
-def distance_ratio(p: np.ndarray, r: np.ndarray, box_min, box_max, position) -> np.ndarray:
-    """parallax_lookup's t / l alone (reflections.glsl probe_parallax_ratio(...).w)."""
-    return parallax_lookup(p, r, box_min, box_max, position)[1]
-
 
 # ---------------------------------------------------------------- baked probes
 @dataclass
@@ -297,9 +288,7 @@ def glossy_materials(scene: Scene) -> list[str]:
 
 def backface_fraction(w: ProbeWork, point: np.ndarray, rays: int = INSIDE_RAYS) -> float:
     """The share of `rays` Fibonacci-sphere rays from point (3,) that hit a closed mesh's back face."""
-    from baker.probes import fibonacci_sphere
-
-    d = fibonacci_sphere(rays)
+    d = probes.fibonacci_sphere(rays)
     return float(probes.shade_rays(w, np.repeat(np.asarray(point, np.float64)[None], rays, 0), d)[1].mean())
 
 
@@ -358,7 +347,6 @@ def bake_reflections(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: 
     (T, 3) bounce albedo and tracer as baker/probes.py bake_probes takes them; `resolution`
     (a power of two in [8, 256]) replaces every entry's own (BakeConfig.reflection_resolution)."""
     from baker.integrate import BACKFACE_REJECT
-    from baker.probes import make_work
 
     entries = list(getattr(scene, "reflection_probes", []) or [])
     if resolution:  # checked by baker.bake.resolve_config (scene.check_probe_resolution)
@@ -370,7 +358,7 @@ def bake_reflections(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: 
                 "(add [[reflection_probe]] entries: docs/reflections.md)")
         return None, {"count": 0}
     t0 = time.perf_counter()
-    work = make_work(scene, tris, sh_map, albedo, 1, light_samples, seed, tracer)
+    work = probes.make_work(scene, tris, sh_map, albedo, 1, light_samples, seed, tracer)
     out, per = ReflectionSet(), []
     for i, e in enumerate(entries):
         t = time.perf_counter()
@@ -487,7 +475,7 @@ def probe_radiance(refl: ReflectionSet, p: np.ndarray, q: np.ndarray, r: np.ndar
     directions r (k, 3), roughness, e_pixel (k,) the pixel's irradiance luminance at q -> the probes'
     blended normalised radiance (k, 3) and their weight min(1, sum w_i) (k,), both times the
     roughness fade 1 - smoothstep(fade[0], fade[1], roughness) (viewer.shading.PROBE_ROUGHNESS_FADE);
-    with distance_roughness each lookup's roughness is roughness x min(1, t / l) (distance_ratio)."""
+    with distance_roughness each lookup's roughness is roughness x min(1, t / l) (parallax_lookup)."""
     p = np.asarray(p, np.float64)
     acc, wsum = np.zeros((len(p), 3)), np.zeros(len(p))
     for probe in refl.probes:

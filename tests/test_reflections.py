@@ -259,7 +259,7 @@ def test_distance_ratio_is_the_pixels_distance_to_the_box_over_the_probes():
     p = np.array([[0.0, 0, 0], [0.5, 0, 0], [-0.5, 0, 0], [0.5, 0.5, 0]])
     r = np.array([[0.0, 1, 0], [1.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0]])
     want = [1.0, 0.5, 1.5, 0.5 / np.hypot(0.5, 1.0)]
-    assert np.allclose(refl.distance_ratio(p, r, lo, hi, c), want)
+    assert np.allclose(refl.parallax_lookup(p, r, lo, hi, c)[1], want)
 
 
 def test_parallax_hits_the_box_face():
@@ -268,9 +268,9 @@ def test_parallax_hits_the_box_face():
     lo, hi = np.array([-1.0, 0, -1]), np.array([1.0, 2, 1])
     c = np.array([0.0, 1, 0])
     r = np.array([[0.6, -0.8, 0.0]])
-    assert np.allclose(refl.parallax_direction(c[None], r, lo, hi, c), r)
+    assert np.allclose(refl.parallax_lookup(c[None], r, lo, hi, c)[0], r)
     p = np.array([[0.5, 1.0, 0.5]])
-    d = refl.parallax_direction(p, np.array([[0.0, -1, 0]]), lo, hi, c)
+    d, _ = refl.parallax_lookup(p, np.array([[0.0, -1, 0]]), lo, hi, c)
     want = np.array([0.5, -1.0, 0.5]) / np.linalg.norm([0.5, -1.0, 0.5])
     assert np.allclose(d[0], want)
 

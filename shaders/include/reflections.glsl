@@ -1,5 +1,5 @@
 // Baked reflection probes (issue #19, docs/reflections.md): the specular of the ad+probes mode.
-// Numpy twins: baker/reflections.py (oct_encode, box_weight, parallax_direction, sample_levels)
+// Numpy twins: baker/reflections.py (oct_encode, box_weight, parallax_lookup, sample_levels)
 // and viewer/shading.py shade_ad_probes. Needs PROBE_COUNT (0..4) defined and include/shading.glsl
 // and include/sh.glsl included before it.
 //
