@@ -102,9 +102,13 @@ def metrics_row(ours, ref, exposure, box) -> dict:
 def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
     """Per camera: the metrics of ad and ad+probes (their +sun forms where the scene's default has
     the sun layer), and of ad+probes with each of the ALTERNATIVES."""
+    from viewer import shading
     from viewer.reference import render_reference_timed
     from viewer.shading import default_variant, split_variant
 
+    # the ReflectionProbes attributes the ALTERNATIVES set, at their defaults (viewer/passes/reflections.py)
+    defaults = {"highlight": shading.PROBE_HIGHLIGHT, "norm": shading.PROBE_NORM_RANGE, "norm_at_r": shading.PROBE_NORM_AT_R,
+                "fade": shading.PROBE_ROUGHNESS_FADE, "distance_roughness": shading.PROBE_DISTANCE_ROUGHNESS}
     layer = split_variant(default_variant(scene, bake))[1]
     sfx = "+sun" if layer else ""
     size = tuple(scene.render_size)
@@ -118,6 +122,9 @@ def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
         for mode in ("ad" + sfx, "ad+probes" + sfx):
             rows[mode] = metrics_row(_render(scene, bake, cam, size, ssaa, mode), ref.image, scene.exposure, box)
         for label, attrs in ALTERNATIVES.items():
+            if all(defaults[k] == v for k, v in attrs.items()):  # the default's own row: that render again
+                rows[label] = rows["ad+probes" + sfx]
+                continue
             img = _render(scene, bake, cam, size, ssaa, "ad+probes" + sfx, **attrs)
             rows[label] = metrics_row(img, ref.image, scene.exposure, box)
         out["cameras"][name] = {"region_box": box, "rows": rows}
