@@ -13,13 +13,15 @@ import json
 import multiprocessing as mp
 import os
 import shutil
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, probes, props, reflections, seams, sh, sunmask
+from baker import brdf, directional, integrate, probes, props, reflections, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -313,10 +315,14 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     # a Dask cluster, if any, starts while the atlas is built, then serves the passes, the probes and the props
     with Connecting(dask, log) if dask else contextlib.nullcontext() as connecting:
         scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
+        # the bounce albedo's fixed quadrature table (~0.5 s, the same for every scene) is made on a
+        # thread while xatlas, which lets go of the GIL, builds the atlas
+        tables = threading.Thread(target=brdf.warm_tables, name="dirlight-brdf-tables", daemon=True)
+        tables.start()
         atlas, size, work = prepare(scene, cfg, log)
+        tables.join()  # before any fork: the workers' fork copies no thread
         tris, texels = work.tris, work.texels
         t_setup = time.perf_counter() - t0
-        albedo = integrate.bounce_albedo(tris, scene.materials, seed=cfg.seed)  # diffuse + specular energy
         labels = filter_labels(texels, size)  # the charts, cut along pushed texels (texels.py)
         normal_map = to_map(texels.normal, texels.index, size)
         log(f"{scene.name}: {len(tris)} triangles, lightmap {size[0]}x{size[1]}, {len(texels)} texels, "
@@ -324,13 +330,19 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
         has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
         state = _load_checkpoint(ckpt, key)
         cluster = connecting.pool(work, size, key) if connecting else None
-        return _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map,
+        return _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels, normal_map,
                             has_sun, t0, t_setup, cluster, log)
 
 
-def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo, labels, normal_map, has_sun,
+def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels, normal_map, has_sun,
                  t0, t_setup, cluster, log) -> Path:
-    """bake() from the first pass to the written folder, on local processes or on `cluster`."""
+    """bake() from the first pass to the written folder, on local processes or on `cluster`.
+
+    While the workers trace, the main process mostly waits, so one thread beside them computes the
+    bounce albedo (first read after the direct pass) and writes each pass's checkpoint while the
+    next pass traces. The thread starts after the workers' fork and is joined before the probes'
+    and the props' forks; a checkpoint that cannot be written stops the bake after the pass it
+    overlapped, and Ctrl-C waits for the write under way."""
     from tqdm import tqdm
 
     tris, texels = work.tris, work.texels
@@ -338,8 +350,12 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo
     n_chunks = -(-n // CHUNK_TEXELS)
     rays = 0
     t_trace = 0.0
+    writing = None  # the checkpoint being written (a Future)
     with tqdm(total=n_chunks * (cfg.bounces + 2), desc="bake", unit="chunk", leave=False,
-              disable=None) as bar, (contextlib.nullcontext(cluster) if cluster else Workers(work, size, cfg.workers)) as pool:
+              disable=None) as bar, (contextlib.nullcontext(cluster) if cluster else Workers(work, size, cfg.workers)) as pool, \
+            ThreadPoolExecutor(1, thread_name_prefix="dirlight-bake") as beside:
+        # diffuse + specular energy per triangle
+        albedo_job = beside.submit(integrate.bounce_albedo, tris, scene.materials, seed=cfg.seed)
         if state is None:
             t = time.perf_counter()
             d, r = pool.run_pass("direct", 0, None, bar)
@@ -357,15 +373,21 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, albedo
             g, r = pool.run_pass("gather", p, state["exitant"], bar)
             t_trace += time.perf_counter() - t
             rays += r
+            if writing is not None:
+                writing.result()  # the previous pass's checkpoint is on disk (or its error raised)
             if state["valid"] is None:  # decided once, from the first gather pass
                 state["valid"] = g.backface <= integrate.BACKFACE_REJECT
             valid_map = to_map(state["valid"], texels.index, size).astype(bool)
             g = _filter_gather(g, texels, size, valid_map, labels, normal_map, cfg.filter_sigma)
+            albedo = albedo_job.result()
             exitant = albedo[texels.triangle] / np.pi * (state["direct_e"] + g.irradiance)
             exitant_map, _ = dilate(to_map(exitant, texels.index, size), valid_map)
             state.update({"pass": p, "sh": state["direct_sh"] + g.sh, "e": state["direct_e"] + g.irradiance,
                           "exitant": exitant_map})
-            _save_checkpoint(ckpt, key, state)
+            writing = beside.submit(_save_checkpoint, ckpt, key, dict(state))  # a snapshot: state's arrays are replaced, not changed
+        if writing is not None:
+            writing.result()
+        albedo = albedo_job.result()
     valid_map = to_map(state["valid"], texels.index, size).astype(bool)
     # the talk's maps hold all the light; the sun layer's ("_nosun") all but the sun's direct light
     variants = {"": (state["sh"], state["e"])}

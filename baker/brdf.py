@@ -344,6 +344,12 @@ def _hemispherical_table() -> tuple[np.ndarray, np.ndarray]:
     return r, table
 
 
+def warm_tables() -> None:
+    """Compute the process's cached quadrature tables now (the bake runs it on a thread while the
+    atlas is built): _hemispherical_table, which bounce_albedo reads through hemispherical_albedo."""
+    _hemispherical_table()
+
+
 def _hemispherical_terms(roughness) -> np.ndarray:
     r = np.clip(np.atleast_1d(np.asarray(roughness, np.float64)), 0.0, 1.0)
     nodes, table = _hemispherical_table()

@@ -56,9 +56,10 @@ if TYPE_CHECKING:  # the ray tracer and the geometry are the bake's: the bake fo
 
 MAX_PROBES = 4096  # probes per grid; more coarsens the spacing
 CHUNK_PROBES = 64  # probes per worker task; ~65k rays at 1024 samples
-# rays below which the probes run in the bake's own process: at courtyard size (2.6 M rays, ~1.2 s)
-# two forked workers did not beat one on the shared 2-core machine
-PARALLEL_RAYS = 8_000_000
+# rays below which the probes run in the bake's own process. Two forked workers beat it from two
+# chunks up: courtyard (2.6 M rays) 1.15 -> 0.69 s, street (3.0 M) 1.38 -> 0.81 s, room (0.66 M)
+# 0.33 -> 0.24 s; a fork costs ~0.02 s (this machine, 2 cores)
+PARALLEL_RAYS = 100_000
 FILE = "probes.npz"  # in the bake folder
 
 
@@ -351,9 +352,10 @@ def _cluster_task(shared: tuple, task: tuple[int, int, int]) -> tuple:
 
 
 def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
-              parallel_rays: int = PARALLEL_RAYS, cluster=None) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+              parallel_rays: int | None = None, cluster=None) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """trace_layers() over points (n, 3) in chunks of CHUNK_PROBES, on `workers` forked processes
-    when there is more than one chunk and at least `parallel_rays` sphere rays, or on a Dask
+    when there is more than one chunk and at least `parallel_rays` (default PARALLEL_RAYS, read
+    at the call) sphere rays, or on a Dask
     cluster (a baker.cluster.DaskPool); the result does not depend on the worker count.
     progress(probes) is called as chunks finish.
     -> sh (n, 9, 3), backface fraction (n,), rays, sun_sh (n, 9, 3), sun visibility (n,)."""
@@ -364,12 +366,13 @@ def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
     sun_vis = np.zeros(n, np.float32)
     back = np.zeros(n)
     tasks = [(c, s, min(s + CHUNK_PROBES, n)) for c, s in enumerate(range(0, n, CHUNK_PROBES))]
+    min_rays = PARALLEL_RAYS if parallel_rays is None else parallel_rays
     _WORK, _POINTS = w, np.asarray(points, np.float64)
     pool = None
     try:
         if cluster is not None:
             results = cluster.map(_cluster_task, (replace(w, tracer=None), _POINTS), tasks, what="probes")
-        elif workers > 1 and len(tasks) > 1 and n * w.samples >= parallel_rays:
+        elif workers > 1 and len(tasks) > 1 and n * w.samples >= min_rays:
             pool = mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=_ignore_sigint)
             results = pool.imap_unordered(_task, tasks)
         else:

@@ -10,7 +10,8 @@ seconds, share of the bake and calls, the trace (the worker passes), and what no
 ("other": the loop's own numpy, the bake key, the manifest). The numbers are the bake's own
 wall clock (time.perf_counter), on the bake's worker count, and the main process's CPU time
 per stage (time.process_time: all its threads; the trace's rays are cast in the workers, so its
-CPU column is only the parent's waiting). On a shared machine the CPU column is the steadier
+CPU column is the parent's waiting plus what its thread beside the passes computed meanwhile).
+Stages run on that thread get rows of their own below "other", outside the sum. On a shared machine the CPU column is the steadier
 measure of what a stage costs. Run it once before timing: a first run in a fresh checkout also
 compiles the numba kernels (cached in __pycache__ after that).
 """
@@ -21,6 +22,7 @@ import argparse
 import json
 import os
 import tempfile
+import threading
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -49,8 +51,14 @@ STAGES = (
 )
 
 
+BESIDE = " (on a thread, beside the trace)"  # a stage's row when the bake ran it off the main thread
+
+
 class Timers:
-    """Exclusive (self) time per stage: a stack of running stages; time goes to the top one."""
+    """Exclusive (self) time per stage: a stack of running stages; time goes to the top one.
+    A stage called on another thread (baker.bake runs the bounce albedo and the checkpoints beside
+    the passes) is timed on its own, under its name + BESIDE, and claims none of the main thread's
+    time: its wall seconds overlap the stages the main thread ran meanwhile."""
 
     def __init__(self):
         self.seconds: dict[str, float] = defaultdict(float)
@@ -59,7 +67,17 @@ class Timers:
         self.stack: list[list] = []  # [name, wall and CPU start of its current self-time slice]
 
     def wrap(self, name: str, fn):
+        def beside(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[name + BESIDE] += time.perf_counter() - start
+                self.calls[name + BESIDE] += 1
+
         def timed(*args, **kwargs):
+            if threading.current_thread() is not threading.main_thread():
+                return beside(*args, **kwargs)
             now, cpu = time.perf_counter(), time.process_time()
             if self.stack:
                 top = self.stack[-1]
@@ -120,6 +138,8 @@ def profile_bake(scene, cfg) -> dict:
             for _, name in STAGES]
     other = total - sum(r[1] for r in rows)
     rows.append(("other (unclaimed)", other, 0, None))
+    rows += [(name + BESIDE, timers.seconds[name + BESIDE], timers.calls[name + BESIDE], None)
+             for _, name in STAGES if timers.calls.get(name + BESIDE)]  # overlapped: not in the total's sum
     trace = timers.seconds.get("trace (worker passes)", 0.0)
     return {"scene": scene.name, "quality": cfg.quality, "workers": cfg.workers, "texels": stats["texels"],
             "triangles": stats["triangles"], "total_seconds": total, "trace_seconds": trace,
