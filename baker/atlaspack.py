@@ -38,21 +38,36 @@ def charts_of(positions: list[np.ndarray], atlas: list[AtlasMesh]) -> tuple[list
     vertex (k,) int64, numbered across the meshes; and their count. A chart: triangles joined by
     an edge with the same welded position and UV at both ends (lightmapuv.charts: xatlas joins
     faces whose input vertices are split, e.g. at hard edges, into one chart while their output
-    vertices stay apart) or by a shared vertex, so every vertex moves with all its triangles."""
-    out, n = [], 0
-    for p, a in zip(positions, atlas, strict=True):
-        k, t = len(a.uv1), a.indices.astype(np.int64)
-        if k == 0 or len(t) == 0:
-            out.append(np.zeros(k, np.int64))
-            continue
-        tri, c, _ = charts(np.asarray(p, np.float64)[a.vmap[t]], a.uv1[t].astype(np.float64))
-        # graph of vertices 0 .. k - 1 and charts k .. k + c - 1: each corner joins its vertex and chart
-        rows, cols = t.ravel(), np.repeat(tri.astype(np.int64) + k, 3)
-        m, lab = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(k + c, k + c)),
-                                      directed=False)
-        out.append(lab[:k].astype(np.int64) + n)
-        n += m
-    return out, n
+    vertices stay apart) or by a shared vertex, so every vertex moves with all its triangles.
+
+    All meshes in one graph (a level's thousands of meshes cost one pass): vertices of mesh i come
+    before those of mesh i + 1, and connected_components numbers components by their lowest node,
+    so the charts are numbered mesh by mesh, as one mesh at a time would. A mesh with vertices but
+    no triangle keeps chart 0 for them (nothing moves them apart)."""
+    k = np.array([len(a.uv1) for a in atlas], np.int64)
+    first = np.concatenate([[0], np.cumsum(k)[:-1]])
+    live = [i for i, a in enumerate(atlas) if k[i] and len(a.indices)]
+    out = [np.zeros(int(n), np.int64) for n in k]
+    if not live:
+        return out, 0
+    t = [atlas[i].indices.astype(np.int64) for i in live]
+    tri_p = np.concatenate([np.asarray(positions[i], np.float64)[atlas[i].vmap[ti]] for i, ti in zip(live, t, strict=True)])
+    tri_uv = np.concatenate([atlas[i].uv1[ti].astype(np.float64) for i, ti in zip(live, t, strict=True)])
+    group = np.repeat(np.arange(len(live)), [len(ti) for ti in t])
+    tri, c, _ = charts(tri_p, tri_uv, group)
+    # graph of all vertices, then the charts: each corner joins its vertex and its chart
+    kv = int(k.sum())
+    rows = np.concatenate([ti.ravel() + first[i] for i, ti in zip(live, t, strict=True)])
+    cols = np.repeat(tri.astype(np.int64) + kv, 3)
+    _, lab = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(kv + c, kv + c)),
+                                  directed=False)
+    # the components of the live meshes' vertices, renumbered 0 .. in the order they first appear
+    # (a dead mesh's vertices are components of their own: they take no number)
+    live_v = np.concatenate([np.arange(first[i], first[i] + k[i]) for i in live])
+    _, ren = np.unique(lab[live_v], return_inverse=True)
+    for i, s, e in zip(live, np.cumsum([0] + [int(k[i]) for i in live])[:-1], np.cumsum([int(k[i]) for i in live]), strict=True):
+        out[i] = ren[s:e].astype(np.int64)
+    return out, int(ren.max()) + 1
 
 
 def boxes(x: np.ndarray, label: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

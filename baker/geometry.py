@@ -82,15 +82,40 @@ WELD = 1e-5  # metres: positions this close are one vertex for the closedness te
 
 def is_closed(positions: np.ndarray, indices: np.ndarray) -> bool:
     """Every edge, with vertices welded by position, is used exactly twice, once each way."""
-    if len(indices) == 0:
-        return False
-    _, weld = np.unique(np.round(positions / WELD).astype(np.int64), axis=0, return_inverse=True)
-    tri = weld.ravel()[indices]
-    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    edges = edges[edges[:, 0] != edges[:, 1]]
-    fwd, n_fwd = np.unique(edges, axis=0, return_counts=True)
-    rev, n_rev = np.unique(edges[:, ::-1], axis=0, return_counts=True)
-    return bool(np.all(n_fwd == 1) and len(fwd) == len(rev) and np.array_equal(fwd, rev))
+    return bool(closed_meshes([(positions, indices)])[0])
+
+
+def closed_meshes(meshes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """is_closed of every (positions (v, 3), indices (m, 3)) pair -> (M,) bool, in one pass over all
+    of them (a level's thousands of small meshes cost one sort, not thousands of small ones).
+
+    Vertices are welded within their mesh (the mesh index leads the weld key, so the welded ids of
+    mesh i are all below those of mesh i + 1); an edge a -> b is the int64 key a V + b, so the
+    sorted forward keys and the sorted reversed keys are both grouped by mesh, with the same
+    count per mesh. A mesh is closed where it has triangles, no forward key repeats, and its
+    sorted forward keys equal its sorted reversed keys (every edge has one twin the other way)."""
+    from baker.lightmapuv import _row_ids
+
+    n = len(meshes)
+    nv = np.array([len(p) for p, _ in meshes], np.int64)
+    nt = np.array([len(t) for _, t in meshes], np.int64)
+    if n == 0 or nt.sum() == 0:
+        return np.zeros(n, bool)
+    q = np.concatenate([np.round(np.asarray(p, np.float64).reshape(-1, 3) / WELD).astype(np.int64) for p, _ in meshes])
+    weld = _row_ids(np.column_stack([np.repeat(np.arange(n), nv), q]))  # (sum v,)
+    first = np.concatenate([[0], np.cumsum(nv)[:-1]])
+    tri = weld[np.concatenate([np.asarray(t, np.int64).reshape(-1, 3) + o for (_, t), o in zip(meshes, first, strict=True)])]
+    a, b = tri.ravel(), tri[:, [1, 2, 0]].ravel()
+    edge_mesh = np.repeat(np.repeat(np.arange(n), nt), 3)
+    keep = a != b  # a degenerate edge is no edge
+    a, b = a[keep], b[keep]
+    big = np.int64(weld.max() + 1)
+    fwd, rev = np.sort(a * big + b), np.sort(b * big + a)
+    at = np.repeat(np.arange(n), np.bincount(edge_mesh[keep], minlength=n))  # the mesh of each sorted key
+    bad = np.zeros(n, bool)
+    bad[at[fwd != rev]] = True
+    bad[at[:-1][fwd[1:] == fwd[:-1]]] = True  # equal keys never span two meshes
+    return (nt > 0) & ~bad
 
 
 def _twin_corners(src_front: np.ndarray, src_back: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +144,7 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
     pos, nrm, uv0, uv1, mat, closed, alpha = [], [], [], [], [], [], []
     srcs, starts, ds_mesh, back_mesh = [], [], [], []
     start = 0
+    is_closed_mesh = closed_meshes([(m.positions, m.indices) for m in scene.meshes])
     for mesh, am in zip(scene.meshes, atlas, strict=True):
         tri = am.indices
         src = am.vmap[tri]  # (m, 3) source vertex of every corner
@@ -132,7 +158,7 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
         uv0.append(mesh.uv0[src] if mesh.uv0 is not None else np.zeros((*tri.shape, 2), np.float32))
         uv1.append(am.uv1[tri])
         mat.append(np.full(len(tri), mesh.material, np.int32))
-        closed.append(np.full(len(tri), is_closed(mesh.positions, mesh.indices)))
+        closed.append(np.full(len(tri), is_closed_mesh[len(closed)]))
         colors = getattr(mesh, "colors", None)
         alpha.append(colors[src, 3] if colors is not None else np.ones(tri.shape, np.float32))
     p = np.concatenate(pos).astype(np.float32)

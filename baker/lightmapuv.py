@@ -91,9 +91,11 @@ def _row_ids(keys: np.ndarray) -> np.ndarray:
     return ids
 
 
-def charts(positions: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, int, tuple[np.ndarray, ...]]:
+def charts(positions: np.ndarray, uv: np.ndarray, group: np.ndarray | None = None,
+           ) -> tuple[np.ndarray, int, tuple[np.ndarray, ...]]:
     """UV islands of triangles (T, 3, 3) world, (T, 3, 2) UV: triangles joined through edges whose
-    two ends are the same welded position and the same UV.
+    two ends are the same welded position and the same UV (and, given group (T,) int, the same
+    group: several meshes' charts at once, none joined across two meshes).
 
     Returns the chart of each triangle (T,), the number of charts, and the interior edges as
     (triangle a, triangle b, corner ids (k, 2) of the edge in a, corner of a off the edge,
@@ -104,7 +106,8 @@ def charts(positions: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, int, tupl
     t = len(positions)
     pk = np.round(positions.reshape(-1, 3).astype(np.float64) / WELD).astype(np.int64)
     uk = np.round(uv.reshape(-1, 2).astype(np.float64) / UV_QUANTUM).astype(np.int64)
-    vid = _row_ids(np.concatenate([pk, uk], 1)).reshape(t, 3)
+    keys = [pk, uk] if group is None else [np.repeat(np.asarray(group, np.int64), 3)[:, None], pk, uk]
+    vid = _row_ids(np.concatenate(keys, 1)).reshape(t, 3)
     ci = np.array([[0, 1], [1, 2], [2, 0]])
     off = np.array([2, 0, 1])  # the corner opposite each edge
     e_tri = np.repeat(np.arange(t), 3)

@@ -31,14 +31,15 @@ import dataclasses
 
 import numpy as np
 
-from baker.geometry import is_closed
+from baker.geometry import closed_meshes
 from baker.scene import BACK_SUFFIX, Scene
 
 
 def open_double_sided(scene: Scene) -> set[int]:
     """Indices of the meshes to split: double-sided material, not a closed solid."""
-    return {i for i, m in enumerate(scene.meshes)
-            if getattr(scene.materials[m.material], "double_sided", False) and not is_closed(m.positions, m.indices)}
+    ds = [i for i, m in enumerate(scene.meshes) if getattr(scene.materials[m.material], "double_sided", False)]
+    closed = closed_meshes([(scene.meshes[i].positions, scene.meshes[i].indices) for i in ds])
+    return {i for i, c in zip(ds, closed, strict=True) if not c}
 
 
 def for_atlas(scene: Scene, n_atlas: int) -> Scene:

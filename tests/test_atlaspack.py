@@ -93,3 +93,23 @@ def test_the_repacked_atlas_passes_the_padding_rule_with_each_charts_footprint(p
     # the same charts, and the same texels under them: a whole-texel move keeps each footprint
     assert v.charts == v_raw.charts
     assert v.texels == v_raw.texels
+
+
+def test_charts_are_numbered_mesh_by_mesh_and_never_joined_across_meshes():
+    """Three meshes at once: mesh 0 holds two quads apart in UV (two charts), mesh 1 has vertices
+    and no triangle, mesh 2 is mesh 0's first quad again (same positions, same UVs): its own chart."""
+    from baker.atlasmesh import AtlasMesh
+
+    quad_p = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 1]], np.float64)
+    quad_t = np.array([[0, 1, 2], [0, 2, 3]])
+    uv_a = np.array([[0.1, 0.1], [0.3, 0.1], [0.3, 0.3], [0.1, 0.3]], np.float32)
+    p0 = np.concatenate([quad_p, quad_p + [2, 0, 0]])
+    m0 = AtlasMesh(np.arange(8), np.concatenate([quad_t, quad_t + 4]).astype(np.int32),
+                   np.concatenate([uv_a, uv_a + 0.5]))
+    m1 = AtlasMesh(np.arange(3), np.zeros((0, 3), np.int32), np.zeros((3, 2), np.float32))
+    m2 = AtlasMesh(np.arange(4), quad_t.astype(np.int32), uv_a.copy())
+    labels, n = atlaspack.charts_of([p0, quad_p[:3], quad_p], [m0, m1, m2])
+    assert n == 3
+    assert labels[0].tolist() == [0, 0, 0, 0, 1, 1, 1, 1]
+    assert labels[1].tolist() == [0, 0, 0]  # nothing moves them apart from chart 0
+    assert labels[2].tolist() == [2, 2, 2, 2]
