@@ -283,7 +283,8 @@ def prepare(scene: Scene, cfg: BakeConfig, log=None) -> tuple[list, tuple[int, i
                               scales=mesh_scales(scene.meshes, tuple(map(tuple, cfg.texel_scale))))
     tris = flatten(scene, atlas)
     texels = rasterize(tris, size, inset=EDGE_INSET * scene_eps(scene))
-    texels = push_out_of_walls(tris, texels, scene_eps(scene), cfg.seed)  # open geometry: no leaks (texels.py)
+    # open geometry: no leaks (texels.py); its rays on the cores the workers will use
+    texels = push_out_of_walls(tris, texels, scene_eps(scene), cfg.seed, threads=cfg.workers)
     if len(texels) == 0:
         raise DirlightError("the atlas has no texels (scene too small for the texel density?)")
     work = integrate.Work(

@@ -45,17 +45,17 @@ class Triangles:
     has_twin: np.ndarray | None = None
     _no_twins: tuple | None = field(default=None, repr=False, compare=False)
 
-    def tracer(self) -> Tracer:
+    def tracer(self, threads: int = 1) -> Tracer:
         """The Tracer of the traced triangles (all but the back copies of split double-sided meshes):
-        its primID indexes these arrays."""
+        its primID indexes these arrays. threads: Tracer's (its closest-hit batches split over them)."""
         if self.traced is None or self.traced == len(self):
-            return Tracer(self.positions, self.cutout)
+            return Tracer(self.positions, self.cutout, threads)
         n = self.traced
         cut = self.cutout
         if cut is not None:
             cut = replace(cut, mode=cut.mode[:n], cutoff=cut.cutoff[:n], alpha=cut.alpha[:n], uv0=cut.uv0[:n],
                           texture=cut.texture[:n])
-        return Tracer(self.positions[:n], cut)
+        return Tracer(self.positions[:n], cut, threads)
 
     def back_uv1(self) -> tuple[np.ndarray, np.ndarray]:
         """(T, 3, 2) twin_uv1 and (T,) has_twin, zeros and False where nothing is split (made once:

@@ -268,11 +268,12 @@ def _donors(texels: Texels, pushed: np.ndarray, wall: np.ndarray, radius: np.nda
     return donor
 
 
-def push_out_of_walls(tris: Triangles, texels: Texels, eps: float, seed: int = 0) -> Texels:
-    """push_out with a tracer of its own (the bake's workers build theirs after the fork)."""
+def push_out_of_walls(tris: Triangles, texels: Texels, eps: float, seed: int = 0, threads: int = 1) -> Texels:
+    """push_out with a tracer of its own (the bake's workers build theirs after the fork), its rays
+    on `threads` threads (the result is the same)."""
     if not tris.one_sided.any():
         return texels
-    tracer = tris.tracer()
+    tracer = tris.tracer(threads)
     return push_out(tracer, tris, texels, eps, texel_world_size(tris, texels.size), tris.one_sided, seed)
 
 

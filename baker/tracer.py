@@ -24,6 +24,7 @@ MAX_LAYERS = 16  # cut-out surfaces one ray may pass through
 HOLE_STEP = 1e-5  # x the scene's bounding-box diagonal: how far past a hole a ray restarts
 MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 MISS_T = np.float32(1e37)  # the tfar embree reports for a miss
+THREAD_RAYS = 1 << 16  # rays per thread, at least, before a closest-hit batch is split over threads
 
 
 @dataclass
@@ -115,7 +116,11 @@ class Tracer:
     """Closest-hit and occlusion queries against a fixed triangle soup (T, 3, 3), with the
     alpha holes of `cutout` (module docstring)."""
 
-    def __init__(self, positions: np.ndarray, cutout: Cutout | None = None):
+    def __init__(self, positions: np.ndarray, cutout: Cutout | None = None, threads: int = 1):
+        """threads: how many threads one closest-hit batch is split over. embreex lets go of the
+        GIL while it traces (two threads cast 1.75x the rays of one here), so a tracer in the bake's
+        own process, with its workers not yet running, can use the idle core; the workers keep 1.
+        Each ray's hit does not depend on the split."""
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
@@ -126,13 +131,27 @@ class Tracer:
         diag = float(np.linalg.norm(p.reshape(-1, 3).max(0) - p.reshape(-1, 3).min(0))) if p.size else 1.0
         self.hole_step = HOLE_STEP * max(diag, 1e-3)
         self.rays_cast = 0
+        self.threads = max(1, int(threads))
+
+    def _closest(self, o: np.ndarray, d: np.ndarray) -> dict[str, np.ndarray]:
+        """embree's closest hits of the whole batch, in contiguous parts on self.threads threads."""
+        parts = min(self.threads, len(o) // THREAD_RAYS)
+        if parts <= 1:
+            return self._scene.run(o, d, output=1)
+        from concurrent.futures import ThreadPoolExecutor
+
+        cuts = np.linspace(0, len(o), parts + 1).astype(np.int64)
+        with ThreadPoolExecutor(parts) as ex:
+            got = list(ex.map(lambda i: self._scene.run(o[cuts[i]:cuts[i + 1]], d[cuts[i]:cuts[i + 1]], output=1),
+                              range(parts)))
+        return {k: np.concatenate([g[k] for g in got]) for k in got[0]}
 
     def intersect(self, origins: np.ndarray, dirs: np.ndarray) -> dict[str, np.ndarray]:
         """Closest hits as embree returns them: geomID (n,) (-1 = miss), primID, u, v, tfar, Ng."""
         o = np.ascontiguousarray(origins, np.float32)
         d = np.ascontiguousarray(dirs, np.float32)
         self.rays_cast += len(o)
-        hits = self._scene.run(o, d, output=1)
+        hits = self._closest(o, d)
         if self.cutout is not None:
             self._through_holes(o, d, None, hits)
         return hits
