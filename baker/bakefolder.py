@@ -37,6 +37,7 @@ import json
 import os
 import shutil
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +49,7 @@ from baker.errors import DirlightError
 from baker.probes import ProbeGrid
 
 FORMAT_VERSION = 6
+WRITE_THREADS = 2  # threads write_bake encodes its images on (this machine's cores)
 # 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty);
 # 4: without the sun layer (no _nosun maps, no sun_mask: the viewer draws the talk's pair only);
 # 5: direction maps as half-float EXR (6 bytes a texel where the viewer reads 3: issue #15)
@@ -176,16 +178,17 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700: the bake folder gets a folder's usual mode
     try:
-        write_exr(tmp / "sh_l2.exr", sh_channels(sh))
-        if sh_nosun is not None:
-            write_exr(tmp / "sh_l2_nosun.exr", sh_channels(sh_nosun))
         for name, img in (maps or {}).items():
             if name not in MAPS or img.shape != sh.shape[:2] + (3,):
                 raise ValueError(f"bake map {name!r} has shape {img.shape}; expected one of {MAPS}, {sh.shape[:2] + (3,)}")
+        jobs = [(write_exr, tmp / "sh_l2.exr", sh_channels(sh))]
+        if sh_nosun is not None:
+            jobs.append((write_exr, tmp / "sh_l2_nosun.exr", sh_channels(sh_nosun)))
+        for name, img in (maps or {}).items():
             if is_direction(name):  # 8 bits, as the viewer reads it (module doc)
-                _write_png(tmp / f"{name}.png", encode_direction_bytes(img))
+                jobs.append((_write_png, tmp / f"{name}.png", encode_direction_bytes(img)))
             else:
-                write_exr(tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))})
+                jobs.append((write_exr, tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))}))
         arrays = {}
         if valid is not None:
             arrays["valid"] = np.asarray(valid, np.uint8)
@@ -193,13 +196,19 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
             arrays[f"vmap_{i}"] = a.vmap.astype(np.int32)
             arrays[f"indices_{i}"] = a.indices.astype(np.int32)
             arrays[f"uv1_{i}"] = a.uv1.astype(np.float32)
-        np.savez_compressed(tmp / "atlas.npz", **arrays)
+        jobs.insert(0, (lambda: np.savez_compressed(tmp / "atlas.npz", **arrays),))  # a level's is the longest
         if probe_grid is not None:
-            probes.write(tmp / probes.FILE, probe_grid)
+            jobs.append((probes.write, tmp / probes.FILE, probe_grid))
         if prop_volumes:
-            props.write(tmp / props.FILE, prop_volumes)
+            jobs.append((props.write, tmp / props.FILE, prop_volumes))
         if reflection_set is not None and len(reflection_set):
-            reflections.write(tmp, reflection_set)
+            jobs.append((reflections.write, tmp, reflection_set))
+        # every file on WRITE_THREADS threads (OpenEXR's, PIL's and zlib's encoders let go of the
+        # GIL); the pool is left only when every write has ended, so a failed one leaves none
+        # running in tmp when it is removed
+        with ThreadPoolExecutor(WRITE_THREADS, thread_name_prefix="dirlight-write") as ex:
+            for f in [ex.submit(*job) for job in jobs]:
+                f.result()
         manifest = dict(manifest, format_version=FORMAT_VERSION,
                         lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
                         files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})

@@ -107,22 +107,23 @@ def signed_distance(sub: np.ndarray, index: np.ndarray, size: tuple[int, int], l
     lit = known & (img >= 0.5)
     dist = np.full(img.shape, limit * subdiv, np.float64)
     big = limit * subdiv + 1.0
-    for k, sl in enumerate(ndimage.find_objects(lab), start=1):
-        if sl is None:
-            continue
+    # charts all in the light keep +limit and charts all in shadow get -limit, at once; only the
+    # charts with both (on a level, a few of its tens of thousands) need a distance transform
+    charted = known & (lab > 0)
+    n_on = np.bincount(lab[charted & lit], minlength=int(lab.max()) + 1)
+    n_off = np.bincount(lab[charted & ~lit], minlength=int(lab.max()) + 1)
+    dist[charted & ((n_off > 0) & (n_on == 0))[lab]] = -big
+    objects = ndimage.find_objects(lab)
+    for k in np.flatnonzero((n_on > 0) & (n_off > 0)):
         # one sub-cell of margin, so the transform never treats the crop's border as a boundary
-        sl = tuple(slice(max(s.start - 1, 0), min(s.stop + 1, m)) for s, m in zip(sl, img.shape, strict=True))
+        sl = tuple(slice(max(s.start - 1, 0), min(s.stop + 1, m)) for s, m in zip(objects[k - 1], img.shape, strict=True))
         mine = (lab[sl] == k) & known[sl]
         on, off = mine & lit[sl], mine & ~lit[sl]
-        d = np.full(mine.shape, big)
-        if on.any() and off.any():
-            # distance from a lit sub-cell to the nearest shadowed one of this chart, and back;
-            # the boundary lies half a sub-cell before the nearest centre on the other side
-            d_on = ndimage.distance_transform_edt(~off)
-            d_off = ndimage.distance_transform_edt(~on)
-            d = np.where(on, d_on - 0.5, -(d_off - 0.5))
-        elif off.any():
-            d = np.full(mine.shape, -big)
+        # distance from a lit sub-cell to the nearest shadowed one of this chart, and back;
+        # the boundary lies half a sub-cell before the nearest centre on the other side
+        d_on = ndimage.distance_transform_edt(~off)
+        d_off = ndimage.distance_transform_edt(~on)
+        d = np.where(on, d_on - 0.5, -(d_off - 0.5))
         region = dist[sl]
         region[mine] = d[mine]
     dist = np.clip(dist, -limit * subdiv, limit * subdiv)
