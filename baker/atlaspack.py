@@ -65,8 +65,10 @@ def charts_of(positions: list[np.ndarray], atlas: list[AtlasMesh]) -> tuple[list
     # (a dead mesh's vertices are components of their own: they take no number)
     live_v = np.concatenate([np.arange(first[i], first[i] + k[i]) for i in live])
     _, ren = np.unique(lab[live_v], return_inverse=True)
-    for i, s, e in zip(live, np.cumsum([0] + [int(k[i]) for i in live])[:-1], np.cumsum([int(k[i]) for i in live]), strict=True):
-        out[i] = ren[s:e].astype(np.int64)
+    end = 0
+    for i in live:
+        out[i] = ren[end:end + k[i]].astype(np.int64)
+        end += k[i]
     return out, int(ren.max()) + 1
 
 

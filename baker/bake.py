@@ -317,7 +317,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     with Connecting(dask, log) if dask else contextlib.nullcontext() as connecting:
         scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
         # the bounce albedo's fixed quadrature table (~0.5 s, the same for every scene) is made on a
-        # thread while xatlas, which lets go of the GIL, builds the atlas
+        # thread while xatlas builds the atlas in its child process
         tables = threading.Thread(target=brdf.warm_tables, name="dirlight-brdf-tables", daemon=True)
         tables.start()
         atlas, size, work = prepare(scene, cfg, log)
