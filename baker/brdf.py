@@ -52,7 +52,11 @@ means a dielectric-only lobe (metallic must then be 0) and gives scalar results.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import os
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -269,13 +273,46 @@ def specular_albedo_terms(nv, roughness, n: int = LUT_QUADRATURE, chunk: int = 3
     return out
 
 
+TABLE_CACHE = Path(__file__).resolve().parent / "__pycache__"  # beside numba's cache: one .npy per table
+
+
+def disk_cached(name: str, compute, shape: tuple[int, ...], dtype) -> np.ndarray:
+    """compute() -> array (shape, dtype), kept in TABLE_CACHE under a key of this file's source,
+    numpy's version and name: a table is computed once per install and per edit of this file, not
+    once per process (the viewer's LUT took 0.4 s of every start, the bake's table 0.5-0.8 s). A
+    missing, damaged or unwritable cache file only means computing it afresh."""
+    key = hashlib.sha256(Path(__file__).read_bytes() + f"{name} {np.__version__}".encode()).hexdigest()[:20]
+    path = TABLE_CACHE / f"dirlight-{name}-{key}.npy"
+    try:
+        table = np.load(path, allow_pickle=False)
+        if table.shape == tuple(shape) and table.dtype == dtype:
+            return table
+    except (OSError, ValueError, EOFError):
+        pass
+    table = np.asarray(compute(), dtype)
+    tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")
+    try:
+        TABLE_CACHE.mkdir(exist_ok=True)
+        with open(tmp, "wb") as f:
+            np.save(f, table)
+        os.replace(tmp, path)  # whole or not at all, also with two processes writing at once
+    except OSError:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+    return table
+
+
 def specular_lut(size: int = SPEC_LUT_SIZE) -> np.ndarray:
     """(size, size, 3) float32 table of (A, B, C) (specular_albedo_terms); row = roughness,
     column = n.v, texel centres at (i + 0.5) / size (sampled with GL_LINEAR + CLAMP_TO_EDGE).
-    C does not depend on roughness: every row holds the same values."""
-    c = (np.arange(size) + 0.5) / size
-    nv, r = np.meshgrid(c, c)  # [row j = roughness, column i = n.v]
-    return specular_albedo_terms(nv.ravel(), r.ravel()).reshape(size, size, LUT_CHANNELS).astype(np.float32)
+    C does not depend on roughness: every row holds the same values. Computed once, then read
+    from disk (disk_cached)."""
+    def compute():
+        c = (np.arange(size) + 0.5) / size
+        nv, r = np.meshgrid(c, c)  # [row j = roughness, column i = n.v]
+        return specular_albedo_terms(nv.ravel(), r.ravel()).reshape(size, size, LUT_CHANNELS).astype(np.float32)
+
+    return disk_cached(f"specular_lut_{size}", compute, (size, size, LUT_CHANNELS), np.float32)
 
 
 def lut_lookup(lut: np.ndarray, nv, roughness) -> np.ndarray:
@@ -336,9 +373,13 @@ def _hemispherical_table() -> tuple[np.ndarray, np.ndarray]:
     """Roughness nodes (HEMI_TABLE_SIZE,) and 2 int_0^1 (A, B, C)(mu) mu dmu at each (.., 3), by
     Gauss-Legendre over mu (HEMI_QUADRATURE) of specular_albedo_terms (HEMI_LUT_QUADRATURE per axis)."""
     r = np.linspace(0.0, 1.0, HEMI_TABLE_SIZE)
-    mu, w = _gauss(HEMI_QUADRATURE, 0.0, 1.0)
-    terms = specular_albedo_terms(np.tile(mu, len(r)), np.repeat(r, len(mu)), n=HEMI_LUT_QUADRATURE)
-    table = 2.0 * np.einsum("m,kmc->kc", w * mu, terms.reshape(len(r), len(mu), LUT_CHANNELS))
+
+    def compute():
+        mu, w = _gauss(HEMI_QUADRATURE, 0.0, 1.0)
+        terms = specular_albedo_terms(np.tile(mu, len(r)), np.repeat(r, len(mu)), n=HEMI_LUT_QUADRATURE)
+        return 2.0 * np.einsum("m,kmc->kc", w * mu, terms.reshape(len(r), len(mu), LUT_CHANNELS))
+
+    table = disk_cached("hemispherical", compute, (HEMI_TABLE_SIZE, LUT_CHANNELS), np.float64)
     r.setflags(write=False)
     table.setflags(write=False)
     return r, table

@@ -232,3 +232,31 @@ def test_bounce_albedo_follows_the_model():
     np.testing.assert_allclose(got[1], colour * (1 - 0.5 * (0.04 * (1 - c_h) + c_h)) + 0.5 * spec, rtol=1e-6)
     np.testing.assert_allclose(got[2], colour * base + spec, rtol=1e-6)
     np.testing.assert_allclose(got[3], brdf.hemispherical_albedo([0.3], 1.0, colour)[0], rtol=1e-6)  # metal: no base
+
+
+def test_disk_cached_tables_are_computed_once_and_survive_a_damaged_or_unwritable_cache(tmp_path, monkeypatch):
+    from baker import brdf as brdf_mod
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return np.arange(12, dtype=np.float64).reshape(4, 3) / 7.0
+
+    monkeypatch.setattr(brdf_mod, "TABLE_CACHE", tmp_path / "cache")
+    first = brdf_mod.disk_cached("t", compute, (4, 3), np.float64)
+    second = brdf_mod.disk_cached("t", compute, (4, 3), np.float64)
+    want = np.arange(12, dtype=np.float64).reshape(4, 3) / 7.0
+    assert len(calls) == 1 and first.tobytes() == want.tobytes() and second.tobytes() == want.tobytes()
+    (stored,) = (tmp_path / "cache").glob("dirlight-t-*.npy")
+    stored.write_bytes(b"not a table")  # damaged: computed again, and stored again
+    again = brdf_mod.disk_cached("t", compute, (4, 3), np.float64)
+    assert len(calls) == 2 and np.array_equal(again, want)
+    np.save(stored, np.zeros((2, 2)))  # a table of another shape is not trusted
+    assert np.array_equal(brdf_mod.disk_cached("t", compute, (4, 3), np.float64), want) and len(calls) == 3
+    blocked = tmp_path / "a file"
+    blocked.write_text("")
+    monkeypatch.setattr(brdf_mod, "TABLE_CACHE", blocked)  # cannot be made a folder: computed, nothing left
+    assert np.array_equal(brdf_mod.disk_cached("t", compute, (4, 3), np.float64), want) and len(calls) == 4
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a file", "cache"]
+    assert [p.name for p in (tmp_path / "cache").iterdir()] == [stored.name]
