@@ -13,7 +13,6 @@ import json
 import multiprocessing as mp
 import os
 import shutil
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import brdf, directional, integrate, probes, props, reflections, seams, sh, sunmask
+from baker import directional, integrate, probes, props, reflections, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -316,12 +315,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
     # a Dask cluster, if any, starts while the atlas is built, then serves the passes, the probes and the props
     with Connecting(dask, log) if dask else contextlib.nullcontext() as connecting:
         scene = split_double_sided(scene)  # both sides of double-sided meshes get texels (baker/sides.py)
-        # the bounce albedo's fixed quadrature table (~0.5 s, the same for every scene) is made on a
-        # thread while xatlas builds the atlas in its child process
-        tables = threading.Thread(target=brdf.warm_tables, name="dirlight-brdf-tables", daemon=True)
-        tables.start()
         atlas, size, work = prepare(scene, cfg, log)
-        tables.join()  # before any fork: the workers' fork copies no thread
         tris, texels = work.tris, work.texels
         t_setup = time.perf_counter() - t0
         labels = filter_labels(texels, size)  # the charts, cut along pushed texels (texels.py)

@@ -55,7 +55,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -276,13 +276,18 @@ def specular_albedo_terms(nv, roughness, n: int = LUT_QUADRATURE, chunk: int = 3
 TABLE_CACHE = Path(__file__).resolve().parent / "__pycache__"  # beside numba's cache: one .npy per table
 
 
+@cache
+def _table_key(name: str) -> str:
+    """disk_cached's key for `name`: this file's source and numpy's version (read once a process)."""
+    return hashlib.sha256(Path(__file__).read_bytes() + f"{name} {np.__version__}".encode()).hexdigest()[:20]
+
+
 def disk_cached(name: str, compute, shape: tuple[int, ...], dtype) -> np.ndarray:
     """compute() -> array (shape, dtype), kept in TABLE_CACHE under a key of this file's source,
     numpy's version and name: a table is computed once per install and per edit of this file, not
     once per process (the viewer's LUT took 0.4 s of every start, the bake's table 0.5-0.8 s). A
     missing, damaged or unwritable cache file only means computing it afresh."""
-    key = hashlib.sha256(Path(__file__).read_bytes() + f"{name} {np.__version__}".encode()).hexdigest()[:20]
-    path = TABLE_CACHE / f"dirlight-{name}-{key}.npy"
+    path = TABLE_CACHE / f"dirlight-{name}-{_table_key(name)}.npy"
     try:
         table = np.load(path, allow_pickle=False)
         if table.shape == tuple(shape) and table.dtype == dtype:
@@ -383,12 +388,6 @@ def _hemispherical_table() -> tuple[np.ndarray, np.ndarray]:
     r.setflags(write=False)
     table.setflags(write=False)
     return r, table
-
-
-def warm_tables() -> None:
-    """Compute the process's cached quadrature tables now (the bake runs it on a thread while the
-    atlas is built): _hemispherical_table, which bounce_albedo reads through hemispherical_albedo."""
-    _hemispherical_table()
 
 
 def _hemispherical_terms(roughness) -> np.ndarray:

@@ -144,8 +144,8 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
     pos, nrm, uv0, uv1, mat, closed, alpha = [], [], [], [], [], [], []
     srcs, starts, ds_mesh, back_mesh = [], [], [], []
     start = 0
-    is_closed_mesh = closed_meshes([(m.positions, m.indices) for m in scene.meshes])
-    for mesh, am in zip(scene.meshes, atlas, strict=True):
+    mesh_closed = closed_meshes([(m.positions, m.indices) for m in scene.meshes])
+    for mesh, am, is_closed_mesh in zip(scene.meshes, atlas, mesh_closed, strict=True):
         tri = am.indices
         src = am.vmap[tri]  # (m, 3) source vertex of every corner
         srcs.append(src)
@@ -158,7 +158,7 @@ def flatten(scene: Scene, atlas: list[AtlasMesh]) -> Triangles:
         uv0.append(mesh.uv0[src] if mesh.uv0 is not None else np.zeros((*tri.shape, 2), np.float32))
         uv1.append(am.uv1[tri])
         mat.append(np.full(len(tri), mesh.material, np.int32))
-        closed.append(np.full(len(tri), is_closed_mesh[len(closed)]))
+        closed.append(np.full(len(tri), is_closed_mesh))
         colors = getattr(mesh, "colors", None)
         alpha.append(colors[src, 3] if colors is not None else np.ones(tri.shape, np.float32))
     p = np.concatenate(pos).astype(np.float32)

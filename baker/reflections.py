@@ -235,7 +235,6 @@ def parallax_lookup(p: np.ndarray, r: np.ndarray, box_min, box_max, position) ->
     return np.where(far[..., None], d / safe[..., None], r), np.where(far, t / safe, 1.0)
 
 
-
 # ---------------------------------------------------------------- baked probes
 @dataclass
 class BakedProbe:

@@ -11,8 +11,8 @@ seconds, share of the bake and calls, the trace (the worker passes), and what no
 wall clock (time.perf_counter), on the bake's worker count, and the main process's CPU time
 per stage (time.process_time: all its threads; the trace's rays are cast in the workers, so its
 CPU column is the parent's waiting plus what its thread beside the passes computed meanwhile).
-Stages run on that thread get rows of their own below "other", outside the sum. On a shared machine the CPU column is the steadier
-measure of what a stage costs. Run it once before timing: a first run in a fresh checkout also
+Stages run on that thread get rows of their own below "other", outside the sum. On a shared
+machine the CPU column is the steadier measure of what a stage costs. Run it once before timing: a first run in a fresh checkout also
 compiles the numba kernels (cached in __pycache__ after that).
 """
 

@@ -110,8 +110,9 @@ def signed_distance(sub: np.ndarray, index: np.ndarray, size: tuple[int, int], l
     # charts all in the light keep +limit and charts all in shadow get -limit, at once; only the
     # charts with both (on a level, a few of its tens of thousands) need a distance transform
     charted = known & (lab > 0)
-    n_on = np.bincount(lab[charted & lit], minlength=int(lab.max()) + 1)
-    n_off = np.bincount(lab[charted & ~lit], minlength=int(lab.max()) + 1)
+    n_labels = int(lab.max()) + 1
+    n_on = np.bincount(lab[charted & lit], minlength=n_labels)
+    n_off = np.bincount(lab[charted & ~lit], minlength=n_labels)
     dist[charted & ((n_off > 0) & (n_on == 0))[lab]] = -big
     objects = ndimage.find_objects(lab)
     for k in np.flatnonzero((n_on > 0) & (n_off > 0)):
