@@ -9,6 +9,11 @@
         the probes captured again from the scene's bake at each resolution: bake seconds (median
         of the repeats) and stored bytes per probe.
 
+    python3 -m dirlight.reflstudy specular SCENE [--camera inside] [--rays 200000]
+        where the region's error comes from: at points of the region's floor, the specular of the
+        glTF lobe over the baked radiance by Monte Carlo from the point, the split sum evaluated at
+        the point, and the baked probe (specular_split);
+
     python3 -m dirlight.reflstudy frames SCENE OUT.npz [--ssaa 2]   then   ... diff A.npz B.npz
         every camera's frame in the scene's default mode, saved; the largest difference per
         camera between two such files (the same bake drawn by two checkouts: PYTHONPATH picks).
@@ -191,6 +196,82 @@ def format_bake(rows, scene_name: str, repeats: int) -> str:
     return "\n".join(lines)
 
 
+def specular_split(scene, bake, camera, roughness=(0.3, 0.45), grid: int = 3, rays: int = 200_000,
+                   seed: int = 1) -> list[dict]:
+    """Where the region's probe error comes from, at grid x grid points of the REGION floor (normal
+    +y, no normal map) seen from `camera`: the specular luminance of the glTF lobe (F Vis D, n.l)
+    over the scene's baked radiance (probes.shade_rays: what the probe itself captures) by Monte
+    Carlo from the point itself ("exact", with its standard error), the split sum evaluated at the
+    point (the environment BRDF S(v) times the radiance prefiltered around R from the point: Karis's
+    n = v = R weights D(h) (R.l), the same directions), and the baked probe (S(v) times
+    probe_radiance, normalisation off). exact vs split sum: the split sum's own error; split sum vs
+    probe: one capture point for the whole box (parallax to a box, no local occluders)."""
+    from baker import brdf, integrate, probes
+    from baker import reflections as rf
+    from baker.geometry import flatten
+    from baker.sides import split_double_sided
+
+    spec = REGION.get(scene.name, {}).get(camera.name)
+    if spec is None or bake.reflections is None:
+        raise ValueError(f"no region for {scene.name}/{camera.name}, or the bake holds no reflection probe")
+    sc = split_double_sided(scene)
+    tris = flatten(sc, bake.atlas)
+    work = probes.make_work(sc, tris, bake.sh, integrate.bounce_albedo(tris, sc.materials), 1, 32, seed, None)
+    rng = np.random.default_rng(seed)
+    n = np.array([0.0, 1.0, 0.0])
+    (x0, x1), (z0, z1) = spec
+    rows = []
+    for x in np.linspace(x0, x1, grid + 2)[1:-1]:
+        for z in np.linspace(z0, z1, grid + 2)[1:-1]:
+            p = np.array([x, 0.0, z])
+            v = np.asarray(camera.position, np.float64) - p
+            v /= np.linalg.norm(v)
+            r = 2 * n * (n @ v) - v
+            d = rng.normal(size=(rays, 3))
+            d /= np.linalg.norm(d, axis=1, keepdims=True)  # uniform on the sphere: pdf 1 / (4 pi)
+            rad, _ = probes.shade_rays(work, np.repeat((p + 1e-3 * n)[None], rays, 0), d)
+            lum = rad.astype(np.float64) @ rf.LUMINANCE
+            for rough in roughness:
+                exact, se, prefiltered = specular_terms(d, lum, n, v, rough)
+                s_v = float(np.mean(brdf.specular_albedo(np.array([n @ v]), np.array([rough]))))
+                probe, _ = rf.probe_radiance(bake.reflections, p[None], n[None], r[None], np.array([rough]),
+                                             np.array([1.0]), norm=(1.0, 1.0))
+                rows.append({"point": p.tolist(), "roughness": rough, "exact": exact, "exact_se": se,
+                             "split_sum": s_v * prefiltered, "probe": s_v * float(probe[0] @ rf.LUMINANCE)})
+    return rows
+
+
+def specular_terms(d: np.ndarray, lum: np.ndarray, n: np.ndarray, v: np.ndarray, roughness: float) -> tuple[float, float, float]:
+    """Directions d (m, 3) uniform on the sphere and the radiance luminance lum (m,) along them, at a
+    point of normal n seen along v (3,) -> the glTF specular layer's reflected luminance
+    (F Vis D (n.l) over the sphere, Monte Carlo with pdf 1 / 4 pi), its standard error, and the
+    radiance prefiltered around R = reflect(-v, n) with Karis's n = v = R weights D(h) (R.l)."""
+    from baker import brdf
+    from baker import reflections as rf
+
+    r = 2 * n * (n @ v) - v
+    f = brdf.specular(np.broadcast_to(n, d.shape), d, np.broadcast_to(v, d.shape), roughness)
+    g = 4 * np.pi * f * np.maximum(d @ n, 0) * lum
+    h = d + r
+    h /= np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-12)
+    wt = rf.ggx_d(h @ r, roughness) * np.maximum(d @ r, 0)
+    return float(g.mean()), float(g.std() / np.sqrt(len(d))), float(np.sum(wt * lum) / np.sum(wt))
+
+
+def format_specular(rows, scene_name: str, camera: str) -> str:
+    lines = [f"{scene_name} {camera}: specular luminance on the region's floor (the baked radiance; x 1000)",
+             "| point (x, z) | roughness | exact (MC, ± 1 s.e.) | split sum at the point | probe | split sum / exact | probe / exact |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['point'][0]:.2f}, {r['point'][2]:.2f} | {r['roughness']:.2f} | {1e3 * r['exact']:.3f} ± "
+                     f"{1e3 * r['exact_se']:.3f} | {1e3 * r['split_sum']:.3f} | {1e3 * r['probe']:.3f} | "
+                     f"{r['split_sum'] / r['exact']:.2f} | {r['probe'] / r['exact']:.2f} |")
+    tot = {k: sum(r[k] for r in rows) for k in ("exact", "split_sum", "probe")}
+    lines.append(f"| all | | {1e3 * tot['exact']:.3f} | {1e3 * tot['split_sum']:.3f} | {1e3 * tot['probe']:.3f} | "
+                 f"**{tot['split_sum'] / tot['exact']:.2f}** | **{tot['probe'] / tot['exact']:.2f}** |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     from baker.bakefolder import read_bake
     from baker.errors import DirlightError
@@ -211,10 +292,14 @@ def main(argv=None) -> int:
     f.add_argument("scene")
     f.add_argument("out")
     f.add_argument("--ssaa", type=int, default=2)
+    sp = sub.add_parser("specular")
+    sp.add_argument("scene")
+    sp.add_argument("--camera", default="inside")
+    sp.add_argument("--rays", type=int, default=200_000)
     d = sub.add_parser("diff")
     d.add_argument("a")
     d.add_argument("b")
-    for p in (a, b, f):
+    for p in (a, b, f, sp):
         p.add_argument("--bake-dir", help="default: the scene's NAME.bake")
     args = ap.parse_args(argv)
     if args.what == "diff":
@@ -236,6 +321,12 @@ def main(argv=None) -> int:
             frames = {c.name: render_linear(scene, bake, c, ssaa=args.ssaa) for c in scene.cameras}
             np.savez(args.out, **frames)
             print(f"{args.out}: {', '.join(frames)} in {default_variant(scene, bake)} (code: {Path(baker.__file__).parent.parent})")
+        elif args.what == "specular":
+            cam = scene.camera(args.camera)
+            try:
+                print(format_specular(specular_split(scene, bake, cam, rays=args.rays), scene.name, cam.name))
+            except ValueError as e:
+                raise DirlightError(str(e)) from None
         elif args.what == "accuracy":
             cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
             print(format_accuracy(accuracy(scene, bake, cams, args.spp, args.ssaa, log)))
