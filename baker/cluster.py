@@ -27,23 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import integrate
+from baker import forkserver, integrate
 from baker.errors import DirlightError
 
 # to reach the scheduler, and to give up on one lost mid-bake
 CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")
-# How a local cluster starts its workers. Not "fork": a worker forked from the client copies its
-# threads' state but not its threads, and distributed's offload executor (a module-level pool of one
-# thread that deserialises large messages) then believes its thread exists and never runs a job: the
-# second local cluster in one process, or a worker a nanny restarts, hung on the bake's Work (> 10 MiB)
-# for ever (daskbench, the courtyard's second cluster). Not "spawn": each worker would import numpy,
-# numba and embreex again (~1.5 s). "forkserver": one clean process, started once per client process
-# with FORKSERVER_PRELOAD imported, forks every worker.
-START_METHOD = "forkserver"
+START_METHOD = forkserver.START_METHOD  # how a local cluster starts its workers (baker/forkserver.py)
+LOCAL_QUIET = {"distributed.admin.tick.interval": "1s", "distributed.worker.memory.monitor-interval": "500ms",
+               "distributed.admin.system-monitor.interval": "5s",
+               # the scheduler queues the pass's tasks and hands them out as workers free up: nothing to steal
+               "distributed.scheduler.work-stealing": False}
 PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
                      "OPENBLAS_NUM_THREADS": 1}
-FORKSERVER_PRELOAD = ("distributed", "numpy", "numba", "embreex", "baker.cluster", "baker.integrate",
-                      "baker.tracer", "baker.probes", "baker.props", "baker.sunmask", "baker.kernelwarm")
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
 TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
 _CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bake key
@@ -60,17 +55,6 @@ def parse_spec(spec: str) -> tuple[str, int | None]:
     if not s:
         raise DirlightError("--dask needs a scheduler address (tcp://host:port), a scheduler file, or local[:N]")
     return s, None
-
-
-def _preload_forkserver() -> None:
-    """What the forkserver imports before it forks the first worker (no effect once it runs)."""
-    import multiprocessing
-
-    from distributed.utils import get_mp_context
-
-    if START_METHOD == "forkserver":
-        get_mp_context()  # distributed sets its own preload list on its first call: ours replaces it
-        multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
 
 
 def _bake_plugin_class():
@@ -240,9 +224,15 @@ class DaskPool:
                                         "distributed.nanny.pre-spawn-environ": PRE_SPAWN_ENVIRON,
                                         # the workers' statistical profiler samples the task thread every
                                         # 10 ms under the GIL: it cost the bake's tasks ~1.4x their time
-                                        "distributed.worker.profile.enabled": False})
+                                        "distributed.worker.profile.enabled": False,
+                                        # the local cluster's own servers (scheduler, nannies, workers) poll
+                                        # at these intervals while idle too; at the defaults (20 ms event-loop
+                                        # tick, 100 ms memory monitor, 500 ms system monitor, work stealing
+                                        # every 100 ms) they cost ~0.1 of a core through the bake, ~0.016 at
+                                        # these (docs/dask.md). A remote cluster keeps its own settings.
+                                        **LOCAL_QUIET})
         if address == "local":
-            _preload_forkserver()
+            forkserver.start()
             n = n_local or min(2, os.cpu_count() or 1)
             self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                         dashboard_address=":0", silence_logs=logging.CRITICAL)
@@ -399,7 +389,9 @@ class Connecting:
     def __init__(self, spec: str, log=print):
         from concurrent.futures import ThreadPoolExecutor
 
-        parse_spec(spec)  # a bad spec fails here, before any work
+        address, _ = parse_spec(spec)  # a bad spec fails here, before any work
+        if address == "local":
+            forkserver.start()  # its imports beside the scheduler's start (a no-op if the CLI started it)
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="dirlight-dask")
         self._future = self._executor.submit(DaskPool, spec, log)
 

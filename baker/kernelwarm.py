@@ -1,4 +1,4 @@
-"""Imported by the Dask forkserver before it forks the workers (baker.cluster.FORKSERVER_PRELOAD):
+"""Imported by the Dask forkserver before it forks the workers (baker.forkserver.PRELOAD):
 loads the compiled gather kernels once, so every worker it forks starts with them (kernels.warm)."""
 
 from baker import kernels

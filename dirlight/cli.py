@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from baker import forkserver
 from baker.errors import DirlightError
 
 
@@ -858,6 +859,9 @@ def main(argv: list[str] | None = None) -> int:
             configure(args.gl, args.gpu)
         _check_numbers(args)
         _check_outputs(args)
+        if forkserver.is_local(getattr(args, "dask", None)):
+            # the local cluster's worker server imports on the other core while this process loads
+            forkserver.start()
         return COMMANDS[args.command](args)
     except DirlightError as e:
         print(f"dirlight: error: {e}", file=sys.stderr)
