@@ -228,7 +228,7 @@ class DaskPool:
                                         # the local cluster's own servers (scheduler, nannies, workers) poll
                                         # at these intervals while idle too; at the defaults (20 ms event-loop
                                         # tick, 100 ms memory monitor, 500 ms system monitor, work stealing
-                                        # every 100 ms) they cost ~0.1 of a core through the bake, ~0.016 at
+                                        # every 100 ms) they cost ~0.1 of a core through the bake, ~0.02 at
                                         # these (docs/dask.md). A remote cluster keeps its own settings.
                                         **LOCAL_QUIET})
         if address == "local":
