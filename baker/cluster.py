@@ -47,7 +47,7 @@ _CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bak
 def parse_spec(spec: str) -> tuple[str, int | None]:
     """'local' | 'local:N' | a scheduler address | a scheduler file -> (address or 'local', N)."""
     s = spec.strip()
-    if s == "local" or s.startswith("local:"):
+    if forkserver.is_local(s):
         n = s.partition(":")[2]
         if n and not (n.isdigit() and 1 <= int(n) <= 256):
             raise DirlightError(f"--dask local:N needs N in [1, 256], got '{n}'")

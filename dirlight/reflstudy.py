@@ -208,12 +208,13 @@ def specular_split(scene, bake, camera, roughness=(0.3, 0.45), grid: int = 3, ra
     probe: one capture point for the whole box (parallax to a box, no local occluders)."""
     from baker import brdf, integrate, probes
     from baker import reflections as rf
+    from baker.errors import DirlightError
     from baker.geometry import flatten
     from baker.sides import split_double_sided
 
     spec = REGION.get(scene.name, {}).get(camera.name)
     if spec is None or bake.reflections is None:
-        raise ValueError(f"no region for {scene.name}/{camera.name}, or the bake holds no reflection probe")
+        raise DirlightError(f"no region for {scene.name}/{camera.name}, or the bake holds no reflection probe")
     sc = split_double_sided(scene)
     tris = flatten(sc, bake.atlas)
     work = probes.make_work(sc, tris, bake.sh, integrate.bounce_albedo(tris, sc.materials), 1, 32, seed, None)
@@ -323,10 +324,7 @@ def main(argv=None) -> int:
             print(f"{args.out}: {', '.join(frames)} in {default_variant(scene, bake)} (code: {Path(baker.__file__).parent.parent})")
         elif args.what == "specular":
             cam = scene.camera(args.camera)
-            try:
-                print(format_specular(specular_split(scene, bake, cam, rays=args.rays), scene.name, cam.name))
-            except ValueError as e:
-                raise DirlightError(str(e)) from None
+            print(format_specular(specular_split(scene, bake, cam, rays=args.rays), scene.name, cam.name))
         elif args.what == "accuracy":
             cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
             print(format_accuracy(accuracy(scene, bake, cams, args.spp, args.ssaa, log)))
