@@ -48,7 +48,7 @@ TOML_KEYS = {
     "bake": {"texel_density", "samples", "bounces", "light_samples"},
     "render": {"size", "exposure"},
     "camera": {"name", "position", "target", "fov_y_deg"},
-    "reflection_probe": {"position", "box_min", "box_max", "resolution", "blend"},
+    "reflection_probe": {"position", "box_min", "box_max", "resolution", "blend", "influence_min", "influence_max"},
 }
 # open one-sided surfaces (everything else must be a closed solid)
 OPEN_OK = {"cornell": {"floor", "ceiling", "back", "green_wall", "red_wall", "light"}}
@@ -242,6 +242,8 @@ def check_scene(name, rep: Report, verbose=True):
     for i, p in enumerate(cfg.get("reflection_probe", [])):
         if not all(lo < x < hi for x, lo, hi in zip(p["position"], p["box_min"], p["box_max"], strict=True)):
             rep.err(f"{name}: reflection_probe {i} at {p['position']} is outside its box")
+        if "influence_min" in p and not all(lo < hi for lo, hi in zip(p["influence_min"], p["influence_max"], strict=True)):
+            rep.err(f"{name}: reflection_probe {i}'s influence box is empty")
     glb = d / cfg["geometry"]
     gltf, blob = read_glb(glb)
     sc, meshes = geometries(glb)

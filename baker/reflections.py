@@ -254,6 +254,14 @@ class BakedProbe:
     sun_sh: np.ndarray
     backface: float = 0.0
     moved: float = 0.0  # metres moved out of geometry
+    influence_min: np.ndarray | None = None  # (3,) where its weight is 1; None: the parallax box
+    influence_max: np.ndarray | None = None
+
+    def influence(self) -> tuple[np.ndarray, np.ndarray]:
+        """The influence box (min, max) (3,) each: the parallax box unless the scene named one."""
+        if self.influence_min is None:
+            return np.asarray(self.box_min, np.float64), np.asarray(self.box_max, np.float64)
+        return np.asarray(self.influence_min, np.float64), np.asarray(self.influence_max, np.float64)
 
     @property
     def resolution(self) -> int:
@@ -375,9 +383,11 @@ def bake_reflections(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: 
         img, rays = capture(work, p, e.resolution, seed + i)
         t_capture = time.perf_counter() - t
         levels = prefilter_levels(img)
+        ilo, ihi = e.influence()
         probe = BakedProbe(position=p, box_min=bmin, box_max=bmax, blend=float(e.blend), levels=levels,
                            roughness=level_roughness(len(levels)), sh=project_sh(img),
-                           sun_sh=sun_share(work, p, max(1, light_samples), seed + i), backface=frac, moved=moved)
+                           sun_sh=sun_share(work, p, max(1, light_samples), seed + i), backface=frac, moved=moved,
+                           influence_min=np.asarray(ilo, np.float64), influence_max=np.asarray(ihi, np.float64))
         out.probes.append(probe)
         per.append({"index": i, "resolution": int(e.resolution), "levels": len(levels), "rays": int(rays),
                     "capture_seconds": round(t_capture, 3), "seconds": round(time.perf_counter() - t, 3),
@@ -431,7 +441,7 @@ def unpack_levels(img: np.ndarray) -> list[np.ndarray]:
 
 
 def write(folder: Path, refl: ReflectionSet) -> None:
-    """reflections.json (per probe: position, box, blend, roughness per level, sh, sun_sh, file) and
+    """reflections.json (per probe: position, box, influence box, blend, roughness per level, sh, sun_sh, file) and
     reflection_<i>.exr (the packed levels, half float) into folder."""
     from baker.bakefolder import write_exr
 
@@ -443,7 +453,8 @@ def write(folder: Path, refl: ReflectionSet) -> None:
         meta.append({"file": name, "position": p.position.tolist(), "box_min": p.box_min.tolist(),
                      "box_max": p.box_max.tolist(), "blend": p.blend, "roughness": p.roughness.tolist(),
                      "sh": np.asarray(p.sh).tolist(), "sun_sh": np.asarray(p.sun_sh).tolist(),
-                     "backface": p.backface, "moved": p.moved})
+                     "backface": p.backface, "moved": p.moved,
+                     "influence_min": p.influence()[0].tolist(), "influence_max": p.influence()[1].tolist()})
     (Path(folder) / FILE).write_text(json.dumps({"probes": meta}, indent=1))
 
 
@@ -462,29 +473,45 @@ def read(folder: Path) -> ReflectionSet:
                                      box_max=np.asarray(m["box_max"]), blend=float(m["blend"]), levels=levels,
                                      roughness=np.asarray(m["roughness"]), sh=np.asarray(m["sh"]),
                                      sun_sh=np.asarray(m["sun_sh"]), backface=float(m["backface"]),
-                                     moved=float(m["moved"])))
+                                     moved=float(m["moved"]),
+                                     influence_min=np.asarray(m.get("influence_min", m["box_min"]), np.float64),
+                                     influence_max=np.asarray(m.get("influence_max", m["box_max"]), np.float64)))
     return out
+
+
+def blend_order(probes: list[BakedProbe]) -> list[int]:
+    """The order the probes are blended in: the smallest influence box first (ties by index), as
+    Unreal composites its reflection captures, so a small probe inside a large one takes over."""
+    vol = [float(np.prod(np.subtract(*p.influence()[::-1]))) for p in probes]
+    return sorted(range(len(probes)), key=lambda i: (vol[i], i))
 
 
 def probe_radiance(refl: ReflectionSet, p: np.ndarray, q: np.ndarray, r: np.ndarray, roughness, e_pixel,
                    with_sun: bool = False, norm: tuple[float, float] = (0.25, 1.0),
-                   fade: tuple[float, float] = (0.5, 0.7), distance_roughness: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                   fade: tuple[float, float] = (0.5, 0.7), distance_roughness: bool = True,
+                   nested: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The twin of shaders/include/reflections.glsl probe_radiance: points p, the directions q both
     irradiances of the normalisation are taken at (the reflection vector, or the normal), reflection
     directions r (k, 3), roughness, e_pixel (k,) the pixel's irradiance luminance at q -> the probes'
-    blended normalised radiance (k, 3) and their weight min(1, sum w_i) (k,), both times the
-    roughness fade 1 - smoothstep(fade[0], fade[1], roughness) (viewer.shading.PROBE_ROUGHNESS_FADE);
-    with distance_roughness each lookup's roughness is roughness x min(1, t / l) (parallax_lookup)."""
+    blended normalised radiance (k, 3) and their weight (k,), both times the roughness fade
+    1 - smoothstep(fade[0], fade[1], roughness) (viewer.shading.PROBE_ROUGHNESS_FADE); with
+    distance_roughness each lookup's roughness is roughness x min(1, t / l) (parallax_lookup).
+    Blending, in blend_order: nested (the default), each probe takes its weight w_i of what the
+    smaller ones left, s_i = w_i (1 - sum_{j<i} s_j), and the radiance is sum s_i L_i; otherwise
+    the average sum w_i L_i / max(1, sum w_i). Either way the weight is at most 1 and the rest is
+    the pair's own specular."""
     p = np.asarray(p, np.float64)
     acc, wsum = np.zeros((len(p), 3)), np.zeros(len(p))
-    for probe in refl.probes:
-        w = box_weight(p, probe.box_min, probe.box_max, probe.blend)
+    for i in blend_order(refl.probes):
+        probe = refl.probes[i]
+        w = box_weight(p, *probe.influence(), probe.blend)
         d, ratio_d = parallax_lookup(p, r, probe.box_min, probe.box_max, probe.position)
         scale = np.minimum(ratio_d, 1) if distance_roughness else 1.0
         L = sample_levels(probe.levels, d, np.asarray(roughness, np.float64) * scale)
         ratio = np.clip(np.asarray(e_pixel) / np.maximum(probe.irradiance(q, with_sun), 1e-6), *norm)
-        acc += (w * ratio)[:, None] * L
-        wsum += w
+        share = w * (1 - wsum) if nested else w
+        acc += (share * ratio)[:, None] * L
+        wsum += share
     t = np.clip((np.asarray(roughness, np.float64) - fade[0]) / max(fade[1] - fade[0], 1e-9), 0.0, 1.0)
     keep = 1.0 - t * t * (3.0 - 2.0 * t)
     return keep[..., None] * acc / np.maximum(wsum, 1)[:, None], keep * np.minimum(wsum, 1)

@@ -259,7 +259,15 @@ class ReflectionProbe:
     box_min: np.ndarray  # (3,) the parallax box (the room's walls), metres
     box_max: np.ndarray  # (3,) > box_min
     resolution: int = 64  # octahedral map texels a side: a power of two in [8, 256]
-    blend: float = 0.25  # metres outside the box over which its influence fades to 0, (0, 10]
+    blend: float = 0.25  # metres outside the influence box over which its weight fades to 0, (0, 10]
+    influence_min: np.ndarray | None = None  # (3,) the box where it is used (weight 1); None: the parallax box
+    influence_max: np.ndarray | None = None  # (3,) > influence_min
+
+    def influence(self) -> tuple[np.ndarray, np.ndarray]:
+        """The influence box (min, max): where the probe's weight is 1 (baker/reflections.py blend_order)."""
+        if self.influence_min is None:
+            return np.asarray(self.box_min), np.asarray(self.box_max)
+        return np.asarray(self.influence_min), np.asarray(self.influence_max)
 
 
 @dataclass
@@ -299,7 +307,7 @@ class Scene:
 
 # ---------------------------------------------------------------- scene.toml schema
 _TOP_KEYS = {"geometry", "sun", "sky", "bake", "render", "camera", "occluder", "shadows", "mesh", "reflection_probe"}
-_REFLECTION_KEYS = {"position", "box_min", "box_max", "resolution", "blend"}
+_REFLECTION_KEYS = {"position", "box_min", "box_max", "resolution", "blend", "influence_min", "influence_max"}
 MAX_REFLECTION_PROBES = 4  # per scene (baker/reflections.py MAX_PROBES: one sampler each)
 _MESH_KEYS = {"name", "texel_scale"}
 TEXEL_SCALE_RANGE = (1.0 / 16.0, 16.0)
@@ -629,7 +637,15 @@ def _parse_reflection_probe(t, i: int) -> ReflectionProbe:
         raise DirlightError(f"{where}: position {p.tolist()} must lie inside its box {lo.tolist()}..{hi.tolist()}")
     res = check_probe_resolution(t.get("resolution", 64), f"{where}.resolution")
     blend = _num(t.get("blend", 0.25), f"{where}.blend", 1e-3, 10.0)
-    return ReflectionProbe(position=p, box_min=lo, box_max=hi, resolution=res, blend=blend)
+    ilo = ihi = None
+    if ("influence_min" in t) != ("influence_max" in t):
+        raise DirlightError(f"{where} needs both influence_min and influence_max, or neither (the parallax box)")
+    if "influence_min" in t:
+        ilo, ihi = _vec(t["influence_min"], 3, f"{where}.influence_min"), _vec(t["influence_max"], 3, f"{where}.influence_max")
+        if not np.all(ihi > ilo):
+            raise DirlightError(f"{where}: influence_max {ihi.tolist()} must exceed influence_min {ilo.tolist()} on every axis")
+    return ReflectionProbe(position=p, box_min=lo, box_max=hi, resolution=res, blend=blend,
+                           influence_min=ilo, influence_max=ihi)
 
 
 def _parse_render(t: dict) -> tuple[tuple[int, int], float]:

@@ -24,6 +24,7 @@ Not a `dirlight` subcommand: dirlight/cli.py is being reworked elsewhere (the Da
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import tempfile
 import time
@@ -36,7 +37,8 @@ import numpy as np
 REGION = {"room": {"inside": ((-1.3, 0.0), (0.3, 1.6))}}
 # the alternatives compared, each as ReflectionProbes attributes on top of the defaults (viewer.shading):
 # the share of the pair's directional highlight kept under a probe at roughness 0 and 1; the
-# normalisation's clamp, and the direction its irradiances are taken at; the roughness fade
+# normalisation's clamp, and the direction its irradiances are taken at; the roughness fade; whether
+# overlapping probes nest or average; and "only": the bake's probes drawn (indices; None: all)
 ALTERNATIVES = {
     "highlight: replace (default)": {"highlight": (0.0, 0.0)},
     "highlight: by roughness": {"highlight": (0.0, 1.0)},
@@ -51,6 +53,9 @@ ALTERNATIVES = {
     "no roughness fade": {"fade": (2.0, 3.0)},
     "distance-based roughness (default)": {"distance_roughness": True},
     "no distance-based roughness": {"distance_roughness": False},
+    "probes: all, nested (default)": {"nested": True},
+    "probes: all, averaged": {"nested": False},
+    "probes: the first only (the room's centre)": {"only": (0,)},
     "as first built: at the normal, 1/4..4, by roughness, no fade or distance": {
         "fade": (2.0, 3.0), "norm_at_r": False, "norm": (0.25, 4.0), "highlight": (0.0, 1.0), "distance_roughness": False},
 }
@@ -82,6 +87,12 @@ def _render(scene, bake, camera, size, ssaa, mode, **probe_attrs):
     from viewer.shot import render_view
 
     base, layer = split_variant(mode)
+    only = probe_attrs.pop("only", None)
+    if only is not None:
+        from baker.reflections import ReflectionSet
+
+        bake = copy.copy(bake)
+        bake.reflections = ReflectionSet([p for i, p in enumerate(bake.reflections.probes) if i in only])
     r = Renderer(headless_context(), scene, bake, mode=base, shadows=False, sun_layer=layer)
     try:
         for k, v in probe_attrs.items():
@@ -113,7 +124,8 @@ def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
 
     # the ReflectionProbes attributes the ALTERNATIVES set, at their defaults (viewer/passes/reflections.py)
     defaults = {"highlight": shading.PROBE_HIGHLIGHT, "norm": shading.PROBE_NORM_RANGE, "norm_at_r": shading.PROBE_NORM_AT_R,
-                "fade": shading.PROBE_ROUGHNESS_FADE, "distance_roughness": shading.PROBE_DISTANCE_ROUGHNESS}
+                "fade": shading.PROBE_ROUGHNESS_FADE, "distance_roughness": shading.PROBE_DISTANCE_ROUGHNESS,
+                "nested": True, "only": None}
     layer = split_variant(default_variant(scene, bake))[1]
     sfx = "+sun" if layer else ""
     size = tuple(scene.render_size)

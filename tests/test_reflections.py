@@ -295,7 +295,8 @@ def _probe(value, box_min, box_max, position, levels=5, blend=0.25) -> BakedProb
                       sun_sh=np.zeros((9, 3)))
 
 
-def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None, fade=None, distance_roughness=False):
+def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None, fade=None, distance_roughness=False,
+            nested=True):
     from viewer.camera import View
     from viewer.renderer import Renderer
     from viewer.shot import render_view
@@ -310,6 +311,7 @@ def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None,
         if fade is not None:
             r.probes.fade = fade
         r.probes.distance_roughness = distance_roughness  # off unless a test asks: its lookups are the plain lod
+        r.probes.nested = nested
         return render_view(r, View.from_camera(cam), scene.render_size, 1).astype(np.float64)
     finally:
         r.release()
@@ -392,6 +394,121 @@ def test_two_overlapping_boxes_blend_without_a_step(ctx):
     assert np.isclose(part[-5], (only_b - ad)[row, -5, 1], rtol=1e-2)
     jump = np.abs(np.diff(part)).max()
     assert jump < 0.25 * np.median(step), (jump, np.median(step))
+
+
+def test_a_small_influence_box_inside_a_large_one_takes_over_inside_it(ctx):
+    """Probe L (P = 1) covers the room; probe S (P = 3, listed second: the order is by influence
+    volume, not by index) shares L's parallax box but is used only where x < 0 (its influence box),
+    fading over 0.4 m. Nested: left of x = 0 the frame is S's alone, right of x = 0.4 L's alone, and
+    no step between neighbouring pixels. Averaged (nested off): left of x = 0 the two weigh 1 each,
+    so the frame is that of one probe holding their mean, 2."""
+    scene, bake, cam = _floor_scene(0.5, size=(160, 120))
+    large = _probe(1.0, *ROOM)
+    small = _probe(3.0, *ROOM, blend=0.4)
+    small.influence_min, small.influence_max = np.array([-5.0, -1.0, -5.0]), np.array([0.0, 5.0, 5.0])
+    kw = dict(highlight=(0, 0), norm=(1, 1))
+    ad = _render(ctx, scene, bake, cam, "ad")
+    only = {v: _render(ctx, scene, bake, cam, "ad+probes", [_probe(v, *ROOM)], **kw) for v in (1.0, 2.0, 3.0)}
+    nested = _render(ctx, scene, bake, cam, "ad+probes", [large, small], **kw)
+    averaged = _render(ctx, scene, bake, cam, "ad+probes", [large, small], nested=False, **kw)
+    row = nested.shape[0] * 3 // 4
+    part, step = (nested - ad)[row, :, 1], (only[3.0] - only[1.0])[row, :, 1]
+    left, right = slice(5, 40), slice(-40, -5)  # x well below 0, well above 0.4 (the camera faces -z from x = 0)
+    assert np.allclose(nested[row, left], only[3.0][row, left], rtol=1e-2, atol=1e-4)
+    assert np.allclose(nested[row, right], only[1.0][row, right], rtol=1e-2, atol=1e-4)
+    assert np.allclose(averaged[row, left], only[2.0][row, left], rtol=1e-2, atol=1e-4)
+    assert np.allclose(averaged[row, right], only[1.0][row, right], rtol=1e-2, atol=1e-4)
+    assert np.abs(np.diff(part)).max() < 0.25 * np.median(step)
+
+
+def test_meshes_the_probes_cannot_reach_draw_without_them_and_look_the_same(ctx, monkeypatch):
+    """A glossy floor, a rough back wall (0.9: past the roughness fade) and a glossy panel at
+    x = 3..4, outside the small probe's influence (x < 0, blend 0.4): the renderer draws the wall
+    with no probe and the panel with the large one only (LightmapPass._probe_vao). The frame equals
+    the one drawn with every probe on every mesh to float rounding."""
+    from viewer.camera import View
+    from viewer.passes.reflections import ReflectionProbes
+    from viewer.renderer import Renderer
+    from viewer.shot import render_view
+
+    mats = [Material("floor", np.array([0.6, 0.6, 0.6]), np.zeros(3), roughness=0.3),
+            Material("wall", np.array([0.6, 0.5, 0.4]), np.zeros(3), roughness=0.9)]
+    meshes = [quad([0, 0, 0], [4, 0, 0], [0, 0, -4], 0, "floor"), quad([0, 2, -3.9], [4, 0, 0], [0, 2, 0], 1, "wall"),
+              quad([3.5, 1, -2], [0.5, 0, 0], [0, 1, 0], 0, "panel")]
+    cam = Camera("c", np.array([0.0, 1.5, 3.0]), np.array([0.0, 0.5, -2.0]), 70.0)
+    scene = make_scene(meshes, mats, [cam], size=(96, 72))
+    bake = make_bake(scene, [constant_sh([0.5, 0.5, 0.5])] * 3)
+    small = _probe(3.0, *ROOM, blend=0.4)
+    small.influence_min, small.influence_max = np.array([-5.0, -1.0, -5.0]), np.array([0.0, 5.0, 5.0])
+    bake.reflections = ReflectionSet([_probe(1.0, *ROOM), small])
+
+    def frame():
+        r = Renderer(ctx, scene, bake, mode="ad+probes", shadows=False, sun_layer=False)
+        try:
+            img = render_view(r, View.from_camera(cam), scene.render_size, 1).astype(np.float64)
+            return img, sorted(r.lighting.program("ad+probes").variants)
+        finally:
+            r.release()
+
+    fast, variants = frame()
+    assert variants == [(), (1,)]  # the wall: none; the panel: the large probe (second in blend order)
+    monkeypatch.setattr(ReflectionProbes, "reaching", lambda self, bounds, rough: self.everything)
+    full, none = frame()
+    assert none == [] and np.isfinite(full).all() and (full > 0).any()
+    assert np.allclose(fast, full, rtol=1e-5, atol=1e-7), np.abs(fast - full).max()
+
+
+def test_the_numpy_twin_nests_by_influence_volume():
+    """baker.reflections.probe_radiance (the study's twin): constant probes L = 1 over the room and
+    S = 3 used where x < 0. Nested: 3 at x = -1, 1 at x = 1, and weight 1 throughout; averaged: 2
+    at x = -1 (the mean of two weights of 1); halfway through S's 0.4 m fade, smoothstep(0.5) = 1/2
+    of S over what L leaves: 2 (averaged: (1 + 3 / 2) / 1.5)."""
+    large, small = _probe(1.0, *ROOM), _probe(3.0, *ROOM, blend=0.4)
+    small.influence_min, small.influence_max = np.array([-5.0, -1.0, -5.0]), np.array([0.0, 5.0, 5.0])
+    p = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.2, 0.0, 0.0]])
+    up = np.tile([0.0, 1.0, 0.0], (3, 1))
+    kw = dict(norm=(1.0, 1.0), fade=(2.0, 3.0), distance_roughness=False)
+    for order in ([large, small], [small, large]):
+        L, w = refl.probe_radiance(ReflectionSet(order), p, up, up, np.full(3, 0.3), np.ones(3), **kw)
+        assert np.allclose(L[:, 0], [3.0, 1.0, 2.0]) and np.allclose(w, 1.0)
+    L, w = refl.probe_radiance(ReflectionSet([large, small]), p, up, up, np.full(3, 0.3), np.ones(3), nested=False, **kw)
+    assert np.allclose(L[:, 0], [2.0, 1.0, 2.5 / 1.5]) and np.allclose(w, 1.0)
+
+
+def test_the_influence_box_is_parsed_stored_and_defaults_to_the_parallax_box(tmp_path):
+    import json
+
+    from scenegen import quad as plane
+    from scenegen import write_scene
+
+    from baker.errors import DirlightError
+    from baker.scene import load_scene
+
+    base = ('[sky]\nradiance = [0.4, 0.4, 0.5]\n[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n'
+            "[[reflection_probe]]\nposition = [0, 1, 0]\nbox_min = [-3, 0, -3]\nbox_max = [3, 3, 3]\n")
+    meshes = {"ground": plane([0, 0, 0], [6, 6], 1, "ground")}
+    plain = load_scene(write_scene(tmp_path / "a", meshes, base)).reflection_probes[0]
+    lo, hi = plain.influence()
+    assert np.array_equal(lo, [-3, 0, -3]) and np.array_equal(hi, [3, 3, 3])
+    named = load_scene(write_scene(tmp_path / "b", meshes, base + "influence_min = [-1, 0, -1]\ninfluence_max = [1, 2, 1]\n"))
+    lo, hi = named.reflection_probes[0].influence()
+    assert np.array_equal(lo, [-1, 0, -1]) and np.array_equal(hi, [1, 2, 1])
+    for bad, why in (("influence_min = [-1, 0, -1]\n", "both influence_min and influence_max"),
+                     ("influence_min = [1, 0, -1]\ninfluence_max = [1, 2, 1]\n", "must exceed influence_min")):
+        with pytest.raises(DirlightError, match=why):
+            load_scene(write_scene(tmp_path / "c", meshes, base + bad))
+    # the bake folder keeps it; a reflections.json written before influence boxes reads the parallax box
+    probe = _probe(2.0, *ROOM)
+    probe.influence_min, probe.influence_max = np.array([-1.0, 0.0, -1.0]), np.array([1.0, 2.0, 1.0])
+    refl.write(tmp_path, ReflectionSet([probe]))
+    back = refl.read(tmp_path).probes[0]
+    assert np.array_equal(back.influence()[0], [-1, 0, -1]) and np.array_equal(back.influence()[1], [1, 2, 1])
+    doc = json.loads((tmp_path / refl.FILE).read_text())
+    for m in doc["probes"]:
+        del m["influence_min"], m["influence_max"]
+    (tmp_path / refl.FILE).write_text(json.dumps(doc))
+    old = refl.read(tmp_path).probes[0]
+    assert np.array_equal(old.influence()[0], ROOM[0]) and np.array_equal(old.influence()[1], ROOM[1])
 
 
 # ---------------------------------------------------------------- a bake with probes in geometry

@@ -47,6 +47,7 @@ class GpuMesh:
     ibo: moderngl.Buffer  # int32 triangles
     material: int
     triangles: int
+    bounds: np.ndarray | None = None  # (2, 3) world-space min and max of its vertices
 
 
 @dataclass
@@ -66,6 +67,7 @@ class GpuMaterial:
     alpha_cutoff: float = 0.5  # glTF alphaCutoff (MASK)
     alpha: float = 1.0  # baseColorFactor[3]
     double_sided: bool = False  # glTF doubleSided: False culls back faces
+    min_roughness: float = 1.0  # roughnessFactor x the texture's least roughness: the least it is drawn with
 
     @property
     def alpha_tested(self) -> bool:
@@ -194,7 +196,24 @@ def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
         specular_color=_specular_color(mat),
         alpha_mode=mode, alpha_cutoff=float(getattr(mat, "alpha_cutoff", 0.5)),
         alpha=float(getattr(mat, "alpha", 1.0)), double_sided=bool(getattr(mat, "double_sided", False)),
+        min_roughness=_min_roughness(mat),
     )
+
+
+def _min_roughness(mat: Material) -> float:
+    """The least perceptual roughness the material is drawn with: its factor times the least value
+    of its metallic-roughness texture's roughness channel (filtering only averages texels)."""
+    r = float(getattr(mat, "roughness", 1.0))
+    tex = getattr(mat, "metallic_roughness_texture", None)
+    if tex is not None and np.size(tex):
+        r *= float(np.min(np.asarray(tex)[..., 0]))
+    return r
+
+
+def _bounds(positions: np.ndarray) -> np.ndarray:
+    """(k, 3) positions -> (2, 3) their min and max."""
+    p = np.asarray(positions, np.float64).reshape(-1, 3)
+    return np.stack([p.min(0), p.max(0)]) if len(p) else np.zeros((2, 3))
 
 
 def _vertices(scene: Scene, bake: Bake, i: int) -> np.ndarray:
@@ -267,6 +286,7 @@ class SceneResources:
                 ibo=ctx.buffer(np.ascontiguousarray(atlas.indices, np.int32).tobytes()),
                 material=scene.meshes[i].material,
                 triangles=len(atlas.indices),
+                bounds=_bounds(scene.meshes[i].positions[atlas.vmap]),
             ))
         # RGB32F (A, B, D): include/brdf.glsl's specular_albedo
         self.spec_lut = ctx.texture(spec_lut().shape[1::-1], spec_lut().shape[2], _spec_lut_bytes(), dtype="f4")

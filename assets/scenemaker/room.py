@@ -129,9 +129,14 @@ def scene_room(texsets):
             {"kind": "prop", "mesh": "crate.glb", "path": [[-2.1, 0.0, -0.5], [-2.1, 0.0, 0.1]], "speed": 0.1,
              "rotation_deg": [0.0, -15.0, 0.0], "influence": 1.0},
         ],
-        # the varnished floor reflects the window (issue #19): one probe, its box the room's inside
+        # the varnished floor reflects the window (issue #19): one probe at the room's centre, its box
+        # the room's inside; a second low in front of the barrel, where the first sees past the barrel
+        # and the table to the lit walls (reflstudy specular), its parallax box the room's and its
+        # influence the floor around the barrel (nested: it takes over there, docs/reflections.md)
         "reflection_probe": [
             {"position": [0.0, 1.3, 0.3], "box_min": [-X, 0.0, -Z], "box_max": [X, H, Z], "resolution": 64},
+            {"position": [-0.8, 0.4, 1.0], "box_min": [-X, 0.0, -Z], "box_max": [X, H, Z], "resolution": 64,
+             "influence_min": [-2.0, 0.0, 0.0], "influence_max": [0.3, 1.2, Z], "blend": 0.5},
         ],
     }
     return sc, cfg, "interior with a west window, sun patch on the floor"

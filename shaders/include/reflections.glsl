@@ -5,11 +5,12 @@
 //
 // Per probe i: an octahedral map u_probe_map<i> with its prefiltered levels as mips (level m at
 // roughness m / (K - 1): lod = roughness u_probe_lods[i], u_probe_lods = K - 1), its capture point,
-// its parallax box and the luminance SH of its irradiance (u_probe_irr[9 i + k], e_k = lum(L_k) A_k,
+// its parallax box, its influence box and the luminance SH of its irradiance (u_probe_irr[9 i + k], e_k = lum(L_k) A_k,
 // the sun's share added on the CPU where the lightmap holds the sun).
 //   parallax (Lagarde & Zanuttini 2012): the reflection ray p + t r leaves the box at t = the least
 //     far-slab distance; the map is read along hit - capture point;
-//   weight: 1 inside the box, smoothstep to 0 at u_probe_blend[i] metres outside it;
+//   weight: 1 inside the influence box (u_probe_imin/imax: the parallax box unless the scene names
+//     one), smoothstep to 0 at u_probe_blend[i] metres outside it;
 //   distance-based roughness (Lagarde & Zanuttini 2012): the pixel's lobe covers a patch of the box
 //     t alpha across (t: pixel to hit), which the probe sees under an angle t / l times the lobe's
 //     (l: capture point to hit): the lookup's roughness is roughness min(1, t / l) where
@@ -20,8 +21,12 @@
 //     q the normal n (the default) or, with u_probe_norm_at_r = 1, the reflection vector r;
 //   roughness: the probes' share fades to 0 from u_probe_rough.x to .y (smoothstep); a rougher
 //     surface keeps the pair's own specular (a per-texel estimate, where one capture point is not).
-// Overlapping boxes: sum w_i L_i / max(1, sum w_i); where the weights sum below 1 the rest,
-// 1 - sum w_i, is the caller's fallback (the pair's own specular): no step at any box face.
+// Overlapping boxes: the probes come in blend order (baker/reflections.py blend_order: the smallest
+// influence box first) and, nested (u_probe_nested = 1, the default), each takes its weight of what
+// the ones before it left, s_i = w_i (1 - sum_{j<i} s_j): a small box inside a large one takes over
+// inside it (Unreal's capture compositing); with u_probe_nested = 0, the average sum w_i L_i /
+// max(1, sum w_i). The rest, 1 - sum s_i, is the caller's fallback (the pair's own specular): no
+// step at any box face.
 #ifndef REFLECTIONS_GLSL
 #define REFLECTIONS_GLSL
 
@@ -37,6 +42,8 @@
 uniform vec3 u_probe_pos[PROBE_SLOTS];
 uniform vec3 u_probe_min[PROBE_SLOTS];
 uniform vec3 u_probe_max[PROBE_SLOTS];
+uniform vec3 u_probe_imin[PROBE_SLOTS];
+uniform vec3 u_probe_imax[PROBE_SLOTS];
 uniform float u_probe_blend[PROBE_SLOTS];
 uniform float u_probe_lods[PROBE_SLOTS];
 uniform float u_probe_irr[9 * PROBE_SLOTS];
@@ -45,6 +52,7 @@ uniform vec2 u_probe_highlight = vec2(0.0, 0.0);  // the pair's highlight kept u
 uniform vec2 u_probe_rough = vec2(0.5, 0.7);      // the probes' share fades out over this roughness range
 uniform float u_probe_norm_at_r = 0.0;            // the normalisation at the normal (0) or along r (1)
 uniform float u_probe_distance_roughness = 1.0;   // the lookup's roughness scaled by min(1, t / l) (1) or not (0)
+uniform float u_probe_nested = 1.0;               // overlapping probes nest (1) or average (0)
 #if PROBE_COUNT > 0
 uniform sampler2D u_probe_map0;
 #endif
@@ -96,11 +104,14 @@ float probe_irradiance(int i, float y[9])
     return e;
 }
 
-// One probe's share: its weight and weighted, normalised radiance added to wsum and acc.
+// One probe's share s (nested: its weight of what is left, 1 - wsum; else its weight) and its
+// share of the normalised radiance, added to wsum and acc.
 void probe_take(int i, sampler2D map, vec3 p, vec3 r, float roughness, float e_pixel, float y[9],
                 inout vec3 acc, inout float wsum)
 {
-    float w = probe_box_weight(p, u_probe_min[i], u_probe_max[i], u_probe_blend[i]);
+    float w = probe_box_weight(p, u_probe_imin[i], u_probe_imax[i], u_probe_blend[i]);
+    if (u_probe_nested > 0.5)
+        w *= 1.0 - wsum;
     if (w > 0.0) {
         vec4 dir = probe_parallax_ratio(p, r, u_probe_min[i], u_probe_max[i], u_probe_pos[i]);
         float lookup = roughness * (u_probe_distance_roughness > 0.5 ? min(dir.w, 1.0) : 1.0);
@@ -113,7 +124,7 @@ void probe_take(int i, sampler2D map, vec3 p, vec3 r, float roughness, float e_p
 
 // The probes' blended, normalised radiance along r seen from p (q the direction both irradiances of
 // the normalisation are taken at, perceptual roughness, the pixel's irradiance luminance e_pixel at
-// q) and their total weight min(1, sum w_i), both faded by roughness.
+// q) and their total weight (at most 1), both faded by roughness.
 vec3 probe_radiance(vec3 p, vec3 q, vec3 r, float roughness, float e_pixel, out float weight)
 {
     float fade = 1.0 - smoothstep(u_probe_rough.x, u_probe_rough.y, roughness);

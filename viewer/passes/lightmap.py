@@ -48,7 +48,7 @@ their own, so the lighting programs stay as they are when no debug view is on.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
@@ -98,6 +98,9 @@ class _ModeProgram:
     vaos: list[tuple[moderngl.VertexArray, int]]  # (VAO, material index) per mesh
     textures: list[tuple[int, moderngl.Texture]]  # (unit, lightmap)
     alpha_prog: moderngl.Program | None = None  # ALPHA_TEST variant (no pre-pass, MASK/BLEND meshes only)
+    # ad+probes: per subset of the probes (positions in blend order) other than all of them, its
+    # program and its VAOs by mesh index, made when a mesh first needs it (LightmapPass._probe_vao)
+    variants: dict = field(default_factory=dict)
 
 
 class LightmapPass:
@@ -142,7 +145,7 @@ class LightmapPass:
     def _key(self, mode: str) -> tuple:
         return (check_mode(mode), self.sun_layer, self.sun_encoding if self.sun_layer else None, self.debug is not None)
 
-    def _load(self, mode: str, alpha_test: bool) -> moderngl.Program:
+    def _load(self, mode: str, alpha_test: bool, subset=None) -> moderngl.Program:
         define, samplers = PROGRAMS[mode]
         defines = {define: 1}
         if self.sun_layer:
@@ -157,7 +160,7 @@ class LightmapPass:
         if self.debug is not None:
             defines["DEBUG_VIEW"] = 1
         if mode == PROBE_MODE:
-            defines.update(self.probes.defines() if self.probes is not None else {"PROBES": 1, "PROBE_COUNT": 0})
+            defines.update(self.probes.defines(subset) if self.probes is not None else {"PROBES": 1, "PROBE_COUNT": 0})
         prog = load_program(self.ctx, "lightmap", defines)
         units = {"u_base_color_texture": BASE_COLOR_UNIT, "u_metallic_roughness": METALLIC_ROUGHNESS_UNIT}
         if USES_NORMAL_MAP[mode]:
@@ -167,7 +170,7 @@ class LightmapPass:
         for k, sampler in enumerate(samplers):
             units[sampler] = LIGHTMAP_UNIT + k
         if mode == PROBE_MODE and self.probes is not None:
-            units.update(self.probes.units())
+            units.update(self.probes.units(subset))
         set_uniforms(prog, units)
         if self.sun_layer:
             set_uniforms(prog, {"u_sun_direction": np.asarray(self.sun.direction, np.float32),
@@ -210,6 +213,27 @@ class LightmapPass:
         except BaseException:
             self.sun_layer, self.sun_encoding = old
             raise
+
+    def _probe_vao(self, mp: _ModeProgram, i: int, vao, mat, frame_values: dict, ready: set):
+        """ad+probes: mesh i's VAO in the program of just the probes that can reach it (its box and
+        its material's least roughness: ReflectionProbes.reaching), those probes' textures bound. A
+        wall past the roughness fade, or a mesh outside every influence box, is drawn with no probe
+        lookups at all (llvmpipe runs both sides of a branch, so the fade's early exit saves it nothing)."""
+        subset = self.probes.reaching(self.res.meshes[i].bounds, mat.min_roughness)
+        if subset == self.probes.everything:
+            self.probes.use_textures()
+            return vao
+        if subset not in mp.variants:
+            mp.variants[subset] = (self._load(self.mode, False, subset), {})
+        prog, vaos = mp.variants[subset]
+        if i not in vaos:
+            vaos[i] = self.res.vertex_array(prog, self.res.meshes[i])
+        if subset not in ready:  # once per frame: this frame's values
+            set_uniforms(prog, frame_values)
+            self.probes.bind(prog, sun_in_pair=not self.sun_layer, subset=subset)
+            ready.add(subset)
+        self.probes.use_textures(subset)
+        return vaos[i]
 
     def _cull(self, mat) -> None:
         if mat.double_sided:
@@ -257,8 +281,12 @@ class LightmapPass:
                 set_uniforms(prog, frame_values)
                 if self.mode == PROBE_MODE and self.probes is not None:
                     self.probes.bind(prog, sun_in_pair=not self.sun_layer)
-        for vao, mat_index in mp.vaos:
+        probes = self.mode == PROBE_MODE and self.probes is not None and self.probes.count > 0
+        ready: set = set()
+        for i, (vao, mat_index) in enumerate(mp.vaos):
             mat = materials[mat_index]
+            if probes and vao.program is not mp.alpha_prog:
+                vao = self._probe_vao(mp, i, vao, mat, frame_values, ready)
             self._cull(mat)
             mat.texture.use(BASE_COLOR_UNIT)
             mat.metallic_roughness.use(METALLIC_ROUGHNESS_UNIT)
@@ -285,6 +313,10 @@ class LightmapPass:
             for vao, _ in mp.vaos:
                 vao.release()
             mp.prog.release()
+            for prog, vaos in mp.variants.values():
+                for vao in vaos.values():
+                    vao.release()
+                prog.release()
             if mp.alpha_prog is not None:
                 mp.alpha_prog.release()
         self._programs.clear()
