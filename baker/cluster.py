@@ -40,6 +40,7 @@ LOCAL_QUIET = {"distributed.admin.tick.interval": "1s", "distributed.worker.memo
 PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
                      "OPENBLAS_NUM_THREADS": 1}
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
+RESUBMITS = 3  # a pass's tasks sent again after a worker died with their shared data (DaskPool._run)
 TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
 _CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bake key
 
@@ -207,25 +208,17 @@ class DaskPool:
             logging.getLogger(name).setLevel(logging.CRITICAL)  # failures reach the user as one DirlightError
 
     def _connect(self, address: str, n_local: int | None):
-        import logging
-
         import dask
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         self._silence()  # after distributed's import, which sets its loggers' levels
 
-        # process-wide while the pool lives (restored by close): a nanny that restarts a killed worker reads it then
+        # process-wide while the pool lives (restored by close); a local cluster's servers get a copy
         self._config = dask.config.set({"distributed.comm.timeouts.connect": CONNECT_TIMEOUT,
-                                        # local workers forked from a clean server process (START_METHOD)
-                                        "distributed.worker.multiprocessing-method": START_METHOD,
-                                        # distributed's default MALLOC_TRIM_THRESHOLD_=65536 for its workers
-                                        # fixes glibc's mmap threshold at 128 KiB: every temporary array of a
-                                        # chunk is then mmapped and faulted in afresh (PRE_SPAWN_ENVIRON)
-                                        "distributed.nanny.pre-spawn-environ": PRE_SPAWN_ENVIRON,
                                         # the workers' statistical profiler samples the task thread every
                                         # 10 ms under the GIL: it cost the bake's tasks ~1.4x their time
                                         "distributed.worker.profile.enabled": False,
-                                        # the local cluster's own servers (scheduler, nannies, workers) poll
+                                        # the local cluster's own servers (scheduler, workers) poll
                                         # at these intervals while idle too; at the defaults (20 ms event-loop
                                         # tick, 100 ms memory monitor, 500 ms system monitor, work stealing
                                         # every 100 ms) they cost ~0.1 of a core through the bake, ~0.02 at
@@ -234,9 +227,10 @@ class DaskPool:
         if address == "local":
             forkserver.start()
             n = n_local or min(2, os.cpu_count() or 1)
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                        dashboard_address=":0", silence_logs=logging.CRITICAL)
-            return Client(self.cluster)
+            self.cluster = LocalServers(n, dict(dask.config.config))
+            client = Client(self.cluster.address, timeout=CONNECT_TIMEOUT)
+            client.wait_for_workers(n, timeout=60)
+            return client
         try:
             if Path(address).is_file():
                 return Client(scheduler_file=address, timeout=CONNECT_TIMEOUT)
@@ -257,33 +251,35 @@ class DaskPool:
         t0 = time.perf_counter()
         groups = self._tasks()
         prof = PassProfile(kind=kind, tasks=len(groups))
-        try:  # every call to the scheduler inside: it may be gone between two passes, or during one
-            workers_before = set(self.client.nthreads())
+        tag = f"{kind}{pass_index}-{self.key[:8]}"
+
+        def submit(indices):
             arg = None
             if exitant is not None:
                 arg = self.client.scatter(np.ascontiguousarray(exitant, np.float32), broadcast=True, hash=False)
                 prof.bytes_to_workers += exitant.nbytes * self.workers
             futures = {}
-            for i, g in enumerate(groups):
-                f = self.client.submit(_pass_task, self.key, kind, pass_index, g, arg, pure=False,
-                                       key=f"dirlight-{kind}{pass_index}-{i}-{self.key[:8]}-{time.monotonic_ns()}")
+            for i in indices:
+                f = self.client.submit(_pass_task, self.key, kind, pass_index, groups[i], arg, pure=False,
+                                       key=f"dirlight-{tag}-{i}-{time.monotonic_ns()}")
                 futures[f] = i
-                prof.bytes_to_workers += 64 + 24 * len(g)
+                prof.bytes_to_workers += 64 + 24 * len(groups[i])
+            return futures, [arg] if arg is not None else []
+
+        try:  # every call to the scheduler inside: it may be gone between two passes, or during one
+            workers_before = set(self.client.nthreads())
             out = self._zeros()
             rays = 0
-            for f, r in self._completed(futures):  # results fetched in the background
+            for i, r in self._run(submit, len(groups)):  # results fetched in the background
                 sl = slice(r["start"], r["stop"])
                 for name, v in r["fields"].items():
                     out[name][sl] = v.reshape(out[name][sl].shape)
                     prof.bytes_from_workers += v.nbytes
                 rays += r["rays"]
                 prof.task_seconds.append(r["seconds"])
-                progress.update(len(groups[futures[f]]))
+                progress.update(len(groups[i]))
                 if TASK_HOOK is not None:
-                    TASK_HOOK(self, futures[f])
-                f.release()
-            if arg is not None:
-                arg.release()
+                    TASK_HOOK(self, i)
             prof.workers_lost = len(workers_before - set(self.client.nthreads()))
         except DirlightError:
             raise
@@ -293,24 +289,55 @@ class DaskPool:
         self.profiles.append(prof)
         return integrate.Result(**out), rays
 
+    def _run(self, submit, n: int):
+        """(task index, result) once for each of n tasks, as they finish. submit(indices) sends those
+        tasks -> ({future: index}, [the futures of the data they share]). When a worker dies with the
+        only copy of that data (one worker: local:1, or every worker at once), the scheduler cancels
+        the tasks that need it; the tasks left are then sent again with the data, RESUBMITS times at
+        most. A task that merely ran on the dead worker is rerun by the scheduler itself."""
+        left = set(range(n))
+        for attempt in range(RESUBMITS + 1):
+            futures, shared = submit(sorted(left))
+            try:
+                for f, r in self._completed(futures):
+                    left.discard(futures[f])
+                    f.release()
+                    yield futures[f], r
+                return
+            except _DataLost as e:
+                if attempt == RESUBMITS:
+                    raise ConnectionError(f"{e}, {RESUBMITS + 1} times") from None
+                self.client.wait_for_workers(1, timeout=60)
+            finally:
+                for f in [*futures, *shared]:
+                    f.release()
+
     def _completed(self, futures):
         """(future, result) as each finishes, like distributed's as_completed(futures, with_results=True),
         but ended when the scheduler is lost: once the client gives up on it (status "closed", its
         futures cancelled) that iterator can wait for ever for results it will never fetch (the
-        lost-scheduler test hung in 1 run of 6)."""
+        lost-scheduler test hung in 1 run of 6). A task cancelled while the client still runs has
+        lost its data with a worker: _DataLost."""
         from distributed import as_completed
+
+        def gone(how: str) -> Exception:
+            if self.client.status == "running":
+                return _DataLost(f"a worker died with the pass's shared data ({how})")
+            return ConnectionError(f"the scheduler is gone ({how}, client {self.client.status})")
 
         pending = set(futures)
         ac = as_completed(pending, with_results=True)
         while not ac.is_empty():
             batch = ac.next_batch(block=False)
             if not batch:
-                if self.client.status == "closed" or any(f.cancelled() for f in pending):
-                    raise ConnectionError(f"the scheduler is gone (client {self.client.status})")
+                if self.client.status == "closed":
+                    raise ConnectionError("the scheduler is gone (client closed)")
+                if any(f.cancelled() for f in pending):
+                    raise gone("a task cancelled")
                 time.sleep(0.005)
             for f, r in batch:
                 if f.cancelled():  # as_completed hands a cancelled future's FutureCancelledError as its result
-                    raise ConnectionError(f"the scheduler is gone (a task cancelled, client {self.client.status})")
+                    raise gone("a task cancelled")
                 pending.discard(f)
                 yield f, r
 
@@ -334,17 +361,18 @@ class DaskPool:
 
         t0 = time.perf_counter()
         prof = PassProfile(kind=what, tasks=len(tasks))
-        try:
+
+        def submit(indices):
             s = self.client.scatter([shared], broadcast=True, hash=False)[0]  # a tuple would scatter its items
             prof.bytes_to_workers += _nbytes(shared) * self.workers
-            futures = [self.client.submit(_map_task, fn, s, t, pure=False,
-                                          key=f"dirlight-{what}-{i}-{time.monotonic_ns()}") for i, t in enumerate(tasks)]
-            for f, (result, sec) in self._completed(futures):
+            return {self.client.submit(_map_task, fn, s, tasks[i], pure=False,
+                                       key=f"dirlight-{what}-{i}-{time.monotonic_ns()}"): i for i in indices}, [s]
+
+        try:
+            for _, (result, sec) in self._run(submit, len(tasks)):
                 prof.task_seconds.append(sec)
                 prof.bytes_from_workers += _nbytes(result)
-                f.release()
                 yield result
-            s.release()
         except DirlightError:
             raise
         except Exception as e:
@@ -382,6 +410,126 @@ class DaskPool:
         self.close()
 
 
+def _serve(kind: str, conn, config: dict, kwargs: dict) -> None:
+    """In a process forked from the forkserver: a distributed Scheduler or Worker, its address sent
+    back on conn, run until it is closed or the bake's process is gone (conn at EOF)."""
+    import asyncio
+    import logging
+    import threading
+
+    # distributed's nannies give their workers MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap
+    # threshold at 128 KiB: every temporary array of a chunk is then mmapped and faulted in afresh
+    # (~1.7x a task's time). These servers have no nanny, and glibc read its settings when the
+    # forkserver started (from the bake's own environment); the rest is for libraries loaded later.
+    for k, v in PRE_SPAWN_ENVIRON.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = str(v)
+    import dask
+    from distributed import Scheduler, Worker
+
+    dask.config.update(dask.config.config, config, priority="new")
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+    def orphaned():  # the bake's process died without closing us: so do we
+        try:
+            conn.recv()
+        except (EOFError, OSError):
+            pass
+        os._exit(0)
+
+    async def run():
+        server = await (Scheduler(**kwargs) if kind == "scheduler" else Worker(**kwargs))
+        conn.send(server.address)
+        threading.Thread(target=orphaned, daemon=True).start()
+        await server.finished()
+
+    asyncio.run(run())
+
+
+class LocalServers:
+    """A local cluster without LocalCluster: the scheduler and n one-thread workers each in a
+    process forked from the forkserver, none in the bake's own process. (LocalCluster runs the
+    scheduler and the nannies' event loop in the client process, whose GIL they then share with
+    the atlas build and the passes' bookkeeping: ~0.5 s of a courtyard bake, docs/dask.md.)
+    A worker that dies is started again, as a nanny would (a thread blocked on the processes'
+    sentinels, no polling); the scheduler is not: its loss ends the bake with one line."""
+
+    def __init__(self, n: int, config: dict):
+        import multiprocessing
+        import threading
+
+        self._ctx = multiprocessing.get_context(START_METHOD)
+        self._config = config
+        self.procs, self.conns = [], []
+        self.restarts = 0
+        self._closing = False
+        self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
+        try:
+            _, self.address = self._start("scheduler", {"port": 0, "dashboard_address": ":0", "host": "127.0.0.1"})
+            self.workers = dict(self._start_worker(f"local-{i}") for i in range(n))  # sentinel -> name
+        except BaseException:
+            self.close()
+            raise
+        self._watch = threading.Thread(target=self._restart_dead, daemon=True, name="dirlight-nanny")
+        self._watch.start()
+
+    def _start(self, kind: str, kwargs: dict):
+        mine, theirs = self._ctx.Pipe()
+        p = self._ctx.Process(target=_serve, args=(kind, theirs, self._config, kwargs), daemon=True,
+                              name=f"dirlight-{kind}")
+        p.start()
+        theirs.close()
+        self.procs.append(p)
+        self.conns.append(mine)
+        if not mine.poll(60):
+            raise RuntimeError(f"the local {kind} did not start within 60 s")
+        return p, mine.recv()
+
+    def _start_worker(self, name: str):
+        p, _ = self._start("worker", {"scheduler_ip": self.address, "nthreads": 1, "name": name, "host": "127.0.0.1"})
+        return p.sentinel, name
+
+    def _restart_dead(self) -> None:
+        from multiprocessing.connection import wait
+
+        while not self._closing:
+            ready = wait([self._wake_r, *self.workers])
+            if self._closing:
+                return
+            for s in ready:
+                if s in self.workers:
+                    del self.workers[s]
+                    self.restarts += 1
+                    try:
+                        k, v = self._start_worker(f"local-{len(self.workers)}-r{self.restarts}")
+                    except Exception:  # the cluster is closing or the forkserver is gone: the bake's client says so
+                        return
+                    self.workers[k] = v
+
+    def close(self, timeout: float = 10) -> None:
+        self._closing = True
+        try:
+            self._wake_w.send(None)
+        except OSError:
+            pass
+        watch = getattr(self, "_watch", None)
+        if watch is not None:
+            watch.join(timeout)
+        for c in self.conns:
+            c.close()  # each server's watch thread sees EOF and exits
+        deadline = time.monotonic() + timeout
+        for p in self.procs:
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(1)
+        self._wake_r.close()
+        self._wake_w.close()
+
+
 class Connecting:
     """A DaskPool being made on a thread (bake() builds the atlas meanwhile: a local cluster's
     processes and its dashboard take ~2 s to start); closes the pool on exit."""
@@ -408,6 +556,10 @@ class Connecting:
         except BaseException:  # it never connected: the error, if the bake got that far, was raised by pool()
             return
         pool.close()
+
+
+class _DataLost(Exception):
+    """A pass's tasks cancelled while the scheduler runs: the data they share died with a worker."""
 
 
 def _first_line(e: Exception) -> str:

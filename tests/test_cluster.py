@@ -84,15 +84,19 @@ def test_dask_bake_equals_the_local_bake(local_bake, tmp_path, monkeypatch, spec
     assert stats["workers"] == workers
 
 
-def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypatch):
-    """SIGKILL one of two workers after the first task of bounce pass 1 has come back: its tasks
-    rerun on the other (and on the nanny's restarted worker); the bake is the local one, bit for bit."""
+@pytest.mark.parametrize("spec", ["local:2", "local:1"])
+def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypatch, spec):
+    """SIGKILL a worker after the first task of bounce pass 1 has come back: its tasks rerun on the
+    other, and on the worker LocalServers starts in its place (on local:1 the bake can finish only
+    there); the bake is the local one, bit for bit."""
     path, local = local_bake
     monkeypatch.setattr(cluster, "TASKS_PER_THREAD", 100)  # one seed chunk per task: ~11 tasks per pass
-    killed = []
+    killed, restarts = [], []
 
     def kill_one(pool, index):
         prof_kinds = [p.kind for p in pool.profiles]
+        if prof_kinds.count("gather") == 2 and not restarts:  # a pass later: the new worker has started
+            restarts.append(pool.cluster.restarts)
         if killed or prof_kinds.count("gather") != 1:  # in the second gather pass (the first is not in profiles yet)
             return
         pids = pool.client.run(os.getpid)
@@ -102,8 +106,8 @@ def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypa
 
     monkeypatch.setattr(cluster, "TASK_HOOK", kill_one)
     out = tmp_path / "killed.bake"
-    assert main(["bake", str(path), "--dask", "local:2", "--out", str(out)]) == 0
-    assert killed
+    assert main(["bake", str(path), "--dask", spec, "--out", str(out)]) == 0
+    assert killed and restarts == [1]
     import json
 
     passes = json.loads((out / "manifest.json").read_text())["stats"]["dask"]["passes"]
@@ -161,8 +165,8 @@ def test_a_lost_scheduler_is_one_line_and_the_bake_resumes(tmp_path, local_bake)
 
 
 def test_a_second_local_cluster_takes_large_messages_and_its_workers_keep_glibcs_malloc(monkeypatch):
-    """Two local clusters one after the other in one process (daskbench, the tests; a nanny's
-    restart is the same case), each sent an array above distributed's offload threshold (10 MiB).
+    """Two local clusters one after the other in one process (daskbench, the tests; a worker
+    started again after one died is the same case), each sent an array above distributed's offload threshold (10 MiB).
     With workers forked from the client, the second cluster's workers inherited distributed's offload
     executor without its thread and hung on the message for ever; forked from the forkserver they
     take it. Their environment holds no MALLOC_TRIM_THRESHOLD_ (distributed's default, which pins
