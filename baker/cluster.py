@@ -36,7 +36,10 @@ START_METHOD = forkserver.START_METHOD  # how a local cluster starts its workers
 LOCAL_QUIET = {"distributed.admin.tick.interval": "1s", "distributed.worker.memory.monitor-interval": "500ms",
                "distributed.admin.system-monitor.interval": "5s",
                # the scheduler queues the pass's tasks and hands them out as workers free up: nothing to steal
-               "distributed.scheduler.work-stealing": False}
+               "distributed.scheduler.work-stealing": False,
+               # its ReduceReplicas policy (every 2 s) drops the copies a broadcast made on workers that hold
+               # no task for them yet, and the pass's tasks then fetch them again from another worker
+               "distributed.scheduler.active-memory-manager.start": False}
 PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
                      "OPENBLAS_NUM_THREADS": 1}
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap

@@ -229,6 +229,11 @@ class ProbeWork:
             self.tracer = self.tris.tracer()  # alpha holes, as the texels' rays
         return self.tracer
 
+    def __getstate__(self) -> dict:
+        """Pickled without the tracer (an embree scene cannot be): a Dask worker may hand this
+        object on to another worker after a task has traced with it."""
+        return {**self.__dict__, "tracer": None}
+
 
 def make_work(scene: Scene, tris: Triangles, sh_map: np.ndarray, albedo: np.ndarray, samples: int,
               light_samples: int, seed: int = 0, tracer: Tracer | None = None) -> ProbeWork:
@@ -345,7 +350,7 @@ def _cluster_task(shared: tuple, task: tuple[int, int, int]) -> tuple:
     from baker import cluster
 
     w, points = shared
-    if w.tracer is None:
+    if w.tracer is None:  # cached on the shared object: ProbeWork pickles without it (another worker may fetch it)
         w.tracer = cluster.bake_tracer() or w.tris.tracer()
     chunk, start, stop = task
     return (start, *trace_layers(w, points[start:stop], chunk))

@@ -115,6 +115,35 @@ def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypa
     _assert_same_bake(local, out)
 
 
+def test_the_probes_shared_work_moves_to_another_worker_after_a_task_traced_with_it():
+    """A worker may have to fetch a pass's shared data from another (a remote scheduler's memory
+    manager drops broadcast copies it sees no task for): the probes' ProbeWork, which a task has
+    cached its embree scene on, must still pickle. It did not; the fetch failed and the tasks
+    waited for ever (a courtyard bake hung in its SH probes)."""
+    import numpy as np
+
+    from baker import probes
+    from baker.geometry import Triangles
+
+    pos = np.array([[[-5, 0, -5], [5, 0, -5], [0, 0, 5]]], np.float32)
+    z = np.zeros
+    tris = Triangles(positions=pos, normals=np.tile([0, 1, 0], (1, 3, 1)).astype(np.float32), uv0=z((1, 3, 2), np.float32),
+                     uv1=z((1, 3, 2), np.float32), material=z(1, np.int32), face_normal=np.array([[0, 1, 0]], np.float32),
+                     area=np.array([50.0], np.float32), closed=z(1, bool))
+    work = probes.ProbeWork(tris=tris, sh_map=np.ones((1, 1, 9, 3), np.float32), albedo=np.full((1, 3), 0.2, np.float32),
+                            emission=z((1, 3), np.float32), sky=None, sun=None, lights=[], samples=64, light_samples=8, seed=0)
+    points = np.array([[0.0, 1.0, 0.0], [1.0, 2.0, -1.0]])
+    pool = cluster.DaskPool("local:2", log=lambda m: None)
+    try:
+        first, second = sorted(pool.client.nthreads())
+        shared = pool.client.scatter([(work, points)], workers=[first])[0]
+        results = [pool.client.submit(probes._cluster_task, shared, (0, 0, 2), workers=[w], allow_other_workers=False,
+                                      pure=False).result(timeout=60) for w in (first, second)]
+    finally:
+        pool.close()
+    assert np.array_equal(results[0][1], results[1][1]) and results[0][1][:, 0].max() > 0
+
+
 def _spawn(args: list[str], log: Path) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
 
