@@ -471,8 +471,10 @@ class LocalServers:
         self._closing = False
         self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
         try:
-            _, self.address = self._start("scheduler", {"port": 0, "dashboard_address": ":0", "host": "127.0.0.1"})
-            self.workers = dict(self._start_worker(f"local-{i}") for i in range(n))  # sentinel -> name
+            self.address = self._started(self._start("scheduler", {"port": 0, "dashboard_address": ":0",
+                                                                    "host": "127.0.0.1"}))
+            started = [self._start_worker(f"local-{i}") for i in range(n)]  # all forked, then awaited
+            self.workers = {self._started(s).sentinel: name for s, name in started}  # sentinel -> name
         except BaseException:
             self.close()
             raise
@@ -480,6 +482,7 @@ class LocalServers:
         self._watch.start()
 
     def _start(self, kind: str, kwargs: dict):
+        """Fork one server -> (kind, its process, our end of its pipe); _started waits for it."""
         mine, theirs = self._ctx.Pipe()
         p = self._ctx.Process(target=_serve, args=(kind, theirs, self._config, kwargs), daemon=True,
                               name=f"dirlight-{kind}")
@@ -487,13 +490,20 @@ class LocalServers:
         theirs.close()
         self.procs.append(p)
         self.conns.append(mine)
-        if not mine.poll(60):
+        return kind, p, mine
+
+    @staticmethod
+    def _started(started):
+        """The address a server sends once it listens (the scheduler), or its process (a worker)."""
+        kind, p, conn = started
+        if not conn.poll(60):
             raise RuntimeError(f"the local {kind} did not start within 60 s")
-        return p, mine.recv()
+        address = conn.recv()
+        return address if kind == "scheduler" else p
 
     def _start_worker(self, name: str):
-        p, _ = self._start("worker", {"scheduler_ip": self.address, "nthreads": 1, "name": name, "host": "127.0.0.1"})
-        return p.sentinel, name
+        return self._start("worker", {"scheduler_ip": self.address, "nthreads": 1, "name": name,
+                                      "host": "127.0.0.1"}), name
 
     def _restart_dead(self) -> None:
         from multiprocessing.connection import wait
@@ -507,10 +517,10 @@ class LocalServers:
                     del self.workers[s]
                     self.restarts += 1
                     try:
-                        k, v = self._start_worker(f"local-{len(self.workers)}-r{self.restarts}")
+                        started, name = self._start_worker(f"local-{len(self.workers)}-r{self.restarts}")
+                        self.workers[self._started(started).sentinel] = name
                     except Exception:  # the cluster is closing or the forkserver is gone: the bake's client says so
                         return
-                    self.workers[k] = v
 
     def close(self, timeout: float = 10) -> None:
         self._closing = True

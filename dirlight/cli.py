@@ -365,8 +365,13 @@ def _scene_and_bake(args, camera: str | None = None, props: bool = False, need_c
     return scene, read_bake(ensure_bake(scene, args))
 
 
+_DONE = False  # set once a bake's folder is written: the command may exit at once (entry)
+
+
 def cmd_bake(args) -> int:
+    global _DONE
     ensure_bake(_scene(args.scene), args)
+    _DONE = True
     return 0
 
 
@@ -848,6 +853,22 @@ def _check_numbers(args) -> None:
     value = getattr(args, "time", None)
     if value is not None and not math.isfinite(value):
         raise DirlightError(f"--time must be a finite number of seconds, got {value}")
+
+
+def entry() -> None:
+    """The `dirlight` command (and `python -m dirlight`): main(), then, after a finished bake, the
+    process's exit without the interpreter's teardown. The bake's files are written and closed,
+    its pools and cluster closed; what is left is the teardown of the modules it loaded (numba,
+    distributed's threads and atexit hooks: 0.36 s of a Dask bake's wall, measured on a local
+    cluster's start and close). Its children exit on their pipes' end."""
+    code = main()
+    if _DONE:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        import os
+
+        os._exit(code)
+    raise SystemExit(code)
 
 
 def main(argv: list[str] | None = None) -> int:
