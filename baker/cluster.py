@@ -207,7 +207,7 @@ class DaskPool:
 
         for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
                      "distributed.core", "distributed.comm", "distributed.client",
-                     "tornado.application"):  # its "Exception in callback" when a lost scheduler resets the socket
+                     "tornado", "tornado.application"):  # its "Exception in callback" when a lost scheduler resets the socket
             logging.getLogger(name).setLevel(logging.CRITICAL)  # failures reach the user as one DirlightError
 
     def _connect(self, address: str, n_local: int | None):
@@ -417,7 +417,6 @@ def _serve(kind: str, conn, config: dict, kwargs: dict) -> None:
     """In a process forked from the forkserver: a distributed Scheduler or Worker, its address sent
     back on conn, run until it is closed or the bake's process is gone (conn at EOF)."""
     import asyncio
-    import logging
     import threading
 
     # distributed's nannies give their workers MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap
@@ -433,8 +432,7 @@ def _serve(kind: str, conn, config: dict, kwargs: dict) -> None:
     from distributed import Scheduler, Worker
 
     dask.config.update(dask.config.config, config, priority="new")
-    for name in ("distributed", "tornado"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+    DaskPool._silence()
 
     def orphaned():  # the bake's process died without closing us: so do we
         try:

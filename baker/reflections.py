@@ -283,14 +283,7 @@ class ReflectionSet:
 
 def glossy_materials(scene: Scene) -> list[str]:
     """Names of the materials whose roughness (factor x the texture's minimum) is at most GLOSSY_ROUGHNESS."""
-    out = []
-    for m in scene.materials:
-        r = float(m.roughness)
-        if m.metallic_roughness_texture is not None:
-            r *= float(np.min(m.metallic_roughness_texture[..., 0]))
-        if r <= GLOSSY_ROUGHNESS:
-            out.append(m.name)
-    return out
+    return [m.name for m in scene.materials if m.least_roughness() <= GLOSSY_ROUGHNESS]
 
 
 def backface_fraction(w: ProbeWork, point: np.ndarray, rays: int = INSIDE_RAYS) -> float:
@@ -450,11 +443,12 @@ def write(folder: Path, refl: ReflectionSet) -> None:
         name = f"reflection_{i}.exr"
         img = pack_levels(p.levels)
         write_exr(Path(folder) / name, {c: img[:, :, j] for j, c in enumerate("RGB")})
+        ilo, ihi = p.influence()
         meta.append({"file": name, "position": p.position.tolist(), "box_min": p.box_min.tolist(),
                      "box_max": p.box_max.tolist(), "blend": p.blend, "roughness": p.roughness.tolist(),
                      "sh": np.asarray(p.sh).tolist(), "sun_sh": np.asarray(p.sun_sh).tolist(),
                      "backface": p.backface, "moved": p.moved,
-                     "influence_min": p.influence()[0].tolist(), "influence_max": p.influence()[1].tolist()})
+                     "influence_min": ilo.tolist(), "influence_max": ihi.tolist()})
     (Path(folder) / FILE).write_text(json.dumps({"probes": meta}, indent=1))
 
 

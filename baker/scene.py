@@ -57,6 +57,14 @@ class Material:
     double_sided: bool = False  # glTF doubleSided; False: back faces are culled by the viewer
     index: int = -1  # position in the glTF's materials array (-1: the default material)
 
+    def least_roughness(self) -> float:
+        """The least perceptual roughness the material is drawn with: its factor times the least value
+        of its metallic-roughness texture's roughness channel (filtering only averages texels)."""
+        r = float(self.roughness)
+        if self.metallic_roughness_texture is not None and np.size(self.metallic_roughness_texture):
+            r *= float(np.min(self.metallic_roughness_texture[..., 0]))
+        return r
+
 
 @dataclass
 class Mesh:

@@ -67,7 +67,7 @@ class GpuMaterial:
     alpha_cutoff: float = 0.5  # glTF alphaCutoff (MASK)
     alpha: float = 1.0  # baseColorFactor[3]
     double_sided: bool = False  # glTF doubleSided: False culls back faces
-    min_roughness: float = 1.0  # roughnessFactor x the texture's least roughness: the least it is drawn with
+    min_roughness: float = 1.0  # Material.least_roughness: the least roughness it is drawn with
 
     @property
     def alpha_tested(self) -> bool:
@@ -196,18 +196,8 @@ def _gpu_material(ctx: moderngl.Context, mat: Material) -> GpuMaterial:
         specular_color=_specular_color(mat),
         alpha_mode=mode, alpha_cutoff=float(getattr(mat, "alpha_cutoff", 0.5)),
         alpha=float(getattr(mat, "alpha", 1.0)), double_sided=bool(getattr(mat, "double_sided", False)),
-        min_roughness=_min_roughness(mat),
+        min_roughness=mat.least_roughness(),
     )
-
-
-def _min_roughness(mat: Material) -> float:
-    """The least perceptual roughness the material is drawn with: its factor times the least value
-    of its metallic-roughness texture's roughness channel (filtering only averages texels)."""
-    r = float(getattr(mat, "roughness", 1.0))
-    tex = getattr(mat, "metallic_roughness_texture", None)
-    if tex is not None and np.size(tex):
-        r *= float(np.min(np.asarray(tex)[..., 0]))
-    return r
 
 
 def _bounds(positions: np.ndarray) -> np.ndarray:

@@ -139,6 +139,7 @@ class LightmapPass:
         self.debug = None  # a viewer.passes.debug.DebugView, or None: the lighting programs
         self.lightmap_size = (1, 1)  # atlas (W, H) texels, for the texel checker (Renderer sets it)
         self.probes = probes  # owned by the Renderer
+        self._reaching: dict[tuple, tuple[int, ...]] = {}  # (mesh index, probes' fade) -> its probe subset
         self.mode = check_mode(mode)
         self.program(self.mode)
 
@@ -219,7 +220,10 @@ class LightmapPass:
         its material's least roughness: ReflectionProbes.reaching), those probes' textures bound. A
         wall past the roughness fade, or a mesh outside every influence box, is drawn with no probe
         lookups at all (llvmpipe runs both sides of a branch, so the fade's early exit saves it nothing)."""
-        subset = self.probes.reaching(self.res.meshes[i].bounds, mat.min_roughness)
+        key = (i, tuple(self.probes.fade))
+        if key not in self._reaching:
+            self._reaching[key] = self.probes.reaching(self.res.meshes[i].bounds, mat.min_roughness)
+        subset = self._reaching[key]
         if subset == self.probes.everything:
             self.probes.use_textures()
             return vao
