@@ -27,21 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import forkserver, integrate
+from baker import forkserver, integrate, servers
 from baker.errors import DirlightError
 
-# to reach the scheduler, and to give up on one lost mid-bake
-CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")
+CONNECT_TIMEOUT = servers.CONNECT_TIMEOUT  # to reach the scheduler, and to give up on one lost mid-bake
 START_METHOD = forkserver.START_METHOD  # how a local cluster starts its workers (baker/forkserver.py)
-LOCAL_QUIET = {"distributed.admin.tick.interval": "1s", "distributed.worker.memory.monitor-interval": "500ms",
-               "distributed.admin.system-monitor.interval": "5s",
-               # the scheduler queues the pass's tasks and hands them out as workers free up: nothing to steal
-               "distributed.scheduler.work-stealing": False,
-               # its ReduceReplicas policy (every 2 s) drops the copies a broadcast made on workers that hold
-               # no task for them yet, and the pass's tasks then fetch them again from another worker
-               "distributed.scheduler.active-memory-manager.start": False}
-PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
-                     "OPENBLAS_NUM_THREADS": 1}
+LOCAL_QUIET = servers.LOCAL_QUIET
+LocalServers = servers.LocalServers
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
 RESUBMITS = 3  # a pass's tasks sent again after a worker died with their shared data (DaskPool._run)
 TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
@@ -201,14 +193,7 @@ class DaskPool:
                  f"MiB per worker, set up in {self.setup_seconds:.1f} s; dashboard {link}")
         return self
 
-    @staticmethod
-    def _silence() -> None:
-        import logging
-
-        for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
-                     "distributed.core", "distributed.comm", "distributed.client",
-                     "tornado", "tornado.application"):  # its "Exception in callback" when a lost scheduler resets the socket
-            logging.getLogger(name).setLevel(logging.CRITICAL)  # failures reach the user as one DirlightError
+    _silence = staticmethod(servers.silence)
 
     def _connect(self, address: str, n_local: int | None):
         import dask
@@ -216,22 +201,16 @@ class DaskPool:
 
         self._silence()  # after distributed's import, which sets its loggers' levels
 
-        # process-wide while the pool lives (restored by close); a local cluster's servers get a copy
-        self._config = dask.config.set({"distributed.comm.timeouts.connect": CONNECT_TIMEOUT,
-                                        # the workers' statistical profiler samples the task thread every
-                                        # 10 ms under the GIL: it cost the bake's tasks ~1.4x their time
-                                        "distributed.worker.profile.enabled": False,
-                                        # the local cluster's own servers (scheduler, workers) poll
-                                        # at these intervals while idle too; at the defaults (20 ms event-loop
-                                        # tick, 100 ms memory monitor, 500 ms system monitor, work stealing
-                                        # every 100 ms) they cost ~0.1 of a core through the bake, ~0.02 at
-                                        # these (docs/dask.md). A remote cluster keeps its own settings.
-                                        **LOCAL_QUIET})
+        # process-wide while the pool lives (restored by close); a local cluster's servers get the same
+        # (a remote cluster keeps its own)
+        self._config = dask.config.set({**servers.config(), "distributed.comm.timeouts.connect": CONNECT_TIMEOUT})
         if address == "local":
             forkserver.start()
             n = n_local or min(2, os.cpu_count() or 1)
-            self.cluster = LocalServers(n, dict(dask.config.config))
-            client = Client(self.cluster.address, timeout=CONNECT_TIMEOUT)
+            self.cluster = LocalServers(n, servers.config(), START_METHOD)
+            # the results straight from the workers, not relayed by the scheduler (a remote cluster's
+            # client may not reach its workers: it keeps distributed's default)
+            client = Client(self.cluster.address, timeout=CONNECT_TIMEOUT, direct_to_workers=True)
             client.wait_for_workers(n, timeout=60)
             return client
         try:
@@ -337,7 +316,9 @@ class DaskPool:
                     raise ConnectionError("the scheduler is gone (client closed)")
                 if any(f.cancelled() for f in pending):
                     raise gone("a task cancelled")
-                time.sleep(0.005)
+                with ac.thread_condition:  # woken by the next result (it notifies under this lock)
+                    if not ac.has_ready():
+                        ac.thread_condition.wait(0.1)
             for f, r in batch:
                 if f.cancelled():  # as_completed hands a cancelled future's FutureCancelledError as its result
                     raise gone("a task cancelled")
@@ -413,134 +394,6 @@ class DaskPool:
         self.close()
 
 
-def _serve(kind: str, conn, config: dict, kwargs: dict) -> None:
-    """In a process forked from the forkserver: a distributed Scheduler or Worker, its address sent
-    back on conn, run until it is closed or the bake's process is gone (conn at EOF)."""
-    import asyncio
-    import threading
-
-    # distributed's nannies give their workers MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap
-    # threshold at 128 KiB: every temporary array of a chunk is then mmapped and faulted in afresh
-    # (~1.7x a task's time). These servers have no nanny, and glibc read its settings when the
-    # forkserver started (from the bake's own environment); the rest is for libraries loaded later.
-    for k, v in PRE_SPAWN_ENVIRON.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = str(v)
-    import dask
-    from distributed import Scheduler, Worker
-
-    dask.config.update(dask.config.config, config, priority="new")
-    DaskPool._silence()
-
-    def orphaned():  # the bake's process died without closing us: so do we
-        try:
-            conn.recv()
-        except (EOFError, OSError):
-            pass
-        os._exit(0)
-
-    async def run():
-        server = await (Scheduler(**kwargs) if kind == "scheduler" else Worker(**kwargs))
-        conn.send(server.address)
-        threading.Thread(target=orphaned, daemon=True).start()
-        await server.finished()
-
-    asyncio.run(run())
-
-
-class LocalServers:
-    """A local cluster without LocalCluster: the scheduler and n one-thread workers each in a
-    process forked from the forkserver, none in the bake's own process. (LocalCluster runs the
-    scheduler and the nannies' event loop in the client process, whose GIL they then share with
-    the atlas build and the passes' bookkeeping: ~0.5 s of a courtyard bake, docs/dask.md.)
-    A worker that dies is started again, as a nanny would (a thread blocked on the processes'
-    sentinels, no polling); the scheduler is not: its loss ends the bake with one line."""
-
-    def __init__(self, n: int, config: dict):
-        import multiprocessing
-        import threading
-
-        self._ctx = multiprocessing.get_context(START_METHOD)
-        self._config = config
-        self.procs, self.conns = [], []
-        self.restarts = 0
-        self._closing = False
-        self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
-        try:
-            self.address = self._started(self._start("scheduler", {"port": 0, "dashboard_address": ":0",
-                                                                    "host": "127.0.0.1"}))
-            started = [self._start_worker(f"local-{i}") for i in range(n)]  # all forked, then awaited
-            self.workers = {self._started(s).sentinel: name for s, name in started}  # sentinel -> name
-        except BaseException:
-            self.close()
-            raise
-        self._watch = threading.Thread(target=self._restart_dead, daemon=True, name="dirlight-nanny")
-        self._watch.start()
-
-    def _start(self, kind: str, kwargs: dict):
-        """Fork one server -> (kind, its process, our end of its pipe); _started waits for it."""
-        mine, theirs = self._ctx.Pipe()
-        p = self._ctx.Process(target=_serve, args=(kind, theirs, self._config, kwargs), daemon=True,
-                              name=f"dirlight-{kind}")
-        p.start()
-        theirs.close()
-        self.procs.append(p)
-        self.conns.append(mine)
-        return kind, p, mine
-
-    @staticmethod
-    def _started(started):
-        """The address a server sends once it listens (the scheduler), or its process (a worker)."""
-        kind, p, conn = started
-        if not conn.poll(60):
-            raise RuntimeError(f"the local {kind} did not start within 60 s")
-        address = conn.recv()
-        return address if kind == "scheduler" else p
-
-    def _start_worker(self, name: str):
-        return self._start("worker", {"scheduler_ip": self.address, "nthreads": 1, "name": name,
-                                      "host": "127.0.0.1"}), name
-
-    def _restart_dead(self) -> None:
-        from multiprocessing.connection import wait
-
-        while not self._closing:
-            ready = wait([self._wake_r, *self.workers])
-            if self._closing:
-                return
-            for s in ready:
-                if s in self.workers:
-                    del self.workers[s]
-                    self.restarts += 1
-                    try:
-                        started, name = self._start_worker(f"local-{len(self.workers)}-r{self.restarts}")
-                        self.workers[self._started(started).sentinel] = name
-                    except Exception:  # the cluster is closing or the forkserver is gone: the bake's client says so
-                        return
-
-    def close(self, timeout: float = 10) -> None:
-        self._closing = True
-        try:
-            self._wake_w.send(None)
-        except OSError:
-            pass
-        watch = getattr(self, "_watch", None)
-        if watch is not None:
-            watch.join(timeout)
-        for c in self.conns:
-            c.close()  # each server's watch thread sees EOF and exits
-        deadline = time.monotonic() + timeout
-        for p in self.procs:
-            p.join(max(0.0, deadline - time.monotonic()))
-            if p.is_alive():
-                p.kill()
-                p.join(1)
-        self._wake_r.close()
-        self._wake_w.close()
-
-
 class Connecting:
     """A DaskPool being made on a thread (bake() builds the atlas meanwhile: a local cluster's
     processes and its dashboard take ~2 s to start); closes the pool on exit."""
@@ -549,8 +402,9 @@ class Connecting:
         from concurrent.futures import ThreadPoolExecutor
 
         address, _ = parse_spec(spec)  # a bad spec fails here, before any work
-        if address == "local":
-            forkserver.start()  # its imports beside the scheduler's start (a no-op if the CLI started it)
+        if address == "local":  # forked now, from this thread alone: both start beside the atlas build
+            servers.start_scheduler()  # a no-op if the CLI started it
+            forkserver.start()
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="dirlight-dask")
         self._future = self._executor.submit(DaskPool, spec, log)
 

@@ -1,7 +1,8 @@
-"""The forkserver a local Dask cluster forks its workers from (baker.cluster), startable before
-the rest of the baker is imported: it imports only the standard library, so `dirlight bake --dask
-local` can start the server's imports (~1.2 s of one core) while its own process is still
-importing numpy and loading the scene on the other core."""
+"""The forkserver a local Dask cluster forks its workers from (baker.cluster, baker.servers). It is
+multiprocessing's own forkserver, started as a fork of the bake's process where that is safe
+(_fork_server), so it begins with the modules the bake has loaded (numpy, numba, embreex, the
+baker's) and imports only what is missing (distributed, the warm kernels: ~0.9 s of one core,
+against ~1.6 s for a fresh interpreter). Only the standard library is imported here."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from __future__ import annotations
 # second local cluster in one process, or a worker a nanny restarts, hung on the bake's Work (> 10 MiB)
 # for ever (daskbench, the courtyard's second cluster). Not "spawn": each worker would import numpy,
 # numba and embreex again (~1.5 s). "forkserver": one clean process, started once per client process
-# with PRELOAD imported, forks every worker.
+# with PRELOAD imported, forks every worker (the server itself forked from the bake's process when no
+# other Python thread runs in it yet, so none of distributed's threads can be half copied).
 START_METHOD = "forkserver"
 PRELOAD = ("distributed", "numpy", "numba", "embreex", "baker.cluster", "baker.integrate",
            "baker.tracer", "baker.probes", "baker.props", "baker.sunmask", "baker.kernelwarm")
@@ -25,11 +27,72 @@ def is_local(spec: str | None) -> bool:
 
 def start() -> None:
     """Start the forkserver with PRELOAD now (no effect once it runs), so its imports run beside
-    whatever this process does next instead of after the scheduler's start. distributed's own
-    preload list, set on its first get_mp_context(), then comes too late to replace ours."""
+    whatever this process does next. distributed's own preload list, set on its first
+    get_mp_context(), then comes too late to replace ours."""
     import multiprocessing
     from multiprocessing import forkserver
 
     if START_METHOD == "forkserver":
         multiprocessing.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
-        forkserver.ensure_running()
+        if not _fork_server():
+            forkserver.ensure_running()
+
+
+def _fork_server() -> bool:
+    """Start multiprocessing's forkserver as a fork of this process instead of a fresh interpreter,
+    when this process has no other Python thread (then no lock is held across the fork): it starts
+    with every module this process has imported, so PRELOAD costs it only what is missing. It keeps
+    none of this process's open files but its own sockets and the standard streams. False when
+    one runs already or this process has threads (then the caller starts a fresh interpreter)."""
+    import os
+    import socket
+    import threading
+    from multiprocessing import connection, forkserver, resource_tracker, util
+
+    server = forkserver._forkserver
+    if threading.active_count() > 1 or os.name != "posix":
+        return False
+    with server._lock:
+        if server._forkserver_pid is not None:
+            return False
+        resource_tracker.ensure_running()
+        listener = socket.socket(socket.AF_UNIX)
+        address = connection.arbitrary_address("AF_UNIX")
+        listener.bind(address)
+        if not util.is_abstract_socket_namespace(address):
+            os.chmod(address, 0o600)
+        listener.listen()
+        alive_r, alive_w = os.pipe()
+        keep = {0, 1, 2, listener.fileno(), alive_r}
+        pid = os.fork()
+        if pid == 0:  # the server: none of this process's files but its own and the standard streams
+            code = 1
+            try:
+                os.close(alive_w)
+                for fd in _open_fds():
+                    if fd not in keep:
+                        try:
+                            os.close(fd)
+                        except OSError:
+                            pass
+                forkserver.main(listener.fileno(), alive_r, list(PRELOAD))
+                code = 0
+            except SystemExit as e:
+                code = e.code if isinstance(e.code, int) else 0
+            finally:
+                os._exit(code)
+        os.close(alive_r)
+        listener.close()
+        server._forkserver_address = address
+        server._forkserver_alive_fd = alive_w
+        server._forkserver_pid = pid
+        return True
+
+
+def _open_fds() -> list[int]:
+    import os
+
+    try:
+        return [int(f) for f in os.listdir("/proc/self/fd")]
+    except OSError:
+        return list(range(3, 256))

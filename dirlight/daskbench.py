@@ -1,7 +1,8 @@
 """`dirlight daskbench SCENE...`: the local two-process bake against the same bake on a local Dask
-cluster of 1 and 2 workers, interleaved: wall seconds, the overhead ratio, whether the bakes are
-identical bit for bit, the task profile per pass (time per task, bytes moved), and from it a paper
-estimate of the bake at 8-64 workers (docs/dask.md)."""
+cluster of 1 and 2 workers, each the `dirlight bake` command a user runs, interleaved: its wall
+seconds from start to exit and the bake's own (bake(), from its manifest), the overhead ratios,
+whether the bakes are identical bit for bit, the task profile per pass (time per task, bytes
+moved), and from it a paper estimate of the bake at 8-64 workers (docs/dask.md)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker.bake import CHUNK_TEXELS, bake, resolve_config
+from baker.bake import CHUNK_TEXELS
 from baker.bakefolder import read_bake
 from baker.scene import load_scene
 
@@ -36,25 +37,17 @@ def same_bake(a: Path, b: Path) -> bool:
 
 
 def _one(path: Path, quality: str, out: Path, dask: str | None) -> tuple[float, dict]:
-    """One bake in a fresh interpreter, as `dirlight bake` runs it (a cluster's processes, the
-    forkserver and the client's memory are not carried from one measured bake to the next):
-    the bake's own wall seconds (imports excluded) and its manifest's stats."""
-    args = json.dumps([str(path), quality, str(out), dask])
-    r = subprocess.run([sys.executable, "-c", "import sys; from dirlight.daskbench import _child; _child(sys.argv[1])", args],
-                       capture_output=True, text=True)
+    """One `dirlight bake --force` command in a process of its own -> its wall seconds, from its
+    start to its exit (the interpreter's start, the imports and a local cluster's processes
+    included, none of them carried from one measured bake to the next), and its manifest's stats
+    (their "seconds": the bake() call's own)."""
+    cmd = [sys.executable, "-m", "dirlight", "bake", str(path), "--quality", quality, "--out", str(out), "--force"]
+    t = time.perf_counter()
+    r = subprocess.run(cmd + (["--dask", dask] if dask else []), capture_output=True, text=True)
+    wall = time.perf_counter() - t
     if r.returncode != 0:
         raise RuntimeError(f"the bake failed ({r.returncode}): {r.stderr[-2000:]}")
-    wall = float(r.stdout.strip().splitlines()[-1])
     return wall, json.loads((out / "manifest.json").read_text())["stats"]
-
-
-def _child(args: str) -> None:
-    path, quality, out, dask = json.loads(args)
-    scene = load_scene(Path(path))
-    cfg = resolve_config(scene, quality)
-    t = time.perf_counter()
-    bake(scene, cfg, out=Path(out), force=True, log=lambda m: None, dask=dask)
-    print(time.perf_counter() - t)
 
 
 def estimate(stats: dict, workers: int) -> dict:
@@ -87,18 +80,24 @@ def run(scenes: list[Path], quality: str = "default", repeat: int = 1, workers: 
         try:
             modes = ["local"] + [f"local:{n}" for n in workers]
             walls: dict[str, list[float]] = {m: [] for m in modes}
+            bakes: dict[str, list[float]] = {m: [] for m in modes}
             stats: dict[str, dict] = {}
             for r in range(repeat):
                 for m in (modes if r % 2 == 0 else modes[::-1]):  # A B C, C B A, ...: drift cancels
                     wall, st = _one(path, quality, tmp / m.replace(":", "_"), None if m == "local" else m)
                     walls[m].append(wall)
+                    bakes[m].append(st["seconds"])
                     stats[m] = st
-                    log(f"{scene.name} {m}: {wall:.1f} s")
+                    log(f"{scene.name} {m}: {wall:.1f} s (bake() {st['seconds']:.1f} s)")
             identical = {m: same_bake(tmp / "local", tmp / m.replace(":", "_")) for m in modes[1:]}
             med = {m: float(np.median(v)) for m, v in walls.items()}
+            med_bake = {m: float(np.median(v)) for m, v in bakes.items()}
+            pairs = {m: [round(d / loc, 3) for loc, d in zip(walls["local"], walls[m], strict=True)] for m in modes[1:]}
             top = f"local:{max(workers)}"
             row = {"scene": scene.name, "quality": quality, "texels": stats["local"]["texels"],
                    "triangles": stats["local"]["triangles"], "repeat": repeat, "wall_seconds": med,
+                   "bake_seconds": med_bake, "pair_overheads": pairs,
+                   "bake_overhead": {m: round(med_bake[m] / med_bake["local"], 3) for m in modes[1:]},
                    "trace_seconds": {m: stats[m]["trace_seconds"] for m in modes},
                    "overhead": {m: round(med[m] / med["local"], 3) for m in modes[1:]},
                    "identical": identical, "profile": stats[top]["dask"],
@@ -112,13 +111,18 @@ def run(scenes: list[Path], quality: str = "default", repeat: int = 1, workers: 
 
 
 def markdown(rows: list[dict]) -> str:
-    out = ["| scene | texels | local 2 proc. s | dask 1 worker s | dask 2 workers s | dask 2 / local | "
-           "1 -> 2 workers | identical |", "|---|---|---|---|---|---|---|---|"]
+    nan = float("nan")
+    out = ["The `dirlight bake` command, start to exit (medians; bake() alone, from the manifests, in brackets):", "",
+           "| scene | texels | local 2 proc. s | dask 1 worker s | dask 2 workers s | dask 2 / local | "
+           "dask 2 / local, each pair | 1 -> 2 workers | identical |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        w = r["wall_seconds"]
-        out.append(f"| {r['scene']} ({r['quality']}) | {r['texels']} | {w['local']:.1f} | {w.get('local:1', float('nan')):.1f} | "
-                   f"{w.get('local:2', float('nan')):.1f} | {r['overhead'].get('local:2', float('nan')):.3f} | "
-                   f"{r.get('speedup_1_to_2', float('nan')):.2f}x | "
+        w, b = r["wall_seconds"], r["bake_seconds"]
+        pairs = ", ".join(f"{x:.3f}" for x in r["pair_overheads"].get("local:2", []))
+        out.append(f"| {r['scene']} ({r['quality']}) | {r['texels']} | {w['local']:.1f} ({b['local']:.1f}) | "
+                   f"{w.get('local:1', nan):.1f} ({b.get('local:1', nan):.1f}) | "
+                   f"{w.get('local:2', nan):.1f} ({b.get('local:2', nan):.1f}) | "
+                   f"**{r['overhead'].get('local:2', nan):.3f}** ({r['bake_overhead'].get('local:2', nan):.3f}) | "
+                   f"{pairs} | {r.get('speedup_1_to_2', nan):.2f}x | "
                    f"{'yes' if all(r['identical'].values()) else 'NO'} |")
     out += ["", "Task profile of the 2-worker bake, per pass:", "",
             "| scene | pass | tasks | wall s | median task s | max task s | MiB to workers | MiB from workers |",

@@ -212,3 +212,48 @@ def test_a_second_local_cluster_takes_large_messages_and_its_workers_keep_glibcs
             assert list(env.values()) == [None]
         finally:
             pool.close()
+
+
+_EARLY = r"""
+import os, sys
+from baker import servers
+assert servers.start_scheduler()
+early = servers._EARLY[1]
+if sys.argv[1] == "orphan":  # the bake's process dies before any cluster took the scheduler
+    assert early._popen is not None and servers._EARLY[2].poll(60)
+    print(early.pid, flush=True)
+    os._exit(0)
+from baker import cluster
+pool = cluster.DaskPool("local:1", log=lambda m: None)
+try:
+    print(pool.cluster.procs[0] is early, pool.client.submit(sum, [1, 2], pure=False).result(timeout=60))
+finally:
+    pool.close()
+print(early.is_alive(), servers.take_scheduler() is None)
+"""
+
+
+def test_the_scheduler_started_early_serves_the_next_local_cluster_and_ends_with_it():
+    """`dirlight bake --dask local` forks the scheduler before its imports (servers.start_scheduler):
+    the next local cluster takes that one (no second scheduler), runs tasks on it and closes it."""
+    r = subprocess.run([sys.executable, "-c", _EARLY, "take"], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["True", "3", "False", "True"], (r.stdout, r.stderr)
+
+
+def test_an_early_scheduler_no_cluster_took_ends_with_the_bakes_process():
+    """A bake that ends before it needs the cluster (the bake is current, or an error) leaves no
+    scheduler behind: it exits when its pipe to the bake's process closes."""
+    r = subprocess.run([sys.executable, "-c", _EARLY, "orphan"], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    pid = int(r.stdout.split()[0])
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().split(")")[1].split()[0]
+        except FileNotFoundError:
+            return
+        if state == "Z":  # exited; not yet reaped by its new parent
+            return
+        time.sleep(0.1)
+    pytest.fail(f"the early scheduler {pid} still runs 30 s after the bake's process ended")
