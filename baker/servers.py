@@ -116,8 +116,11 @@ def start_scheduler() -> bool:
     global _EARLY
     import multiprocessing
 
-    if _EARLY is not None and _EARLY[1].is_alive():
-        return False
+    if _EARLY is not None:
+        if _EARLY[1].is_alive():
+            return False
+        _EARLY[2].close()
+        _EARLY = None
     if not _forkable():
         return False
     ctx = multiprocessing.get_context("fork")

@@ -331,8 +331,9 @@ def _scene(path: Path):
 
 def freeze_heap() -> None:
     """The objects this process holds so far (the imported modules': some 130k) out of the cyclic
-    garbage collector's reach for the rest of the process: a bake allocates few containers but its
-    full collections walked them all (0.12 s of a local courtyard bake, 0.34 s with Dask's client).
+    garbage collector's reach for the rest of the process: a bake allocates few containers, but
+    each full collection walked them all. A courtyard bake's process spent 0.12 s collecting
+    (0.09 s frozen), 0.34 s as a Dask client (0.24 s: distributed is imported after the freeze).
     For a process that bakes once and exits (`dirlight bake`), not for a library call."""
     import gc
 

@@ -1,5 +1,6 @@
-"""baker/forkserver.py: which --dask specs start the local forkserver early, and that starting it
-again (the CLI, then the bake's Connecting) reuses the one server."""
+"""baker/forkserver.py: which --dask specs name a local cluster, that starting the forkserver again
+reuses the one server, and how it is started: a fork of a process without other threads, a fresh
+interpreter beside one."""
 
 from multiprocessing import forkserver as mp_forkserver
 
