@@ -203,11 +203,12 @@ class DaskPool:
 
         # process-wide while the pool lives (restored by close); a local cluster's servers get the same
         # (a remote cluster keeps its own)
-        self._config = dask.config.set({**servers.config(), "distributed.comm.timeouts.connect": CONNECT_TIMEOUT})
+        settings = servers.config()
+        self._config = dask.config.set({**settings, "distributed.comm.timeouts.connect": CONNECT_TIMEOUT})
         if address == "local":
             forkserver.start()
             n = n_local or min(2, os.cpu_count() or 1)
-            self.cluster = LocalServers(n, servers.config(), START_METHOD)
+            self.cluster = LocalServers(n, settings, START_METHOD)
             # the results straight from the workers, not relayed by the scheduler (a remote cluster's
             # client may not reach its workers: it keeps distributed's default)
             client = Client(self.cluster.address, timeout=CONNECT_TIMEOUT, direct_to_workers=True)

@@ -38,6 +38,15 @@ def start() -> None:
             forkserver.ensure_running()
 
 
+def forkable() -> bool:
+    """Whether this process may fork a server: POSIX, and no Python thread but this one (so no lock
+    is held across the fork; distributed's offload thread, once a client has used it, is one)."""
+    import os
+    import threading
+
+    return os.name == "posix" and threading.active_count() == 1
+
+
 def _fork_server() -> bool:
     """Start multiprocessing's forkserver as a fork of this process instead of a fresh interpreter,
     when this process has no other Python thread (then no lock is held across the fork): it starts
@@ -46,11 +55,10 @@ def _fork_server() -> bool:
     one runs already or this process has threads (then the caller starts a fresh interpreter)."""
     import os
     import socket
-    import threading
     from multiprocessing import connection, forkserver, resource_tracker, util
 
     server = forkserver._forkserver
-    if threading.active_count() > 1 or os.name != "posix":
+    if not forkable():
         return False
     with server._lock:
         if server._forkserver_pid is not None:

@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 import time
 
+from baker import forkserver
+
 # to reach the scheduler, and to give up on one lost mid-bake
 CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")
 # the local servers poll at these intervals while idle too; at distributed's defaults (20 ms event-loop
@@ -101,14 +103,6 @@ def _serve_forked(mine_fd: int, *args) -> None:
     serve(*args, close_fd=mine_fd)
 
 
-def _forkable() -> bool:
-    """Whether this process may fork a server: POSIX, and no Python thread but this one (so no lock
-    is held across the fork; distributed's offload thread, once a client has used it, is one)."""
-    import threading
-
-    return os.name == "posix" and threading.active_count() == 1
-
-
 def start_scheduler() -> bool:
     """Fork the local cluster's scheduler from this process now, if it has no other thread, for the
     next LocalServers to take (take_scheduler); it then starts beside this process's own work.
@@ -121,7 +115,7 @@ def start_scheduler() -> bool:
             return False
         _EARLY[2].close()
         _EARLY = None
-    if not _forkable():
+    if not forkserver.forkable():
         return False
     ctx = multiprocessing.get_context("fork")
     mine, theirs = ctx.Pipe()

@@ -383,9 +383,9 @@ _DONE = False  # set once a bake's folder is written: the command may exit at on
 def cmd_bake(args) -> int:
     global _DONE
     scene = _scene(args.scene)
-    import baker.bake  # noqa: F401  (its modules, numba's among them, loaded before the freeze)
-
     if _OWN_PROCESS:
+        import baker.bake  # noqa: F401  (its modules, numba's among them, loaded before the freeze)
+
         freeze_heap()
     ensure_bake(scene, args)
     _DONE = True
