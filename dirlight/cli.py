@@ -7,7 +7,6 @@ import math
 import sys
 from pathlib import Path
 
-from baker import forkserver, servers
 from baker.errors import DirlightError
 
 
@@ -329,17 +328,6 @@ def _scene(path: Path):
     return load_scene(path)
 
 
-def freeze_heap() -> None:
-    """The objects this process holds so far (the imported modules': some 130k) out of the cyclic
-    garbage collector's reach for the rest of the process: a bake allocates few containers, but
-    each full collection walked them all. A courtyard bake's process spent 0.12 s collecting
-    (0.09 s frozen), 0.34 s as a Dask client (0.24 s: distributed is imported after the freeze).
-    For a process that bakes once and exits (`dirlight bake`), not for a library call."""
-    import gc
-
-    gc.freeze()
-
-
 def ensure_bake(scene, args) -> Path:
     """Reuse the current bake or make it first (commands that need a bake call this)."""
     from baker.bake import bake, resolve_config
@@ -376,19 +364,8 @@ def _scene_and_bake(args, camera: str | None = None, props: bool = False, need_c
     return scene, read_bake(ensure_bake(scene, args))
 
 
-_OWN_PROCESS = False  # set by entry(): this process is the `dirlight` command's, not a caller's
-_DONE = False  # set once a bake's folder is written: the command may exit at once (entry)
-
-
 def cmd_bake(args) -> int:
-    global _DONE
-    scene = _scene(args.scene)
-    if _OWN_PROCESS:
-        import baker.bake  # noqa: F401  (its modules, numba's among them, loaded before the freeze)
-
-        freeze_heap()
-    ensure_bake(scene, args)
-    _DONE = True
+    ensure_bake(_scene(args.scene), args)
     return 0
 
 
@@ -873,21 +850,8 @@ def _check_numbers(args) -> None:
 
 
 def entry() -> None:
-    """The `dirlight` command (and `python -m dirlight`): main(), then, after a finished bake, the
-    process's exit without the interpreter's teardown. The bake's files are written and closed,
-    its pools and cluster closed; what is left is the teardown of the modules it loaded (numba,
-    distributed's threads and atexit hooks: 0.36 s of a Dask bake's wall, measured on a local
-    cluster's start and close). Its children exit on their pipes' end."""
-    global _OWN_PROCESS
-    _OWN_PROCESS = True
-    code = main()
-    if _DONE:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        import os
-
-        os._exit(code)
-    raise SystemExit(code)
+    """The `dirlight` command (and `python -m dirlight`)."""
+    raise SystemExit(main())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -899,9 +863,6 @@ def main(argv: list[str] | None = None) -> int:
             configure(args.gl, args.gpu)
         _check_numbers(args)
         _check_outputs(args)
-        if _OWN_PROCESS and args.command == "bake" and forkserver.is_local(args.dask):
-            # the local cluster's scheduler starts on the core this process's imports leave idle
-            servers.start_scheduler()
         return COMMANDS[args.command](args)
     except DirlightError as e:
         print(f"dirlight: error: {e}", file=sys.stderr)
