@@ -324,7 +324,7 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
             f"{cfg.samples} samples, {cfg.bounces} bounces, " + ("on Dask" if dask else f"{cfg.workers} workers"))
         has_sun = scene.sun is not None and float(np.max(scene.sun.irradiance)) > 0
         state = _load_checkpoint(ckpt, key)
-        cluster = connecting.pool(work, size, key) if connecting else None
+        cluster = connecting.pool(work, size, key, CHUNK_TEXELS) if connecting else None
         return _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels, normal_map,
                             has_sun, t0, t_setup, cluster, log)
 

@@ -14,11 +14,17 @@ The same passes as the local process pool (baker.bake.Workers), run as dask.dist
   scheduler ends the bake with one line, and the next bake resumes from the checkpoint of the
   last finished pass, as an interrupted local bake does.
 
-dask is imported here only: a local bake does not pay for it.
+A local cluster (`local[:N]`) is distributed's own LocalCluster: the scheduler in the bake's
+process, N nannies there too, each nanny's worker a process of its own (one thread), restarted by
+its nanny when it dies.
+
+distributed is imported inside the functions only: a bake without --dask does not import it, and
+runs where it is not installed (the `cluster` extra: pip install 'dirlight[cluster]').
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import pickle
 import time
@@ -27,23 +33,58 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import forkserver, integrate, servers
+from baker import integrate
 from baker.errors import DirlightError
 
-CONNECT_TIMEOUT = servers.CONNECT_TIMEOUT  # to reach the scheduler, and to give up on one lost mid-bake
-START_METHOD = forkserver.START_METHOD  # how a local cluster starts its workers (baker/forkserver.py)
-LOCAL_QUIET = servers.LOCAL_QUIET
-LocalServers = servers.LocalServers
+CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")  # to reach the scheduler, and to give up on one lost mid-bake
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
 RESUBMITS = 3  # a pass's tasks sent again after a worker died with their shared data (DaskPool._run)
 TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
+MISSING = "--dask needs the package distributed: pip install 'dirlight[cluster]'"
+# dask settings of the bake's client, and of a local cluster's scheduler and workers (a LocalCluster's
+# nannies hand the client process's dask config to the workers they start); a remote cluster keeps its own
+LOCAL_CONFIG = {
+    # the workers' statistical profiler samples the task thread every 10 ms under the GIL (docs/dask.md)
+    "distributed.worker.profile.enabled": False,
+    # the servers poll less while idle: distributed's defaults (20 ms event-loop tick, 100 ms memory
+    # monitor, 500 ms system monitor) cost a share of the two cores through the bake
+    "distributed.admin.tick.interval": "1s", "distributed.worker.memory.monitor-interval": "500ms",
+    "distributed.admin.system-monitor.interval": "5s",
+    # the scheduler queues a pass's tasks and hands them out as workers free up: nothing to steal
+    "distributed.scheduler.work-stealing": False,
+    # its ReduceReplicas policy (every 2 s) drops the broadcast copies of a pass's shared data on workers
+    # that hold no task for them yet, and their tasks then fetch the data again from another worker
+    "distributed.scheduler.active-memory-manager.start": False,
+    # distributed's nannies start their workers with MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's
+    # mmap threshold at 128 KiB: every temporary array of a chunk is then mmapped and faulted in afresh
+    # (docs/dask.md measures it); None unsets it (distributed's documented way to drop a variable)
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+LOCAL_PRELOAD = ["baker.kernelwarm"]  # each local worker loads the compiled gather kernels as it starts
 _CACHE: dict[str, integrate.Work] = {}  # on a worker: the plugin's Work per bake key
+
+
+def is_local(spec: str | None) -> bool:
+    """Whether a --dask spec names a local cluster ('local' or 'local:N')."""
+    s = (spec or "").strip()
+    return s == "local" or s.startswith("local:")
+
+
+def require_distributed() -> None:
+    """Raise the one-line DirlightError naming the `cluster` extra when distributed is not importable
+    (found without importing it: this runs before the bake's work, the import beside it)."""
+    try:
+        found = importlib.util.find_spec("distributed") is not None
+    except (ImportError, ValueError):  # a parent package that fails, or a module without a spec
+        found = False
+    if not found:
+        raise DirlightError(MISSING)
 
 
 def parse_spec(spec: str) -> tuple[str, int | None]:
     """'local' | 'local:N' | a scheduler address | a scheduler file -> (address or 'local', N)."""
     s = spec.strip()
-    if forkserver.is_local(s):
+    if is_local(s):
         n = s.partition(":")[2]
         if n and not (n.isdigit() and 1 <= int(n) <= 256):
             raise DirlightError(f"--dask local:N needs N in [1, 256], got '{n}'")
@@ -151,19 +192,20 @@ class DaskPool:
     """baker.bake.Workers' interface (run_pass, close) on a Dask cluster, and map() for the probes
     and the prop volumes."""
 
+    bake_tracer = staticmethod(bake_tracer)  # for the probes' tasks: baker.probes does not import this module
+
     def __init__(self, spec: str, log=print):
         """Connect to the cluster `spec` names (parse_spec), or start a local one."""
-        from baker.bake import CHUNK_TEXELS
-
         address, n_local = parse_spec(spec)
         self.where = "a local cluster" if address == "local" else address
         self.log = log
-        self.chunk_texels = CHUNK_TEXELS
+        self.chunk_texels = 0  # set by attach
         self.chunks_per_task = None
         self.profiles: list[PassProfile] = []
         self.cluster = None
         self.client = None
         self.plugin = None
+        self._config = None
         self.payload_bytes = 0
         self.setup_seconds = 0.0
         try:
@@ -174,10 +216,11 @@ class DaskPool:
             self.close()
             raise
 
-    def attach(self, work: integrate.Work, size: tuple[int, int], key: str) -> DaskPool:
+    def attach(self, work: integrate.Work, size: tuple[int, int], key: str, chunk_texels: int) -> DaskPool:
         """Send the bake's Work to every worker (a plugin: now, and to any worker that joins later),
-        which builds its embree scene from it; returns self."""
-        self.key, self.n, self.size = key, len(work.texels), size
+        which builds its embree scene from it; the passes' tasks are runs of seed chunks of
+        chunk_texels texels (baker.bake.CHUNK_TEXELS); returns self."""
+        self.key, self.n, self.size, self.chunk_texels = key, len(work.texels), size, chunk_texels
         payload = _work_payload(work)
         self.payload_bytes = len(payload)
         t = time.perf_counter()
@@ -193,25 +236,33 @@ class DaskPool:
                  f"MiB per worker, set up in {self.setup_seconds:.1f} s; dashboard {link}")
         return self
 
-    _silence = staticmethod(servers.silence)
+    @staticmethod
+    def _silence() -> None:
+        """distributed's and tornado's loggers quiet: a failure reaches the user as one DirlightError
+        (and a lost worker as a "dask:" line of the bake's log, run_pass)."""
+        import logging
+
+        for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
+                     "distributed.core", "distributed.comm", "distributed.client",
+                     "tornado", "tornado.application"):  # its "Exception in callback" when a lost scheduler resets the socket
+            logging.getLogger(name).setLevel(logging.CRITICAL)
 
     def _connect(self, address: str, n_local: int | None):
-        import dask
-        from distributed import Client
+        try:
+            import dask
+            from distributed import Client
+        except ImportError as e:
+            raise DirlightError(f"{MISSING} ({_first_line(e)})") from None
 
         self._silence()  # after distributed's import, which sets its loggers' levels
-
-        # process-wide while the pool lives (restored by close); a local cluster's servers get the same
-        # (a remote cluster keeps its own)
-        settings = servers.config()
-        self._config = dask.config.set({**settings, "distributed.comm.timeouts.connect": CONNECT_TIMEOUT})
+        # process-wide while the pool lives (restored by close); a local cluster's workers get the same
+        self._config = dask.config.set({**LOCAL_CONFIG, "distributed.comm.timeouts.connect": CONNECT_TIMEOUT})
         if address == "local":
-            forkserver.start()
             n = n_local or min(2, os.cpu_count() or 1)
-            self.cluster = LocalServers(n, settings, START_METHOD)
+            self.cluster = _local_cluster(n)
             # the results straight from the workers, not relayed by the scheduler (a remote cluster's
             # client may not reach its workers: it keeps distributed's default)
-            client = Client(self.cluster.address, timeout=CONNECT_TIMEOUT, direct_to_workers=True)
+            client = Client(self.cluster, timeout=CONNECT_TIMEOUT, direct_to_workers=True)
             client.wait_for_workers(n, timeout=60)
             return client
         try:
@@ -264,6 +315,9 @@ class DaskPool:
                 if TASK_HOOK is not None:
                     TASK_HOOK(self, i)
             prof.workers_lost = len(workers_before - set(self.client.nthreads()))
+            if prof.workers_lost:
+                self.log(f"dask: {prof.workers_lost} worker(s) lost during {_what(kind, pass_index)}; "
+                         "their tasks ran again")
         except DirlightError:
             raise
         except Exception as e:  # the scheduler gone, or a task failed on every worker it tried
@@ -290,7 +344,8 @@ class DaskPool:
             except _DataLost as e:
                 if attempt == RESUBMITS:
                     raise ConnectionError(f"{e}, {RESUBMITS + 1} times") from None
-                self.client.wait_for_workers(1, timeout=60)
+                self.log(f"dask: {e}; the {len(left)} tasks left sent again with the data ({attempt + 1} of {RESUBMITS})")
+                self.client.wait_for_workers(1, timeout=60)  # raises TimeoutError: the pass then fails with one line
             finally:
                 for f in [*futures, *shared]:
                     f.release()
@@ -327,8 +382,7 @@ class DaskPool:
                 yield f, r
 
     def _lost(self, kind: str, pass_index: int, e: Exception) -> DirlightError:
-        what = "the direct pass" if kind == "direct" else f"bounce pass {pass_index}"
-        return DirlightError(f"the Dask cluster failed during {what} ({type(e).__name__}: {_first_line(e)}); "
+        return DirlightError(f"the Dask cluster failed during {_what(kind, pass_index)} ({type(e).__name__}: {_first_line(e)}); "
                              "run the bake again to resume from the last finished pass")
 
     def _zeros(self) -> dict[str, np.ndarray]:
@@ -371,22 +425,27 @@ class DaskPool:
                 "setup_seconds": round(self.setup_seconds, 3), "passes": [p.summary() for p in self.profiles]}
 
     def close(self) -> None:
+        """Close the client, and the local cluster if this pool started one; on someone else's cluster,
+        free the bake's Work on its workers first (a failure to is logged: the workers keep ~10-20 MiB
+        until they restart)."""
         client, cluster = self.client, self.cluster
         self.client = self.cluster = None
         try:
             if client is not None:
-                if cluster is None and getattr(self, "plugin", None) is not None:  # someone else's cluster
-                    try:  # free our Work on its workers
+                if cluster is None and self.plugin is not None:
+                    try:
                         client.unregister_worker_plugin(self.plugin.name)
-                    except Exception:
-                        pass
+                    except Exception as e:  # the scheduler gone: nothing of ours left to free there
+                        self.log(f"dask: the bake's Work stays on the workers ({type(e).__name__}: {_first_line(e)})")
                 client.close(timeout=10)
         finally:
-            if cluster is not None:
-                cluster.close(timeout=10)
-            if getattr(self, "_config", None) is not None:
-                self._config.__exit__(None, None, None)
-                self._config = None
+            try:
+                if cluster is not None:
+                    cluster.close(timeout=10)
+            finally:
+                if self._config is not None:
+                    self._config.__exit__(None, None, None)
+                    self._config = None
 
     def __enter__(self):
         return self
@@ -395,40 +454,58 @@ class DaskPool:
         self.close()
 
 
+def _local_cluster(n: int):
+    """distributed's LocalCluster of n one-thread workers, each in a process of its own under a
+    nanny (which starts it again if it dies), its scheduler in this process; the dashboard on a
+    free port (bokeh's, where installed)."""
+    import logging
+
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
+                        dashboard_address=":0", silence_logs=logging.CRITICAL, preload=LOCAL_PRELOAD)
+
+
 class Connecting:
     """A DaskPool being made on a thread (bake() builds the atlas meanwhile: a local cluster's
-    processes and its dashboard take ~2 s to start); closes the pool on exit."""
+    processes and its dashboard take seconds to start); closes the pool on exit."""
 
     def __init__(self, spec: str, log=print):
         from concurrent.futures import ThreadPoolExecutor
 
-        address, _ = parse_spec(spec)  # a bad spec fails here, before any work
-        if address == "local":  # forked now, from this thread alone: both start beside the atlas build
-            servers.start_scheduler()  # a no-op if the CLI started it
-            forkserver.start()
+        parse_spec(spec)  # a bad spec, or no distributed, fails here, before any work
+        require_distributed()
+        self.log = log
+        self._taken = False
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="dirlight-dask")
         self._future = self._executor.submit(DaskPool, spec, log)
 
-    def pool(self, work: integrate.Work, size: tuple[int, int], key: str) -> DaskPool:
-        return self._future.result().attach(work, size, key)
+    def pool(self, work: integrate.Work, size: tuple[int, int], key: str, chunk_texels: int) -> DaskPool:
+        """The connected pool with the bake's Work attached (DaskPool.attach); raises its connection error."""
+        self._taken = True
+        return self._future.result().attach(work, size, key, chunk_texels)
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self._executor.shutdown(wait=True)
-        try:
-            pool = self._future.result()
-        except BaseException:  # it never connected: the error, if the bake got that far, was raised by pool()
-            return
-        pool.close()
+        error = self._future.exception()
+        if error is None:
+            self._future.result().close()
+        elif not self._taken:  # the bake failed before it asked for the pool: its own error is the one raised
+            self.log(f"dask: the cluster did not start either ({type(error).__name__}: {_first_line(error)})")
 
 
 class _DataLost(Exception):
     """A pass's tasks cancelled while the scheduler runs: the data they share died with a worker."""
 
 
-def _first_line(e: Exception) -> str:
+def _what(kind: str, pass_index: int) -> str:
+    return "the direct pass" if kind == "direct" else f"bounce pass {pass_index}"
+
+
+def _first_line(e: BaseException) -> str:
     lines = str(e).strip().splitlines()
     return lines[0][:160] if lines else ""
 

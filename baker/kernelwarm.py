@@ -1,5 +1,6 @@
-"""Imported by the Dask forkserver before it forks the workers (baker.forkserver.PRELOAD):
-loads the compiled gather kernels once, so every worker it forks starts with them (kernels.warm)."""
+"""A local Dask cluster's worker preload (baker.cluster.LOCAL_PRELOAD, distributed's `preload`):
+imported by each worker as it starts, it loads the compiled gather kernels there (kernels.warm),
+so the first gather task of a new worker does not pay for numba's cache."""
 
 from baker import kernels
 

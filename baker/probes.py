@@ -345,13 +345,12 @@ def _ignore_sigint() -> None:
 
 
 def _cluster_task(shared: tuple, task: tuple[int, int, int]) -> tuple:
-    """On a Dask worker (baker.cluster): one chunk of trace_all; the worker's bake tracer when it
-    holds one (the same triangles), else one built once per worker."""
-    from baker import cluster
-
-    w, points = shared
+    """On a Dask worker (baker.cluster): one chunk of trace_all. shared: (ProbeWork, points (n, 3),
+    bake_tracer: a function -> the worker's bake tracer or None); that tracer when the worker holds
+    one (the same triangles), else one built once per worker."""
+    w, points, bake_tracer = shared
     if w.tracer is None:  # cached on the shared object: ProbeWork pickles without it (another worker may fetch it)
-        w.tracer = cluster.bake_tracer() or w.tris.tracer()
+        w.tracer = bake_tracer() or w.tris.tracer()
     chunk, start, stop = task
     return (start, *trace_layers(w, points[start:stop], chunk))
 
@@ -376,7 +375,8 @@ def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
     pool = None
     try:
         if cluster is not None:
-            results = cluster.map(_cluster_task, (replace(w, tracer=None), _POINTS), tasks, what="probes")
+            results = cluster.map(_cluster_task, (replace(w, tracer=None), _POINTS, cluster.bake_tracer), tasks,
+                                  what="probes")
         elif workers > 1 and len(tasks) > 1 and n * w.samples >= min_rays:
             pool = mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=_ignore_sigint)
             results = pool.imap_unordered(_task, tasks)

@@ -1,6 +1,7 @@
-"""The bake on a Dask cluster (baker/cluster.py, issue #17): the local bake bit for bit whatever
-the worker count or task size, a worker killed mid-pass changes nothing, a lost scheduler is one
-line and the next bake resumes from the last finished pass."""
+"""The bake on a Dask cluster (baker/cluster.py): the local bake bit for bit whatever the worker
+count or task size, a worker killed mid-pass changes nothing, a lost scheduler is one line and the
+next bake resumes from the last finished pass; without distributed, --dask is one line naming the
+extra, and no baker module imports it (or the cluster module) where it need not."""
 
 from __future__ import annotations
 
@@ -86,17 +87,19 @@ def test_dask_bake_equals_the_local_bake(local_bake, tmp_path, monkeypatch, spec
 
 @pytest.mark.parametrize("spec", ["local:2", "local:1"])
 def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypatch, spec):
-    """SIGKILL a worker after the first task of bounce pass 1 has come back: its tasks rerun on the
-    other, and on the worker LocalServers starts in its place (on local:1 the bake can finish only
-    there); the bake is the local one, bit for bit."""
+    """SIGKILL a worker process after the first task of bounce pass 1 has come back: its tasks rerun
+    on the other worker and on the one its nanny starts in its place (on local:1 the bake can finish
+    only there, after the pass's tasks are sent again with the bounce map the dead worker held);
+    the bake is the local one, bit for bit."""
     path, local = local_bake
     monkeypatch.setattr(cluster, "TASKS_PER_THREAD", 100)  # one seed chunk per task: ~11 tasks per pass
-    killed, restarts = [], []
+    killed, later = [], []
 
     def kill_one(pool, index):
         prof_kinds = [p.kind for p in pool.profiles]
-        if prof_kinds.count("gather") == 2 and not restarts:  # a pass later: the new worker has started
-            restarts.append(pool.cluster.restarts)
+        if prof_kinds.count("gather") == 2 and not later:  # a pass later: the nanny's new worker joins
+            pool.client.wait_for_workers(pool.workers, timeout=60)
+            later.append(set(pool.client.nthreads()))
         if killed or prof_kinds.count("gather") != 1:  # in the second gather pass (the first is not in profiles yet)
             return
         pids = pool.client.run(os.getpid)
@@ -107,7 +110,9 @@ def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypa
     monkeypatch.setattr(cluster, "TASK_HOOK", kill_one)
     out = tmp_path / "killed.bake"
     assert main(["bake", str(path), "--dask", spec, "--out", str(out)]) == 0
-    assert killed and restarts == [1]
+    workers = int(spec.partition(":")[2])
+    assert killed and len(later) == 1
+    assert killed[0][0] not in later[0] and len(later[0]) == workers, (killed, later)  # a new worker in its place
     import json
 
     passes = json.loads((out / "manifest.json").read_text())["stats"]["dask"]["passes"]
@@ -136,7 +141,7 @@ def test_the_probes_shared_work_moves_to_another_worker_after_a_task_traced_with
     pool = cluster.DaskPool("local:2", log=lambda m: None)
     try:
         first, second = sorted(pool.client.nthreads())
-        shared = pool.client.scatter([(work, points)], workers=[first])[0]
+        shared = pool.client.scatter([(work, points, pool.bake_tracer)], workers=[first])[0]
         results = [pool.client.submit(probes._cluster_task, shared, (0, 0, 2), workers=[w], allow_other_workers=False,
                                       pure=False).result(timeout=60) for w in (first, second)]
     finally:
@@ -194,12 +199,10 @@ def test_a_lost_scheduler_is_one_line_and_the_bake_resumes(tmp_path, local_bake)
 
 
 def test_a_second_local_cluster_takes_large_messages_and_its_workers_keep_glibcs_malloc(monkeypatch):
-    """Two local clusters one after the other in one process (daskbench, the tests; a worker
-    started again after one died is the same case), each sent an array above distributed's offload threshold (10 MiB).
-    With workers forked from the client, the second cluster's workers inherited distributed's offload
-    executor without its thread and hung on the message for ever; forked from the forkserver they
-    take it. Their environment holds no MALLOC_TRIM_THRESHOLD_ (distributed's default, which pins
-    glibc's mmap threshold and cost the bake's tasks ~1.7x their time)."""
+    """Two local clusters one after the other in one process (the tests do this), each sent an
+    array above distributed's offload threshold (10 MiB): both take it. Their workers' environment
+    holds no MALLOC_TRIM_THRESHOLD_ (distributed's nannies set it by default; cluster.LOCAL_CONFIG
+    unsets it: it pins glibc's mmap threshold, docs/dask.md)."""
     import numpy as np
 
     big = np.arange(3 * 2**20, dtype=np.float32)  # 12 MiB
@@ -214,46 +217,50 @@ def test_a_second_local_cluster_takes_large_messages_and_its_workers_keep_glibcs
             pool.close()
 
 
-_EARLY = r"""
-import os, sys
-from baker import servers
-assert servers.start_scheduler()
-early = servers._EARLY[1]
-if sys.argv[1] == "orphan":  # the bake's process dies before any cluster took the scheduler
-    assert early._popen is not None and servers._EARLY[2].poll(60)
-    print(early.pid, flush=True)
-    os._exit(0)
-from baker import cluster
-pool = cluster.DaskPool("local:1", log=lambda m: None)
-try:
-    print(pool.cluster.procs[0] is early, pool.client.submit(sum, [1, 2], pure=False).result(timeout=60))
-finally:
-    pool.close()
-print(early.is_alive(), servers.take_scheduler() is None)
+_NO_DISTRIBUTED = r"""
+import runpy, sys
+sys.modules["distributed"] = None  # import distributed now raises ImportError
+sys.argv = ["dirlight", *sys.argv[1:]]
+runpy.run_module("dirlight", run_name="__main__")
 """
 
 
-def test_the_scheduler_started_early_serves_the_next_local_cluster_and_ends_with_it():
-    """`dirlight bake --dask local` forks the scheduler before its imports (servers.start_scheduler):
-    the next local cluster takes that one (no second scheduler), runs tasks on it and closes it."""
-    r = subprocess.run([sys.executable, "-c", _EARLY, "take"], capture_output=True, text=True, timeout=180)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.split() == ["True", "3", "False", "True"], (r.stdout, r.stderr)
+def test_dask_without_distributed_is_one_line_naming_the_extra(tmp_path):
+    """`--dask` where distributed cannot be imported: exit 2 and one stderr line that names
+    pip install 'dirlight[cluster]', before any bake work (no folder, no checkpoint)."""
+    path = _scene(tmp_path)
+    out = tmp_path / "x.bake"
+    r = subprocess.run([sys.executable, "-c", _NO_DISTRIBUTED, "bake", str(path), "--dask", "local:1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and lines[0].startswith("dirlight: error:") and "pip install 'dirlight[cluster]'" in lines[0], lines
+    assert not out.exists() and not out.with_name(out.name + ".partial").exists()
 
 
-def test_an_early_scheduler_no_cluster_took_ends_with_the_bakes_process():
-    """A bake that ends before it needs the cluster (the bake is current, or an error) leaves no
-    scheduler behind: it exits when its pipe to the bake's process closes."""
-    r = subprocess.run([sys.executable, "-c", _EARLY, "orphan"], capture_output=True, text=True, timeout=180)
-    assert r.returncode == 0, r.stderr
-    pid = int(r.stdout.split()[0])
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().split(")")[1].split()[0]
-        except FileNotFoundError:
-            return
-        if state == "Z":  # exited; not yet reaped by its new parent
-            return
-        time.sleep(0.1)
-    pytest.fail(f"the early scheduler {pid} still runs 30 s after the bake's process ended")
+def _imports(module: Path) -> set[str]:
+    """Every module a file imports, at its top or inside a function ("from baker import x" -> baker.x)."""
+    import ast
+
+    names = set()
+    for node in ast.walk(ast.parse(module.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+            names.update(f"{node.module}.{a.name}" for a in node.names)
+    return names
+
+
+def test_the_cluster_imports_are_one_way_and_distributed_only_inside_functions():
+    """baker.cluster does not import baker.bake, and no baker module but baker.bake imports
+    baker.cluster (counting imports inside functions); importing the baker does not import
+    distributed or dask (the `cluster` extra)."""
+    root = Path(__file__).resolve().parents[1] / "baker"
+    assert "baker.bake" not in _imports(root / "cluster.py")
+    users = sorted(f.stem for f in root.glob("*.py") if f.stem != "cluster" and "baker.cluster" in _imports(f))
+    assert users == ["bake"], users
+    code = ("import sys, baker.bake, baker.cluster, baker.probes, baker.props, baker.kernels\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('distributed', 'dask')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", (r.stdout, r.stderr)
