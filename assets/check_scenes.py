@@ -27,11 +27,11 @@ import argparse
 import io
 import sys
 import tempfile
+import tomllib
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-import tomllib
 import trimesh
 from PIL import Image
 from scipy.sparse import coo_matrix

@@ -616,8 +616,9 @@ def _texture_rgba(gl: g.GLTF2, index: int) -> np.ndarray:
 def preview(folder: Path, out: Path, size=(160, 120), spp=32) -> None:
     """Quick Mitsuba renders of every camera from world_triangles (Lambert, mask, two-sided where
     the file says so), to look at the composition; not the accuracy reference."""
-    import mitsuba as mi
     import tomllib
+
+    import mitsuba as mi
 
     mi.set_variant("scalar_rgb")
     doc = tomllib.loads((folder / "scene.toml").read_text())

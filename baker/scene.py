@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import hashlib
 import math
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-import tomllib
 
 from baker.errors import DirlightError
+from baker.variant import STUDY_BASES, Base
 
 
 @dataclass
@@ -293,7 +294,7 @@ class Scene:
     exposure: float = 1.0
     content_hash: str = ""
     shadows: Shadows = field(default_factory=Shadows)
-    render_mode: str = "ad"  # [render] mode: the shading mode the scene is viewed in, before its sun layer
+    render_mode: Base = Base.AD  # [render] mode: the base the scene is viewed in (baker/variant.py default_variant)
     reflection_probes: list[ReflectionProbe] = field(default_factory=list)  # [[reflection_probe]]
 
     @property
@@ -325,7 +326,7 @@ _BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "sun_sampl
               "lightmap_uv", "prop_resolution"}
 LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
 _RENDER_KEYS = {"size", "exposure", "mode"}
-RENDER_MODES = ("flat", "sh", "dominant", "ad")  # [render] mode: the shading a scene is viewed in (viewer.shading)
+RENDER_MODES = tuple(b for b in Base if b not in STUDY_BASES)  # [render] mode: the base a scene is viewed in
 _CAMERA_KEYS = {"name", "position", "target", "fov_y_deg"}
 _SHADOWS_KEYS = {"cone_deg", "influence", "method", "light", "sun_cone_deg", "scale"}
 SHADOW_SCALES = (1, 2, 4)
@@ -656,14 +657,15 @@ def _parse_reflection_probe(t, i: int) -> ReflectionProbe:
                            influence_min=ilo, influence_max=ihi)
 
 
-def _parse_render(t: dict) -> tuple[tuple[int, int], float]:
+def _parse_render(t: dict) -> tuple[tuple[int, int], float, Base]:
     _check_keys(t, _RENDER_KEYS, "[render]")
-    if t.get("mode", "ad") not in RENDER_MODES:
-        raise DirlightError(f"render.mode must be one of {', '.join(RENDER_MODES)}, got {t['mode']!r}")
+    mode = t.get("mode", "ad")
+    if mode not in [b.value for b in RENDER_MODES]:
+        raise DirlightError(f"render.mode must be one of {', '.join(map(str, RENDER_MODES))}, got {mode!r}")
     size = t.get("size", [320, 240])
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(s, int) and 8 <= s <= 8192 for s in size)):
         raise DirlightError(f"render.size must be [width, height] in pixels, got {size!r}")
-    return (size[0], size[1]), _num(t.get("exposure", 1.0), "render.exposure", 1e-6, 1e6)
+    return (size[0], size[1]), _num(t.get("exposure", 1.0), "render.exposure", 1e-6, 1e6), Base(mode)
 
 
 # ---------------------------------------------------------------- glTF
@@ -718,8 +720,7 @@ def load_scene(path: str | Path) -> Scene:
     sun = _parse_sun(doc["sun"]) if "sun" in doc else None
     sky = _parse_sky(doc["sky"]) if "sky" in doc else None
     bake = _parse_bake(doc.get("bake", {}))
-    size, exposure = _parse_render(doc.get("render", {}))
-    render_mode = doc.get("render", {}).get("mode", "ad")
+    size, exposure, render_mode = _parse_render(doc.get("render", {}))
     cams = doc.get("camera", [])
     if not isinstance(cams, list):
         raise DirlightError(f"{path}: cameras are [[camera]] tables")

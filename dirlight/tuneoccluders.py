@@ -1,12 +1,12 @@
 """`dirlight tune --occluders`: the dynamic occluders' knobs, after the bake's (dirlight/tune.py).
 
 Each is judged where it matters, in the shadow region of posed frames against Mitsuba renders that
-contain the occluders (dirlight/shadowstudy.py's region: the pixels the occluders darken, less
+contain the occluders (viewer/shadowregion.py's region: the pixels the occluders darken, less
 their own), on the chosen bake in the chosen mode:
 - per character, its level of detail (`spheres` in CHARACTER_LODS primitives), against the
   reference of the finest (13: the capsule walker itself);
 - the occluder passes' resolution (`[shadows] scale` 1, 2 or 4: 1/scale of the frame per axis);
-- per prop, its occlusion-grid resolution (`[bake] prop_resolution`, dirlight/propstudy.py).
+- per prop, its occlusion-grid resolution (`[bake] prop_resolution`).
 
 The region's absolute error is set by the method (the talk's cone around the dominant direction
 is not the true visibility: 0.17 rel. MAE for the courtyard's table at any grid), not by the knob;
@@ -43,13 +43,13 @@ def within(err: dict, best: dict, budgets) -> bool:
 
 def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
     """Character level of detail, then the occluder passes' scale at it (module docstring)."""
-    from dirlight.shadowstudy import capsule_mask, choose_poses, region_metrics, render_ours, shadow_region
     from viewer.camera import View
     from viewer.context import headless_context
     from viewer.passes.occluders import scene_rows
     from viewer.reference import render_reference_timed
     from viewer.renderer import Renderer
     from viewer.shading import split_variant
+    from viewer.shadowregion import capsule_mask, choose_poses, region_metrics, render_ours, shadow_region
 
     chars = [i for i, o in enumerate(scene.occluders) if isinstance(o, CharacterOccluder)]
     if not chars:
@@ -98,26 +98,33 @@ def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int
             "default": {"spheres": [scene.occluders[i].spheres for i in chars], "scale": scene.shadows.scale}}
 
 
+RESOLUTIONS = (4, 8, 16, 32, 48)  # prop grid resolutions tried
+PROP_RAYS = 256  # rays per grid cell of the volumes tried (the bake's default)
+
+
 def props(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
     """The smallest prop-grid resolution within the budget of the finest (module docstring)."""
-    from dirlight import propstudy
+    from baker.props import prop_meshes
+    from viewer.shadowregion import VolumeConfigs, default_times, prop_region_rows
 
     owners = [i for i, o in enumerate(scene.occluders) if isinstance(o, PropOccluder)]
     if not owners:
         return None
     cam = nearest_camera(scene, np.concatenate([scene.occluders[i].path for i in owners]))
-    res = propstudy.study(scene, bake, cam, None, propstudy.RESOLUTIONS, (), spp, ssaa, timing=False,
-                          log=log, mode=mode)
-    seen = [i for i, n in enumerate(res["pixels"]) if n > 0]  # placements whose shadow is in view
+    times = default_times(scene)
+    configs = VolumeConfigs(scene, prop_meshes(scene), RESOLUTIONS, PROP_RAYS, log)
+    rows, pixels = prop_region_rows(scene, bake, cam, times, configs, [("volume", r) for r in RESOLUTIONS],
+                                    spp, ssaa, mode, log=log)
+    seen = [i for i, n in enumerate(pixels) if n > 0]  # placements whose shadow is in view
     if not seen:
         return {"camera": cam.name, "skipped": f"no placement shows a prop's shadow to camera {cam.name}"}
     summ = [{"key": k, "bytes": sel[0]["bytes"],
              **{m: float(np.mean([r[m] for r in sel])) for m in ("rel_mae", "flip")}}
-            for k in propstudy.RESOLUTIONS
-            for sel in [[r for r in res["rows"] if r["kind"] == "volume" and r["key"] == k and r["placement"] in seen]]]
+            for k in RESOLUTIONS
+            for sel in [[r for r in rows if r["key"] == k and r["placement"] in seen]]]
     best = max(summ, key=lambda s: s["key"])
     pick = min(s["key"] for s in summ if within(s, best, budgets))
-    return {"camera": cam.name, "times": [res["times"][i] for i in seen],
+    return {"camera": cam.name, "times": [times[i] for i in seen],
             "rows": [{"resolution": s["key"], "rel_mae": s["rel_mae"], "flip": s["flip"], "bytes": s["bytes"]}
                      for s in summ],
             "chosen": {"prop_resolution": pick},

@@ -50,7 +50,7 @@ def filter_strip() -> None:
     """The room's sun-patch edge in mode ad: direction filter off, the default radius, the reference."""
     from baker.bakefolder import read_bake
     from baker.scene import load_scene
-    from dirlight.dirstudy import side_by_side
+    from lab.dirstudy import side_by_side
 
     scene = load_scene(ROOT / "assets/scenes/room/scene.toml")
     bake = read_bake(ROOT / "assets/scenes/room/room.bake")
@@ -70,7 +70,7 @@ def figure1() -> None:
 
     from baker.bakefolder import read_bake
     from baker.scene import load_scene
-    from dirlight.shadowstudy import parse_view, render_ours
+    from lab.shadowstudy import parse_view, render_ours
     from viewer.camera import View
     from viewer.context import headless_context
     from viewer.metrics import default_tonemap, to_uint8
@@ -126,7 +126,7 @@ def sun_figure() -> None:
     and a shadow edge seen from close up: the visibility mask | the distance mask."""
     from baker.bakefolder import read_bake
     from baker.scene import load_scene
-    from dirlight.shadowstudy import parse_view
+    from lab.shadowstudy import parse_view
     from viewer.camera import View
     from viewer.compare import compare
     from viewer.metrics import default_tonemap, to_uint8

@@ -186,11 +186,11 @@ def test_unknown_camera_is_one_line(baked, capsys, tmp_path, command):
 
 
 @pytest.mark.parametrize("args,message", [
-    (["propstudy", "--resolutions", "1,8"], "--resolutions"),
-    (["propstudy", "--spheres", "a"], "--spheres"),
-    (["propstudy", "--times", "x"], "--times"),
-    (["propstudy"], "no [[occluder]] kind = \"prop\""),
-    (["bench", "--props"], "no [[occluder]] kind = \"prop\""),
+    (["study", "propstudy", "--resolutions", "1,8"], "--resolutions"),
+    (["study", "propstudy", "--spheres", "a"], "--spheres"),
+    (["study", "propstudy", "--times", "x"], "--times"),
+    (["study", "propstudy"], "no [[occluder]] kind = \"prop\""),
+    (["study", "occluderbench", "--props"], "no [[occluder]] kind = \"prop\""),
     (["bake", "--prop-resolution", "1"], "prop resolution"),
     (["bake", "--prop-resolution", "0"], "prop resolution"),
     (["bake", "--samples", "0"], "bake samples must be"),  # 0 was read as "the default" (issue #15)
@@ -200,6 +200,7 @@ def test_unknown_camera_is_one_line(baked, capsys, tmp_path, command):
 ])
 def test_prop_commands_reject_bad_input_in_one_line(baked, capsys, args, message):
     path, folder, before = baked
-    code, err = _run([args[0], str(path), *args[1:]], capsys)
+    k = 2 if args[0] == "study" else 1  # the command's words, then the scene
+    code, err = _run([*args[:k], str(path), *args[k:]], capsys)
     assert code != 0 and len(err) == 1 and message in err[0], err
     assert _folder_digest(folder) == before

@@ -587,9 +587,9 @@ SHOT = ("shot", "{scene}", "--camera", "a", "--out", "{out}/x.png")
 CMP = ("compare", "{scene}", "--camera", "a", "--spp", "4", "--ssaa", "1", "--outdir", "{tmp}/cmp")
 BENCH = ("bench", "{scene}", "--frames", "2", "--size", "64x48")
 ACC = ("accuracy", "{scene}", "--spp", "4", "--ssaa", "1", "--outdir", "{tmp}/acc")
-SHADOW = ("shadowstudy", "{scene}", "--spp", "4", "--ssaa", "1", "--poses", "1", "--cones", "10")
-PROPS = ("propstudy", "{scene}", "--spp", "4", "--ssaa", "1")
-SUN = ("sunstudy", "{scene}", "--spp", "4", "--ssaa", "1", "--densities", "2")
+SHADOW = ("study", "shadowstudy", "{scene}", "--spp", "4", "--ssaa", "1", "--poses", "1", "--cones", "10")
+PROPS = ("study", "propstudy", "{scene}", "--spp", "4", "--ssaa", "1")
+SUN = ("study", "sunstudy", "{scene}", "--spp", "4", "--ssaa", "1", "--densities", "2")
 
 FLAG_CASES = [
     F("no-command", says="command", usage=True),
@@ -665,16 +665,16 @@ FLAG_CASES = [
     F("bench-modes-empty", *BENCH, "--modes", ",", says="--modes", usage=True),
     F("bench-modes-sun-without-sun", *BENCH, "--modes", "ad,ad+sun", says="sun", setup=_edit(_no_sun)),
     F("bench-shadow-scale-3", *BENCH, "--shadow-scale", "3", says="--shadow-scale", usage=True),
-    F("bench-camera-unknown", *BENCH, "--props", "--camera", "nope", says="nope"),
+    F("occluderbench-camera-unknown", "study", "occluderbench", "{scene}", "--props", "--camera", "nope", says="nope"),
     F("bench-scene-missing", "bench", "{tmp}/nope.toml", says="not found"),
     F("bench-chart-a-folder", *BENCH, "--chart", "{out}", says="chart"),
     # walk, demo
     F("walk-size-tiny", "walk", "{scene}", "--size", "4x4", says="--size", usage=True),
     F("walk-frames-text", "walk", "{scene}", "--frames", "x", says="--frames", usage=True),
     F("walk-mode-unknown", "walk", "{scene}", "--mode", "glossy", says="--mode", usage=True),
-    F("soak-frames-zero", "soak", "{scene}", "--frames", "0", says="--frames"),
-    F("soak-reloads-negative", "soak", "{scene}", "--frames", "2", "--reloads", "-1", says="--reloads"),
-    F("soak-size-tiny", "soak", "{scene}", "--size", "2x2", says="--size", usage=True),
+    F("soak-frames-zero", "study", "soak", "{scene}", "--frames", "0", says="--frames"),
+    F("soak-reloads-negative", "study", "soak", "{scene}", "--frames", "2", "--reloads", "-1", says="--reloads"),
+    F("soak-size-tiny", "study", "soak", "{scene}", "--size", "2x2", says="--size", usage=True),
     F("demo-scene-missing", "demo", "{tmp}/nope.toml", "--outdir", "{tmp}/demo", says="not found"),
     # accuracy
     F("accuracy-modes-unknown", *ACC, "--modes", "flat,glossy", says="--modes", usage=True),
@@ -685,10 +685,10 @@ FLAG_CASES = [
     F("accuracy-second-scene-missing", *ACC[:2], "{tmp}/nope.toml", *ACC[2:], says="not found"),
     F("accuracy-without-scene", "accuracy", says="scenes", usage=True),
     # dirstudy
-    F("dirstudy-sigmas-text", "dirstudy", "{scene}", "--sigmas", "a,b", says="--sigmas"),
-    F("dirstudy-sigmas-negative", "dirstudy", "{scene}", "--spp", "4", "--ssaa", "1", "--sigmas", "-1",
+    F("dirstudy-sigmas-text", "study", "dirstudy", "{scene}", "--sigmas", "a,b", says="--sigmas"),
+    F("dirstudy-sigmas-negative", "study", "dirstudy", "{scene}", "--spp", "4", "--ssaa", "1", "--sigmas", "-1",
       says="sigma"),
-    F("dirstudy-spp-zero", "dirstudy", "{scene}", "--spp", "0", "--ssaa", "1", "--sigmas", "1", says="spp"),
+    F("dirstudy-spp-zero", "study", "dirstudy", "{scene}", "--spp", "0", "--ssaa", "1", "--sigmas", "1", says="spp"),
     # shadowstudy
     F("shadowstudy-cones-text", *SHADOW, "--cones", "a", says="--cones"),
     F("shadowstudy-cones-95", *SHADOW, "--cones", "95", says="--cones"),
@@ -711,17 +711,17 @@ FLAG_CASES = [
     F("sunstudy-spp-zero", *SUN, "--spp", "0", says="spp"),
     F("sunstudy-no-sun", *SUN, says="sun", setup=_edit(_no_sun)),
     # seambench, fitspheres, raybench, chart
-    F("seambench-sizes-zero", "seambench", "--sizes", "0", says="--sizes"),
-    F("seambench-sizes-text", "seambench", "--sizes", "a", says="--sizes"),
-    F("seambench-scene-missing", "seambench", "--sizes", "4", "--scene", "{tmp}/nope.toml", says="not found"),
-    F("fitspheres-mesh-missing", "fitspheres", "{tmp}/nope.glb", says="nope.glb"),
-    F("fitspheres-mesh-damaged", "fitspheres", "{tmp}/bad.glb", says="bad.glb", setup=_damaged_glb),
-    F("fitspheres-counts-text", "fitspheres", "{dir}/scene.glb", "--counts", "a", says="--counts"),
-    F("fitspheres-counts-zero", "fitspheres", "{dir}/scene.glb", "--counts", "0", says="count"),
-    F("fitspheres-toml-zero", "fitspheres", "{dir}/scene.glb", "--toml", "0", says="--toml"),
-    F("fitspheres-mesh-name-unknown", "fitspheres", "{dir}/scene.glb", "--mesh", "nope", says="nope"),
-    F("raybench-samples-zero", "raybench", "{scene}", "--samples", "0", "--workers", "1", says="samples"),
-    F("raybench-scene-missing", "raybench", "{tmp}/nope.toml", says="not found"),
+    F("seambench-sizes-zero", "study", "seambench", "--sizes", "0", says="--sizes"),
+    F("seambench-sizes-text", "study", "seambench", "--sizes", "a", says="--sizes"),
+    F("seambench-scene-missing", "study", "seambench", "--sizes", "4", "--scene", "{tmp}/nope.toml", says="not found"),
+    F("fitspheres-mesh-missing", "study", "fitspheres", "{tmp}/nope.glb", says="nope.glb"),
+    F("fitspheres-mesh-damaged", "study", "fitspheres", "{tmp}/bad.glb", says="bad.glb", setup=_damaged_glb),
+    F("fitspheres-counts-text", "study", "fitspheres", "{dir}/scene.glb", "--counts", "a", says="--counts"),
+    F("fitspheres-counts-zero", "study", "fitspheres", "{dir}/scene.glb", "--counts", "0", says="count"),
+    F("fitspheres-toml-zero", "study", "fitspheres", "{dir}/scene.glb", "--toml", "0", says="--toml"),
+    F("fitspheres-mesh-name-unknown", "study", "fitspheres", "{dir}/scene.glb", "--mesh", "nope", says="nope"),
+    F("raybench-samples-zero", "study", "raybench", "{scene}", "--samples", "0", "--workers", "1", says="samples"),
+    F("raybench-scene-missing", "study", "raybench", "{tmp}/nope.toml", says="not found"),
     F("chart-camera-unknown", "chart", "{scene}", "--camera", "nope", "--out", "{tmp}/chart.png", says="nope"),
     F("chart-spp-text", "chart", "{scene}", "--spp", "x", says="--spp", usage=True),
 ]
@@ -752,7 +752,7 @@ UNWRITABLE_CASES = [
     W("shadowstudy-json-under-proc", *SHADOW, "--json", "/proc/nope/s.json", says="/proc/nope"),
     W("propstudy-json-under-proc", *PROPS, "--json", "/proc/nope/p.json", says="/proc/nope"),
     W("sunstudy-json-under-proc", *SUN, "--json", "/proc/nope/s.json", says="/proc/nope"),
-    W("seambench-chart-under-proc", "seambench", "--sizes", "4", "--chart", "/proc/nope/c.png", says="/proc/nope"),
+    W("seambench-chart-under-proc", "study", "seambench", "--sizes", "4", "--chart", "/proc/nope/c.png", says="/proc/nope"),
 ]
 
 
@@ -822,7 +822,7 @@ CASES = TOML_CASES + GLTF_CASES + FLAG_CASES + UNWRITABLE_CASES + FULL_DISK_CASE
 
 # ---------------------------------------------------------------- the checks
 ERROR = "dirlight: error:"
-ANY_ERROR = re.compile(r"^dirlight(?: [a-z]+)?: error:")
+ANY_ERROR = re.compile(r"^dirlight(?: [a-z]+){0,2}: error:")
 
 
 def _error_line(stderr: str, usage: bool) -> str:

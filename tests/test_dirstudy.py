@@ -9,7 +9,7 @@ from scenegen import box, quad, write_scene
 from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake
 from baker.scene import load_scene
-from dirlight.dirstudy import refit
+from lab.dirstudy import refit
 
 TOML = ("[sun]\ndirection = [0.4, 0.8, 0.3]\nirradiance = [3.0, 2.8, 2.5]\nangular_diameter_deg = 1.0\n"
         "[sky]\nradiance = [0.2, 0.25, 0.3]\n[bake]\ntexel_density = 6\nsamples = 32\nbounces = 1\n"

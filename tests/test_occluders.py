@@ -350,7 +350,7 @@ def test_sphere_mesh_closed_with_outward_normals():
 def test_a_sphere_set_from_fitspheres_parses_and_turns_with_its_path(tmp_path):
     from baker.occluders import frame_occluders
     from baker.scene import SphereSetOccluder
-    from baker.spherefit import sphere_set_toml
+    from lab.spherefit import sphere_set_toml
 
     spheres = np.array([[0.0, 1.0, 0.0, 0.2], [0.0, 1.5, 0.3, 0.1]])
     entry = sphere_set_toml(spheres, np.array([[-0.5, 0.0, -0.5], [0.5, 2.0, 0.5]]))

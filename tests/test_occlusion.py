@@ -324,7 +324,7 @@ CAPSULE_DIR_2DEG_MAX = 0.03  # sphere at the point closest to the ray, 2° cone:
 
 def capsule_setup(seed: int, m: int = 160):
     rng = np.random.default_rng(seed)
-    from dirlight.occlusionstudy import _capsule_configs
+    from lab.occlusionstudy import _capsule_configs
 
     p, n, a, b, r = _capsule_configs(rng, m)
     shift = rng.uniform(-3, 3, (m, 3))  # receivers anywhere, normals rotated with the scene
@@ -361,7 +361,7 @@ def test_capsule_ao_against_ray_cast_capsules():
     assert err.mean() < 0.25 * np.abs(sphere - truth).mean()  # why "line" is the default
     assert np.all(sphere <= truth + tolerance(truth, 8192))  # a contained sphere: a lower bound
     # the study's own Monte Carlo (dirlight/occlusionstudy.py) agrees with this file's
-    from dirlight import occlusionstudy as st
+    from lab import occlusionstudy as st
 
     study = st._mc(lambda sl, dirs: st._hits_capsule(p[sl], dirs, a[sl], b[sl], r[sl]), n, 43, rays=8192)
     assert np.all(np.abs(study - truth) <= 2 * tolerance(truth, 8192))

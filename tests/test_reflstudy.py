@@ -1,10 +1,10 @@
-"""dirlight.reflstudy's specular split (docs/reflections.md): its Monte Carlo estimator checked
+"""lab.reflstudy's specular split (docs/reflections.md): its Monte Carlo estimator checked
 against closed forms under uniform radiance, where the split sum is exact."""
 
 import numpy as np
 
 from baker import brdf
-from dirlight.reflstudy import specular_terms
+from lab.reflstudy import specular_terms
 
 
 def _sphere(m: int, seed: int = 0) -> np.ndarray:

@@ -216,7 +216,7 @@ def test_no_seams_changes_nothing():
 
 
 def test_the_benchmark_grid_is_all_seams_and_stitches():
-    from baker import seambench
+    from lab import seambench
 
     tris, size = seambench.grid_of_charts(3, cell=4, pad=2)
     seams = S.find_seams(tris, size)
@@ -240,7 +240,7 @@ def test_cg_matches_a_direct_solve_in_a_size_independent_number_of_iterations(n)
     from scipy import sparse
     from scipy.sparse.linalg import splu
 
-    from baker.seambench import grid_of_charts
+    from lab.seambench import grid_of_charts
 
     tris, size = grid_of_charts(n)
     system, _ = S.prepare(tris, size)
@@ -290,7 +290,7 @@ def test_row_ids_are_np_unique_inverse():
 def test_stitched_maps_equal_np_unique_welding(monkeypatch):
     """A bake's seams on a mesh with shared corners, creases and charts in random order, stitched
     with the welding of before issue #17 (np.unique over rows) and now: the same maps."""
-    from baker import seambench
+    from lab import seambench
 
     tris, size = seambench.grid_of_charts(12, cell=4, pad=2)
     rng = np.random.default_rng(1)

@@ -10,7 +10,7 @@ from conftest import demo_scene
 
 from baker.errors import DirlightError
 from baker.scene import CharacterOccluder
-from dirlight import shadowstudy as ss
+from lab import shadowstudy as ss
 from viewer.camera import View
 from viewer.passes.occluders import occluder_rows
 

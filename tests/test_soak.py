@@ -41,14 +41,14 @@ height = 1.8
 
 
 def test_a_short_soak_is_flat(ctx, tmp_path):
-    from viewer.soak import is_flat, soak
+    from lab.soak import is_flat, soak
 
     path = write_scene(tmp_path / "soak", {"floor": quad([0, 0, 0], [6, 6], 1, "floor"),
                                            "block": box([1.5, 0.5, -1.5], [1, 1, 1], "block")}, TOML)
     scene = load_scene(path)
     b = read_bake(bake(scene, resolve_config(scene, workers=1), log=lambda m: None))
     before = None
-    from viewer.soak import reading
+    from lab.soak import reading
 
     before = reading(ctx)
     r = soak(scene, b, frames=400, size=(96, 54), reloads=8, ctx=ctx, log=lambda m: None)

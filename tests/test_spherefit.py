@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from baker.errors import DirlightError
-from baker.spherefit import fit_error, fit_report, fit_spheres, load_mesh
 from dirlight.cli import main
+from lab.spherefit import fit_error, fit_report, fit_spheres, load_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
 HUMANOID = ROOT / "assets" / "characters" / "humanoid.glb"
@@ -106,7 +106,7 @@ def test_cli_prints_the_table(tmp_path, capsys):
     import trimesh
 
     path = _glb(tmp_path / "ball.glb", trimesh.creation.icosphere(subdivisions=2, radius=0.5))
-    assert main(["fitspheres", str(path), "--counts", "1"]) == 0
+    assert main(["study", "fitspheres", str(path), "--counts", "1"]) == 0
     out = capsys.readouterr().out
     assert "| 1 |" in out and "volume IoU" in out
 
@@ -128,7 +128,7 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys, args, message):
     text = tmp_path / "notes.glb"
     text.write_text("not a mesh")
     args = [a.format(ball=ball, open=opened, text=text) for a in args]
-    code = main(["fitspheres", *args])
+    code = main(["study", "fitspheres", *args])
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert code != 0 and len(err) == 1 and err[0].startswith("dirlight: error:") and message in err[0], err
 
@@ -158,7 +158,7 @@ def test_a_union_of_touching_closed_parts_is_fitted():
     s = fit_spheres(m.vertices, m.faces, 4, seed=1)
     report = fit_error(m.vertices, m.faces, s)
     assert abs(report["volume"] - 0.08) < 0.004  # 0.04 + 0.04, Monte Carlo
-    from baker.spherefit import ShellUnion
+    from lab.spherefit import ShellUnion
 
     assert ShellUnion(m.vertices, m.faces).contains(s[:, :3]).all()  # every centre in one of the bars
     assert report["iou"] > 0.3, report

@@ -1,4 +1,4 @@
-"""baker.stages: the stage timers charge each second once, and a stage the bake runs on a thread
+"""lab.stages: the stage timers charge each second once, and a stage the bake runs on a thread
 beside its passes (the bounce albedo, the checkpoints) gets a row of its own outside the sum."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import time
 
 from scenegen import quad, write_scene
 
-from baker import stages
+from lab import stages
 
 TOML = ('[sky]\nradiance = [0.5, 0.5, 0.5]\n[bake]\ntexel_density = 2\nsamples = 16\nbounces = 2\n'
         '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')

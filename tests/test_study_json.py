@@ -18,8 +18,9 @@ import pytest
 
 from baker.errors import DirlightError
 from baker.props import DEFAULT_RESOLUTION
-from dirlight import propstudy, shadowstudy, studies
+from dirlight import accuracy as studies
 from dirlight.jsonout import check_writable, write_json
+from lab import propstudy, shadowstudy
 from viewer.shading import DEFAULT_MODE
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -235,11 +236,11 @@ def test_propstudy_json_without_the_default_resolution_or_timing():
 
 
 # ---------------------------------------------------------------- the CLI
-@pytest.mark.parametrize("command,scene", [("accuracy", "cornell"), ("shadowstudy", "courtyard"),
-                                           ("propstudy", "courtyard")])
+@pytest.mark.parametrize("command,scene", [(("accuracy",), "cornell"), (("study", "shadowstudy"), "courtyard"),
+                                           (("study", "propstudy"), "courtyard")])
 def test_unwritable_json_is_one_error_line_before_any_work(command, scene):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    r = subprocess.run([sys.executable, "-m", "dirlight", command, str(ROOT / "assets" / "scenes" / scene / "scene.toml"),
+    r = subprocess.run([sys.executable, "-m", "dirlight", *command, str(ROOT / "assets" / "scenes" / scene / "scene.toml"),
                         "--json", "/proc/nope/x.json"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=60)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.splitlines()

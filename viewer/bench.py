@@ -410,3 +410,18 @@ def format_display_report(report: dict) -> str:
         lines.append(f"goal: the panel under {100 * PANEL_BUDGET:.0f}% of the frame (the larger of the two): "
                      f"{verdict} ({100 * cost:.1f}%)")
     return "\n".join(lines)
+
+
+def pass_medians(renderer: Renderer, timer, view: View, size, frames: int, warmup: int) -> dict[str, float]:
+    """Median ms of every pass over `frames` frames at `view` (after `warmup` untimed ones), as
+    the renderer is set now; timer: viewer.bench.pass_timer."""
+    frame = renderer.frame(view, size)
+    samples: dict[str, list[float]] = {}
+    for k in range(-warmup, frames):
+        renderer.render(frame, hook=timer)
+        renderer.ctx.finish()
+        per_pass = timer.collect()
+        if k >= 0:
+            for name, ms in per_pass.items():
+                samples.setdefault(name, []).append(ms)
+    return {name: float(np.median(v)) for name, v in samples.items()}

@@ -153,7 +153,7 @@ def default_variant(scene, bake, mode: str | None = None) -> str:
     the bake holds reflection probes) with the scene's [sun] layer default: "+sun" where the scene
     has a sun whose layer is on (the default) and the bake holds the layer; else the plain mode."""
     if mode is None:
-        mode = getattr(scene, "render_mode", DEFAULT_MODE)
+        mode = str(getattr(scene, "render_mode", DEFAULT_MODE))
         if mode == "ad" and probes_available(bake):
             mode = PROBE_MODE
     return mode + SUN_VARIANT if sun_layer_available(scene, bake) and scene.sun.layer else mode

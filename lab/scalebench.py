@@ -1,7 +1,7 @@
 """Scale benchmarks of issue #17 on a scene's own atlas (no rays): the post passes and the seams.
 
-    python3 -m baker.scalebench post SCENE [--quality draft] [--repeats 3]
-    python3 -m baker.scalebench seams SCENE [--quality draft] [--repeats 3]
+    python3 -m lab.scalebench post SCENE [--quality draft] [--repeats 3]
+    python3 -m lab.scalebench seams SCENE [--quality draft] [--repeats 3]
 
 post: one bounce pass's post work (the order-2 chart filter of the gathered SH + irradiance,
 30 channels, and the dilation of the exitant map, 3 channels) on the scene's own charts, numpy
@@ -23,8 +23,12 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from pathlib import Path
 
 import numpy as np
+
+from baker.errors import DirlightError
+from dirlight import args as args_
 
 
 def _atlas(scene_path: str, quality: str):
@@ -168,18 +172,28 @@ def seam_markdown(r: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="issue #17's scale benchmarks: post passes, seams")
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="dirlight study scalebench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("what", choices=("post", "seams"))
-    ap.add_argument("scene")
-    ap.add_argument("--quality", default="draft")
+    ap.add_argument("scene", type=Path)
+    ap.add_argument("--quality", default="draft", choices=("draft", "default", "high"))
     ap.add_argument("--repeats", type=int, default=3)
-    a = ap.parse_args(argv)
-    if a.what == "post":
-        print(post_markdown(post_bench(a.scene, a.quality, a.repeats)))
+    return ap
+
+
+def command(args) -> int:
+    if args.repeats < 1:
+        raise DirlightError(f"--repeats must be >= 1, got {args.repeats}")
+    if args.what == "post":
+        print(post_markdown(post_bench(args.scene, args.quality, args.repeats)))
     else:
-        print(seam_markdown(seam_bench(a.scene, a.quality, a.repeats)))
+        print(seam_markdown(seam_bench(args.scene, args.quality, args.repeats)))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
 
 
 if __name__ == "__main__":

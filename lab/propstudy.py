@@ -16,31 +16,24 @@ one sphere whose influence box is the prop grid's (the same coverage).
 
 from __future__ import annotations
 
+import argparse
+import sys
+from pathlib import Path
+
 import numpy as np
 
+from baker.errors import DirlightError
 from baker.props import DEFAULT_RESOLUTION
 from baker.scene import Camera, Scene
-from dirlight.shadowstudy import region_metrics, shadow_region
-from viewer.camera import View, pixel_rays
+from dirlight import args as args_
+from viewer.camera import View
+from viewer.shadowregion import VolumeConfigs, default_times, prop_region_rows
 
 RESOLUTIONS = (4, 8, 16, 32, 48)
 SPHERE_COUNTS = (1, 2, 4, 8, 16)
 TIME_SIZE = (1280, 720)
 TIME_FRAMES = 9
 SUN_IMAGE_RESOLUTION = 32  # the volume whose light = "sun" images --outdir writes
-
-
-def prop_mask(view: View, size: tuple[int, int], placed: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-    """(h, w) bool: pixel centres whose view ray hits a placed prop ([(PropMesh, rigid (4, 4))])."""
-    from baker.tracer import Tracer
-
-    w, h = size
-    if not placed:
-        return np.zeros((h, w), bool)
-    tris = np.concatenate([m.placed(x).triangles for m, x in placed])
-    d = pixel_rays(view, size).reshape(-1, 3)
-    o = np.broadcast_to(np.asarray(view.position, np.float64), d.shape)
-    return (Tracer(tris.astype(np.float32)).intersect(o, d)["geomID"] >= 0).reshape(h, w)
 
 
 def sphere_rows(spheres: np.ndarray, matrix: np.ndarray, margin: float, cone_rad: float) -> np.ndarray:
@@ -68,8 +61,7 @@ def coverage_sphere(vol, matrix: np.ndarray, cone_rad: float) -> np.ndarray:
 def time_passes(renderer, view: View, size, frames: int = TIME_FRAMES, warmup: int = 2) -> dict[str, float]:
     """Median ms of every pass (viewer/bench.py pass_timer), at time 0 of whatever the renderer
     has been set to."""
-    from viewer.bench import pass_timer
-    from viewer.occluderbench import pass_medians
+    from viewer.bench import pass_medians, pass_timer
 
     return pass_medians(renderer, pass_timer(renderer.ctx), view, size, frames, warmup)
 
@@ -86,43 +78,27 @@ def _scene_meshes(scene: Scene) -> dict:
     return meshes
 
 
-class _Configs:
-    """The configurations every placement is rendered and timed with: no shadow, a volume per
-    resolution, a fitted sphere set per count."""
+class _Configs(VolumeConfigs):
+    """The volume configurations and a fitted sphere set per count, ("spheres", k): the spheres
+    through the sphere occluder pass (not drawn)."""
 
     def __init__(self, scene: Scene, meshes: dict, resolutions, counts, rays: int, log) -> None:
-        from baker.props import bake_volume, prop_margin
-        from baker.spherefit import fit_spheres
+        from lab.spherefit import fit_spheres
 
-        self.margins = {o: prop_margin(scene.occluders[o], scene, m.bounds()) for o, m in meshes.items()}
-        self.volumes: dict[int, list] = {}
-        self.bake_seconds: dict[int, float] = {}
-        for res in resolutions:
-            vols, secs = [], 0.0
-            for owner, mesh in meshes.items():
-                vol, st = bake_volume(mesh, self.margins[owner], res, rays, workers=2, owner=owner)
-                vols.append(vol)
-                secs += st["seconds"]
-            self.volumes[res], self.bake_seconds[res] = vols, secs
-            log(f"volume {res}: {'x'.join(map(str, vols[0].shape))} cells, {sum(v.nbytes for v in vols) / 1024:.0f} KiB, "
-                f"baked in {secs:.2f} s")
+        super().__init__(scene, meshes, resolutions, rays, log)
         self.spheres = {k: {o: fit_spheres(m.positions, m.indices, k) for o, m in meshes.items()} for k in counts}
-        self.light = scene.shadows.light  # what every configuration but "sun" runs with
+        self.mesh_count = len(meshes)
+
+    def nbytes(self, kind: str, key) -> int:
+        return 48 * key * self.mesh_count if kind == "spheres" else super().nbytes(kind, key)  # 3 vec4 per sphere
 
     def apply(self, renderer, kind: str, key, placements) -> None:
-        """Set the renderer to one configuration: ("none", None), ("volume", res), ("spheres", k), or
-        ("sun", res): the volume with [shadows] light = "sun", the light cone around the sun's
-        direction instead of each pixel's dominant one (how much of the error is the direction)."""
-        empty = np.zeros((0, 12), np.float32)
-        renderer.set_shadows(kind != "none")
-        renderer.set_prop_volumes(self.volumes[key] if kind in ("volume", "sun") else [])
-        renderer.set_light("sun" if kind == "sun" else self.light)
+        super().apply(renderer, "none" if kind == "spheres" else kind, key, placements)
         if kind == "spheres":
+            renderer.set_shadows(True)
             rows = [sphere_rows(self.spheres[key][p.owner], p.matrix, self.margins[p.owner], p.cone_rad)
                     for p in placements]
-            renderer.set_occluders(np.concatenate(rows) if rows else empty)
-        else:
-            renderer.set_occluders(empty)
+            renderer.set_occluders(np.concatenate(rows) if rows else np.zeros((0, 12), np.float32))
 
 
 def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, counts=SPHERE_COUNTS,
@@ -134,56 +110,37 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     light cone's half-angle of every configuration (default: the scene's)."""
     from viewer.context import headless_context
     from viewer.passes.props import scene_placements
-    from viewer.reference import render_reference_timed
     from viewer.renderer import Renderer
-    from viewer.shot import render_view
+    from viewer.shading import default_variant
 
     cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
-    view = View.from_camera(cam)
-    size = tuple(scene.render_size)
     meshes = _scene_meshes(scene)
     times = list(times) if times else default_times(scene)
-    plain = render_reference_timed(scene, cam, size, spp, 0).image
     configs = _Configs(scene, meshes, resolutions, counts, rays, log)
-    ctx = headless_context()
-    from viewer.shading import default_variant, split_variant
-
     mode = mode or default_variant(scene, bake)
-    renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1, mode=split_variant(mode)[0],
-                        sun_layer=split_variant(mode)[1])
-    renderer.characters.enabled = False
     keys = [("none", None)] + [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
     if scene.sun is not None:  # every volume again with [shadows] light = "sun"
         keys += [("sun", r) for r in resolutions]
-    rows, pixels, timings = [], [], []
-    try:
-        for i, t in enumerate(times):
-            placements = scene_placements(scene, t, cone_deg)
-            placed = [(meshes[p.owner], p.matrix) for p in placements]
-            ref = render_reference_timed(scene, cam, size, spp, 0, props=placed).image
-            covered = prop_mask(view, size, placed)
-            region = shadow_region(ref, plain, covered)
-            pixels.append(int(region.sum()))
-            log(f"placement {i}: t = {t:.2f} s, shadow region {region.sum()} px, prop covers {covered.sum()} px")
-            renderer.set_props(placements)
-            for kind, key in keys:
-                configs.apply(renderer, kind, key, placements)
-                ours = render_view(renderer, view, size, ssaa, t)
-                nbytes = sum(v.nbytes for v in configs.volumes[key]) if kind in ("volume", "sun") else (
-                    48 * key * len(meshes) if kind == "spheres" else 0)  # 3 vec4 per sphere
-                rows.append({"placement": i, "time": t, "kind": kind, "key": key, "bytes": nbytes,
-                             **region_metrics(ours, ref, region, scene.exposure)})
-                if outdir is not None and (kind, key) in (("volume", SUN_IMAGE_RESOLUTION), ("spheres", max(counts)),
-                                                          ("none", None), ("sun", SUN_IMAGE_RESOLUTION)):
-                    _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
-        if timing:
+    shown = {("volume", SUN_IMAGE_RESOLUTION), ("spheres", max(counts, default=0)), ("none", None),
+             ("sun", SUN_IMAGE_RESOLUTION)}
+
+    def write(i, kind, key, ours, ref, region):
+        if outdir is not None and (kind, key) in shown:
+            _write(outdir, f"{scene.name}_{cam.name}_{i}_{kind}{key or ''}", ours, ref, region, scene.exposure)
+
+    rows, pixels = prop_region_rows(scene, bake, cam, times, configs, keys, spp, ssaa, mode, cone_deg, log, write)
+    timings = []
+    if timing:
+        renderer = Renderer(headless_context(), scene, bake, shadows=True, shadow_scale=1)
+        renderer.characters.enabled = False
+        try:
             timed = [k for k in keys[1:] if k[0] != "sun"]
-            timings = _timings(renderer, configs, timed, view, scene_placements(scene, times[len(times) // 2], cone_deg))
-    finally:
-        renderer.release()
+            timings = _timings(renderer, configs, timed, View.from_camera(cam),
+                               scene_placements(scene, times[len(times) // 2], cone_deg))
+        finally:
+            renderer.release()
     return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows, "cone_deg": cone_deg,
-            "mode": mode,
-            "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "ssaa": ssaa, "rays": rays,
+            "mode": mode, "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "ssaa": ssaa, "rays": rays,
             "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
 
 
@@ -246,18 +203,8 @@ def bench_markdown(report: dict) -> str:
             f"full-resolution occluder passes, medians of {TIME_FRAMES} frames\n\n" + head + "\n".join(lines))
 
 
-def default_times(scene: Scene, count: int = 3) -> list[float]:
-    """`count` times from one end of the (slowest) prop's path to the other."""
-    from baker.scene import PropOccluder
-
-    spans = [float(np.linalg.norm(np.diff(o.path, axis=0), axis=1).sum() / o.speed)
-             for o in scene.occluders if isinstance(o, PropOccluder) and o.speed > 0 and len(o.path) > 1]
-    span = max(spans) if spans else 0.0
-    return [round(float(t), 3) for t in np.linspace(0.0, span, count)]
-
-
 def _write(outdir, stem: str, ours, ref, region, exposure: float) -> None:
-    from dirlight.shadowstudy import _write_pose
+    from lab.shadowstudy import _write_pose
 
     _write_pose(outdir, stem, ours, ref, region, exposure)
 
@@ -409,3 +356,83 @@ def chart(results: list[dict], path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study propstudy", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    args_.add_gl_args(p)
+    p.add_argument("--camera", help="default: the scene's first camera")
+    p.add_argument("--view", help="px,py,pz,tx,ty,tz[,fov_deg]: a view of its own instead of a scene camera")
+    p.add_argument("--times", help="placements: times on the props' paths, seconds (comma-separated; "
+                                   "default: 3 from one end of the path to the other)")
+    p.add_argument("--resolutions", default=",".join(map(str, (4, 8, 16, 32, 48))),
+                   help="prop grid resolutions, cells along the longest axis (comma-separated)")
+    p.add_argument("--spheres", default=",".join(map(str, (1, 2, 4, 8, 16))),
+                   help="fitted sphere-set sizes to compare (comma-separated)")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--rays", type=int, default=256, help="rays per grid cell")
+    p.add_argument("--cone", type=float, help="light-cone half-angle for every configuration, degrees (default: the scene's)")
+    p.add_argument("--no-timing", action="store_true", help="skip the pass timings")
+    p.add_argument("--outdir", type=Path, help="write ours | reference | region images per placement")
+    p.add_argument("--chart", type=Path, help="write the error-against-memory and error-against-cost chart (PNG)")
+    p.add_argument("--chart-with", type=Path, nargs="*", default=[],
+                   help="other scenes' --json results to draw in the same chart")
+    p.add_argument("--json", type=Path, metavar="FILE",
+                   help="also write every number of the table as one JSON object, with rel_mae and flip of the "
+                        "default grid resolution's volume at the top (what --chart-with reads)")
+    args_.add_mode_arg(p)
+    args_.add_bake_args(p, out=False)
+    return p
+
+
+def command(args) -> int:
+    import json
+
+    from lab.shadowstudy import parse_view
+
+
+    resolutions = args_.int_list(args.resolutions, "--resolutions", 2, 256)
+    counts = args_.int_list(args.spheres, "--spheres", 1, 256)
+    if not (16 <= args.rays <= 1 << 16):
+        raise DirlightError("--rays must be in [16, 65536]")
+    if args.cone is not None and not (0 <= args.cone <= 90):
+        raise DirlightError(f"--cone must be a half-angle in [0, 90] degrees, got {args.cone}")
+    try:
+        times = None if not args.times else [float(v) for v in args.times.split(",")]
+    except ValueError:
+        raise DirlightError(f"--times must be comma-separated seconds, got {args.times!r}") from None
+    camera = parse_view(args.view) if args.view else args.camera
+    if args.json and DEFAULT_RESOLUTION not in resolutions:
+        print(f"dirlight: note: --resolutions lacks the default {DEFAULT_RESOLUTION}: the JSON's rel_mae "
+              "and flip will be null", file=sys.stderr)
+    if args.chart:
+        args.chart.parent.mkdir(parents=True, exist_ok=True)
+    others = []
+    for path in args.chart_with:
+        try:
+            others.append(json.loads(Path(path).read_text()))
+        except (OSError, ValueError) as e:
+            raise DirlightError(f"--chart-with {path}: cannot read a propstudy JSON ({e})") from None
+    scene, bake = args_.scene_and_bake(args, None if args.view else args.camera, props=True)
+    result = study(scene, bake, camera, times, resolutions, counts, args.spp, args.ssaa, args.rays,
+                             timing=not args.no_timing, log=args_.log, outdir=args.outdir,
+                             cone_deg=args.cone, mode=args.mode)
+    print(markdown(result))
+    if args.json:
+        from dirlight.jsonout import write_json
+
+        write_json(args.json, json_report(result))
+    if args.chart:
+        chart([result, *others], args.chart)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """The occlusion formulas of baker/occlusion.py against Monte Carlo ray casting: the study that
 measured their errors (tests/test_occlusion.py pins the bounds it found; the bake never runs it).
 
-    python -m dirlight.occlusionstudy    # prints the markdown table
+    python -m lab.occlusionstudy    # prints the markdown table
 """
 
 from __future__ import annotations
@@ -218,5 +218,14 @@ def occlusion_study() -> str:
     return "\n".join(head + rows) + "\n"
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    argparse.ArgumentParser(prog="dirlight study occlusionstudy", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     print(occlusion_study())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -10,15 +10,19 @@ the SH), and, with a Mitsuba reference, the image error of mode `ad` per camera.
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from baker.bake import BakeConfig, directional_maps, scene_eps
 from baker.bakefolder import Bake
+from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.scene import Scene
 from baker.texels import filter_labels, push_out_of_walls, rasterize
+from dirlight import args as args_
 
 
 def bake_texels(scene: Scene, bake: Bake):
@@ -149,3 +153,40 @@ def side_by_side(scene: Scene, bake: Bake, camera: str, sigmas: tuple[float, flo
     row = np.concatenate(sum(([t, gap] for t in tiles), [])[:-1], 1)
     img = tonemap(row, scene.exposure)
     write_png(path, np.repeat(np.repeat(img, zoom, 0), zoom, 1))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study dirstudy", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    args_.add_gl_args(p)
+    p.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
+    p.add_argument("--ssaa", type=int, default=8)
+    p.add_argument("--sigmas", default="0,0.5,1,1.5,2,3", help="direction filter radii, texels (comma-separated)")
+    p.add_argument("--json", action="store_true")
+    args_.add_bake_args(p, out=False)
+
+    return p
+
+
+def command(args) -> int:
+    import json
+
+    try:
+        sigmas = tuple(float(v) for v in args.sigmas.split(","))
+    except ValueError:
+        raise DirlightError(f"--sigmas must be comma-separated numbers, got {args.sigmas!r}") from None
+    if not sigmas or not all(0 <= v <= 16 for v in sigmas):  # the bake's own range (baker.bake.resolve_config)
+        raise DirlightError(f"--sigmas must be direction-filter radii in [0, 16] texels, got {args.sigmas!r}")
+    scene, bake = args_.scene_and_bake(args)
+    rows = study(scene, bake, sigmas=sigmas, spp=args.spp, ssaa=args.ssaa, log=args_.log)
+    print(json.dumps(rows, indent=2) if args.json else study_markdown(rows))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

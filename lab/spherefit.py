@@ -19,6 +19,7 @@ volume is a Monte Carlo estimate; its surface samples include the parts' faces i
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -26,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from baker.errors import DirlightError
+from dirlight import args as args_
 
 TRAIN_POINTS = 30000  # labelled points the radii/centres are refined on
 TRAIN_UNIFORM = 10000  # of which uniform in the padded box; the rest in a shell around the surface
@@ -321,3 +323,39 @@ def sphere_set_toml(spheres: np.ndarray, vertices: np.ndarray) -> str:
     rows = ",\n    ".join("[" + ", ".join(f"{v:.4f}" for v in (*(s[:3] - base), s[3])) + "]" for s in spheres)
     return ('[[occluder]]\nkind = "spheres"\npath = [[0.0, 0.0, 0.0]]  # where it stands (or a path + speed)\n'
             f"spheres = [\n    {rows},\n]")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study fitspheres", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("mesh", type=Path, help="MESH.glb (or any format trimesh reads)")
+    p.add_argument("--mesh", dest="mesh_name", help="the mesh (node or geometry) to fit (default: all, merged)")
+    p.add_argument("--counts", default="1,2,4,8,16,32", help="sphere counts (comma-separated)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--toml", type=int, metavar="N",
+                   help="instead: print an [[occluder]] kind = \"spheres\" entry of N spheres fitted to the mesh "
+                        "(feet at y = 0, centred on its vertical axis), to paste into a scene.toml")
+    return p
+
+
+def command(args) -> int:
+    try:
+        counts = [int(v) for v in args.counts.split(",")]
+    except ValueError:
+        raise DirlightError(f"--counts must be comma-separated integers, got {args.counts!r}") from None
+    if args.toml is not None:
+        if args.toml < 1:
+            raise DirlightError(f"--toml needs a positive sphere count, got {args.toml}")
+        verts, faces, _ = load_mesh(args.mesh, args.mesh_name)
+        print(sphere_set_toml(fit_spheres(verts, faces, args.toml, seed=args.seed), verts))
+        return 0
+    print(fit_report(args.mesh, counts, mesh_name=args.mesh_name, seed=args.seed))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

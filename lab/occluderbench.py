@@ -10,13 +10,16 @@ The G-buffer pass of the same frames is the yardstick.
 
 from __future__ import annotations
 
+import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
-from viewer.bench import DEFAULT_SIZE, WARMUP_FRAMES, pass_timer
+from dirlight import args as args_
+from viewer.bench import DEFAULT_SIZE, WARMUP_FRAMES, pass_medians, pass_timer
 from viewer.camera import View
 from viewer.context import headless_context
 from viewer.passes.occluders import occluder_rows
@@ -79,21 +82,6 @@ def covered_pixels(rows: np.ndarray, view_proj: np.ndarray, size: tuple[int, int
 def _time(renderer: Renderer, timer, view: View, size, rows, frames: int, warmup: int) -> dict[str, float]:
     renderer.set_occluders(rows)
     return pass_medians(renderer, timer, view, size, frames, warmup)
-
-
-def pass_medians(renderer: Renderer, timer, view: View, size, frames: int, warmup: int) -> dict[str, float]:
-    """Median ms of every pass over `frames` frames at `view` (after `warmup` untimed ones), as
-    the renderer is set now; timer: viewer.bench.pass_timer."""
-    frame = renderer.frame(view, size)
-    samples: dict[str, list[float]] = {}
-    for k in range(-warmup, frames):
-        renderer.render(frame, hook=timer)
-        renderer.ctx.finish()
-        per_pass = timer.collect()
-        if k >= 0:
-            for name, ms in per_pass.items():
-                samples.setdefault(name, []).append(ms)
-    return {name: float(np.median(v)) for name, v in samples.items()}
 
 
 def occluder_bench(scene: Scene, bake: Bake, counts=COUNTS, coverages=COVERAGES, size=DEFAULT_SIZE,
@@ -169,9 +157,8 @@ def scene_bench(scene, bake, size, frames: int, scales=(1, 2, 4)) -> dict:
     """occluder_bench with the two extra occluders `bench --occluders` adds, standing DISTANCE
     ahead of the scene's first camera on the ground below its line of sight: a 13-capsule walker
     (when the scene has occluders) and 16 spheres fitted to assets/characters/humanoid.glb."""
-    from pathlib import Path
 
-    from baker.spherefit import fit_spheres, load_mesh
+    from lab.spherefit import fit_spheres, load_mesh
     from viewer.camera import View
     from viewer.passes.occluders import occluder_rows
 
@@ -202,3 +189,45 @@ def scene_bench(scene, bake, size, frames: int, scales=(1, 2, 4)) -> dict:
         extra["16 spheres fitted to the humanoid"] = occluder_rows(
             spheres, influence=influence, cone_rad=np.radians(scene.shadows.cone_deg), group=0)
     return occluder_bench(scene, bake, size=size, frames=frames, extra=extra, scales=scales)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study occluderbench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    args_.add_gl_args(p)
+    p.add_argument("--frames", type=int, default=30, help="frames timed per configuration")
+    p.add_argument("--size", type=args_.size, default=DEFAULT_SIZE)
+    p.add_argument("--shadow-scale", type=int, default=None, choices=(1, 2, 4),
+                   help="time the scene's character at this occluder-pass scale only (default: 1, 2 and 4)")
+    p.add_argument("--props", action="store_true",
+                   help="instead: the prop occluder pass per grid resolution against fitted sphere sets and a sphere "
+                        "of the same coverage (at --camera, the middle placement of the props' paths)")
+    p.add_argument("--camera", help="the camera of --props (default: the scene's first)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    args_.add_bake_args(p, out=False)
+    return p
+
+
+def command(args) -> int:
+    import json
+
+    scene, bake = args_.scene_and_bake(args, args.camera, props=args.props)
+    if args.props:
+        from lab import propstudy
+
+        report = propstudy.prop_bench(scene, bake, args.camera, log=args_.log)
+        print(json.dumps(report, sort_keys=True) if args.json else propstudy.bench_markdown(report))
+        return 0
+    report = scene_bench(scene, bake, size=args.size, frames=args.frames,
+                         scales=(1, 2, 4) if args.shadow_scale is None else (args.shadow_scale,))
+    print(json.dumps(report, indent=2) if args.json else markdown(report))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

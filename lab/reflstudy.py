@@ -1,20 +1,20 @@
 """The reflection probes' study (issue #19, docs/reflections.md): run as a module.
 
-    python3 -m dirlight.reflstudy accuracy SCENE [--cameras a,b] [--spp 4096] [--ssaa 8]
+    python3 -m lab.reflstudy accuracy SCENE [--cameras a,b] [--spp 4096] [--ssaa 8]
         per camera against the cached Mitsuba reference: FLIP, rel. MAE and 4x4 MAE of ad and
         ad+probes (with the sun as its own layer where the scene has one, as the default), the
         error in the region (REGION: floor pixels in front of the room's barrel), and the
         alternatives of the highlight blend and of the normalisation;
-    python3 -m dirlight.reflstudy bake SCENE [--resolutions 16,32,64,128] [--repeats 3]
+    python3 -m lab.reflstudy bake SCENE [--resolutions 16,32,64,128] [--repeats 3]
         the probes captured again from the scene's bake at each resolution: bake seconds (median
         of the repeats) and stored bytes per probe.
 
-    python3 -m dirlight.reflstudy specular SCENE [--camera inside] [--rays 200000]
+    python3 -m lab.reflstudy specular SCENE [--camera inside] [--rays 200000]
         where the region's error comes from: at points of the region's floor, the specular of the
         glTF lobe over the baked radiance by Monte Carlo from the point, the split sum evaluated at
         the point, and the baked probe (specular_split);
 
-    python3 -m dirlight.reflstudy frames SCENE OUT.npz [--ssaa 2]   then   ... diff A.npz B.npz
+    python3 -m lab.reflstudy frames SCENE OUT.npz [--ssaa 2]   then   ... diff A.npz B.npz
         every camera's frame in the scene's default mode, saved; the largest difference per
         camera between two such files (the same bake drawn by two checkouts: PYTHONPATH picks).
 
@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import argparse
 import copy
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from baker.errors import DirlightError
+from dirlight import args as args_
 
 # the floor in front of the room's barrel (world x, z ranges on y = 0): where the window's glossy
 # reflection lands for the inside camera (the issue's FLIP map); its pixels' bounding box is the region
@@ -220,7 +222,6 @@ def specular_split(scene, bake, camera, roughness=(0.3, 0.45), grid: int = 3, ra
     probe: one capture point for the whole box (parallax to a box, no local occluders)."""
     from baker import brdf, integrate, probes
     from baker import reflections as rf
-    from baker.errors import DirlightError
     from baker.geometry import flatten
     from baker.sides import split_double_sided
 
@@ -285,71 +286,69 @@ def format_specular(rows, scene_name: str, camera: str) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    from baker.bakefolder import read_bake
-    from baker.errors import DirlightError
-    from baker.scene import load_scene
-
-    ap = argparse.ArgumentParser(prog="python3 -m dirlight.reflstudy")
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="dirlight study reflstudy", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="what", required=True)
-    a = sub.add_parser("accuracy")
-    a.add_argument("scene")
-    a.add_argument("--cameras")
+    a = sub.add_parser("accuracy", help="per camera against Mitsuba: FLIP, rel. MAE, 4x4 MAE, with and without probes")
+    a.add_argument("scene", type=Path)
+    a.add_argument("--cameras", help="comma-separated (default: every camera)")
     a.add_argument("--spp", type=int, default=4096)
     a.add_argument("--ssaa", type=int, default=8)
-    b = sub.add_parser("bake")
-    b.add_argument("scene")
+    b = sub.add_parser("bake", help="the probes' capture and prefilter cost per resolution")
+    b.add_argument("scene", type=Path)
     b.add_argument("--resolutions", default="16,32,64,128")
     b.add_argument("--repeats", type=int, default=3)
-    f = sub.add_parser("frames")
-    f.add_argument("scene")
-    f.add_argument("out")
+    f = sub.add_parser("frames", help="every camera's linear frame into one .npz (for `diff`)")
+    f.add_argument("scene", type=Path)
+    f.add_argument("out", type=Path)
     f.add_argument("--ssaa", type=int, default=2)
-    sp = sub.add_parser("specular")
-    sp.add_argument("scene")
+    sp = sub.add_parser("specular", help="the region's specular by Monte Carlo, the split sum and the probe")
+    sp.add_argument("scene", type=Path)
     sp.add_argument("--camera", default="inside")
     sp.add_argument("--rays", type=int, default=200_000)
-    d = sub.add_parser("diff")
-    d.add_argument("a")
-    d.add_argument("b")
+    d = sub.add_parser("diff", help="the largest difference between two `frames` files")
+    d.add_argument("a", type=Path)
+    d.add_argument("b", type=Path)
     for p in (a, b, f, sp):
-        p.add_argument("--bake-dir", help="default: the scene's NAME.bake")
-    args = ap.parse_args(argv)
+        p.add_argument("--bake-dir", type=Path, help="default: the scene's NAME.bake")
+    return ap
+
+
+def command(args) -> int:
+    from baker.bakefolder import default_folder, read_bake
+
     if args.what == "diff":
         fa, fb = np.load(args.a), np.load(args.b)
         for k in fa.files:
             print(f"{k}: largest difference {float(np.abs(fa[k] - fb[k]).max()):.3g} (mean radiance {float(fa[k].mean()):.4f})")
         return 0
-    try:
-        from baker.bakefolder import default_folder
+    scene = args_.load(args.scene)
+    bake = read_bake(args.bake_dir or default_folder(scene.path))
+    if args.what == "frames":
+        from viewer.shading import default_variant
+        from viewer.shot import render_linear
 
-        scene = load_scene(args.scene)
-        bake = read_bake(args.bake_dir or default_folder(scene.path))
-        log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-        if args.what == "frames":
-            import baker
-            from viewer.shading import default_variant
-            from viewer.shot import render_linear
-
-            frames = {c.name: render_linear(scene, bake, c, ssaa=args.ssaa) for c in scene.cameras}
-            np.savez(args.out, **frames)
-            print(f"{args.out}: {', '.join(frames)} in {default_variant(scene, bake)} (code: {Path(baker.__file__).parent.parent})")
-        elif args.what == "specular":
-            cam = scene.camera(args.camera)
-            print(format_specular(specular_split(scene, bake, cam, rays=args.rays), scene.name, cam.name))
-        elif args.what == "accuracy":
-            cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
-            print(format_accuracy(accuracy(scene, bake, cams, args.spp, args.ssaa, log)))
-        else:
-            if not scene.reflection_probes:
-                raise DirlightError(f"{scene.path} names no [[reflection_probe]]")
-            res = [int(x) for x in args.resolutions.split(",")]
-            print(format_bake(bake_table(scene, bake, res, args.repeats, log), scene.name, args.repeats))
-    except DirlightError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        frames = {c.name: render_linear(scene, bake, c, ssaa=args.ssaa) for c in scene.cameras}
+        np.savez(args.out, **frames)
+        print(f"{args.out}: {', '.join(frames)} in {default_variant(scene, bake)}")
+    elif args.what == "specular":
+        cam = scene.camera(args.camera)
+        print(format_specular(specular_split(scene, bake, cam, rays=args.rays), scene.name, cam.name))
+    elif args.what == "accuracy":
+        cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
+        print(format_accuracy(accuracy(scene, bake, cams, args.spp, args.ssaa, args_.log)))
+    else:
+        if not scene.reflection_probes:
+            raise DirlightError(f"{scene.path} names no [[reflection_probe]]")
+        res = args_.int_list(args.resolutions, "--resolutions", 4, 1024)
+        print(format_bake(bake_table(scene, bake, res, args.repeats, args_.log), scene.name, args.repeats))
     return 0
 
 
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

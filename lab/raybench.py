@@ -6,14 +6,17 @@ own numpy work (sampling, SH accumulation, bounce lookups) costs on top of the r
 
 from __future__ import annotations
 
+import argparse
 import multiprocessing as mp
 import time
+from pathlib import Path
 
 import numpy as np
 
 from baker import bake as bake_mod
 from baker import integrate
 from baker.scene import Scene
+from dirlight import args as args_
 
 _BARRIER = None  # made before the fork: both raw workers start tracing together
 
@@ -66,3 +69,38 @@ def run(scene: Scene, cfg, repeats: int = 3) -> dict:
     }
     result["ratio"] = result["bake_rays_per_second"] / result["raw_rays_per_second"]
     return result
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study raybench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    p.add_argument("--json", action="store_true")
+    args_.add_bake_args(p, where=False)
+
+    return p
+
+
+def command(args) -> int:
+    import json
+
+    scene = args_.load(args.scene)
+    cfg = args_.bake_config(scene, args)
+    r = run(scene, cfg)
+    if args.json:
+        print(json.dumps(r, sort_keys=True))
+    else:
+        print(f"{r['scene']}: {r['rays'] / 1e6:.1f} M gather rays on {r['workers']} processes, "
+              f"median of {r['repeats']} runs each")
+        print(f"  raw embreex : {r['raw_rays_per_second'] / 1e6:7.2f} M rays/s")
+        print(f"  bake        : {r['bake_rays_per_second'] / 1e6:7.2f} M rays/s")
+        print(f"  ratio       : {r['ratio']:.2f}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """Where a bake's time goes: one bake with every stage timed (issue #17's "whole bake at most
 1.1x its trace time").
 
-    python3 -m baker.stages SCENE [--quality draft] [--workers 2] [--json F] [bake flags...]
+    python3 -m lab.stages SCENE [--quality draft] [--workers 2] [--json F] [bake flags...]
 
 Wraps the functions baker.bake calls (by name, in its module: nothing in bake.py changes) with
 timers that charge each second to the innermost stage running (directional_maps' own dilations
@@ -26,6 +26,8 @@ import threading
 import time
 from collections import defaultdict
 from pathlib import Path
+
+from dirlight import args as args_
 
 # (module attribute path, stage name). Order: the table's rows.
 STAGES = (
@@ -163,27 +165,26 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    from baker import bake
-    from baker.scene import load_scene
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="dirlight study stages", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scene", type=Path)
+    args_.add_bake_args(ap, where=False)
+    ap.add_argument("--json", type=Path, help="also write the table's numbers as JSON")
+    return ap
 
-    ap = argparse.ArgumentParser(description="one bake with every stage timed")
-    ap.add_argument("scene")
-    ap.add_argument("--quality", default="default")
-    ap.add_argument("--samples", type=int)
-    ap.add_argument("--bounces", type=int)
-    ap.add_argument("--texel-density", type=float)
-    ap.add_argument("--workers", type=int)
-    ap.add_argument("--json", type=Path)
-    a = ap.parse_args(argv)
-    scene = load_scene(a.scene)
-    cfg = bake.resolve_config(scene, quality=a.quality, samples=a.samples, bounces=a.bounces,
-                              texel_density=a.texel_density, workers=a.workers)
-    res = profile_bake(scene, cfg)
+
+def command(args) -> int:
+    scene = args_.load(args.scene)
+    res = profile_bake(scene, args_.bake_config(scene, args))
     print(markdown(res))
-    if a.json:
-        a.json.write_text(json.dumps(res, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
 
 
 if __name__ == "__main__":

@@ -1,13 +1,13 @@
 """The atlas study (issue #17, docs/atlas.md): what the repacking (baker/atlaspack.py) saves and
 what it costs. Run as a module:
 
-    python3 -m baker.atlasbench fill SCENE... [--quality draft|default|high]
+    python3 -m lab.atlasbench fill SCENE... [--quality draft|default|high]
         per scene xatlas's own packing, with padding 1, with its brute-force packer
         (PackOptions.bruteForce) and the repacked one, at the same texel density: the map, its
         texels (the bake's, baker/texels.py), the share of the map they fill, texels per m^2 of
         surface (both sides of double-sided meshes), whether it passes the bake's padding rule
         (baker/lightmapuv.check) and the atlas seconds;
-    python3 -m baker.atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
+    python3 -m lab.atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
         the scene baked twice into temporary folders, xatlas's packing and the repacked one (the
         same settings and seed), each drawn in the scene's default mode and compared with the
         cached Mitsuba reference: FLIP, rel. MAE and 4x4 MAE per camera, and the bake seconds.
@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from dirlight import args as args_
 
 # the packings compared: (baker.atlas.REPACK, extra xatlas PackOptions)
 PACKINGS = {"xatlas": (False, {}), "xatlas padding 1": (False, {"padding": 1}),
@@ -128,35 +129,35 @@ def format_error(res: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    from baker.errors import DirlightError
-    from baker.scene import load_scene
-
-    ap = argparse.ArgumentParser(prog="python3 -m baker.atlasbench")
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="dirlight study atlasbench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="what", required=True)
-    f = sub.add_parser("fill")
-    f.add_argument("scenes", nargs="+")
-    e = sub.add_parser("error")
-    e.add_argument("scene")
-    e.add_argument("--cameras")
+    f = sub.add_parser("fill", help="map filled by the texels: xatlas against the repacked atlas")
+    f.add_argument("scenes", type=Path, nargs="+")
+    e = sub.add_parser("error", help="each camera's error against Mitsuba with either atlas")
+    e.add_argument("scene", type=Path)
+    e.add_argument("--cameras", help="comma-separated (default: every camera)")
     e.add_argument("--spp", type=int, default=1024)
     e.add_argument("--ssaa", type=int, default=8)
     for p in (f, e):
         p.add_argument("--quality", default="default", choices=("draft", "default", "high"))
-    args = ap.parse_args(argv)
-    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-    try:
-        if args.what == "fill":
-            print(format_fill([fill_row(load_scene(s), args.quality) for s in args.scenes]))
-        else:
-            scene = load_scene(args.scene)
-            cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
-            print(format_error(error_rows(scene, cams, args.quality, args.spp, args.ssaa, log)))
-    except DirlightError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    return ap
+
+
+def command(args) -> int:
+    if args.what == "fill":
+        print(format_fill([fill_row(args_.load(s), args.quality) for s in args.scenes]))
+    else:
+        scene = args_.load(args.scene)
+        cams = args.cameras.split(",") if args.cameras else [c.name for c in scene.cameras]
+        print(format_error(error_rows(scene, cams, args.quality, args.spp, args.ssaa, args_.log)))
     return 0
 
 
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -6,6 +6,7 @@ moved), and from it a paper estimate of the bake at 8-64 workers (docs/dask.md).
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 import subprocess
@@ -19,6 +20,7 @@ import numpy as np
 from baker.bake import CHUNK_TEXELS
 from baker.bakefolder import read_bake
 from baker.scene import load_scene
+from dirlight import args as args_
 
 BANDWIDTH = 1.25e9  # bytes/s a worker receives at, for the estimate: 10 Gb/s Ethernet
 LATENCY = 0.005  # s a task's round trip through the scheduler costs on a busy cluster, for the estimate
@@ -140,3 +142,32 @@ def markdown(rows: list[dict]) -> str:
         e = r["estimate"]
         out.append(f"| {r['scene']} | {e[0]['serial_seconds']:.1f} | " + " | ".join(f"{x['seconds']:.1f}" for x in e) + " |")
     return "\n".join(out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study daskbench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenes", type=Path, nargs="+")
+    p.add_argument("--quality", default="default", choices=["draft", "default", "high"])
+    p.add_argument("--repeat", type=int, default=1, help="runs of each, interleaved; medians are reported")
+    p.add_argument("--json", type=Path, help="also write the rows as JSON")
+
+    return p
+
+
+def command(args) -> int:
+    import json
+
+    rows = run(args.scenes, args.quality, max(1, args.repeat), log=args_.log)
+    print(markdown(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1, sort_keys=True))
+    return 0 if all(all(r["identical"].values()) for r in rows) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -14,127 +14,18 @@ with no shadows at all (the occluders drawn, their shadows off).
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+
 import numpy as np
 
+from baker.errors import DirlightError
 from baker.scene import Camera, Scene
-from viewer.camera import View, pixel_rays
-
-REGION_THRESHOLD = 0.03  # relative darkening of REGION_BLOCK means that counts as shadow ...
-REGION_BLOCK = 6  # pixels: the block means the darkening is judged on
-NOISE_SIGMAS = 4.0  # ... plus this many times the references' own median |difference|
-REGION_DILATE = 6  # pixels around it
-COVER_MARGIN = 3  # pixels around the occluders themselves left out (their edges, not their shadow)
-POSE_CANDIDATES = 48  # times tried over one walk loop when choosing poses
-
-
-def capsule_mask(view: View, size: tuple[int, int], rows: np.ndarray) -> np.ndarray:
-    """(h, w) bool: pixel centres whose view ray hits any capsule (rows a, r, b; row 0 = top)."""
-    w, h = size
-    d = pixel_rays(view, size).reshape(-1, 3)
-    o = np.asarray(view.position, np.float64)
-    hit = np.zeros(len(d), bool)
-    for row in np.asarray(rows, np.float64):
-        a, r, b = row[0:3], row[3], row[4:7]
-        hit |= _ray_capsule(o, d, a, b, r)
-    return hit.reshape(h, w)
-
-
-def _ray_capsule(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
-    """Rays o + t d (d (n, 3) unit, t > 0) against the capsule a-b of radius r -> (n,) bool: the
-    closest approach of each ray to the segment is within r (sampled along the segment)."""
-    hit = np.zeros(len(d), bool)
-    for s in np.linspace(0.0, 1.0, 17):
-        c = a + s * (b - a)
-        t = np.maximum(d @ (c - o), 0.0)
-        hit |= np.linalg.norm(o + t[:, None] * d - c, axis=1) <= r
-    return hit
-
-
-def choose_poses(scene: Scene, view: View, count: int = 3) -> list[float]:
-    """`count` times, spread over the first walk loop, when the most of the occluders and of their
-    sun shadows (each primitive's centre projected along the sun onto y = 0) is in view."""
-    from baker.occluders import frame_occluders
-    from viewer.camera import perspective
-
-    w, h = scene.render_size
-    vp = perspective(view.fov_y_deg, w / h, 0.05, 1000.0) @ view.view_matrix()
-    sun = None if scene.sun is None else np.asarray(scene.sun.direction, np.float64)
-    period = _loop_period(scene)
-    times = np.linspace(0.0, period, POSE_CANDIDATES, endpoint=False)
-    score = []
-    for t in times:
-        occ = frame_occluders(scene, float(t))
-        pts = np.concatenate([occ.spheres[:, :3], occ.capsules[:, 0:3], occ.capsules[:, 3:6]])
-        if sun is not None and sun[1] > 0.05:
-            pts = np.concatenate([pts, pts - sun * (pts[:, 1:2] / sun[1])])
-        clip = np.c_[pts, np.ones(len(pts))] @ vp.T
-        ok = clip[:, 3] > 0
-        ndc = clip[ok, :2] / clip[ok, 3:]
-        score.append(np.mean(np.all(np.abs(ndc) < 0.85, axis=1)) * ok.mean() if ok.any() else 0.0)
-    score = np.asarray(score)
-    chosen: list[float] = []
-    for k in np.argsort(-score, kind="stable"):
-        if all(min(abs(times[k] - c), period - abs(times[k] - c)) > period / (2 * count) for c in chosen):
-            chosen.append(float(times[k]))
-        if len(chosen) == count:
-            break
-    return sorted(chosen)
-
-
-def _loop_period(scene: Scene) -> float:
-    """Seconds for the slowest moving occluder (the props left out: this study has none) to walk its
-    path there and back (10 s if none moves)."""
-    from baker.scene import PropOccluder
-
-    periods = []
-    for o in scene.occluders:
-        if isinstance(o, PropOccluder):
-            continue
-        path = np.asarray(o.path, np.float64).reshape(-1, 3)
-        if len(path) > 1 and o.speed > 0:
-            periods.append(2 * np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / o.speed)
-    return max(periods) if periods else 10.0
-
-
-def shadow_region(ref_occ: np.ndarray, ref_plain: np.ndarray, covered: np.ndarray) -> np.ndarray:
-    """(h, w) bool: in and around the occluders' shadow (see the module docstring)."""
-    from scipy.ndimage import binary_dilation, uniform_filter
-
-    from viewer.metrics import luminance
-
-    yo, yp = uniform_filter(luminance(ref_occ), REGION_BLOCK), uniform_filter(luminance(ref_plain), REGION_BLOCK)
-    rel = (yp - yo) / np.maximum(yp, 1e-6)
-    # the two renders' own noise: most of the image is not shadowed, so the median |difference|
-    # measures it; a shadow must stand NOISE_SIGMAS of it above the threshold
-    noise = float(np.median(np.abs(rel)))
-    dark = rel > REGION_THRESHOLD + NOISE_SIGMAS * noise
-    region = binary_dilation(dark & ~covered, iterations=REGION_DILATE)
-    return region & ~binary_dilation(covered, iterations=COVER_MARGIN)
-
-
-def region_metrics(ours: np.ndarray, ref: np.ndarray, region: np.ndarray, exposure: float) -> dict:
-    """Relative MAE of luminance and mean FLIP over the region's pixels."""
-    from viewer.metrics import default_tonemap, flip_with_map, luminance
-
-    tm = default_tonemap(exposure)
-    _, fmap = flip_with_map(tm(ours), tm(ref))
-    yo, yr = luminance(ours), luminance(ref)
-    return {"rel_mae": float(np.abs(yo - yr)[region].sum() / max(yr[region].sum(), 1e-30)),
-            "flip": float(fmap[region].mean()), "pixels": int(region.sum())}
-
+from dirlight import args as args_
+from viewer.camera import View
+from viewer.shadowregion import capsule_mask, choose_poses, region_metrics, render_ours, shadow_region
 
 CONES_DEG = (2.0, 5.0, 10.0, 15.0, 20.0, 30.0)
-
-
-def render_ours(renderer, view: View, size: tuple[int, int], t: float, ssaa: int, shadows: bool = True,
-                method: str = "exact", cone_deg: float | None = None) -> np.ndarray:
-    """Our linear image of the scene at time t (occluders drawn; shadows on or off)."""
-    from viewer.shot import render_view
-
-    renderer.set_shadows(shadows)
-    renderer.set_method(method)
-    renderer.cone_deg = cone_deg
-    return render_view(renderer, view, size, ssaa, t)
 
 
 def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp: int = 1024,
@@ -286,3 +177,65 @@ def parse_view(text: str) -> Camera:
     if len(v) not in (6, 7) or not np.isfinite(v).all() or np.allclose(v[:3], v[3:6]):
         raise DirlightError(f"--view needs px,py,pz,tx,ty,tz[,fov_deg] with distinct points, got {text!r}")
     return Camera("view", np.array(v[:3]), np.array(v[3:6]), v[6] if len(v) == 7 else 45.0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study shadowstudy", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    args_.add_gl_args(p)
+    p.add_argument("--camera", help="default: the scene's first camera")
+    p.add_argument("--view", help="px,py,pz,tx,ty,tz[,fov_deg]: a view of its own instead of a scene camera")
+    p.add_argument("--poses", type=int, default=3)
+    p.add_argument("--cones", default=",".join(f"{c:g}" for c in (2, 5, 10, 15, 20, 30)),
+                   help="light-cone half-angles, degrees (comma-separated)")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=4)
+    p.add_argument("--outdir", type=Path, help="write ours | reference | region images per pose")
+    p.add_argument("--shadow-scale", type=int, default=1, choices=(1, 2, 4),
+                   help="run the occluder pass at 1/N resolution (upsampled)")
+    p.add_argument("--light", choices=("dominant", "sun"),
+                   help="the light cone's axis: each pixel's dominant direction or the sun's (default: the scene's)")
+    p.add_argument("--json", type=Path, metavar="FILE",
+                   help="also write every number of the table as one JSON object, with rel_mae and flip of the "
+                        "scene's [shadows] method and cone at the top")
+    args_.add_mode_arg(p)
+    args_.add_bake_args(p, out=False)
+    return p
+
+
+def command(args) -> int:
+    plain = args_.load(args.scene)  # the scene's own checks, before any bake
+    if not plain.occluders:
+        raise DirlightError(f"{args.scene} has no [[occluder]] entries to study")
+    if args.light == "sun" and plain.sun is None:
+        raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
+    scene, bake = args_.scene_and_bake(args)
+    try:
+        cones = tuple(float(v) for v in args.cones.split(","))
+    except ValueError:
+        raise DirlightError(f"--cones must be comma-separated numbers, got {args.cones!r}") from None
+    if not cones or min(cones) < 0 or max(cones) > 90:
+        raise DirlightError("--cones must be half-angles in [0, 90] degrees")
+    camera = parse_view(args.view) if args.view else args.camera
+    if isinstance(camera, str):
+        scene.camera(camera)
+    if args.light == "sun" and scene.sun is None:
+        raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
+    result = study(scene, bake, camera, args.poses, cones, args.spp, args.ssaa,
+                   log=args_.log, outdir=args.outdir, shadow_scale=args.shadow_scale,
+                   light=args.light, mode=args.mode)
+    print(markdown(result))
+    if args.json:
+        from dirlight.jsonout import write_json
+
+        write_json(args.json, json_report(result))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -7,13 +7,18 @@ edge is a seam. The map side grows with n; at n = 85 it is a 512 x 512 map full 
 
 from __future__ import annotations
 
+import argparse
+import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 
 from baker import seams
+from baker.errors import DirlightError
 from baker.geometry import Triangles
+from dirlight import args as args_
 
 
 def grid_of_charts(n: int, cell: int = 4, pad: int = 2) -> tuple[Triangles, tuple[int, int]]:
@@ -214,3 +219,40 @@ def scene_markdown(away: list, dens: list, lams: list) -> str:
     out.append("\n| lambda | seam error drop | mean change of the seam texels |\n|---|---|---|")
     out += [f"| {r['lambda']:g} | {r['drop']:.0f}x | {r['change']:.2%} |" for r in lams]
     return "\n".join(out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study seambench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", default="10,20,30,40,50,60,70,85,100,120", help="grid sizes n (n x n one-quad charts)")
+    p.add_argument("--scene", type=Path, help="also study the stitch-point density on this scene's unstitched bake")
+    p.add_argument("--chart", type=Path, help="write the timing chart (PNG)")
+
+    return p
+
+
+def command(args) -> int:
+    try:
+        sizes = [int(v) for v in args.sizes.split(",")]
+    except ValueError:
+        raise DirlightError(f"--sizes must be comma-separated integers, got {args.sizes!r}") from None
+    if not sizes or min(sizes) < 1 or max(sizes) > 200:
+        raise DirlightError("--sizes must be between 1 and 200")
+    measure(4)  # warm up imports and the allocator
+    rows = [measure(n) for n in sizes]
+    print(markdown(rows))
+    if args.chart:
+        write_chart(rows, args.chart)
+        print(f"wrote {args.chart}", file=sys.stderr)
+    if args.scene:
+        away, dens, lams = scene_study(args_.load(args.scene), log=args_.log)
+        print(scene_markdown(away, dens, lams))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

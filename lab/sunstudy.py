@@ -15,6 +15,7 @@ Bytes per texel are the lightmaps the mode reads as stored (viewer.shading.stora
 
 from __future__ import annotations
 
+import argparse
 import math
 import tempfile
 import time
@@ -24,7 +25,9 @@ import numpy as np
 
 from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake
+from baker.errors import DirlightError
 from baker.scene import Scene
+from dirlight import args as args_
 
 MASK_RAYS = 256  # sun rays per point of the mask's Monte Carlo truth
 GRID = (160, 120)  # primary rays per camera for the mask's sample points
@@ -180,3 +183,52 @@ def chart(result: dict, path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study sunstudy", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    args_.add_gl_args(p)
+    p.add_argument("--densities", default="3,4.5,6,9,12", help="texels per metre (comma-separated)")
+    p.add_argument("--spp", type=int, default=1024)
+    p.add_argument("--ssaa", type=int, default=8)
+    p.add_argument("--chart", type=Path, help="write the chart (PNG)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write every number of the table as one JSON object")
+
+    return p
+
+
+def command(args) -> int:
+    try:
+        densities = tuple(float(v) for v in args.densities.split(","))
+    except ValueError:
+        raise DirlightError(f"--densities must be comma-separated numbers, got {args.densities!r}") from None
+    if not densities or min(densities) < 0.5 or max(densities) > 256:
+        raise DirlightError("--densities must be in [0.5, 256] texels/m")
+    scene = args_.load(args.scene)
+    if scene.sun is None:
+        raise DirlightError(f"{scene.path} has no [sun]: no sun layer to study")
+    if not scene.cameras:
+        raise DirlightError(f"{scene.path} has no [[camera]] to compare")
+    result = study(scene, densities, args.spp, args.ssaa, log=args_.log)
+    print(markdown(result))
+    if args.chart:
+        print(f"chart: {chart(result, args.chart)}")
+    if args.json:
+        from dirlight.jsonout import write_json
+
+        default = [r for r in result["rows"] if r["encoding"] == "distance"
+                   and r["texel_density"] == scene.bake.texel_density]
+        top = {"rel_mae": default[0]["rel_mae_worst"], "flip": default[0]["flip_worst"]} if default else \
+            {"rel_mae": None, "flip": None}
+        write_json(args.json, {"command": "sunstudy", **top, **result})
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

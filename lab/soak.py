@@ -10,17 +10,21 @@ must stay flat). Resident memory is /proc/self/statm's resident pages.
 
 from __future__ import annotations
 
+import argparse
 import ctypes
 import ctypes.util
 import functools
 import os
 import time
+from pathlib import Path
 
 import moderngl
 import numpy as np
 
 from baker.bakefolder import Bake
+from baker.errors import DirlightError
 from baker.scene import Scene
+from dirlight import args as args_
 
 KINDS = ("texture", "buffer", "framebuffer", "renderbuffer", "vertex_array", "program")
 _IS = {"texture": "glIsTexture", "buffer": "glIsBuffer", "framebuffer": "glIsFramebuffer",
@@ -153,3 +157,36 @@ def is_flat(result: dict, memory_mib: float = 8.0) -> bool:
     return (s["gl_objects"] == e["gl_objects"] and rel["gl_objects"] == warm["gl_objects"] == after["gl_objects"]
             and abs(e["resident_mib"] - s["resident_mib"]) <= memory_mib
             and abs(after["resident_mib"] - warm["resident_mib"]) <= memory_mib and np.isfinite(s["resident_mib"]))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dirlight study soak", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", type=Path)
+    args_.add_gl_args(p)
+    p.add_argument("--frames", type=int, default=10_000)
+    p.add_argument("--size", type=args_.size, default=(320, 180))
+    p.add_argument("--reloads", type=int, default=20, help="times the renderer is created and released after the frames")
+    args_.add_bake_args(p, out=False)
+
+    return p
+
+
+def command(args) -> int:
+    if args.reloads < 0:
+        raise DirlightError("--reloads must be >= 0")
+    scene, bake = args_.scene_and_bake(args)
+    result = soak(scene, bake, args.frames, args.size, args.reloads, log=args_.log)
+    print(markdown(result))
+    flat = is_flat(result)
+    print(f"{result['frames']} frames at {args.size[0]}x{args.size[1]} and {args.reloads} reloads in {result['seconds']} s: "
+          + ("flat (GL objects equal, resident memory within 8 MiB)" if flat else "NOT FLAT"))
+    return 0 if flat else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return args_.run(build_parser().parse_args(argv), command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
