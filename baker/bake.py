@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import directional, integrate, probes, props, reflections, seams, sh, sunmask
+from baker import atomic, directional, integrate, probes, props, reflections, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -523,14 +523,11 @@ def constrain_normal_irradiance(coeffs: np.ndarray, normals: np.ndarray, e_exact
 def _save_checkpoint(ckpt: Path, key: str, state: dict) -> None:
     """state -> ckpt/state.npz through a temporary file; a failed write (a full disk) leaves the
     last good checkpoint, or none, and is one DirlightError (the bake stops; nothing else is lost)."""
-    tmp = ckpt / "state.tmp.npz"
     try:
         ckpt.mkdir(parents=True, exist_ok=True)
-        np.savez(tmp, key=key, **{k: v for k, v in state.items() if v is not None})
-        os.replace(tmp, ckpt / "state.npz")
+        atomic.write_file(ckpt / "state.npz", lambda tmp: np.savez(tmp, key=key, **{k: v for k, v in state.items() if v is not None}))
     except OSError as e:
         try:
-            tmp.unlink(missing_ok=True)
             if ckpt.is_dir() and not any(ckpt.iterdir()):
                 ckpt.rmdir()
         except OSError:

@@ -34,21 +34,19 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from baker import probes, props, reflections
+from baker import atomic, exr, probes, props, reflections
 from baker.atlasmesh import AtlasMesh  # noqa: F401  (read_bake's atlas; its home is baker/atlasmesh.py)
 from baker.errors import DirlightError
 from baker.probes import ProbeGrid
 
 FORMAT_VERSION = 6
+MANIFEST = "manifest.json"  # written last: a folder that holds it is a whole bake
 WRITE_THREADS = 2  # threads write_bake encodes its images on (this machine's cores)
 # 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty);
 # 4: without the sun layer (no _nosun maps, no sun_mask: the viewer draws the talk's pair only);
@@ -116,14 +114,10 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def write_exr(path: Path, channels: dict[str, np.ndarray], half: bool = True) -> None:
-    """channels: name -> (H, W) arrays in GL row order (row 0 = bottom)."""
-    import OpenEXR
-
-    dtype = np.float16 if half else np.float32
-    data = {k: np.ascontiguousarray(np.flipud(v).astype(dtype)) for k, v in channels.items()}
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    OpenEXR.File(header, data).write(str(path))
+def write_map_exr(path: Path, channels: dict[str, np.ndarray]) -> None:
+    """channels: name -> (H, W) arrays in GL row order (row 0 = bottom), stored as half floats,
+    flipped so that the file is upright (baker/exr.py holds rows top first)."""
+    exr.write(path, {k: np.flipud(v) for k, v in channels.items()}, np.float16)
 
 
 def _write_png(path: Path, rgb8: np.ndarray) -> None:
@@ -145,14 +139,9 @@ def _read_png(path: Path) -> np.ndarray:
         raise DirlightError(f"cannot read {path} ({e})") from None
 
 
-def read_exr(path: Path) -> dict[str, np.ndarray]:
-    import OpenEXR
-
-    try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
-            return {k: np.flipud(np.asarray(v.pixels, np.float32)).copy() for k, v in f.channels().items()}
-    except Exception as e:  # OpenEXR raises RuntimeError/ValueError variously
-        raise DirlightError(f"cannot read {path} ({e})") from None
+def read_map_exr(path: Path) -> dict[str, np.ndarray]:
+    """write_map_exr's file -> name -> (H, W) float32 in GL row order (row 0 = bottom)."""
+    return {k: np.flipud(v) for k, v in exr.read(path)[0].items()}
 
 
 def sh_channels(sh: np.ndarray) -> dict[str, np.ndarray]:
@@ -165,93 +154,71 @@ def write_bake(folder: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: d
                probe_grid: ProbeGrid | None = None, prop_volumes: list | None = None,
                sh_nosun: np.ndarray | None = None,
                reflection_set: reflections.ReflectionSet | None = None) -> None:
-    """Write into a temporary sibling folder, then swap it into place (a crash keeps the old bake).
+    """Write into a temporary sibling folder, then swap it into place (baker/atomic.py
+    write_folder: a crash keeps the old bake, which the next reader puts back).
 
     sh (H, W, 9, 3); maps: MAPS names -> (H, W, 3); valid (H, W) bool; probe_grid -> probes.npz;
     prop_volumes (baker/props.py PropVolume) -> props.npz when there are any; reflection_set
     (baker/reflections.py) -> reflections.json + reflection_<i>.exr when there are any."""
     folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    recover(folder)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700: the bake folder gets a folder's usual mode
     try:
-        for name, img in (maps or {}).items():
-            if name not in MAPS or img.shape != sh.shape[:2] + (3,):
-                raise ValueError(f"bake map {name!r} has shape {img.shape}; expected one of {MAPS}, {sh.shape[:2] + (3,)}")
-        jobs = [(write_exr, tmp / "sh_l2.exr", sh_channels(sh))]
-        if sh_nosun is not None:
-            jobs.append((write_exr, tmp / "sh_l2_nosun.exr", sh_channels(sh_nosun)))
-        for name, img in (maps or {}).items():
-            if is_direction(name):  # 8 bits, as the viewer reads it (module doc)
-                jobs.append((_write_png, tmp / f"{name}.png", encode_direction_bytes(img)))
-            else:
-                jobs.append((write_exr, tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))}))
-        arrays = {}
-        if valid is not None:
-            arrays["valid"] = np.asarray(valid, np.uint8)
-        for i, a in enumerate(atlas):
-            arrays[f"vmap_{i}"] = a.vmap.astype(np.int32)
-            arrays[f"indices_{i}"] = a.indices.astype(np.int32)
-            arrays[f"uv1_{i}"] = a.uv1.astype(np.float32)
-        jobs.insert(0, (lambda: np.savez_compressed(tmp / "atlas.npz", **arrays),))  # a level's is the longest
-        if probe_grid is not None:
-            jobs.append((probes.write, tmp / probes.FILE, probe_grid))
-        if prop_volumes:
-            jobs.append((props.write, tmp / props.FILE, prop_volumes))
-        if reflection_set is not None and len(reflection_set):
-            jobs.append((reflections.write, tmp, reflection_set))
-        # every file on WRITE_THREADS threads (OpenEXR's, PIL's and zlib's encoders let go of the
-        # GIL); the pool is left only when every write has ended, so a failed one leaves none
-        # running in tmp when it is removed
-        with ThreadPoolExecutor(WRITE_THREADS, thread_name_prefix="dirlight-write") as ex:
-            for f in [ex.submit(*job) for job in jobs]:
-                f.result()
-        manifest = dict(manifest, format_version=FORMAT_VERSION,
-                        lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
-                        files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})
-        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True))
-        # the swap: folder -> NAME.old, tmp -> folder, drop NAME.old. A crash between the two
-        # renames leaves NAME.old alone, which recover() (every reader and writer) puts back
-        old = _old(folder)
-        if folder.exists():
-            os.rename(folder, old)
-        os.rename(tmp, folder)
-        if old.exists():
-            shutil.rmtree(old)
-    except BaseException as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        recover(folder)  # a failed rename into place: the previous bake back where it was
-        if isinstance(e, OSError):
-            raise DirlightError(f"cannot write the bake folder {folder} ({e.strerror or e}); the previous bake, "
-                                "if any, is intact") from None
-        raise
+        atomic.write_folder(folder, lambda tmp: _write_files(tmp, sh, atlas, manifest, maps or {}, valid, probe_grid,
+                                                             prop_volumes, sh_nosun, reflection_set), MANIFEST)
+    except OSError as e:
+        raise DirlightError(f"cannot write the bake folder {folder} ({e.strerror or e}); the previous bake, "
+                            "if any, is intact") from None
 
 
-def _old(folder: Path) -> Path:
-    return folder.with_name(folder.name + ".old")
+def _write_files(tmp: Path, sh: np.ndarray, atlas: list[AtlasMesh], manifest: dict, maps: dict[str, np.ndarray],
+                 valid: np.ndarray | None, probe_grid: ProbeGrid | None, prop_volumes: list | None,
+                 sh_nosun: np.ndarray | None, reflection_set: reflections.ReflectionSet | None) -> None:
+    """write_bake's files into the empty folder tmp, the manifest (with every other file's sha256) last."""
+    for name, img in maps.items():
+        if name not in MAPS or img.shape != sh.shape[:2] + (3,):
+            raise ValueError(f"bake map {name!r} has shape {img.shape}; expected one of {MAPS}, {sh.shape[:2] + (3,)}")
+    jobs = [(write_map_exr, tmp / "sh_l2.exr", sh_channels(sh))]
+    if sh_nosun is not None:
+        jobs.append((write_map_exr, tmp / "sh_l2_nosun.exr", sh_channels(sh_nosun)))
+    for name, img in maps.items():
+        if is_direction(name):  # 8 bits, as the viewer reads it (module doc)
+            jobs.append((_write_png, tmp / f"{name}.png", encode_direction_bytes(img)))
+        else:
+            jobs.append((write_map_exr, tmp / f"{name}.exr", {ch: img[:, :, j] for j, ch in enumerate(map_channels(name))}))
+    arrays = {}
+    if valid is not None:
+        arrays["valid"] = np.asarray(valid, np.uint8)
+    for i, a in enumerate(atlas):
+        arrays[f"vmap_{i}"] = a.vmap.astype(np.int32)
+        arrays[f"indices_{i}"] = a.indices.astype(np.int32)
+        arrays[f"uv1_{i}"] = a.uv1.astype(np.float32)
+    jobs.insert(0, (lambda: np.savez_compressed(tmp / "atlas.npz", **arrays),))  # a level's is the longest
+    if probe_grid is not None:
+        jobs.append((probes.write, tmp / probes.FILE, probe_grid))
+    if prop_volumes:
+        jobs.append((props.write, tmp / props.FILE, prop_volumes))
+    if reflection_set is not None and len(reflection_set):
+        jobs.append((reflections.write, tmp, reflection_set))
+    # every file on WRITE_THREADS threads (OpenEXR's, PIL's and zlib's encoders let go of the
+    # GIL); the pool is left only when every write has ended, so a failed one leaves none
+    # running in tmp when it is removed
+    with ThreadPoolExecutor(WRITE_THREADS, thread_name_prefix="dirlight-write") as ex:
+        for f in [ex.submit(*job) for job in jobs]:
+            f.result()
+    manifest = dict(manifest, format_version=FORMAT_VERSION,
+                    lightmap_size=[int(sh.shape[1]), int(sh.shape[0])],
+                    files={p.name: _sha256(p) for p in sorted(tmp.iterdir())})
+    (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True))
 
 
 def recover(folder: Path) -> None:
-    """Finish or undo a swap that a crash interrupted (write_bake): NAME.old without NAME is the
-    previous bake, put back; NAME.old beside NAME is the replaced one, removed."""
-    folder = Path(folder)
-    old = _old(folder)
-    try:
-        if old.is_dir() and not folder.exists():
-            os.rename(old, folder)
-        elif old.is_dir() and (folder / "manifest.json").is_file():
-            shutil.rmtree(old)
-    except OSError:
-        pass  # a read-only place: read what is there
+    """Finish or undo a bake folder swap that a crash interrupted (atomic.recover_folder)."""
+    atomic.recover_folder(folder, MANIFEST)
 
 
 def read_manifest(folder: Path) -> dict | None:
     recover(folder)
     try:
-        return json.loads((Path(folder) / "manifest.json").read_text())
+        return json.loads((Path(folder) / MANIFEST).read_text())
     except (OSError, json.JSONDecodeError):
         return None
 
@@ -278,7 +245,7 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
         if is_direction(name) and (folder / f"{name}.png").is_file():
             maps[name] = decode_direction_bytes(_read_png(folder / f"{name}.png"))
         elif (folder / f"{name}.exr").is_file():
-            ch = read_exr(folder / f"{name}.exr")
+            ch = read_map_exr(folder / f"{name}.exr")
             maps[name] = np.stack([ch[c] for c in map_channels(name)], -1).astype(np.float32)
     grid = None
     if probes.FILE in manifest.get("files", {}):
@@ -303,7 +270,7 @@ def read_bake(folder: Path, verify: bool = True) -> Bake:
 
 
 def _read_sh(path: Path) -> np.ndarray:
-    ch = read_exr(path)
+    ch = read_map_exr(path)
     try:
         return np.stack([np.stack([ch[f"L{k}.{c}"] for c in CHANNELS], -1) for k in range(9)], 2).astype(np.float32)
     except KeyError as e:

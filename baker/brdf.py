@@ -52,13 +52,13 @@ means a dielectric-only lobe (metallic must then be 0) and gives scalar results.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import os
 from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
+
+from baker import atomic
 
 MIN_ROUGHNESS = 0.045  # perceptual roughness floor (Filament's, for half-float safety)
 DIELECTRIC_IOR = 1.5  # Appendix B's fixed index of refraction (air -> dielectric)
@@ -295,15 +295,11 @@ def disk_cached(name: str, compute, shape: tuple[int, ...], dtype) -> np.ndarray
     except (OSError, ValueError, EOFError):
         pass
     table = np.asarray(compute(), dtype)
-    tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")
     try:
         TABLE_CACHE.mkdir(exist_ok=True)
-        with open(tmp, "wb") as f:
-            np.save(f, table)
-        os.replace(tmp, path)  # whole or not at all, also with two processes writing at once
+        atomic.write_file(path, lambda tmp: np.save(tmp, table))  # whole or not at all, also with two processes writing at once
     except OSError:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        pass  # an unwritable cache: computed again next time
     return table
 
 

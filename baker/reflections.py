@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from baker import probes, sh
+from baker import exr, probes, sh
 
 if TYPE_CHECKING:
     from baker.geometry import Triangles
@@ -435,14 +435,12 @@ def unpack_levels(img: np.ndarray) -> list[np.ndarray]:
 
 def write(folder: Path, refl: ReflectionSet) -> None:
     """reflections.json (per probe: position, box, influence box, blend, roughness per level, sh, sun_sh, file) and
-    reflection_<i>.exr (the packed levels, half float) into folder."""
-    from baker.bakefolder import write_exr
-
+    reflection_<i>.exr (the packed levels, half float, flipped upright: baker/exr.py's rows are top first) into folder."""
     meta = []
     for i, p in enumerate(refl.probes):
         name = f"reflection_{i}.exr"
-        img = pack_levels(p.levels)
-        write_exr(Path(folder) / name, {c: img[:, :, j] for j, c in enumerate("RGB")})
+        img = np.flipud(pack_levels(p.levels))
+        exr.write(Path(folder) / name, {c: img[:, :, j] for j, c in enumerate("RGB")}, np.float16)
         ilo, ihi = p.influence()
         meta.append({"file": name, "position": p.position.tolist(), "box_min": p.box_min.tolist(),
                      "box_max": p.box_max.tolist(), "blend": p.blend, "roughness": p.roughness.tolist(),
@@ -454,13 +452,11 @@ def write(folder: Path, refl: ReflectionSet) -> None:
 
 def read(folder: Path) -> ReflectionSet:
     """The bake folder's reflections.json and its EXRs -> ReflectionSet; ValueError/KeyError when bad."""
-    from baker.bakefolder import read_exr
-
     doc = json.loads((Path(folder) / FILE).read_text())
     out = ReflectionSet()
     for m in doc["probes"]:
-        ch = read_exr(Path(folder) / m["file"])
-        levels = unpack_levels(np.stack([ch[c] for c in "RGB"], -1))
+        ch, _ = exr.read(Path(folder) / m["file"])
+        levels = unpack_levels(np.flipud(np.stack([ch[c] for c in "RGB"], -1)))
         if len(levels) != len(m["roughness"]):
             raise ValueError(f"{m['file']}: {len(levels)} levels, {len(m['roughness'])} roughness values")
         out.probes.append(BakedProbe(position=np.asarray(m["position"]), box_min=np.asarray(m["box_min"]),

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from baker import atomic
 from baker.errors import DirlightError
 
 
@@ -46,27 +45,11 @@ def check_writable(path: Path) -> None:
 
 
 def write_json(path: Path, obj) -> Path:
-    """Write plain(obj) to `path` through a temporary file beside it and os.replace: a reader sees
+    """Write plain(obj) to `path` atomically and durably (baker/atomic.py write_file): a reader sees
     the old file or the whole new one, never part of it."""
     path = Path(path)
     text = json.dumps(plain(obj), indent=2, allow_nan=False) + "\n"
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        return atomic.write_text(path, text, durable=True)
     except OSError as e:
-        raise DirlightError(f"--json {path}: cannot write there ({e.strerror or e})") from None
-    try:
-        with os.fdopen(fd, "w") as f:
-            mask = os.umask(0)
-            os.umask(mask)
-            os.fchmod(f.fileno(), 0o666 & ~mask)  # mkstemp's 0600 would outlive the rename
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as e:
-        Path(tmp).unlink(missing_ok=True)
         raise DirlightError(f"--json {path}: cannot write ({e.strerror or e})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path

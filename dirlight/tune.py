@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from baker import atomic
 from baker.errors import DirlightError
 from baker.scene import Scene, mesh_key
 
@@ -314,9 +315,7 @@ class Tuner:
 
     def _write_cache(self) -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
-        tmp = self._cache_path().with_suffix(".tmp")
-        tmp.write_text(json.dumps(self._cache, indent=1, sort_keys=True))
-        tmp.replace(self._cache_path())
+        atomic.write_text(self._cache_path(), json.dumps(self._cache, indent=1, sort_keys=True))
 
     def _ref_digest(self) -> str:
         return ";".join(f"{r.camera}:{r.spp}" for r in self.refs.values()) + f";ssaa{self.search_ssaa}"

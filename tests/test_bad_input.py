@@ -136,7 +136,7 @@ def test_a_crash_between_the_folder_swaps_keeps_the_previous_bake(baked, monkeyp
     (simulated: the second rename fails) leaves NAME.old alone, which the next reader puts back."""
     import os
 
-    from baker import bakefolder
+    from baker import atomic
     from baker.bakefolder import read_bake
 
     path, folder, digest = baked
@@ -148,12 +148,12 @@ def test_a_crash_between_the_folder_swaps_keeps_the_previous_bake(baked, monkeyp
             raise OSError(28, "No space left on device", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(bakefolder.os, "rename", second_rename_fails)
+    monkeypatch.setattr(atomic.os, "rename", second_rename_fails)
     code, err = _run(["bake", str(path), "--workers", "1"], capsys)
     errors = [line for line in err if line.startswith("dirlight:")]  # the rest is the bake's log
     assert code == 2 and len(errors) == 1 and errors[0].startswith("dirlight: error:") and "No space left" in errors[0]
     assert not folder.exists() and folder.with_name("ok.bake.old").is_dir()  # the crash's state
-    monkeypatch.setattr(bakefolder.os, "rename", real)
+    monkeypatch.setattr(atomic.os, "rename", real)
     assert read_bake(folder).manifest["scene_hash"]  # recovered by the reader
     assert _folder_digest(folder) == digest and not folder.with_name("ok.bake.old").exists()
     assert not [p for p in folder.parent.iterdir() if p.name.startswith(".ok.bake.tmp-")]

@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
-import OpenEXR
 import pytest
 from conftest import demo_scene
 from PIL import Image
 
 from baker.errors import DirlightError
+from viewer.imageio import read_exr
 from viewer.shot import box_downsample, render_linear, write_shot
 from viewer.tonemap import tonemap
 
 
 def read_exr_rgb(path) -> np.ndarray:
-    with OpenEXR.File(str(path), separate_channels=True) as f:
-        ch = f.channels()
-        return np.stack([np.asarray(ch[c].pixels) for c in "RGB"], -1)
+    """A shot's EXR -> (h, w, 3) float32, row 0 at the top."""
+    return read_exr(path)[0]
 
 
 def test_write_shot_round_trip(tmp_path):

@@ -1,36 +1,31 @@
 """Image files, each written to a temporary sibling and renamed: no half-written output on failure.
 
-Arrays are (h, w, 3), row 0 = the top of the picture. EXR holds float32 linear RGB.
+Arrays are (h, w, 3), row 0 = the top of the picture (baker/exr.py's order). EXR holds float32 linear RGB.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baker import exr
+from baker.atomic import write_file
+
 
 def atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """write(tmp) into a temporary sibling of path, then rename it over path. A failure (a folder
-    that cannot be written, a full disk; OpenEXR raises RuntimeError for both) is one
-    DirlightError naming the file, and the old file, if any, is left as it was."""
+    """write(tmp) into a temporary sibling of path, then rename it over path (baker/atomic.py
+    write_file). A failure (a folder that cannot be written, a full disk; OpenEXR raises
+    RuntimeError for both) is one DirlightError naming the file, and the old file, if any, is
+    left as it was."""
     from baker.errors import DirlightError
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
-        write(tmp)
-        os.replace(tmp, path)
+        write_file(path, write)
     except (OSError, RuntimeError) as e:
         raise DirlightError(f"cannot write {path} ({_reason(e)})") from None
-    finally:
-        try:
-            tmp.unlink(missing_ok=True)
-        except OSError:
-            pass
 
 
 def _reason(e: BaseException) -> str:
@@ -56,23 +51,16 @@ def check_writable(folder: Path, what: str, name: Path | None = None) -> None:
 
 def write_exr(path: Path, image: np.ndarray, attributes: dict[str, Any] | None = None) -> None:
     """(h, w, 3) float32 linear RGB (extra header attributes optional); creates the folder."""
-    import OpenEXR
-
     path = Path(path)
     check_writable(path.parent, "output folder")
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(attributes or {})}
-    pixels = {"RGB": np.ascontiguousarray(np.asarray(image)[..., :3], np.float32)}
-    atomic(path, lambda p: OpenEXR.File(header, pixels).write(str(p)))
+    rgb = np.asarray(image)[..., :3]
+    atomic(path, lambda p: exr.write(p, {"RGB": rgb}, np.float32, attributes))
 
 
 def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
-    """-> ((h, w, 3) float32, header)."""
-    import OpenEXR
-
-    with OpenEXR.File(str(path)) as f:
-        ch = f.channels()
-        rgb = ch["RGB"].pixels if "RGB" in ch else np.stack([ch[c].pixels for c in "RGB"], axis=-1)
-        return np.asarray(rgb, np.float32).copy(), dict(f.header())
+    """-> ((h, w, 3) float32, header); a DirlightError when it cannot be read."""
+    ch, header = exr.read(path)
+    return np.stack([ch[c] for c in "RGB"], axis=-1), header
 
 
 def write_png(path: Path, rgb8: np.ndarray) -> None:
