@@ -31,8 +31,8 @@ import numba
 import numpy as np
 
 from baker import sh
+from baker.color import luminance
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 weights for the band-1 direction
 BAND1_EPS = 1e-6  # |band 1| below this x |L00| (luminance) means "no direction": fall back to n0
 FITS = ("irradiance", "irradiance-lsq", "sh")  # the first is the default (docs/directional.md: measured)
 HEMI_THETA, HEMI_PHI = 16, 32  # Gauss-Legendre points of the hemisphere quadrature (theta, phi)
@@ -45,7 +45,7 @@ def band1_vector(coeffs: np.ndarray) -> np.ndarray:
 
     With this project's basis (Y11 = +0.4886 x, no Condon-Shortley sign), a light from +x gives a
     vector along +x (tests/test_directional.py pins the sign)."""
-    lum = coeffs @ LUMINANCE  # (n, 9)
+    lum = luminance(coeffs)  # (n, 9): Rec. 709 weights for the band-1 direction
     return np.stack([lum[:, 3], lum[:, 1], lum[:, 2]], axis=1)
 
 
@@ -62,7 +62,7 @@ def normalize_or(v: np.ndarray, fallback: np.ndarray, scale: np.ndarray | None =
 
 def dominant_direction(coeffs: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """(n, 9, 3) SH, (n, 3) unit normals -> (n, 3) unit dominant light direction."""
-    l00 = coeffs[:, 0] @ LUMINANCE
+    l00 = luminance(coeffs[:, 0])
     return normalize_or(band1_vector(coeffs), normals, l00)
 
 
@@ -248,7 +248,7 @@ def directional_texels(coeffs: np.ndarray, normals: np.ndarray, index: np.ndarra
     from baker.post import chart_filter, to_map
 
     coeffs = np.asarray(coeffs, np.float64)
-    l00 = coeffs[:, 0] @ LUMINANCE
+    l00 = luminance(coeffs[:, 0])
     b = band1_vector(coeffs)
     raw = dominant_direction(coeffs, normals)
     if sigma > 0:

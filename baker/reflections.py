@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from baker import exr, probes, sh
+from baker.color import LUMINANCE, luminance  # noqa: F401  (LUMINANCE: the weights lab/reflstudy.py reads here)
 
 if TYPE_CHECKING:
     from baker.geometry import Triangles
@@ -61,7 +62,6 @@ INSIDE_RAYS = 256  # rays of the inside-geometry test
 MOVE_STEPS = (0.1, 0.2, 0.35, 0.5, 0.75)  # metres: the distances a probe inside geometry may move
 GLOSSY_ROUGHNESS = 0.6  # a material at most this rough (factor x its texture's minimum) is glossy
 MAX_PROBES = 4  # per scene: one sampler each in the lighting shader
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709
 
 
 # ---------------------------------------------------------------- octahedral map
@@ -203,7 +203,7 @@ def project_sh(img: np.ndarray) -> np.ndarray:
 
 def irradiance_luminance(coeffs: np.ndarray) -> np.ndarray:
     """(9, 3) SH radiance -> (9,) luminance coefficients of the irradiance E(n) = sum_k e_k Y_k(n)."""
-    return (np.asarray(coeffs, np.float64) @ LUMINANCE) * sh.A_HAT
+    return luminance(np.asarray(coeffs, np.float64)) * sh.A_HAT
 
 
 # ---------------------------------------------------------------- runtime twins (shaders/include/reflections.glsl)

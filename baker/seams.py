@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from baker.color import luminance
 from baker.geometry import Triangles
 
 WELD = 1e-5  # metres: positions this close are one vertex
@@ -356,24 +357,19 @@ def stitch_maps(maps: dict[str, np.ndarray], system: StitchSystem) -> dict[str, 
     return out
 
 
-def _luminance(x: np.ndarray) -> np.ndarray:
-    """(k, 3) or (k, 9, 3) -> (k,) or (k, 9) Rec. 709 luminance."""
-    return x @ np.array([0.2126, 0.7152, 0.0722])
-
-
 def seam_metrics(system: StitchSystem, before: np.ndarray, after: np.ndarray) -> dict:
     """|A - B| of the luminance at the stitch points, before and after, and the mean relative
     change of the seam texels; before/after (k, 3) values of the system's texels."""
     if system.points == 0:
         return {"points": 0, "texels": 0, "mean_before": 0.0, "mean_after": 0.0, "p95_before": 0.0,
                 "p95_after": 0.0, "texel_change": 0.0}
-    r0 = system.seam_residual(_luminance(before))[:, 0]
-    r1 = system.seam_residual(_luminance(after))[:, 0]
-    scale = max(float(np.abs(_luminance(before)).mean()), 1e-30)
+    r0 = system.seam_residual(luminance(before))[:, 0]
+    r1 = system.seam_residual(luminance(after))[:, 0]
+    scale = max(float(np.abs(luminance(before)).mean()), 1e-30)
     return {"points": int(system.points), "texels": int(len(system.texels)),
             "mean_before": float(r0.mean()), "mean_after": float(r1.mean()),
             "p95_before": float(np.percentile(r0, 95)), "p95_after": float(np.percentile(r1, 95)),
-            "texel_change": float(np.abs(_luminance(after) - _luminance(before)).mean() / scale)}
+            "texel_change": float(np.abs(luminance(after) - luminance(before)).mean() / scale)}
 
 
 def prepare(tris: Triangles, size: tuple[int, int], lam: float = DEFAULT_LAMBDA,

@@ -11,7 +11,6 @@ import numpy as np
 N_COEFFS = 9
 BAND = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2])
 A_HAT = np.array([np.pi, 2 * np.pi / 3, np.pi / 4])[BAND]  # (9,) cosine-lobe convolution
-LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 luminance weights
 
 
 def basis(dirs: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from baker import seams
+from baker.color import luminance
 from baker.errors import DirlightError
 from baker.geometry import Triangles
 from dirlight import args as args_
@@ -169,12 +170,11 @@ def away_study(tris: Triangles, stitched, raw, lam: float = seams.DEFAULT_LAMBDA
 
     w, h = stitched.size
     reach = binary_dilation(on.reshape(h, w), np.ones((2 * FILTER_REACH + 1,) * 2, bool)).reshape(-1)
-    lum = np.array([0.2126, 0.7152, 0.0722])
     pairs = {"sh L00": (stitched.sh[..., 0, :], raw.sh[..., 0, :])}
     pairs.update({name: (stitched.maps[name], raw.maps[name]) for name in ("irradiance", "ambient", "directional")})
     rows = []
     for name, (a, b) in pairs.items():
-        ya, yb = (a.reshape(-1, 3) @ lum), (b.reshape(-1, 3) @ lum)
+        ya, yb = luminance(a.reshape(-1, 3)), luminance(b.reshape(-1, 3))
         change = np.abs(ya - yb) / max(float(np.abs(yb[valid]).mean()), 1e-30)
         away, near = change[valid & ~on], change[valid & on]
         rows.append({"map": name, "seam_texels": int(near.size), "other_texels": int(away.size),
@@ -198,7 +198,7 @@ def scene_study(scene, log=print) -> tuple[list, list, list]:
         raw = read_bake(bake(scene, resolve_config(scene, stitch=False), out=Path(tmp) / "raw.bake", log=log))
         stitched = read_bake(bake(scene, resolve_config(scene), out=Path(tmp) / "stitched.bake", log=log))
         tris = flatten(scene, raw.atlas)
-        lum = raw.sh[..., 0, :] @ np.array([0.2126, 0.7152, 0.0722])
+        lum = luminance(raw.sh[..., 0, :])
         dens = density_study(tris, raw.size, lum)
         lams = lambda_study(tris, raw.size, lum)
         away = away_study(tris, stitched, raw, stitched.manifest["settings"].get("stitch_lambda", 0.1))

@@ -9,6 +9,7 @@ from scipy.optimize import nnls
 
 from baker import directional as D
 from baker import sh
+from baker.color import LUMINANCE
 
 UP = np.array([[0.0, 0.0, 1.0]])
 
@@ -267,7 +268,7 @@ def test_bake_writes_the_maps_and_a_sunlit_plane_gets_the_sun(tmp_path):
                          log=lambda m: None))
     d = _unit(raw.maps["direction"][raw.valid])  # stored as 8 bits a component (bake format 6)
     # band 1 of a delta sun is E Y1(sun); of the upper-hemisphere sky pi L Y1-weight along +y
-    lum = D.LUMINANCE
+    lum = LUMINANCE
     expected = _unit(np.array([3.0, 2.8, 2.5]) @ lum * sun + np.pi * np.array([0.05, 0.06, 0.08]) @ lum * np.array([0, 1.0, 0]))
     # 0.1 degrees for the bake, + what 8 bits a component can hold: each rounded by <= 1/255 of
     # the unit range, |error| <= sqrt(3) / 255, at most asin(sqrt(3) / 255) = 0.39 degrees

@@ -21,6 +21,7 @@ from scenegen import quad, write_scene
 from baker import sh
 from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake
+from baker.color import LUMINANCE
 from baker.scene import load_scene
 
 CAMERA = '[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n'
@@ -55,7 +56,7 @@ def _plane(tmp_path, sky: str, samples: int, seed: int, **kw):
 def test_plane_under_uniform_sky_is_unbiased_at_few_samples(tmp_path, samples, seed):
     L = np.array([0.3, 0.4, 0.6])
     e = _plane(tmp_path, f"[sky]\nradiance = {L.tolist()}\n", samples, seed, filter_sigma=0) / (np.pi * L)
-    r = e @ sh.LUMA
+    r = e @ LUMINANCE
     sd = _stratified_sd(lambda mu: 2 * mu, samples)  # E / (pi L) = 2 mean(mu): 0.102 at 8, 0.032 at 32
     assert abs(r.mean() - 1) < 4 * sd / math.sqrt(len(r)), (r.mean(), sd, len(r))
     # the texels' errors are independent draws of the estimator, not one shared draw
@@ -66,7 +67,7 @@ def test_plane_under_uniform_sky_is_unbiased_at_few_samples(tmp_path, samples, s
 def test_plane_under_uniform_sky_filtered_at_8_samples(tmp_path, seed):
     # the default gather filter (local quadratic, sigma 1.5) keeps the mean: its weights sum to 1
     L = np.array([0.3, 0.4, 0.6])
-    r = (_plane(tmp_path, f"[sky]\nradiance = {L.tolist()}\n", 8, seed) / (np.pi * L)) @ sh.LUMA
+    r = (_plane(tmp_path, f"[sky]\nradiance = {L.tolist()}\n", 8, seed) / (np.pi * L)) @ LUMINANCE
     sd = _stratified_sd(lambda mu: 2 * mu, 8)
     assert abs(r.mean() - 1) < 4 * sd / math.sqrt(len(r)), (r.mean(), sd, len(r))
     assert r.std() < 0.6 * sd  # and it does average independent errors

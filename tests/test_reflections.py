@@ -16,6 +16,7 @@ from glprobe import MicroRender
 
 from baker import brdf
 from baker import reflections as refl
+from baker.color import LUMINANCE
 from baker.reflections import BakedProbe, ReflectionSet
 from baker.scene import Camera, Material
 from viewer.shaders import set_uniforms
@@ -239,7 +240,7 @@ def test_glsl_ad_probe_parts_match_the_numpy_twin(twin, ctx):
         lut.release()
     r = shading.reflect(-v, nrm)
     q = r if shading.PROBE_NORM_AT_R else nrm  # the normalisation's irradiances along r
-    e_pix = (np.pi * amb + dirl * np.maximum(np.sum(q * d, 1), 0)[:, None]) @ refl.LUMINANCE
+    e_pix = (np.pi * amb + dirl * np.maximum(np.sum(q * d, 1), 0)[:, None]) @ LUMINANCE
     cr = shading.clamp_roughness(rough)
     pr, w = refl.probe_radiance(ReflectionSet([probe]), p, q, r, cr, e_pix, norm=shading.PROBE_NORM_RANGE,
                                 fade=shading.PROBE_ROUGHNESS_FADE)

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-REC709_LUMA = np.array([0.2126, 0.7152, 0.0722])  # linear sRGB / Rec. 709 primaries
+from baker import color
+
 DIFF_RANGE_PERCENTILE = 99.0  # the signed-difference image saturates at this |dY| percentile
 
 
@@ -28,8 +29,8 @@ def _check(ours: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def luminance(img: np.ndarray) -> np.ndarray:
-    """(h, w, 3) linear RGB -> (h, w) luminance Y (Rec. 709 weights)."""
-    return np.asarray(img, np.float64)[..., :3] @ REC709_LUMA
+    """(h, w, 3 or 4) linear RGB(A) -> (h, w) float64 luminance Y (baker/color.py's Rec. 709 weights)."""
+    return color.luminance(np.asarray(img, np.float64)[..., :3])
 
 
 def relative_mae(ours: np.ndarray, ref: np.ndarray) -> float:
