@@ -144,9 +144,9 @@ def _hemisphere_moments(ahat_l, frames, d, q, w):
             wj = w[j]
             g[t, 0] += wj * cd
             g[t, 1] += wj * cd * cd
-            y0, y1, y2, y3 = 0.282095, 0.488603 * y, 0.488603 * z, 0.488603 * x
-            y4, y5, y6 = 1.092548 * x * y, 1.092548 * y * z, 0.315392 * (3 * z * z - 1)
-            y7, y8 = 1.092548 * x * z, 0.546274 * (x * x - y * y)
+            y0, y1, y2, y3 = sh.K00, sh.K1 * y, sh.K1 * z, sh.K1 * x
+            y4, y5, y6 = sh.K2 * x * y, sh.K2 * y * z, sh.K20 * (3 * z * z - 1)
+            y7, y8 = sh.K2 * x * z, sh.K22 * (x * x - y * y)
             for c in range(3):
                 lt = ahat_l[t]
                 ev = (y0 * lt[0, c] + y1 * lt[1, c] + y2 * lt[2, c] + y3 * lt[3, c] + y4 * lt[4, c]

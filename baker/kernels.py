@@ -6,6 +6,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from baker.sh import K00, K1, K2, K20, K22
+
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
 def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one_sided, near, uv1, twin_uv1, has_twin, exitant,
@@ -38,7 +40,7 @@ def shade_gather(geom, prim, u, v, tfar, origins, dirs, face_normal, closed, one
     back = np.zeros(n, np.float32)
     rad = np.zeros((3, k), np.float32)  # one texel's rays, channel-major so the dot products vectorise
     basis = np.zeros((10, k), np.float32)  # their 9 SH basis values (baker.sh.basis) and cos at the normal
-    c0, c1, c2, c3, c4 = np.float32(0.282095), np.float32(0.488603), np.float32(1.092548), np.float32(0.315392), np.float32(0.546274)
+    c0, c1, c2, c3, c4 = np.float32(K00), np.float32(K1), np.float32(K2), np.float32(K20), np.float32(K22)
     # one texel's rays whose taps were pushed out from behind a wall (3.6 % of the room's texels, a
     # quarter of the street's): s, ya, xa, yb, xb and the four bilinear weights, read after its
     # other rays. Out of the per-ray loop, that path makes the kernel ~20 % faster on the room, bit

@@ -11,21 +11,28 @@ import numpy as np
 N_COEFFS = 9
 BAND = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2])
 A_HAT = np.array([np.pi, 2 * np.pi / 3, np.pi / 4])[BAND]  # (9,) cosine-lobe convolution
+# the basis' normalisation constants, the one table of them (the numba kernels read them as
+# compile-time constants: baker/kernels.py shade_gather, baker/directional.py _hemisphere_moments;
+# numba's cache does not see an edit here, so one would need their caches cleared):
+# Y00 = K00; Y1-1, Y10, Y11 = K1 (y, z, x); Y2-2, Y2-1, Y21 = K2 (xy, yz, xz); Y20 = K20 (3z^2 - 1);
+# Y22 = K22 (x^2 - y^2)
+BASIS_CONSTANTS = (0.282095, 0.488603, 1.092548, 0.315392, 0.546274)
+K00, K1, K2, K20, K22 = BASIS_CONSTANTS
 
 
 def basis(dirs: np.ndarray) -> np.ndarray:
     """dirs (..., 3) unit vectors -> (..., 9) real SH basis values Y_lm."""
     x, y, z = dirs[..., 0], dirs[..., 1], dirs[..., 2]
     return np.stack([
-        np.full_like(x, 0.282095),
-        0.488603 * y,
-        0.488603 * z,
-        0.488603 * x,
-        1.092548 * x * y,
-        1.092548 * y * z,
-        0.315392 * (3 * z * z - 1),
-        1.092548 * x * z,
-        0.546274 * (x * x - y * y),
+        np.full_like(x, K00),
+        K1 * y,
+        K1 * z,
+        K1 * x,
+        K2 * x * y,
+        K2 * y * z,
+        K20 * (3 * z * z - 1),
+        K2 * x * z,
+        K22 * (x * x - y * y),
     ], axis=-1)
 
 
