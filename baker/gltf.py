@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from baker.errors import DirlightError
-from baker.scene import Light, Material, Mesh, _num  # scene.py imports this module lazily: no cycle
+from baker.scenetypes import Light, Material, Mesh, _num
 
 GLB_MAGIC = b"glTF"
 GLB_JSON, GLB_BIN = 0x4E4F534A, 0x004E4942

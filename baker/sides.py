@@ -31,8 +31,8 @@ import dataclasses
 
 import numpy as np
 
-from baker.geometry import closed_meshes
 from baker.scene import BACK_SUFFIX, Scene
+from baker.solids import closed_meshes
 
 
 def open_double_sided(scene: Scene) -> set[int]:

@@ -1,4 +1,4 @@
-"""baker.geometry.closed_meshes (and is_closed): a mesh is closed when, with vertices welded by
+"""baker.solids.closed_meshes (and is_closed): a mesh is closed when, with vertices welded by
 position within the mesh, every edge is used exactly twice, once each way. The expected answers
 are the cases' own: a cube is closed, a cube less one face or with one face turned is not."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from baker.geometry import closed_meshes, is_closed
+from baker.solids import closed_meshes, is_closed
 
 # a unit cube: 8 corners, 12 outward triangles
 CUBE_P = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], np.float64)
