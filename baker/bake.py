@@ -331,7 +331,50 @@ def bake(scene: Scene, cfg: BakeConfig, out: Path | None = None, force: bool = F
 
 def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels, normal_map, has_sun,
                  t0, t_setup, cluster, log) -> Path:
-    """bake() from the first pass to the written folder, on local processes or on `cluster`.
+    """bake() from the first pass to the written folder, on local processes or on `cluster`:
+    the traced passes (_trace_passes), the lit maps per variant (_lit_maps), their directional
+    fit (_fitted_maps), the probes, props and reflection probes (_volumes), then the folder."""
+    tris, texels = work.tris, work.texels
+    state, albedo, rays, t_trace = _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map,
+                                                 has_sun, cluster, log)
+    valid_map = to_map(state["valid"], texels.index, size).astype(bool)
+    lit = _lit_maps(state, cfg, tris, texels, size, valid_map, labels, has_sun, scene.sun)
+    seam_stats: dict = {"enabled": False}
+    system = None
+    if cfg.stitch:  # the SH and the irradiance first, so the fit reads seamless lighting
+        system, seam_stats = seams.prepare(tris, size, cfg.stitch_lambda, cfg.stitch_density)
+        seam_stats["enabled"] = True
+        lit = seams.stitch_named(system, lit, seam_stats)
+    maps, dir_stats = _fitted_maps(lit, has_sun, cfg, texels, size, valid_map, labels, normal_map, system, seam_stats)
+    sh_map = lit["sh"]
+    volumes = _volumes(scene, cfg, tris, sh_map, albedo, work, cluster, log)
+    (probe_grid, probe_stats), (prop_volumes, prop_stats), (refl, refl_stats) = volumes
+    elapsed = time.perf_counter() - t0
+    stats = {
+        "texels": len(texels), "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
+        "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
+        "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
+        "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
+        "props": prop_stats, "reflections": refl_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
+    }
+    if cluster is not None:
+        stats["dask"] = cluster.stats()
+    # the scene relative to the bake folder: a moved or cloned project's bakes name no one's home
+    manifest = {"scene": os.path.relpath(Path(scene.path).resolve(), folder.resolve()), "scene_hash": scene.content_hash,
+                "bake_key": key,
+                "settings": asdict(cfg), "stats": stats}
+    write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
+               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"), reflection_set=refl)
+    shutil.rmtree(ckpt, ignore_errors=True)
+    if rays:
+        _log_bake(log, folder, cfg, elapsed, rays, t_trace, stats)
+    return folder
+
+
+def _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map, has_sun, cluster,
+                  log) -> tuple[dict, np.ndarray, int, float]:
+    """The direct pass (unless `state`, a checkpoint, has it) and the gather passes after the
+    checkpoint's, each checkpointed -> (state, bounce albedo (T, 3), rays traced, trace seconds).
 
     While the workers trace, the main process mostly waits, so one thread beside them computes the
     bounce albedo (first read after the direct pass) and writes each pass's checkpoint while the
@@ -341,8 +384,7 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels
     from tqdm import tqdm
 
     tris, texels = work.tris, work.texels
-    n = len(texels)
-    n_chunks = -(-n // CHUNK_TEXELS)
+    n_chunks = -(-len(texels) // CHUNK_TEXELS)
     rays = 0
     t_trace = 0.0
     writing = None  # the checkpoint being written (a Future)
@@ -383,32 +425,49 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels
         if writing is not None:
             writing.result()
         albedo = albedo_job.result()
-    valid_map = to_map(state["valid"], texels.index, size).astype(bool)
-    # the talk's maps hold all the light; the sun layer's ("_nosun") all but the sun's direct light
+    return state, albedo, rays, t_trace
+
+
+def _variants(state: dict, has_sun: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Suffix -> (SH (n, 9, 3), irradiance (n, 3)) of each variant of the finished passes: the
+    talk's maps ("") hold all the light; the sun layer's ("_nosun") all but the sun's direct light."""
     variants = {"": (state["sh"], state["e"])}
     if has_sun:
         variants["_nosun"] = (state["sh"] - state["sun_sh"], state["e"] - state["sun_e"])
+    return variants
+
+
+def _lit_maps(state: dict, cfg: BakeConfig, tris, texels, size: tuple[int, int], valid_map: np.ndarray,
+              labels: np.ndarray, has_sun: bool, sun) -> dict[str, np.ndarray]:
+    """The finished passes as dilated maps: "sh" + suffix (H, W, 9, 3) (constrained to the exact
+    irradiance at the normal with cfg.exact_normal) and "irradiance" + suffix (H, W, 3) of every
+    variant (_variants), and with a sun "sun_mask" (H, W, 3)."""
     lit = {}
-    for suffix, (coeffs, e) in variants.items():
+    for suffix, (coeffs, e) in _variants(state, has_sun).items():
         if cfg.exact_normal:
             coeffs = constrain_normal_irradiance(coeffs, texels.normal, e)
         lit["sh" + suffix], _ = dilate(to_map(coeffs, texels.index, size), valid_map)
         lit["irradiance" + suffix], _ = dilate(to_map(e, texels.index, size), valid_map)
     if has_sun:
-        lit["sun_mask"] = sun_mask_map(state, tris, texels, size, valid_map, labels, scene.sun)
-    seam_stats: dict = {"enabled": False}
-    if cfg.stitch:  # the SH and the irradiance first, so the fit reads seamless lighting
-        system, seam_stats = seams.prepare(tris, size, cfg.stitch_lambda, cfg.stitch_density)
-        seam_stats["enabled"] = True
-        lit = seams.stitch_named(system, lit, seam_stats)
+        lit["sun_mask"] = sun_mask_map(state, tris, texels, size, valid_map, labels, sun)
+    return lit
+
+
+def _fitted_maps(lit: dict[str, np.ndarray], has_sun: bool, cfg: BakeConfig, texels, size: tuple[int, int],
+                 valid_map: np.ndarray, labels: np.ndarray, normal_map: np.ndarray, system,
+                 seam_stats: dict) -> tuple[dict[str, np.ndarray], dict]:
+    """The bake folder's maps (bakefolder.MAPS, (H, W, 3) each) from the (stitched) lit maps: per
+    variant the directional fit (directional_maps), stitched again by `system` when there is one
+    (the fit is not linear: it reopens the seams a little), and the irradiance; the sun mask ->
+    (maps, the fit's stats)."""
     t = time.perf_counter()
     maps: dict[str, np.ndarray] = {}
     dir_stats: dict = {}
-    for suffix in variants:
+    for suffix in ("", "_nosun") if has_sun else ("",):
         coeffs = lit["sh" + suffix].reshape(-1, 9, 3)[texels.index]
         fitted, st = directional_maps(coeffs, lit["irradiance" + suffix].reshape(-1, 3)[texels.index], texels, size,
                                       valid_map, labels, normal_map, cfg)
-        if cfg.stitch:  # then the fitted maps (the fit is not linear: it reopens the seams a little)
+        if system is not None:
             fitted.update(seams.stitch_named(system, fitted, seam_stats))
         maps.update({name + suffix: img for name, img in fitted.items()})
         maps["irradiance" + suffix] = lit["irradiance" + suffix]
@@ -417,50 +476,42 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels
         else:
             dir_stats.update(st)
     dir_stats["seconds"] = round(time.perf_counter() - t, 3)
-    sh_map = lit["sh"]
     if has_sun:
         maps["sun_mask"] = lit["sun_mask"]
-    # the probes see the surfaces through the finished (stitched) SH map, so they come last
+    return maps, dir_stats
+
+
+def _volumes(scene, cfg: BakeConfig, tris, sh_map: np.ndarray, albedo: np.ndarray, work, cluster, log) -> tuple:
+    """The probe grid, the props' occlusion volumes and the reflection probes, each with its stats
+    -> ((grid, stats), (volumes, stats), (reflection set, stats)). The probes see the surfaces
+    through the finished (stitched) SH map, so they come after it."""
+    from tqdm import tqdm
+
     n_probes = int(np.prod(probes.grid_layout(*scene.bounds(), cfg.probe_spacing)[2]))
     with tqdm(total=n_probes, desc="probes", unit="probe", leave=False, disable=None) as bar:
-        probe_grid, probe_stats = probes.bake_probes(
+        grid = probes.bake_probes(
             scene, tris, sh_map, albedo, cfg.probe_spacing, cfg.probe_samples, cfg.light_samples, seed=cfg.seed,
             workers=cfg.workers, tracer=work.tracer, progress=bar.update, cluster=cluster)
-    prop_volumes, prop_stats = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers,
-                                                cluster=cluster)
-    refl, refl_stats = reflections.bake_reflections(scene, tris, sh_map, albedo, seed=cfg.seed,
-                                                    light_samples=cfg.light_samples, tracer=work.tracer, log=log,
-                                                    resolution=cfg.reflection_resolution or None)
-    elapsed = time.perf_counter() - t0
-    stats = {
-        "texels": n, "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
-        "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
-        "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
-        "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
-        "props": prop_stats, "reflections": refl_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
-    }
-    if cluster is not None:
-        stats["dask"] = cluster.stats()
-    # the scene relative to the bake folder: a moved or cloned project's bakes name no one's home
-    manifest = {"scene": os.path.relpath(Path(scene.path).resolve(), folder.resolve()), "scene_hash": scene.content_hash,
-                "bake_key": key,
-                "settings": asdict(cfg), "stats": stats}
-    write_bake(folder, sh_map, atlas, manifest, maps=maps, valid=valid_map, probe_grid=probe_grid,
-               prop_volumes=prop_volumes, sh_nosun=lit.get("sh_nosun"), reflection_set=refl)
-    shutil.rmtree(ckpt, ignore_errors=True)
-    if rays:
-        log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
-            f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected; "
-            f"ambient+directional ({cfg.fit} fit) hemisphere RMS error {dir_stats['hemisphere_rms']:.1%} "
-            f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
-        log(seams.summary(seam_stats))
-        log(probes.summary(probe_stats))
-        if refl_stats["count"]:
-            log(reflections.summary(refl_stats))
-        for st in prop_stats["props"]:
-            log(f"prop {st['mesh']}: {'x'.join(map(str, st['shape']))} cells ({cfg.prop_resolution} along the longest "
-                f"axis), {st['rays'] / 1e6:.1f} M rays in {st['seconds']:.2f} s, {st['bytes'] / 1024:.0f} KiB of 3D texture")
-    return folder
+    volumes = props.bake_props(scene, cfg.prop_resolution, cfg.prop_rays, cfg.seed, cfg.workers, cluster=cluster)
+    refl = reflections.bake_reflections(scene, tris, sh_map, albedo, seed=cfg.seed, light_samples=cfg.light_samples,
+                                        tracer=work.tracer, log=log, resolution=cfg.reflection_resolution or None)
+    return grid, volumes, refl
+
+
+def _log_bake(log, folder: Path, cfg: BakeConfig, elapsed: float, rays: int, t_trace: float, stats: dict) -> None:
+    """The finished bake's summary lines: rays, the fit, seams, probes, reflections, props."""
+    dir_stats = stats["directional"]
+    log(f"baked {folder} in {elapsed:.1f} s: {rays / 1e6:.1f} M rays, "
+        f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected; "
+        f"ambient+directional ({cfg.fit} fit) hemisphere RMS error {dir_stats['hemisphere_rms']:.1%} "
+        f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
+    log(seams.summary(stats["seams"]))
+    log(probes.summary(stats["probes"]))
+    if stats["reflections"]["count"]:
+        log(reflections.summary(stats["reflections"]))
+    for st in stats["props"]["props"]:
+        log(f"prop {st['mesh']}: {'x'.join(map(str, st['shape']))} cells ({cfg.prop_resolution} along the longest "
+            f"axis), {st['rays'] / 1e6:.1f} M rays in {st['seconds']:.2f} s, {st['bytes'] / 1024:.0f} KiB of 3D texture")
 
 
 def directional_maps(coeffs: np.ndarray, irradiance: np.ndarray, texels, size: tuple[int, int],
