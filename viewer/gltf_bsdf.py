@@ -37,6 +37,15 @@ def register(mi) -> str:
     """Register the plugin for Mitsuba's current variant (once per variant); returns its name."""
     if mi.variant() in _registered:
         return PLUGIN
+    plugin = _plugin_class(mi)
+    mi.register_bsdf(PLUGIN, lambda props: plugin(props))
+    _registered.add(mi.variant())
+    return PLUGIN
+
+
+def _plugin_class(mi) -> type:
+    """The mi.BSDF subclass of the current variant; its arithmetic is the functions below, which
+    take the variant's modules (mi, dr) as arguments."""
     import drjit as dr
 
     class GltfAppendixB(mi.BSDF):
@@ -55,84 +64,21 @@ def register(mi) -> str:
             self.m_components = [diffuse, glossy]
             self.m_flags = diffuse | glossy
 
-        def _material(self, si, active):
-            base = mi.Color3f(self.base_color.eval(si, active))
-            if self.vertex_color:
-                base *= mi.Color3f(si.shape.eval_attribute_3("vertex_color", si, active))
-            rm = self.roughness_metallic.eval(si, active)
-            r = dr.maximum(rm[0], MIN_ROUGHNESS)
-            return base, r * r, dr.clip(rm[1], 0.0, 1.0)
-
-        def _p_spec(self, base, metal, cos_i):
-            w = dr.power(1.0 - dr.minimum(dr.abs(cos_i), 1.0), 5)
-            fd = self.f0_max + (self.f90 - self.f0_max) * w
-            fm = dr.mean(base + (1.0 - base) * w)
-            spec = (1.0 - metal) * fd + metal * fm
-            dif = (1.0 - metal) * (1.0 - fd) * dr.mean(base)
-            return dr.clip(spec / dr.maximum(spec + dif, 1e-8), P_SPEC_MIN, P_SPEC_MAX)
-
-        def _eval(self, si, wo, base, a, metal, active):
-            wi = si.wi
-            cos_i, cos_o = mi.Frame3f.cos_theta(wi), mi.Frame3f.cos_theta(wo)
-            active = active & (cos_i > 0) & (cos_o > 0)
-            h = dr.normalize(wi + wo)
-            nh, vh = mi.Frame3f.cos_theta(h), dr.dot(wi, h)
-            a2 = a * a
-            # (n.h)^2 (a^2 - 1) + 1 written as (n.h)^2 a^2 + |n x h|^2: float32 keeps the sharp peak
-            t = nh * nh * a2 + (h.x * h.x + h.y * h.y)
-            d = dr.select(nh > 0, a2 / (math.pi * t * t), 0.0)
-            den = cos_i * dr.sqrt(a2 + (1.0 - a2) * cos_o * cos_o) + cos_o * dr.sqrt(a2 + (1.0 - a2) * cos_i * cos_i)
-            vis = 0.5 / dr.maximum(den, 1e-16)
-            w = dr.power(1.0 - dr.minimum(dr.abs(vh), 1.0), 5)
-            f_d = self.f0 + (self.f90 - self.f0) * w
-            f_m = base + (1.0 - base) * w
-            spec = ((1.0 - metal) * f_d + metal * f_m) * (d * vis)
-            dif = (1.0 - metal) * (1.0 - (self.f0_max + (self.f90 - self.f0_max) * w)) * base / math.pi
-            return dr.select(active, (dif + spec) * cos_o, 0.0), active
-
-        def _pdf(self, si, wo, a, p_spec, active):
-            wi = si.wi
-            cos_o = mi.Frame3f.cos_theta(wo)
-            h = dr.normalize(wi + wo)
-            distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, a, True)
-            p_h = distr.pdf(wi, h) / dr.maximum(4.0 * dr.dot(wo, h), 1e-16)
-            p_h = dr.select(dr.dot(wo, h) > 0, p_h, 0.0)
-            pdf = p_spec * p_h + (1.0 - p_spec) * dr.maximum(cos_o, 0.0) / math.pi
-            return dr.select(active & (cos_o > 0) & (mi.Frame3f.cos_theta(wi) > 0), pdf, 0.0)
-
         def sample(self, ctx, si, sample1, sample2, active=True):
-            base, a, metal = self._material(si, active)
-            cos_i = mi.Frame3f.cos_theta(si.wi)
-            active = active & (cos_i > 0)
-            p_spec = self._p_spec(base, metal, cos_i)
-            glossy = sample1 < p_spec
-            distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, a, True)
-            m, _ = distr.sample(si.wi, sample2)
-            wo = dr.select(glossy, mi.reflect(si.wi, m), mi.warp.square_to_cosine_hemisphere(sample2))
-            value, ok = self._eval(si, wo, base, a, metal, active)
-            pdf = self._pdf(si, wo, a, p_spec, active)
-            bs = dr.zeros(mi.BSDFSample3f)
-            bs.wo = wo
-            bs.pdf = pdf
-            bs.eta = 1.0
-            bs.sampled_component = dr.select(glossy, mi.UInt32(1), mi.UInt32(0))
-            bs.sampled_type = dr.select(glossy, mi.UInt32(+mi.BSDFFlags.GlossyReflection),
-                                        mi.UInt32(+mi.BSDFFlags.DiffuseReflection))
-            ok = ok & (pdf > 0)
-            return bs, dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0)
+            return _sample(mi, dr, self, si, sample1, sample2, active)
 
         def eval(self, ctx, si, wo, active=True):
-            base, a, metal = self._material(si, active)
-            return self._eval(si, wo, base, a, metal, active)[0]
+            base, a, metal = _material(mi, dr, self, si, active)
+            return _eval(mi, dr, self, si, wo, base, a, metal, active)[0]
 
         def pdf(self, ctx, si, wo, active=True):
-            base, a, metal = self._material(si, active)
-            return self._pdf(si, wo, a, self._p_spec(base, metal, mi.Frame3f.cos_theta(si.wi)), active)
+            base, a, metal = _material(mi, dr, self, si, active)
+            return _pdf(mi, dr, si, wo, a, _p_spec(dr, self, base, metal, mi.Frame3f.cos_theta(si.wi)), active)
 
         def eval_pdf(self, ctx, si, wo, active=True):
-            base, a, metal = self._material(si, active)
-            value = self._eval(si, wo, base, a, metal, active)[0]
-            return value, self._pdf(si, wo, a, self._p_spec(base, metal, mi.Frame3f.cos_theta(si.wi)), active)
+            base, a, metal = _material(mi, dr, self, si, active)
+            value = _eval(mi, dr, self, si, wo, base, a, metal, active)[0]
+            return value, _pdf(mi, dr, si, wo, a, _p_spec(dr, self, base, metal, mi.Frame3f.cos_theta(si.wi)), active)
 
         def traverse(self, callback):
             pass
@@ -143,6 +89,80 @@ def register(mi) -> str:
         def to_string(self):
             return f"GltfAppendixB[f0 = {self.f0}, f90 = {self.f90}, vertex_color = {self.vertex_color}]"
 
-    mi.register_bsdf(PLUGIN, lambda props: GltfAppendixB(props))
-    _registered.add(mi.variant())
-    return PLUGIN
+    return GltfAppendixB
+
+
+def _material(mi, dr, bsdf, si, active):
+    """(base colour (Color3f), alpha = max(roughness, MIN_ROUGHNESS)^2, metallic) at si."""
+    base = mi.Color3f(bsdf.base_color.eval(si, active))
+    if bsdf.vertex_color:
+        base *= mi.Color3f(si.shape.eval_attribute_3("vertex_color", si, active))
+    rm = bsdf.roughness_metallic.eval(si, active)
+    r = dr.maximum(rm[0], MIN_ROUGHNESS)
+    return base, r * r, dr.clip(rm[1], 0.0, 1.0)
+
+
+def _p_spec(dr, bsdf, base, metal, cos_i):
+    """The probability of sampling the specular lobe at cos_i (module docstring)."""
+    w = dr.power(1.0 - dr.minimum(dr.abs(cos_i), 1.0), 5)
+    fd = bsdf.f0_max + (bsdf.f90 - bsdf.f0_max) * w
+    fm = dr.mean(base + (1.0 - base) * w)
+    spec = (1.0 - metal) * fd + metal * fm
+    dif = (1.0 - metal) * (1.0 - fd) * dr.mean(base)
+    return dr.clip(spec / dr.maximum(spec + dif, 1e-8), P_SPEC_MIN, P_SPEC_MAX)
+
+
+def _eval(mi, dr, bsdf, si, wo, base, a, metal, active):
+    """(f cos_o, the active lanes) for the directions si.wi, wo (module docstring's f)."""
+    wi = si.wi
+    cos_i, cos_o = mi.Frame3f.cos_theta(wi), mi.Frame3f.cos_theta(wo)
+    active = active & (cos_i > 0) & (cos_o > 0)
+    h = dr.normalize(wi + wo)
+    nh, vh = mi.Frame3f.cos_theta(h), dr.dot(wi, h)
+    a2 = a * a
+    # (n.h)^2 (a^2 - 1) + 1 written as (n.h)^2 a^2 + |n x h|^2: float32 keeps the sharp peak
+    t = nh * nh * a2 + (h.x * h.x + h.y * h.y)
+    d = dr.select(nh > 0, a2 / (math.pi * t * t), 0.0)
+    den = cos_i * dr.sqrt(a2 + (1.0 - a2) * cos_o * cos_o) + cos_o * dr.sqrt(a2 + (1.0 - a2) * cos_i * cos_i)
+    vis = 0.5 / dr.maximum(den, 1e-16)
+    w = dr.power(1.0 - dr.minimum(dr.abs(vh), 1.0), 5)
+    f_d = bsdf.f0 + (bsdf.f90 - bsdf.f0) * w
+    f_m = base + (1.0 - base) * w
+    spec = ((1.0 - metal) * f_d + metal * f_m) * (d * vis)
+    dif = (1.0 - metal) * (1.0 - (bsdf.f0_max + (bsdf.f90 - bsdf.f0_max) * w)) * base / math.pi
+    return dr.select(active, (dif + spec) * cos_o, 0.0), active
+
+
+def _pdf(mi, dr, si, wo, a, p_spec, active):
+    """The sampling mixture's pdf of wo: p_spec x the GGX visible-normal reflection's + the rest x cosine's."""
+    wi = si.wi
+    cos_o = mi.Frame3f.cos_theta(wo)
+    h = dr.normalize(wi + wo)
+    distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, a, True)
+    p_h = distr.pdf(wi, h) / dr.maximum(4.0 * dr.dot(wo, h), 1e-16)
+    p_h = dr.select(dr.dot(wo, h) > 0, p_h, 0.0)
+    pdf = p_spec * p_h + (1.0 - p_spec) * dr.maximum(cos_o, 0.0) / math.pi
+    return dr.select(active & (cos_o > 0) & (mi.Frame3f.cos_theta(wi) > 0), pdf, 0.0)
+
+
+def _sample(mi, dr, bsdf, si, sample1, sample2, active):
+    """(BSDFSample3f, f cos / pdf) of one sample of the mixture (module docstring's Sampling)."""
+    base, a, metal = _material(mi, dr, bsdf, si, active)
+    cos_i = mi.Frame3f.cos_theta(si.wi)
+    active = active & (cos_i > 0)
+    p_spec = _p_spec(dr, bsdf, base, metal, cos_i)
+    glossy = sample1 < p_spec
+    distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, a, True)
+    m, _ = distr.sample(si.wi, sample2)
+    wo = dr.select(glossy, mi.reflect(si.wi, m), mi.warp.square_to_cosine_hemisphere(sample2))
+    value, ok = _eval(mi, dr, bsdf, si, wo, base, a, metal, active)
+    pdf = _pdf(mi, dr, si, wo, a, p_spec, active)
+    bs = dr.zeros(mi.BSDFSample3f)
+    bs.wo = wo
+    bs.pdf = pdf
+    bs.eta = 1.0
+    bs.sampled_component = dr.select(glossy, mi.UInt32(1), mi.UInt32(0))
+    bs.sampled_type = dr.select(glossy, mi.UInt32(+mi.BSDFFlags.GlossyReflection),
+                                mi.UInt32(+mi.BSDFFlags.DiffuseReflection))
+    ok = ok & (pdf > 0)
+    return bs, dr.select(ok, value / dr.select(ok, pdf, 1.0), 0.0)
