@@ -42,6 +42,25 @@ def write_file(path: Path, write: Callable[[Path], None], durable: bool = False)
     return path
 
 
+def write_files(writers: dict[Path, Callable[[Path], None]]) -> list[Path]:
+    """Several files that belong together (a shot's PNG and EXR): every writer fills a temporary
+    sibling of its path first, and only when all have been written are they renamed over their
+    paths; a failure before that (a full disk) leaves every old file as it was -> the paths."""
+    staged = {Path(p): Path(p).with_name(f".{Path(p).stem}.{os.getpid()}.tmp{Path(p).suffix}") for p in writers}
+    try:
+        for path, write in writers.items():
+            write(staged[Path(path)])
+        for path, tmp in staged.items():
+            os.replace(tmp, path)
+    finally:
+        for tmp in staged.values():
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass  # an unwritable folder: there is nothing to remove
+    return list(staged)
+
+
 def write_bytes(path: Path, data: bytes, durable: bool = False) -> Path:
     """`data` as the whole new content of path (write_file) -> path."""
     return write_file(path, lambda tmp: tmp.write_bytes(data), durable)

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-WELD = 1e-5  # metres: positions this close are one vertex (as baker/seams.py)
+from baker.solids import WELD, row_ids  # WELD: metres, positions this close are one vertex
+
 UV_QUANTUM = 2.0**-22  # UV units: corners this close are one UV vertex (float32 has 24 bits)
 MARGIN_TOL = 1e-3  # texels: slack of the half-texel margin test (float32 UVs written by hand)
 DEGENERATE = 1e-3  # a triangle whose UV area is below this fraction of its world-area share is degenerate
@@ -80,17 +81,6 @@ def resolution(positions: np.ndarray, uv: np.ndarray, texel_density: float) -> i
     return max(1, int(np.ceil(texel_density * np.sqrt(world.sum() / area) - RES_TOL)))
 
 
-def _row_ids(keys: np.ndarray) -> np.ndarray:
-    """(n, k) int64 rows -> (n,) id shared by equal rows (np.unique(axis=0) without its slow
-    row sort: one lexsort of the columns)."""
-    order = np.lexsort(keys.T[::-1])
-    sk = keys[order]
-    new = np.r_[True, np.any(sk[1:] != sk[:-1], axis=1)]
-    ids = np.empty(len(keys), np.int64)
-    ids[order] = np.cumsum(new) - 1
-    return ids
-
-
 def charts(positions: np.ndarray, uv: np.ndarray, group: np.ndarray | None = None,
            ) -> tuple[np.ndarray, int, tuple[np.ndarray, ...]]:
     """UV islands of triangles (T, 3, 3) world, (T, 3, 2) UV: triangles joined through edges whose
@@ -107,7 +97,7 @@ def charts(positions: np.ndarray, uv: np.ndarray, group: np.ndarray | None = Non
     pk = np.round(positions.reshape(-1, 3).astype(np.float64) / WELD).astype(np.int64)
     uk = np.round(uv.reshape(-1, 2).astype(np.float64) / UV_QUANTUM).astype(np.int64)
     keys = [pk, uk] if group is None else [np.repeat(np.asarray(group, np.int64), 3)[:, None], pk, uk]
-    vid = _row_ids(np.concatenate(keys, 1)).reshape(t, 3)
+    vid = row_ids(np.concatenate(keys, 1)).reshape(t, 3)
     ci = np.array([[0, 1], [1, 2], [2, 0]])
     off = np.array([2, 0, 1])  # the corner opposite each edge
     e_tri = np.repeat(np.arange(t), 3)

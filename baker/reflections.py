@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from baker import exr, probes, sh
-from baker.color import LUMINANCE, luminance  # noqa: F401  (LUMINANCE: the weights lab/reflstudy.py reads here)
+from baker.color import luminance
 
 if TYPE_CHECKING:
     from baker.geometry import Triangles

@@ -33,8 +33,8 @@ import numpy as np
 
 from baker.color import luminance
 from baker.geometry import Triangles
+from baker.solids import WELD, row_ids  # WELD: metres, positions this close are one vertex
 
-WELD = 1e-5  # metres: positions this close are one vertex
 UV_SAME = 1e-3  # texels: endpoints this close in the lightmap are the same place (not a seam)
 SMOOTH_COS = 0.99  # shading normals of the two sides this aligned at both ends: continuous shading
 DEFAULT_DENSITY = 4.0  # stitch points per texel of seam length (measured: docs/seams.md)
@@ -70,7 +70,7 @@ def find_seams(tris: Triangles, size: tuple[int, int]) -> Seams:
     key = np.round(pos / WELD).astype(np.int64)
     if tris.back is not None:  # the two sides of a split double-sided mesh (baker/sides.py) are never welded
         key = np.concatenate([key, np.repeat(tris.back, 3)[:, None].astype(np.int64)], 1)
-    vid = _row_ids(key).reshape(t, 3)
+    vid = row_ids(key).reshape(t, 3)
     corner = np.array([[0, 1], [1, 2], [2, 0]])
     e_tri = np.repeat(np.arange(t), 3)
     e_c = np.tile(corner, (t, 1))  # (3t, 2) corner indices of each edge
@@ -109,22 +109,6 @@ def find_seams(tris: Triangles, size: tuple[int, int]) -> Seams:
     pos = tris.positions[ta[:, None], ca].astype(np.float64)
     return Seams(uv_a=uv_a[sel], uv_b=uv_b[sel], length_texels=np.maximum(la, lb)[sel], crease=~smooth[sel],
                  positions=pos[sel])
-
-
-def _row_ids(key: np.ndarray) -> np.ndarray:
-    """(m, c) int64 rows -> (m,) the rank of each row among the distinct rows in lexicographic
-    order: np.unique(key, axis=0, return_inverse=True)[1], by a column lexsort. np.unique sorts
-    the rows as opaque byte strings (argsort of a void view), which on a 228k-triangle level took
-    2.2 of find_seams' 3.4 s; lexsort of the columns takes a fifth of that (docs/scale.md)."""
-    if len(key) == 0:
-        return np.zeros(0, np.int64)
-    order = np.lexsort(key.T[::-1])
-    ks = key[order]
-    start = np.ones(len(ks), bool)
-    start[1:] = np.any(ks[1:] != ks[:-1], axis=1)
-    ids = np.empty(len(key), np.int64)
-    ids[order] = np.cumsum(start) - 1
-    return ids
 
 
 def _empty() -> Seams:

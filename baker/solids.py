@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-WELD = 1e-5  # metres: positions this close are one vertex for the closedness test
+WELD = 1e-5  # metres: positions this close are one vertex (the closedness test, the seams, the lightmap UVs)
 
 
 def is_closed(positions: np.ndarray, indices: np.ndarray) -> bool:
@@ -25,15 +25,13 @@ def closed_meshes(meshes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     sorted forward keys and the sorted reversed keys are both grouped by mesh, with the same
     count per mesh. A mesh is closed where it has triangles, no forward key repeats, and its
     sorted forward keys equal its sorted reversed keys (every edge has one twin the other way)."""
-    from baker.lightmapuv import _row_ids
-
     n = len(meshes)
     nv = np.array([len(p) for p, _ in meshes], np.int64)
     nt = np.array([len(t) for _, t in meshes], np.int64)
     if n == 0 or nt.sum() == 0:
         return np.zeros(n, bool)
     q = np.concatenate([np.round(np.asarray(p, np.float64).reshape(-1, 3) / WELD).astype(np.int64) for p, _ in meshes])
-    weld = _row_ids(np.column_stack([np.repeat(np.arange(n), nv), q]))  # (sum v,)
+    weld = row_ids(np.column_stack([np.repeat(np.arange(n), nv), q]))  # (sum v,)
     first = np.concatenate([[0], np.cumsum(nv)[:-1]])
     tri = weld[np.concatenate([np.asarray(t, np.int64).reshape(-1, 3) + o for (_, t), o in zip(meshes, first, strict=True)])]
     a, b = tri.ravel(), tri[:, [1, 2, 0]].ravel()
@@ -47,3 +45,18 @@ def closed_meshes(meshes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     bad[at[fwd != rev]] = True
     bad[at[:-1][fwd[1:] == fwd[:-1]]] = True  # equal keys never span two meshes
     return (nt > 0) & ~bad
+
+
+def row_ids(keys: np.ndarray) -> np.ndarray:
+    """(n, k) int64 rows -> (n,) the rank of each row among the distinct rows in lexicographic
+    order: np.unique(keys, axis=0, return_inverse=True)[1], by one lexsort of the columns.
+    np.unique sorts the rows as opaque byte strings (argsort of a void view), which on a
+    228k-triangle level took 2.2 of find_seams' 3.4 s; the lexsort takes a fifth of that."""
+    if len(keys) == 0:
+        return np.zeros(0, np.int64)
+    order = np.lexsort(keys.T[::-1])
+    sk = keys[order]
+    new = np.r_[True, np.any(sk[1:] != sk[:-1], axis=1)]
+    ids = np.empty(len(keys), np.int64)
+    ids[order] = np.cumsum(new) - 1
+    return ids

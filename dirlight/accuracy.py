@@ -13,27 +13,27 @@ from pathlib import Path
 from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake
 from baker.scene import Scene
+from baker.variant import Base, Variant, default_variant
 
 
 def accuracy_rows(scenes: list[Scene], spp: int, ssaa: int, outdir: Path | None, noise_floor: bool,
-                  log=print, modes: list[str] | None = None, sun_encoding: str | None = None,
+                  log=print, modes: list[Variant] | None = None, sun_encoding: str | None = None,
                   **bake_kw) -> list[dict]:
     """compare() for every camera of every scene at the scenes' default bake settings, once per
-    shading mode (viewer.shading.VARIANTS; default: the scene's default variant, ad or ad+sun); the
-    reference is rendered once per camera."""
+    shading variant (default: the scene's own, baker.variant.default_variant); the reference is
+    rendered once per camera."""
     from viewer.compare import compare
-    from viewer.shading import default_variant
 
     rows = []
     for scene in scenes:
         folder = bake(scene, resolve_config(scene, **bake_kw), log=log)
         b = read_bake(folder)
         for cam in scene.cameras:
-            for k, mode in enumerate(modes or [default_variant(scene, b)]):
+            for k, variant in enumerate(modes or [default_variant(scene)]):
                 r = compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=outdir,
-                            noise_floor=noise_floor and k == 0, log=log, mode=mode, sun_encoding=sun_encoding)
+                            noise_floor=noise_floor and k == 0, log=log, variant=variant, sun_mask=sun_encoding)
                 r["bake_seconds"] = b.manifest["stats"]["seconds"]
-                r["default_mode"] = default_variant(scene, b)  # ad+sun where the scene has a sun layer
+                r["default_mode"] = str(default_variant(scene))  # ad+sun where the scene has a sun layer
                 r["rays_per_second"] = b.manifest["stats"]["rays_per_second"]
                 rows.append(r)
     return rows
@@ -72,8 +72,6 @@ def accuracy_json(rows: list[dict], scenes: list[str], spp: int, ssaa: int) -> d
     None when no row has it), per camera in "per_camera"."""
     import numpy as np
 
-    from viewer.shading import DEFAULT_MODE
-
     table = []
     for r in rows:
         s = r["bake_settings"]
@@ -87,12 +85,12 @@ def accuracy_json(rows: list[dict], scenes: list[str], spp: int, ssaa: int) -> d
             "noise_floor_rel_mae": r.get("noise_floor_rel_mae"),
             "noise_floor_rel_mae_block4": r.get("noise_floor_rel_mae_block4"),
             "noise_floor_flip": r.get("noise_floor_flip")})
-    defaults = [r.get("default_mode", DEFAULT_MODE) for r in rows]  # per row: its scene's default variant
+    defaults = [r.get("default_mode", str(Base.AD)) for r in rows]  # per row: its scene's default variant
     per_camera = [{"scene": t["scene"], "camera": t["camera"], "mode": t["mode"], "rel_mae": t["rel_mae"], "flip": t["flip"]}
                   for t, d in zip(table, defaults, strict=True) if t["mode"] == d]
     # np.max, not max: a NaN anywhere makes the worst NaN (null), whatever the order
     worst = {k: float(np.max([c[k] for c in per_camera])) if per_camera else None for k in ("rel_mae", "flip")}
-    default = sorted(set(defaults)) or [DEFAULT_MODE]
+    default = sorted(set(defaults)) or [str(Base.AD)]
     return {"command": "accuracy", "scenes": scenes, "spp": spp, "ssaa": ssaa,
             "default_mode": default[0] if len(default) == 1 else default,
             "modes": list(dict.fromkeys(t["mode"] for t in table)), **worst, "per_camera": per_camera, "table": table}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 from baker.errors import DirlightError
@@ -70,27 +71,59 @@ def add_gl_args(p: argparse.ArgumentParser) -> None:
                    help="render on EGL device N (EGL_EXT_device_enumeration; default: EGL's default device)")
 
 
-def modes(text: str) -> list[str]:
-    from viewer.shading import VARIANTS
+def variant(text: str):
+    """--mode: one shading variant (baker.variant.Variant.parse: BASE[+probes][+sun])."""
+    from baker.variant import Variant
 
-    modes = [m.strip() for m in text.split(",") if m.strip()]
-    bad = [m for m in modes if m not in VARIANTS]
-    if not modes or bad:
-        raise argparse.ArgumentTypeError(f"modes must be a comma-separated list of {', '.join(VARIANTS)}; got {text!r}")
-    return list(dict.fromkeys(modes))
+    try:
+        return Variant.parse(text)
+    except DirlightError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def modes(text: str) -> tuple:
+    """--modes: comma-separated shading variants, each once."""
+    from baker.variant import parse_list
+
+    try:
+        return parse_list(text)
+    except DirlightError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def add_mode_arg(p: argparse.ArgumentParser, seams: bool = False) -> None:
+    """--mode and --sun-mask (frame_options reads them); `seams`: also --seams."""
     from baker.sunmask import ENCODINGS
-    from viewer.shading import DEFAULT_MODE, VARIANTS
 
-    extra = ", or seams: the default mode with the lightmap's UV seams painted" if seams else ""
-    p.add_argument("--mode", default=None, choices=VARIANTS + (("seams",) if seams else ()), metavar="MODE",
-                   help=f"lighting representation the viewer shades with: {', '.join(VARIANTS)}; a plain mode is the "
-                        f"talk's pair with the sun inside, MODE+sun the sun as its own layer (default: {DEFAULT_MODE}+sun "
-                        f"where the scene has a sun and its [sun] layer is on, else {DEFAULT_MODE}){extra}")
+    p.add_argument("--mode", type=variant, default=None, metavar="VARIANT",
+                   help="the shading variant: BASE[+probes][+sun], BASE one of flat, sh, dominant, ad, "
+                        "ad-unfiltered; +sun draws the sun as its own layer, +probes the reflection probes' "
+                        "specular (ad only) (default: the scene's: its [render] mode, +probes where it names "
+                        "[[reflection_probe]], +sun where its [sun] layer is on)")
     p.add_argument("--sun-mask", choices=ENCODINGS, default=None,
                    help="the sun layer's shadow-mask encoding (default: the scene's [sun] mask, distance)")
+    if seams:
+        p.add_argument("--seams", action="store_true", help="paint the lightmap's UV seams over the frame")
+
+
+def frame_options(scene, args, **changes):
+    """The viewer.options.FrameOptions that --mode, --sun-mask, --seams, --shadow-scale, --aa and
+    --no-shadows ask for on `scene` (each absent flag: the scene's own), with `changes` on top."""
+    from viewer.options import FrameOptions
+
+    opts = FrameOptions.for_scene(scene, getattr(args, "mode", None))
+    if getattr(args, "sun_mask", None):
+        changes.setdefault("sun_mask", args.sun_mask)
+    if getattr(args, "seams", False):
+        changes.setdefault("seams", True)
+    if getattr(args, "aa", None):
+        changes.setdefault("aa", args.aa)
+    if getattr(args, "no_shadows", False):
+        changes.setdefault("deferred", False)
+    opts = replace(opts, **changes)
+    if getattr(args, "shadow_scale", None) is not None:
+        opts = opts.with_shadows(scale=args.shadow_scale)
+    return opts.check(scene)
 
 
 def load(path: Path):
@@ -119,9 +152,9 @@ def ensure_bake(scene, args) -> Path:
 
 
 def scene_and_bake(args, camera: str | None = None, props: bool = False, need_camera: bool = False):
-    """Load the scene, check the named camera (need_camera: that it has one, where none is named)
-    and (props) that it has props, before baking: a typo must not cost a bake; return (scene, its
-    current bake)."""
+    """Load the scene, check the named camera (need_camera: that it has one, where none is named),
+    (props) that it has props and that it can draw the variants asked for, before baking: a typo
+    must not cost a bake; return (scene, its current bake)."""
     from baker.bakefolder import read_bake
     from baker.scene import PropOccluder
 
@@ -132,11 +165,9 @@ def scene_and_bake(args, camera: str | None = None, props: bool = False, need_ca
         raise DirlightError(f"{scene.path} has no [[camera]]: pass --camera NAME or add one")
     if props and not any(isinstance(o, PropOccluder) for o in scene.occluders):
         raise DirlightError(f"{scene.path}: the scene has no [[occluder]] kind = \"prop\"")
-    from viewer.shading import SUN_VARIANT
-
-    asked = [getattr(args, "mode", None) or "", *(getattr(args, "modes", None) or [])]
-    if scene.sun is None and any(m.endswith(SUN_VARIANT) for m in asked):
-        raise DirlightError(f"no sun layer: {scene.path} has no [sun] (modes with {SUN_VARIANT} need one)")
+    for v in [getattr(args, "mode", None), *(getattr(args, "modes", None) or [])]:
+        if v is not None:
+            v.check(scene)  # a variant the scene cannot draw: one line, before any bake
     return scene, read_bake(ensure_bake(scene, args))
 
 
@@ -200,9 +231,11 @@ def run(args: argparse.Namespace, command: Callable[[argparse.Namespace], int]) 
     (bad input) or an OSError (a write nobody could foresee, a full disk) is one line and exit 2."""
     try:
         if hasattr(args, "gl"):  # the headless GL backend, before any context exists
-            from viewer.context import configure
+            from viewer.context import configure, headless_context
 
             configure(args.gl, args.gpu)
+            if args.gl is not None or args.gpu is not None:
+                headless_context()  # a backend or device asked for by name: checked before any work
         check_numbers(args)
         check_outputs(args)
         return command(args)

@@ -11,7 +11,8 @@ import sys
 from pathlib import Path
 
 from baker.errors import DirlightError
-from dirlight.args import add_bake_args, add_gl_args, add_mode_arg, ensure_bake, load, log, modes, run, scene_and_bake, size
+from baker.extras import require
+from dirlight.args import add_bake_args, add_gl_args, add_mode_arg, ensure_bake, frame_options, load, log, modes, run, scene_and_bake, size
 
 STUDY_GROUP = "dirlight.studies"  # entry points: each a {name: (module, one-line help)} mapping
 
@@ -175,8 +176,8 @@ def cmd_shot(args) -> int:
 
     scene, bake = scene_and_bake(args, args.camera, need_camera=True)
     camera = scene.camera(args.camera or scene.cameras[0].name)
-    linear = render_linear(scene, bake, camera, size=args.size, ssaa=args.ssaa, time=args.time,
-                           mode=args.mode, sun_encoding=args.sun_mask)
+    options = frame_options(scene, args, deferred=bool(scene.occluders))  # the occluders placed at --time
+    linear = render_linear(scene, bake, camera, size=args.size, ssaa=args.ssaa, time=args.time, options=options)
     args.image.parent.mkdir(parents=True, exist_ok=True)
     png, exr = write_shot(linear, args.image, scene.exposure)
     print(f"wrote {png} and {exr}")
@@ -200,7 +201,7 @@ def cmd_compare(args) -> int:
     scene, bake = scene_and_bake(args, args.camera)
     result = compare(scene, bake, args.camera, size=args.size, spp=args.spp, ssaa=args.ssaa,
                      outdir=args.outdir, noise_floor=args.noise_floor, log=log,
-                     mode=args.mode, sun_encoding=args.sun_mask)
+                     variant=args.mode, sun_mask=args.sun_mask)
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:
@@ -217,19 +218,21 @@ def cmd_bench(args) -> int:
 
     from viewer.bench import bench, format_report, write_chart
 
+    if args.panel:
+        require("panel", "bench --panel")
+    if args.chart:
+        require("charts", "bench --chart")
     scene, bake = scene_and_bake(args)
-    from viewer.shading import default_variant
-
     if args.panel or args.aa != "none":
         from viewer.bench import bench_display, format_display_report
 
         arms = ["panel"] * args.panel + ["fxaa"] * (args.aa == "fxaa")
-        report = bench_display(scene, bake, arms, frames=args.frames, size=args.size, mode=args.mode)
+        options = frame_options(scene, args, aa="none")
+        report = bench_display(scene, bake, arms, frames=args.frames, size=args.size, options=options)
         print(json.dumps(report, sort_keys=True) if args.json else format_display_report(report))
         return 0
-    report = bench(scene, bake, frames=args.frames, size=args.size,
-                   modes=args.modes or [args.mode or default_variant(scene, bake)],
-                   shadows=False if args.no_shadows else None, sun_encoding=args.sun_mask)
+    report = bench(scene, bake, frames=args.frames, size=args.size, variants=args.modes,
+                   options=frame_options(scene, args))
     print(json.dumps(report, sort_keys=True) if args.json else format_report(report))
     if args.chart:
         write_chart(report, args.chart)
@@ -240,8 +243,8 @@ def cmd_walk(args) -> int:
     from viewer.walk import walk
 
     scene, bake = scene_and_bake(args, args.camera)
-    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot, mode=args.mode,
-         panel=not args.no_panel, aa=args.aa, camera=args.camera)
+    walk(scene, bake, size=args.size, frames=args.frames, screenshot=args.screenshot,
+         options=frame_options(scene, args), panel=not args.no_panel, camera=args.camera)
     return 0
 
 
@@ -266,13 +269,16 @@ def cmd_demo(args) -> int:
 
 
 def cmd_accuracy(args) -> int:
+    from baker.variant import default_variant
     from dirlight.accuracy import accuracy_json, accuracy_markdown, accuracy_rows, modes_markdown
 
-    if args.json and args.modes and not any(m.startswith("ad") and m.removeprefix("ad") in ("", "+sun")
-                                            for m in args.modes):
-        print("dirlight: note: --modes lacks the default (ad, or ad+sun with a sun layer): the JSON's rel_mae and "
-              "flip will be null", file=sys.stderr)
     scenes = [load(p) for p in args.scenes]
+    for scene in scenes:  # every variant asked for, drawable on every scene, before any bake
+        for v in args.modes or ():
+            v.check(scene)
+    if args.json and args.modes and not any(default_variant(s) in args.modes for s in scenes):
+        print("dirlight: note: --modes lacks the scenes' default variant: the JSON's rel_mae and flip will be null",
+              file=sys.stderr)
     rows = accuracy_rows(scenes, args.spp, args.ssaa, args.outdir, args.noise_floor,
                          log=log, modes=args.modes, sun_encoding=args.sun_mask)
     print(modes_markdown(rows) if args.modes else accuracy_markdown(rows))
@@ -331,12 +337,12 @@ def cmd_tune(args) -> int:
     if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights) or sum(weights) <= 0:
         raise DirlightError(f"--weights must be three numbers >= 0, not all 0, got {args.weights!r}")
     scene = load(args.scene)
-    from viewer.shading import SUN_VARIANT
+    from baker.variant import STUDY_BASES
 
-    if scene.sun is None and args.modes and any(m.endswith(SUN_VARIANT) for m in args.modes):
-        raise DirlightError(f"no sun layer: {scene.path} has no [sun] (modes with {SUN_VARIANT} need one)")
-    if args.modes and any(m.startswith("ad-unfiltered") for m in args.modes):
-        raise DirlightError("--modes: ad-unfiltered is a study mode, not a representation to ship")
+    for v in args.modes or ():
+        v.check(scene)
+        if v.base in STUDY_BASES:
+            raise DirlightError(f"--modes: {v.base} is a study's base, not a representation to ship")
     outdir = args.outdir or Path("out") / "tune" / scene.name
     tuner = tune.Tuner(scene, budgets, modes=args.modes, max_minutes=args.max_minutes, max_bakes=args.max_bakes,
                        piece_spp=args.ref_spp, max_pieces=max(1, args.max_ref_spp // args.ref_spp), ssaa=args.ssaa,
@@ -397,8 +403,17 @@ COMMANDS = {"init": cmd_init, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd
             "study": cmd_study}
 
 
+NEEDS = {"compare": "reference", "accuracy": "reference", "chart": "reference", "tune": "reference"}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in NEEDS:
+        try:
+            require(NEEDS[args.command], f"dirlight {args.command}")
+        except DirlightError as e:
+            print(f"dirlight: error: {e}", file=sys.stderr)
+            return 2
     if args.command == "study":  # the study parses and checks its own arguments
         try:
             return cmd_study(args)

@@ -8,7 +8,7 @@ What it searches (the knobs that cost bake time, bytes or frame time):
   error is: the mesh whose pixels carry the largest share of the error (per-pixel FLIP, or |dY| for
   MAE budgets, attributed through embree primary rays) is refined; the meshes with less than
   COARSEN_SHARE of the mean error per pixel, and those no camera sees, are coarsened together;
-- the representation: every mode of `MODES` (flat, dominant, ad, sh and, with a sun layer, their
+- the representation: every base of `BASES` (flat, dominant, ad, sh and, with a sun layer, their
   +sun twins) is measured on every bake: one bake holds them all, so a mode costs renders, not bakes;
 - the reflection probes (issue #19), where the scene names [[reflection_probe]] entries: their
   resolution (`PROBE_RESOLUTIONS`, the scene's own added; the knob `probes`) and whether to use
@@ -52,12 +52,13 @@ import numpy as np
 from baker import atomic
 from baker.errors import DirlightError
 from baker.scene import Scene, mesh_key
+from baker.variant import Base, Variant, default_variant
 
 DENSITY = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0)  # x the scene's [bake] texel_density
 SAMPLES = (32, 64, 128, 256, 512)  # gather rays per texel per pass
 BOUNCES = (1, 2, 3, 4, 6, 8, 12)
 MESH_EXPONENTS = (-2, -1, 0, 1, 2)  # [[mesh]] texel_scale = 2^k
-MODES = ("flat", "dominant", "ad", "sh")  # cheapest first (viewer.shading.storage_bytes); + their +sun twins
+BASES = (Base.FLAT, Base.DOMINANT, Base.AD, Base.SH)  # cheapest first (viewer.shading.storage_bytes); + their +sun twins
 KNOBS = ("density", "samples", "bounces")  # + "probes" where the scene names reflection probes
 PROBE_RESOLUTIONS = (16, 32, 64, 128)  # texels a side of every reflection probe (baker/reflections.py)
 COARSEN_SHARE = 0.75  # the prune coarsens, together, the meshes with less than this x the mean error per pixel
@@ -256,7 +257,7 @@ def point_from(d: dict) -> Point:
 
 
 class Tuner:
-    def __init__(self, scene: Scene, budgets: list[Budget], folder: Path | None = None, modes: list[str] | None = None,
+    def __init__(self, scene: Scene, budgets: list[Budget], folder: Path | None = None, modes: list | None = None,
                  max_minutes: float | None = None, max_bakes: int | None = None, piece_spp: int = PIECE_SPP,
                  max_pieces: int = MAX_PIECES, ssaa: int = SSAA, search_ssaa: int = SEARCH_SSAA,
                  bench_frames: int = BENCH_FRAMES,
@@ -275,7 +276,9 @@ class Tuner:
         self.weights = tuple(float(w) for w in weights)  # of bake seconds, bytes, frame ms in the cost
         self.sweep = sweep  # measure each knob through the choice for the report (Tuner.sweeps)
         self.occluders = occluders  # also tune the dynamic occluders' knobs (dirlight/tuneoccluders.py)
-        self.modes = list(modes) if modes else self._default_modes()
+        # the variants by name: the name keys every table and cache, the Variant draws
+        self.variants = {str(v): v for v in (modes or self._default_modes())}
+        self.modes = list(self.variants)
         self.max_seconds = None if max_minutes is None else 60.0 * max_minutes
         self.max_bakes, self.piece_spp, self.max_pieces = max_bakes, piece_spp, max_pieces
         self.search_ssaa = min(search_ssaa, ssaa)
@@ -292,12 +295,10 @@ class Tuner:
         self.frame_ms: dict[str, float] = {}
 
     # ------------------------------------------------------------ setup
-    def _default_modes(self) -> list[str]:
-        from viewer.shading import PROBE_MODE, SUN_VARIANT
-
+    def _default_modes(self) -> list[Variant]:
         sun = self.scene.sun is not None and float(np.max(self.scene.sun.irradiance)) > 0
-        modes = list(MODES) + ([PROBE_MODE] if scene_probe_resolution(self.scene) else [])
-        return modes + ([m + SUN_VARIANT for m in modes] if sun else [])
+        plain = [Variant(b) for b in BASES] + ([Variant(Base.AD, probes=True)] if scene_probe_resolution(self.scene) else [])
+        return plain + ([v.with_sun(True) for v in plain] if sun else [])
 
     def default_point(self) -> Point:
         return Point(1.0, self.scene.bake.samples, self.scene.bake.bounces,
@@ -398,16 +399,14 @@ class Tuner:
         from viewer.camera import View
         from viewer.context import headless_context
         from viewer.renderer import Renderer
-        from viewer.shading import split_variant
-        from viewer.shot import render_view
+        from viewer.shot import render_view, shot_options
 
         ssaa = ssaa or self.search_ssaa
-        base, on = split_variant(modes[0])
-        renderer = Renderer(headless_context(), self.scene, bake, mode=base, shadows=False, sun_layer=on)
+        renderer = Renderer(headless_context(), self.scene, bake, shot_options(self.scene, variant=self.variants[modes[0]]))
         out: dict[str, dict[str, np.ndarray]] = {m: {} for m in modes}
         try:
             for m in modes:
-                renderer.set_variant(m)
+                renderer.update(variant=self.variants[m])
                 for cam in self.scene.cameras:
                     out[m][cam.name] = render_view(renderer, View.from_camera(cam), tuple(self.scene.render_size), ssaa)
         finally:
@@ -423,7 +422,7 @@ class Tuner:
         if cache and cache.get("modes") == self.modes and cache.get("size") == list(self.bench_size):
             self.frame_ms = cache["ms"]
             return self.frame_ms
-        rep = bench(self.scene, bake, frames=self.bench_frames, size=self.bench_size, modes=self.modes)
+        rep = bench(self.scene, bake, frames=self.bench_frames, size=self.bench_size, variants=list(self.variants.values()))
         self.frame_ms = {m: float(rep["modes"][m]["frame"]["median_ms"]) for m in self.modes}
         self._cache["frame_ms"] = {"modes": self.modes, "size": list(self.bench_size), "ms": self.frame_ms,
                                    "renderer": rep["renderer"]}
@@ -431,11 +430,11 @@ class Tuner:
         return self.frame_ms
 
     def bytes_of(self, e: Evaluation, mode: str) -> int:
-        from viewer.shading import PROBE_MODE, split_variant, storage_bytes
+        from viewer.shading import storage_bytes
 
-        base, layer = split_variant(mode)
-        probes = probe_bytes(self.scene, e.point.probes) if base == PROBE_MODE else 0
-        return int(e.texels * storage_bytes(base, layer, self.scene.sun.mask if layer else None)) + probes
+        v = self.variants[mode]
+        probes = probe_bytes(self.scene, e.point.probes) if v.probes else 0
+        return int(e.texels * storage_bytes(v, self.scene.sun.mask if v.sun else None)) + probes
 
     def cost_of(self, e: Evaluation, mode: str) -> dict:
         return {"bake_seconds": e.bake_seconds, "bytes": self.bytes_of(e, mode), "frame_ms": self.frame_ms[mode]}
@@ -541,9 +540,7 @@ class Tuner:
         self.references()
         d = self.evaluate(self.default_point())
         self.measure_frames(_read(d.folder))
-        from viewer.shading import default_variant
-
-        self.default_mode = default_variant(self.scene, _read(d.folder))
+        self.default_mode = str(default_variant(self.scene))
         if self.default_mode not in self.modes:
             self.default_mode = self.modes[-1]
         self.default_cost = self.cost_of(d, self.default_mode)
@@ -661,19 +658,17 @@ class Tuner:
         met = excess(e.worst[mode], self.budgets) <= 1.0
         measured = self.remeasure(p, mode)
         d = self.evals[self.default_point()]
-        from viewer.shading import PROBE_MODE, split_variant
-
-        base, layer = split_variant(mode)
+        v = self.variants[mode]
         chosen = {"texel_density": round(self.scene.bake.texel_density * p.density, 6), "samples": p.samples,
-                  "bounces": p.bounces, "mode": mode, "render_mode": base, "sun_layer": layer,
+                  "bounces": p.bounces, "mode": mode, "render_mode": str(v.base), "sun_layer": v.sun,
                   "texel_scale": {n: 2.0 ** k for n, k in p.mesh}}
         if scene_probe_resolution(self.scene):  # the probes: kept at the chosen resolution, or dropped
-            chosen["reflection_probes"] = p.probes if base == PROBE_MODE else 0
+            chosen["reflection_probes"] = p.probes if v.probes else 0
         occ = None
         if self.occluders and self.scene.occluders:
             from dirlight.tuneoccluders import tune_occluders
 
-            occ = tune_occluders(self.scene, self.fresh, mode, self.budgets, self.piece_spp, SSAA_OCCLUDERS, self.log)
+            occ = tune_occluders(self.scene, self.fresh, v, self.budgets, self.piece_spp, SSAA_OCCLUDERS, self.log)
             if occ["characters"] and "chosen" in occ["characters"]:
                 chosen["shadow_scale"] = occ["characters"]["chosen"]["scale"]
                 chosen["character_spheres"] = {i: occ["characters"]["chosen"]["spheres"]
@@ -726,11 +721,10 @@ def _read(folder):
 # ---------------------------------------------------------------- scene.toml patch
 def patch_settings(chosen: dict, has_sun: bool) -> dict[str, dict[str, str]]:
     """The chosen settings as {table: {key: TOML value}}."""
-    from viewer.shading import PROBE_MODE
+    # [render] mode "ad" draws ad+probes where the scene names probes (baker.variant.default_variant)
     out = {"bake": {"texel_density": f"{chosen['texel_density']:g}", "samples": str(chosen["samples"]),
                     "bounces": str(chosen["bounces"])},
-           # [render] mode "ad" draws ad+probes where the bake holds probes (viewer.shading.default_variant)
-           "render": {"mode": json.dumps("ad" if chosen["render_mode"] == PROBE_MODE else chosen["render_mode"])}}
+           "render": {"mode": json.dumps(chosen["render_mode"])}}
     if has_sun:
         out["sun"] = {"layer": "true" if chosen["sun_layer"] else "false"}
     if "prop_resolution" in chosen:

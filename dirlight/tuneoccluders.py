@@ -41,14 +41,15 @@ def within(err: dict, best: dict, budgets) -> bool:
     return all(err[REGION_METRIC[b.metric]] - best[REGION_METRIC[b.metric]] <= b.value for b in budgets)
 
 
-def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
-    """Character level of detail, then the occluder passes' scale at it (module docstring)."""
+def characters(scene: Scene, bake, variant, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
+    """Character level of detail, then the occluder passes' scale at it (module docstring), drawn
+    in `variant` (baker.variant.Variant)."""
     from viewer.camera import View
     from viewer.context import headless_context
+    from viewer.options import FrameOptions
     from viewer.passes.occluders import scene_rows
     from viewer.reference import render_reference_timed
     from viewer.renderer import Renderer
-    from viewer.shading import split_variant
     from viewer.shadowregion import capsule_mask, choose_poses, region_metrics, render_ours, shadow_region
 
     chars = [i for i, o in enumerate(scene.occluders) if isinstance(o, CharacterOccluder)]
@@ -71,13 +72,12 @@ def characters(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int
             log(f"tune: characters at t = {t:.2f} s: no shadow region in view of {cam.name}; pose left out")
     if not refs:
         return {"camera": cam.name, "skipped": f"no pose shows a character's shadow to camera {cam.name}"}
-    base, layer = split_variant(mode)
     results = {}
     for lod in CHARACTER_LODS:
         s = replace(scene, occluders=[replace(o, spheres=lod) if i in chars else o
                                       for i, o in enumerate(scene.occluders)])
         for scale in SHADOW_SCALES:
-            r = Renderer(headless_context(), s, bake, shadows=True, shadow_scale=scale, mode=base, sun_layer=layer)
+            r = Renderer(headless_context(), s, bake, FrameOptions.for_scene(s, variant, deferred=True).with_shadows(scale=scale))
             r.set_props([])  # the characters alone, as the references hold them
             try:
                 ms = [region_metrics(render_ours(r, view, size, t, ssaa, True, scene.shadows.method,
@@ -102,7 +102,7 @@ RESOLUTIONS = (4, 8, 16, 32, 48)  # prop grid resolutions tried
 PROP_RAYS = 256  # rays per grid cell of the volumes tried (the bake's default)
 
 
-def props(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
+def props(scene: Scene, bake, variant, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict | None:
     """The smallest prop-grid resolution within the budget of the finest (module docstring)."""
     from baker.props import prop_meshes
     from viewer.shadowregion import VolumeConfigs, default_times, prop_region_rows
@@ -114,7 +114,7 @@ def props(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SS
     times = default_times(scene)
     configs = VolumeConfigs(scene, prop_meshes(scene), RESOLUTIONS, PROP_RAYS, log)
     rows, pixels = prop_region_rows(scene, bake, cam, times, configs, [("volume", r) for r in RESOLUTIONS],
-                                    spp, ssaa, mode, log=log)
+                                    spp, ssaa, variant, log=log)
     seen = [i for i, n in enumerate(pixels) if n > 0]  # placements whose shadow is in view
     if not seen:
         return {"camera": cam.name, "skipped": f"no placement shows a prop's shadow to camera {cam.name}"}
@@ -131,7 +131,7 @@ def props(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SS
             "default": {"prop_resolution": scene.bake.prop_resolution}}
 
 
-def tune_occluders(scene: Scene, bake, mode: str, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict:
-    """Both phases -> {"characters": ... | None, "props": ... | None}."""
-    return {"characters": characters(scene, bake, mode, budgets, spp, ssaa, log),
-            "props": props(scene, bake, mode, budgets, spp, ssaa, log)}
+def tune_occluders(scene: Scene, bake, variant, budgets, spp: int = SPP, ssaa: int = SSAA, log=print) -> dict:
+    """Both phases, in `variant` -> {"characters": ... | None, "props": ... | None}."""
+    return {"characters": characters(scene, bake, variant, budgets, spp, ssaa, log),
+            "props": props(scene, bake, variant, budgets, spp, ssaa, log)}

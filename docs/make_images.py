@@ -74,13 +74,14 @@ def figure1() -> None:
     from viewer.camera import View
     from viewer.context import headless_context
     from viewer.metrics import default_tonemap, to_uint8
+    from viewer.options import FrameOptions
     from viewer.renderer import Renderer
 
     name, view, t = FIGURE1
     scene = load_scene(ROOT / "assets/scenes" / name / "scene.toml")
     bake = read_bake(ROOT / "assets/scenes" / name / f"{name}.bake")
     v = View.from_camera(parse_view(view))
-    r = Renderer(headless_context(), scene, bake, shadows=True)
+    r = Renderer(headless_context(), scene, bake, FrameOptions.for_scene(scene, deferred=True))
     r.set_props([])  # the character alone
     try:
         ims = [render_ours(r, v, (480, 360), t, 3, shadows=on) for on in (False, True)]
@@ -122,15 +123,16 @@ SUN_CLOSE = "-0.5,0.6,-6.8,0.5,0.0,-6.0,30"  # the shadow of the courtyard's sho
 
 
 def sun_figure() -> None:
-    """The sun layer (issue #13): per camera crop, the talk's pair | ad+sun | Mitsuba | FLIP of each;
+    """The sun layer: per camera crop, the talk's pair | ad+sun | Mitsuba | FLIP of each;
     and a shadow edge seen from close up: the visibility mask | the distance mask."""
     from baker.bakefolder import read_bake
     from baker.scene import load_scene
+    from baker.variant import Base, Variant
     from lab.shadowstudy import parse_view
     from viewer.camera import View
     from viewer.compare import compare
     from viewer.metrics import default_tonemap, to_uint8
-    from viewer.shot import render_linear
+    from viewer.shot import render_linear, shot_options
 
     scene = load_scene(ROOT / "assets/scenes/courtyard/scene.toml")
     bake = read_bake(ROOT / "assets/scenes/courtyard/courtyard.bake")
@@ -138,15 +140,17 @@ def sun_figure() -> None:
     rows = []
     for _, cam, crop in SUN_CROPS:
         for mode in ("ad", "ad+sun"):
-            compare(scene, bake, cam, outdir=work, mode=mode, log=lambda m: None)
+            compare(scene, bake, cam, outdir=work, variant=Variant.parse(mode), log=lambda m: None)
         pair, layer = work / f"courtyard_{cam}_ad", work / f"courtyard_{cam}_ad_sun-distance"
         rows.append(crop_row([f"{pair}.ours.png", f"{layer}.ours.png", f"{pair}.ref.png", f"{pair}.flip.png",
                               f"{layer}.flip.png"], crop))
     stack_rows(rows, OUT / "sun_layer.png")
     view = View.from_camera(parse_view(SUN_CLOSE))
     tm = default_tonemap(scene.exposure)
-    ims = [Image.fromarray(to_uint8(tm(render_linear(scene, bake, view, (320, 200), 4, mode=mode, sun_encoding=enc))))
-           for mode, enc in (("ad", None), ("ad+sun", "visibility"), ("ad+sun", "distance"))]
+    pair, layer = Variant(Base.AD), Variant(Base.AD, sun=True)
+    options = [shot_options(scene, variant=v, **({"sun_mask": enc} if enc else {}))
+               for v, enc in ((pair, None), (layer, "visibility"), (layer, "distance"))]
+    ims = [Image.fromarray(to_uint8(tm(render_linear(scene, bake, view, (320, 200), 4, options=o)))) for o in options]
     close = Image.new("RGB", (3 * 320 + 12, 200), "white")
     for i, im in enumerate(ims):
         close.paste(im, (i * 326, 0))

@@ -42,17 +42,15 @@ def debug_views() -> None:
     tiles = []
     try:
         for name in VIEWS:
-            r.set_debug_view(name)
+            r.update(debug_view=name)
             frame = r.frame(view, TILE, time=TIME)
             r.render(frame)
             tiles.append(r.read_output(frame))
-        r.set_debug_view("off")
-        r.set_prop_boxes(True)
+        r.update(debug_view="off", prop_boxes=True)
         frame = r.frame(view, TILE, time=TIME)
         r.render(frame)
         tiles.append(r.read_output(frame))
-        r.set_prop_boxes(False)
-        r.set_aa("fxaa")
+        r.update(prop_boxes=False, aa="fxaa")
         frame = r.frame(view, TILE, time=TIME)
         r.render(frame)
         tiles.append(r.read_output(frame))

@@ -22,6 +22,7 @@ from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.scene import Scene
 from baker.texels import filter_labels, push_out_of_walls, rasterize
+from baker.variant import Base, Variant
 from dirlight import args as args_
 
 
@@ -94,7 +95,7 @@ def direction_jumps(direction: np.ndarray, valid: np.ndarray, labels: np.ndarray
 
 
 def study(scene: Scene, bake: Bake, sigmas=SIGMAS, fits=("irradiance", "irradiance-lsq", "sh"), spp: int = 1024, ssaa: int = 8,
-          mode: str = "ad", log=print) -> list[dict]:
+          mode=None, log=print) -> list[dict]:
     """One row per (fit, sigma): the fit's hemisphere error, the direction field's steps and, per
     camera, the image error of `mode` against the Mitsuba reference (cached by compare)."""
     from viewer.compare import compare
@@ -109,7 +110,7 @@ def study(scene: Scene, bake: Bake, sigmas=SIGMAS, fits=("irradiance", "irradian
                "step": stats["direction_step"],
                "jumps": direction_jumps(refitted.maps["direction"], valid, labels), "cameras": {}}
         for cam in scene.cameras:
-            r = compare(scene, refitted, cam.name, spp=spp, ssaa=ssaa, mode=mode, log=log)
+            r = compare(scene, refitted, cam.name, spp=spp, ssaa=ssaa, variant=mode or Variant(Base.AD), log=log)
             row["cameras"][cam.name] = {"flip": r["flip_mean"], "rel_mae": r["rel_mae"]}
         log(f"dirstudy: fit {fit}, sigma {sigma}: hemisphere RMS {row['hemisphere_rms']:.4f}, "
             f"jumps > 10 deg {row['jumps']:.4%}")
@@ -132,12 +133,12 @@ def study_markdown(rows: list[dict]) -> str:
 
 
 def side_by_side(scene: Scene, bake: Bake, camera: str, sigmas: tuple[float, float], crop: tuple[int, int, int, int],
-                 path, size: tuple[int, int] | None = None, zoom: int = 3, mode: str = "ad") -> None:
+                 path, size: tuple[int, int] | None = None, zoom: int = 3, mode=None) -> None:
     """A PNG of `camera`'s crop (x, y, w, h in pixels of `size`) for two filter radii and the
     Mitsuba reference, each magnified `zoom` x with nearest-neighbour pixels."""
     from viewer.imageio import write_png
     from viewer.reference import render_reference_timed
-    from viewer.shot import render_linear
+    from viewer.shot import render_linear, shot_options
     from viewer.tonemap import tonemap
 
     cam = scene.camera(camera)
@@ -147,7 +148,8 @@ def side_by_side(scene: Scene, bake: Bake, camera: str, sigmas: tuple[float, flo
     tiles = []
     for s in sigmas:
         b, _ = refit(scene, bake, s, bake.manifest["settings"]["fit"], prepared)
-        tiles.append(render_linear(scene, b, cam, size=size, ssaa=4, mode=mode)[y:y + h, x:x + w])
+        options = shot_options(scene, variant=mode or Variant(Base.AD))
+        tiles.append(render_linear(scene, b, cam, size=size, ssaa=4, options=options)[y:y + h, x:x + w])
     tiles.append(render_reference_timed(scene, cam, size=size, spp=1024, seed=0).image[y:y + h, x:x + w])
     gap = np.ones((h, 2, 3), np.float32) * 0.0
     row = np.concatenate(sum(([t, gap] for t in tiles), [])[:-1], 1)

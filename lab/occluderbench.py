@@ -127,8 +127,10 @@ def occluder_bench(scene: Scene, bake: Bake, counts=COUNTS, coverages=COVERAGES,
 
 
 def _renderer(ctx, scene: Scene, bake: Bake, scale: int) -> Renderer:
-    r = Renderer(ctx, scene, bake, shadows=True, shadow_scale=scale)
-    r.scene_passes.remove(r.characters)  # time the shadows, not the geometry
+    from viewer.options import FrameOptions
+
+    options = FrameOptions.for_scene(scene, deferred=True, characters=False)  # the shadows, not the geometry
+    r = Renderer(ctx, scene, bake, options.with_shadows(scale=scale))
     r.set_props([])  # and the sphere and capsule occluders alone
     return r
 

@@ -25,6 +25,7 @@ import numpy as np
 from baker.errors import DirlightError
 from baker.props import DEFAULT_RESOLUTION
 from baker.scene import Camera, Scene
+from baker.variant import default_variant
 from dirlight import args as args_
 from viewer.camera import View
 from viewer.shadowregion import VolumeConfigs, default_times, prop_region_rows
@@ -101,9 +102,16 @@ class _Configs(VolumeConfigs):
             renderer.set_occluders(np.concatenate(rows) if rows else np.zeros((0, 12), np.float32))
 
 
+def _timing_options(scene: Scene):
+    """The frame the passes are timed in: deferred, full-resolution occluder passes, no characters drawn."""
+    from viewer.options import FrameOptions
+
+    return FrameOptions.for_scene(scene, deferred=True, characters=False).with_shadows(scale=1)
+
+
 def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, counts=SPHERE_COUNTS,
           spp: int = 1024, ssaa: int = 4, rays: int = 256, timing: bool = True, log=print, outdir=None,
-          cone_deg: float | None = None, mode: str | None = None) -> dict:
+          cone_deg: float | None = None, mode=None) -> dict:
     """Every placement x configuration against the reference with the prop -> {"rows": [...], ...};
     a row: placement, kind ("none" | "volume" | "spheres" | "sun"), key (resolution or count), rel_mae,
     flip, bytes (texture memory) and, with timing, ms of its occluder pass. cone_deg overrides the
@@ -111,13 +119,12 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     from viewer.context import headless_context
     from viewer.passes.props import scene_placements
     from viewer.renderer import Renderer
-    from viewer.shading import default_variant
 
     cam = camera if isinstance(camera, Camera) else (scene.camera(camera) if camera else scene.cameras[0])
     meshes = _scene_meshes(scene)
     times = list(times) if times else default_times(scene)
     configs = _Configs(scene, meshes, resolutions, counts, rays, log)
-    mode = mode or default_variant(scene, bake)
+    mode = mode or default_variant(scene)
     keys = [("none", None)] + [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
     if scene.sun is not None:  # every volume again with [shadows] light = "sun"
         keys += [("sun", r) for r in resolutions]
@@ -131,8 +138,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
     rows, pixels = prop_region_rows(scene, bake, cam, times, configs, keys, spp, ssaa, mode, cone_deg, log, write)
     timings = []
     if timing:
-        renderer = Renderer(headless_context(), scene, bake, shadows=True, shadow_scale=1)
-        renderer.characters.enabled = False
+        renderer = Renderer(headless_context(), scene, bake, _timing_options(scene))
         try:
             timed = [k for k in keys[1:] if k[0] != "sun"]
             timings = _timings(renderer, configs, timed, View.from_camera(cam),
@@ -140,7 +146,7 @@ def study(scene: Scene, bake, camera=None, times=None, resolutions=RESOLUTIONS, 
         finally:
             renderer.release()
     return {"scene": scene.name, "camera": cam.name, "times": times, "pixels": pixels, "rows": rows, "cone_deg": cone_deg,
-            "mode": mode, "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "ssaa": ssaa, "rays": rays,
+            "mode": str(mode), "timing": timings, "bake_seconds": configs.bake_seconds, "spp": spp, "ssaa": ssaa, "rays": rays,
             "cells": {r: list(configs.volumes[r][0].shape) for r in resolutions}}
 
 
@@ -175,8 +181,7 @@ def prop_bench(scene: Scene, bake, camera=None, t: float | None = None, resoluti
     times = default_times(scene)
     t = times[len(times) // 2] if t is None else t
     configs = _Configs(scene, meshes, resolutions, counts, rays, log)
-    renderer = Renderer(headless_context(), scene, bake, shadows=True, shadow_scale=1)
-    renderer.characters.enabled = False
+    renderer = Renderer(headless_context(), scene, bake, _timing_options(scene))
     try:
         keys = [("volume", r) for r in resolutions] + [("spheres", k) for k in counts]
         timing = _timings(renderer, configs, keys, View.from_camera(cam), scene_placements(scene, t))

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from baker.color import LUMINANCE
 from baker.errors import DirlightError
 from dirlight import args as args_
 
@@ -81,21 +82,19 @@ def region_box(scene, camera, size) -> tuple[int, int, int, int] | None:
     return int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
 
 
-def _render(scene, bake, camera, size, ssaa, mode, **probe_attrs):
+def _render(scene, bake, camera, size, ssaa, variant, **probe_attrs):
     from viewer.camera import View
     from viewer.context import headless_context
     from viewer.renderer import Renderer
-    from viewer.shading import split_variant
-    from viewer.shot import render_view
+    from viewer.shot import render_view, shot_options
 
-    base, layer = split_variant(mode)
     only = probe_attrs.pop("only", None)
     if only is not None:
         from baker.reflections import ReflectionSet
 
         bake = copy.copy(bake)
         bake.reflections = ReflectionSet([p for i, p in enumerate(bake.reflections.probes) if i in only])
-    r = Renderer(headless_context(), scene, bake, mode=base, shadows=False, sun_layer=layer)
+    r = Renderer(headless_context(), scene, bake, shot_options(scene, variant=variant))
     try:
         for k, v in probe_attrs.items():
             setattr(r.probes, k, v)
@@ -120,16 +119,16 @@ def metrics_row(ours, ref, exposure, box) -> dict:
 def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
     """Per camera: the metrics of ad and ad+probes (their +sun forms where the scene's default has
     the sun layer), and of ad+probes with each of the ALTERNATIVES."""
+    from baker.variant import Base, Variant, default_variant
     from viewer import shading
     from viewer.reference import render_reference_timed
-    from viewer.shading import default_variant, split_variant
 
     # the ReflectionProbes attributes the ALTERNATIVES set, at their defaults (viewer/passes/reflections.py)
     defaults = {"highlight": shading.PROBE_HIGHLIGHT, "norm": shading.PROBE_NORM_RANGE, "norm_at_r": shading.PROBE_NORM_AT_R,
                 "fade": shading.PROBE_ROUGHNESS_FADE, "distance_roughness": shading.PROBE_DISTANCE_ROUGHNESS,
                 "nested": True, "only": None}
-    layer = split_variant(default_variant(scene, bake))[1]
-    sfx = "+sun" if layer else ""
+    pair = Variant(Base.AD, sun=default_variant(scene).sun)
+    probed = pair.with_probes(True)
     size = tuple(scene.render_size)
     out = {"scene": scene.name, "spp": spp, "ssaa": ssaa, "size": list(size), "cameras": {}}
     for name in cameras:
@@ -138,13 +137,13 @@ def accuracy(scene, bake, cameras, spp: int, ssaa: int, log=print) -> dict:
         log(f"{name}: reference {'cached' if ref.cached else 'rendered'} ({ref.path})")
         box = region_box(scene, cam, size)
         rows = {}
-        for mode in ("ad" + sfx, "ad+probes" + sfx):
-            rows[mode] = metrics_row(_render(scene, bake, cam, size, ssaa, mode), ref.image, scene.exposure, box)
+        for v in (pair, probed):
+            rows[str(v)] = metrics_row(_render(scene, bake, cam, size, ssaa, v), ref.image, scene.exposure, box)
         for label, attrs in ALTERNATIVES.items():
             if all(defaults[k] == v for k, v in attrs.items()):  # the default's own row: that render again
-                rows[label] = rows["ad+probes" + sfx]
+                rows[label] = rows[str(probed)]
                 continue
-            img = _render(scene, bake, cam, size, ssaa, "ad+probes" + sfx, **attrs)
+            img = _render(scene, bake, cam, size, ssaa, probed, **attrs)
             rows[label] = metrics_row(img, ref.image, scene.exposure, box)
         out["cameras"][name] = {"region_box": box, "rows": rows}
     return out
@@ -244,14 +243,14 @@ def specular_split(scene, bake, camera, roughness=(0.3, 0.45), grid: int = 3, ra
             d = rng.normal(size=(rays, 3))
             d /= np.linalg.norm(d, axis=1, keepdims=True)  # uniform on the sphere: pdf 1 / (4 pi)
             rad, _ = probes.shade_rays(work, np.repeat((p + 1e-3 * n)[None], rays, 0), d)
-            lum = rad.astype(np.float64) @ rf.LUMINANCE
+            lum = rad.astype(np.float64) @ LUMINANCE
             for rough in roughness:
                 exact, se, prefiltered = specular_terms(d, lum, n, v, rough)
                 s_v = float(np.mean(brdf.specular_albedo(np.array([n @ v]), np.array([rough]))))
                 probe, _ = rf.probe_radiance(bake.reflections, p[None], n[None], r[None], np.array([rough]),
                                              np.array([1.0]), norm=(1.0, 1.0))
                 rows.append({"point": p.tolist(), "roughness": rough, "exact": exact, "exact_se": se,
-                             "split_sum": s_v * prefiltered, "probe": s_v * float(probe[0] @ rf.LUMINANCE)})
+                             "split_sum": s_v * prefiltered, "probe": s_v * float(probe[0] @ LUMINANCE)})
     return rows
 
 
@@ -326,12 +325,12 @@ def command(args) -> int:
     scene = args_.load(args.scene)
     bake = read_bake(args.bake_dir or default_folder(scene.path))
     if args.what == "frames":
-        from viewer.shading import default_variant
+        from baker.variant import default_variant
         from viewer.shot import render_linear
 
         frames = {c.name: render_linear(scene, bake, c, ssaa=args.ssaa) for c in scene.cameras}
         np.savez(args.out, **frames)
-        print(f"{args.out}: {', '.join(frames)} in {default_variant(scene, bake)}")
+        print(f"{args.out}: {', '.join(frames)} in {default_variant(scene)}")
     elif args.what == "specular":
         cam = scene.camera(args.camera)
         print(format_specular(specular_split(scene, bake, cam, rays=args.rays), scene.name, cam.name))

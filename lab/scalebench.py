@@ -118,7 +118,7 @@ def seam_bench(scene_path: str, quality: str = "draft", repeats: int = 3) -> dic
     scene, cfg, size, work, _ = _atlas(scene_path, quality)
     tris = work.tris
     rng = np.random.default_rng(0)
-    new_ids = seams._row_ids
+    new_ids = seams.row_ids
     rows = {}
     systems = {}
     for version in ("before", "after"):
@@ -126,7 +126,7 @@ def seam_bench(scene_path: str, quality: str = "draft", repeats: int = 3) -> dic
     seams.bilinear_footprint(np.zeros((1, 2)), (4, 4))  # compile / load the kernels first
     for _ in range(repeats):
         for version, ids in (("before", _row_ids_unique), ("after", new_ids)):
-            seams._row_ids = ids
+            seams.row_ids = ids
             try:
                 t0 = time.perf_counter()
                 found = seams.find_seams(tris, size)
@@ -135,7 +135,7 @@ def seam_bench(scene_path: str, quality: str = "draft", repeats: int = 3) -> dic
                 system = seams.build_system(pa, pb, size, cfg.stitch_lambda)
                 t2 = time.perf_counter()
             finally:
-                seams._row_ids = new_ids
+                seams.row_ids = new_ids
             k = len(system.texels)
             system.solve(rng.random((k, 3)))
             t3 = time.perf_counter()

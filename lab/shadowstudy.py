@@ -30,7 +30,7 @@ CONES_DEG = (2.0, 5.0, 10.0, 15.0, 20.0, 30.0)
 
 def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp: int = 1024,
           ssaa: int = 4, log=print, outdir=None, shadow_scale: int = 1, light: str | None = None,
-          mode: str | None = None) -> dict:
+          mode=None) -> dict:
     """Every pose x method x cone against the reference with the occluders -> {"rows": [...],
     "poses": [t...], "camera", "pixels", "default"}; rows hold pose, method, cone_deg (None = no
     shadows), rel_mae and flip over the pose's shadow region. The scene's own [shadows] method and
@@ -48,19 +48,12 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     image_cone = cones[len(cones) // 2]  # the cone --outdir's images show, of the cones asked for
     cones = tuple(cones) + (() if default["cone_deg"] in cones else (default["cone_deg"],))
     plain = render_reference_timed(scene, cam, size, spp, 0).image
-    ctx = headless_context()
-    from viewer.shading import default_variant, split_variant
+    from viewer.options import FrameOptions
 
-    mode = mode or default_variant(scene, bake)
-    try:
-        renderer = Renderer(ctx, scene, bake, shadows=True, shadow_scale=shadow_scale, mode=split_variant(mode)[0],
-                            sun_layer=split_variant(mode)[1])
-    except ValueError as e:  # ad+sun without a sun layer
-        from baker.errors import DirlightError
-
-        raise DirlightError(str(e)) from None
-    renderer.set_props([])  # the characters alone: the references hold no props (dirlight propstudy has them)
-    renderer.set_light(light or scene.shadows.light)
+    options = FrameOptions.for_scene(scene, mode, deferred=True)
+    options = options.with_shadows(scale=shadow_scale, light=light or scene.shadows.light)
+    renderer = Renderer(headless_context(), scene, bake, options)
+    renderer.set_props([])  # the characters alone: the references hold no props (the prop study has them)
     rows, regions = [], []
     try:
         for k, t in enumerate(times):
@@ -83,7 +76,7 @@ def study(scene: Scene, bake, camera=None, poses: int = 3, cones=CONES_DEG, spp:
     finally:
         renderer.release()
     return {"scene": scene.name, "camera": cam.name, "poses": times, "pixels": regions, "rows": rows,
-            "shadow_scale": shadow_scale, "light": renderer.light, "mode": mode,
+            "shadow_scale": shadow_scale, "light": options.shadows.light, "mode": str(options.variant),
             "sun_deg": None if scene.sun is None else scene.sun.angular_diameter_deg, "spp": spp, "ssaa": ssaa,
             "default": default}
 

@@ -27,12 +27,13 @@ from baker.bake import bake, resolve_config
 from baker.bakefolder import read_bake
 from baker.errors import DirlightError
 from baker.scene import Scene
+from baker.variant import Base, Variant
 from dirlight import args as args_
 
 MASK_RAYS = 256  # sun rays per point of the mask's Monte Carlo truth
 GRID = (160, 120)  # primary rays per camera for the mask's sample points
 PENUMBRA = (0.02, 0.98)  # traced visibility between these: a point in a penumbra
-ENCODINGS = (("ad", None), ("ad+sun", "visibility"), ("ad+sun", "distance"))
+ENCODINGS = ((Variant(Base.AD), None), (Variant(Base.AD, sun=True), "visibility"), (Variant(Base.AD, sun=True), "distance"))
 
 
 def mask_points(scene: Scene, b, tracer, tris) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -116,12 +117,12 @@ def study(scene: Scene, densities, spp: int = 1024, ssaa: int = 8, log=print) ->
             seconds = time.perf_counter() - t
             masks = mask_errors(scene, b)
             for mode, encoding in ENCODINGS:
-                per = [compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=None, log=log, mode=mode,
-                               sun_encoding=encoding) for cam in scene.cameras]
+                per = [compare(scene, b, cam.name, spp=spp, ssaa=ssaa, outdir=None, log=log, variant=mode,
+                               sun_mask=encoding) for cam in scene.cameras]
                 flips, maes = [r["flip_mean"] for r in per], [r["rel_mae"] for r in per]
                 rows.append({
                     "texel_density": float(density), "texels": b.manifest["stats"]["texels"], "bake_seconds": seconds,
-                    "mode": mode, "encoding": encoding or "pair", "bytes_per_texel": per[0]["bytes_per_texel"],
+                    "mode": str(mode), "encoding": encoding or "pair", "bytes_per_texel": per[0]["bytes_per_texel"],
                     "flip_worst": float(max(flips)), "flip_mean": float(np.mean(flips)),
                     "rel_mae_worst": float(max(maes)), "rel_mae_mean": float(np.mean(maes)),
                     "per_camera": {r["camera"]: {"flip": r["flip_mean"], "rel_mae": r["rel_mae"]} for r in per},

@@ -8,10 +8,13 @@ import numpy as np
 import pytest
 from conftest import demo_scene
 
+from baker.errors import DirlightError
+from baker.variant import Base, Variant
 from viewer.camera import View
+from viewer.options import FrameOptions
 from viewer.passes.characters import unit_capsule
 from viewer.passes.occluders import occluder_rows
-from viewer.renderer import Renderer
+from viewer.renderer import LINEAR, Renderer
 
 SIZE = (96, 72)
 GBUFFER_RTOL = 2e-3  # the G-buffer parts are half floats (2^-11), summed after the pass
@@ -23,14 +26,14 @@ def demo():
 
 
 def _render(ctx, scene, bake, shadows, rows=None, view=None, draw=True):
-    r = Renderer(ctx, scene, bake, shadows=shadows, shadow_scale=1)
+    # visibility only (draw=False): keep the occluders out of the picture
+    options = FrameOptions.for_scene(scene, deferred=shadows, characters=draw or rows is None).with_shadows(scale=1)
+    r = Renderer(ctx, scene, bake, options)
     try:
         if rows is not None:
             r.set_occluders(rows)
-            if not draw:  # visibility only: keep the occluders out of the picture
-                r.scene_passes.remove(r.characters)
         f = r.frame(view or View.from_camera(scene.cameras[0]), SIZE)
-        r.render(f, display=False)
+        r.render(f, outputs=LINEAR)
         vis = None
         if shadows:
             w, h = SIZE
@@ -171,14 +174,14 @@ def test_visibility_target_matches_the_numpy_twin_on_the_gbuffer(ctx, demo, meth
     capsule = np.array([0.6, 0.3, 0.6, 0.6, 1.3, 0.9, 0.2])  # clear of the blue box (AO is steep at contact)
     cone = np.radians(14.0)
     rows = occluder_rows(spheres=[sphere], capsules=[capsule], influence=[1.6, 1.2], cone_rad=cone)
-    r = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1)
+    # mode ad, the sun layer off (the old default: the hand-built bake holds no sun layer)
+    assert not getattr(bake, "has_sun_layer", False)
+    options = FrameOptions.for_scene(scene, Variant(Base.AD, sun=False), deferred=True, characters=False)
+    r = Renderer(ctx, scene, bake, options.with_shadows(scale=1, method=method, light=light))
     try:
         r.set_occluders(rows)
-        r.set_method(method)
-        r.set_light(light)
-        r.scene_passes.remove(r.characters)
         f = r.frame(View.from_camera(scene.cameras[0]), SIZE)
-        r.render(f, display=False)
+        r.render(f, outputs=LINEAR)
         w, h = SIZE
         gb = r.targets.gbuffer
         read = lambda tex: np.frombuffer(tex.read(), np.float16).reshape(h, w, 4).astype(np.float64)  # noqa: E731
@@ -229,12 +232,11 @@ def test_low_resolution_shadows_upsample_close_to_full_resolution(ctx, demo, sca
                          influence=[1.6, 1.2], cone_rad=np.radians(14.0))
     images = {}
     for s in (1, scale):
-        r = Renderer(ctx, scene, bake, shadows=True, shadow_scale=s)
+        r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, deferred=True, characters=False).with_shadows(scale=s))
         try:
             r.set_occluders(rows)
-            r.scene_passes.remove(r.characters)
             f = r.frame(View.from_camera(scene.cameras[0]), (192, 144))
-            r.render(f, display=False)
+            r.render(f, outputs=LINEAR)
             images[s] = r.read_radiance()
             w, h = r.targets.gbuffer.visibility_size
             assert (w, h) == (-(-192 // s), -(-144 // s))
@@ -247,5 +249,5 @@ def test_low_resolution_shadows_upsample_close_to_full_resolution(ctx, demo, sca
     mean_bound, p99_bound = {2: (0.003, 0.04), 4: (0.006, 0.10)}[scale]
     assert diff.mean() < mean_bound * full.mean(), diff.mean() / full.mean()
     assert np.percentile(diff, 99) < p99_bound * full.mean(), np.percentile(diff, 99) / full.mean()
-    with pytest.raises(ValueError):
-        Renderer(ctx, scene, bake, shadows=True, shadow_scale=3)
+    with pytest.raises(DirlightError):
+        Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, deferred=True).with_shadows(scale=3))

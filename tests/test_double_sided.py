@@ -18,8 +18,10 @@ from baker.geometry import flatten
 from baker.query import irradiance_at
 from baker.scene import Camera, Sun
 from baker.sides import split_double_sided
+from baker.variant import Base, Variant, default_variant
 from viewer.camera import View
-from viewer.renderer import Renderer
+from viewer.options import FrameOptions
+from viewer.renderer import LINEAR, Renderer
 
 ALBEDO = np.array([0.8, 0.6, 0.4])
 SUN_E = 3.0
@@ -87,10 +89,12 @@ def test_the_tracer_sees_one_surface_and_a_ray_from_behind_reads_the_back(baked)
 
 
 def _render(ctx, scene, b, cam, mode):
-    r = Renderer(ctx, scene, b, mode=mode, shadows=False)
+    # `mode` with the scene's default sun layer (its [sun] layer, where the bake holds it)
+    variant = Variant(Base(mode), sun=default_variant(scene).sun and b.has_sun_layer)
+    r = Renderer(ctx, scene, b, FrameOptions.for_scene(scene, variant, deferred=False))
     try:
         frame = r.frame(View.from_camera(cam), (SIZE, SIZE))
-        r.render(frame, display=False)
+        r.render(frame, outputs=LINEAR)
         return r.read_radiance()
     finally:
         r.release()

@@ -13,9 +13,11 @@ from baker import occlusion as occ
 from baker import props
 from baker.propcones import fibonacci_sphere, prop_cones, sphere_cone
 from baker.scene import Camera
+from baker.variant import Base, Variant
 from viewer.camera import View, pixel_rays
+from viewer.options import FrameOptions
 from viewer.passes.props import PropPlacement
-from viewer.renderer import Renderer
+from viewer.renderer import LINEAR, Renderer
 
 MC_RAYS = 1 << 15
 
@@ -197,14 +199,15 @@ def _pass_and_twin(ctx, scene, bake, meshes: dict, volumes: list, placements: li
                    light: str = "dominant"):
     """The visibility target (h, w, 2) with these props, and the numpy twin at the floor points;
     light "sun": the light cone around the scene's sun direction."""
-    r = Renderer(ctx, scene, bake, shadows=True, shadow_scale=1, prop_meshes=meshes)
+    assert not bake.has_sun_layer  # mode ad with the sun layer off (the old default for these bakes)
+    options = FrameOptions.for_scene(scene, Variant(Base.AD, sun=False), deferred=True).with_shadows(scale=1, light=light)
+    r = Renderer(ctx, scene, bake, options, prop_meshes=meshes)
     try:
-        r.set_light(light)
         r.set_prop_volumes(volumes)
         r.set_props(placements)
         view = View.from_camera(scene.camera(camera))
         f = r.frame(view, SIZE)
-        r.render(f, display=False)
+        r.render(f, outputs=LINEAR)
         w, h = SIZE
         vis = np.frombuffer(r.targets.gbuffer["visibility"].read(), np.float16).reshape(h, w, 4)[::-1, :, :2]
         direction = np.frombuffer(r.targets.gbuffer["direction"].read(), np.float16).reshape(h, w, 4)[::-1, :, :3]

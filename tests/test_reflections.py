@@ -17,8 +17,10 @@ from glprobe import MicroRender
 from baker import brdf
 from baker import reflections as refl
 from baker.color import LUMINANCE
+from baker.errors import DirlightError
 from baker.reflections import BakedProbe, ReflectionSet
-from baker.scene import Camera, Material
+from baker.scene import Camera, Material, ReflectionProbe
+from baker.variant import Base, Variant
 from viewer.shaders import set_uniforms
 
 MC_SAMPLES = 200_000  # Monte Carlo samples per estimate
@@ -296,14 +298,22 @@ def _probe(value, box_min, box_max, position, levels=5, blend=0.25) -> BakedProb
                       sun_sh=np.zeros((9, 3)))
 
 
+def _name_probes(scene, bake) -> None:
+    """The scene names the [[reflection_probe]] entries its bake holds (a +probes variant needs both)."""
+    scene.reflection_probes = [ReflectionProbe(position=p.position, box_min=p.box_min, box_max=p.box_max, blend=p.blend)
+                               for p in bake.reflections.probes]
+
+
 def _render(ctx, scene, bake, cam, mode, probes=None, highlight=None, norm=None, fade=None, distance_roughness=False,
             nested=True):
     from viewer.camera import View
+    from viewer.options import FrameOptions
     from viewer.renderer import Renderer
     from viewer.shot import render_view
 
     bake.reflections = ReflectionSet(list(probes or []))
-    r = Renderer(ctx, scene, bake, mode=mode, shadows=False, sun_layer=False)
+    _name_probes(scene, bake)
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, Variant.parse(mode), deferred=False))  # mode exactly
     try:
         if highlight is not None:
             r.probes.highlight = highlight
@@ -326,7 +336,8 @@ def test_a_pixel_outside_every_box_is_the_pairs_specular(ctx):
     ad = _render(ctx, scene, bake, cam, "ad")
     far = _probe(9.0, [20, 0, 20], [21, 1, 21], [20.5, 0.5, 20.5])
     assert np.allclose(_render(ctx, scene, bake, cam, "ad+probes", [far]), ad, rtol=1e-5, atol=1e-7)
-    assert np.allclose(_render(ctx, scene, bake, cam, "ad+probes", []), ad, rtol=1e-5, atol=1e-7)  # none at all
+    with pytest.raises(DirlightError, match="reflection_probe"):  # none at all: refused, not drawn as ad
+        _render(ctx, scene, bake, cam, "ad+probes", [])
     near = _render(ctx, scene, bake, cam, "ad+probes", [_probe(9.0, *ROOM)])
     assert (near > ad + 1e-3).all(axis=-1).mean() > 0.3  # the floor (the lower part of the frame) changes
 
@@ -428,6 +439,7 @@ def test_meshes_the_probes_cannot_reach_draw_without_them_and_look_the_same(ctx,
     with no probe and the panel with the large one only (LightmapPass._probe_vao). The frame equals
     the one drawn with every probe on every mesh to float rounding."""
     from viewer.camera import View
+    from viewer.options import FrameOptions
     from viewer.passes.reflections import ReflectionProbes
     from viewer.renderer import Renderer
     from viewer.shot import render_view
@@ -442,12 +454,14 @@ def test_meshes_the_probes_cannot_reach_draw_without_them_and_look_the_same(ctx,
     small = _probe(3.0, *ROOM, blend=0.4)
     small.influence_min, small.influence_max = np.array([-5.0, -1.0, -5.0]), np.array([0.0, 5.0, 5.0])
     bake.reflections = ReflectionSet([_probe(1.0, *ROOM), small])
+    _name_probes(scene, bake)
+    probes = Variant(Base.AD, probes=True)
 
     def frame():
-        r = Renderer(ctx, scene, bake, mode="ad+probes", shadows=False, sun_layer=False)
+        r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, probes, deferred=False))
         try:
             img = render_view(r, View.from_camera(cam), scene.render_size, 1).astype(np.float64)
-            return img, sorted(r.lighting.program("ad+probes").variants)
+            return img, sorted(r.part("lightmap").program(probes).variants)
         finally:
             r.release()
 
@@ -544,24 +558,29 @@ def test_probes_inside_geometry_are_moved_or_refused_with_one_line_each(tmp_path
 
 
 def test_walk_key_r_toggles_the_probes_where_the_bake_has_them(ctx):
+    from baker.variant import default_variant
+    from viewer.options import FrameOptions
     from viewer.renderer import Renderer
-    from viewer.shading import default_variant
     from viewer.walk import toggle_probes
 
+    def mode(r) -> str:
+        return str(r.variant.with_sun(False))
+
     scene, bake, _ = _floor_scene(0.3)
-    assert default_variant(scene, bake) == "ad"
-    r = Renderer(ctx, scene, bake, mode="ad", shadows=False, sun_layer=False)
+    assert str(default_variant(scene)) == "ad"
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, Variant.parse("ad"), deferred=False))
     try:
-        assert not toggle_probes(r) and r.mode == "ad"  # no probes: the key does nothing
+        assert not toggle_probes(r) and mode(r) == "ad"  # no probes: the key does nothing
     finally:
         r.release()
     bake.reflections = ReflectionSet([_probe(1.0, *ROOM)])
-    assert default_variant(scene, bake) == "ad+probes"  # the default where the bake has probes
-    r = Renderer(ctx, scene, bake, mode="ad", shadows=False, sun_layer=False)
+    _name_probes(scene, bake)
+    assert str(default_variant(scene)) == "ad+probes"  # the default where the scene names probes (and the bake has them)
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, Variant.parse("ad"), deferred=False))
     try:
-        assert toggle_probes(r) and r.mode == "ad+probes"
-        assert toggle_probes(r) and r.mode == "ad"
-        r.set_mode("flat")
-        assert toggle_probes(r) and r.mode == "ad+probes"
+        assert toggle_probes(r) and mode(r) == "ad+probes"
+        assert toggle_probes(r) and mode(r) == "ad"
+        r.update(variant=r.variant.with_base(Base("flat")))
+        assert toggle_probes(r) and mode(r) == "ad+probes"
     finally:
         r.release()

@@ -283,8 +283,8 @@ def test_row_ids_are_np_unique_inverse():
         key = rng.integers(-5, 5, size=(2000, cols)).astype(np.int64)
         key[1000:] = key[rng.integers(0, 1000, 1000)]  # many exact repeats
         want = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
-        assert np.array_equal(S._row_ids(key), want)
-    assert S._row_ids(np.zeros((0, 3), np.int64)).shape == (0,)
+        assert np.array_equal(S.row_ids(key), want)
+    assert S.row_ids(np.zeros((0, 3), np.int64)).shape == (0,)
 
 
 def test_stitched_maps_equal_np_unique_welding(monkeypatch):
@@ -302,7 +302,7 @@ def test_stitched_maps_equal_np_unique_welding(monkeypatch):
     maps = {"sh": rng.random((h, w, 9, 3)).astype(np.float32), "irradiance": rng.random((h, w, 3)).astype(np.float32)}
     system, _ = S.prepare(tris, size)
     now = S.stitch_named(system, maps, {})
-    monkeypatch.setattr(S, "_row_ids", lambda key: np.unique(key, axis=0, return_inverse=True)[1].reshape(-1))
+    monkeypatch.setattr(S, "row_ids", lambda key: np.unique(key, axis=0, return_inverse=True)[1].reshape(-1))
     old_system, _ = S.prepare(tris, size)
     before = S.stitch_named(old_system, maps, {})
     assert system.points > 0 and np.array_equal(system.idx, old_system.idx) and np.array_equal(system.w, old_system.w)

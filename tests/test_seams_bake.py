@@ -44,7 +44,7 @@ def test_a_smooth_sphere_gets_its_seams_stitched(tmp_path):
 def test_the_seam_view_paints_stitched_seams_green(tmp_path, ctx):
     from viewer.passes.seams import seam_lines
     from viewer.renderer import Renderer
-    from viewer.shot import render_linear
+    from viewer.shot import render_linear, shot_options
 
     meshes = {"ground": quad([0, 0, 0], [4, 4], 1, "ground"), "ball": sphere([0, 0.6, 0], 0.5, "ball")}
     scene = load_scene(write_scene(tmp_path / "s", meshes, TOML))
@@ -53,16 +53,16 @@ def test_the_seam_view_paints_stitched_seams_green(tmp_path, ctx):
     assert len(lines) > 0 and (lines[:, 3] == 0).any()  # some stitched (not crease) seams
     cam = scene.camera("a")
     plain = render_linear(scene, b, cam, size=(96, 72), ssaa=1, ctx=ctx)
-    painted = render_linear(scene, b, cam, size=(96, 72), ssaa=1, ctx=ctx, mode="seams")
+    painted = render_linear(scene, b, cam, size=(96, 72), ssaa=1, ctx=ctx, options=shot_options(scene, seams=True))
     changed = np.abs(painted - plain).max(-1) > 1e-3
     assert 0 < changed.sum() < 0.2 * changed.size
     green = changed & (painted[..., 1] > 4 * painted[..., 0] + 1.0)
     assert green.any()
     r = Renderer(ctx, scene, b)
     try:
-        r.set_seam_view(True)
-        assert r.seam_view and [p.name for p in r.scene_passes][:2] == ["lightmap", "seams"]
-        r.set_seam_view(False)
-        assert not r.seam_view
+        r.update(seams=True)
+        assert r.options.seams and list(r.graph().names)[:2] == ["lightmap", "seams"]
+        r.update(seams=False)
+        assert not r.options.seams and "seams" not in r.graph().names
     finally:
         r.release()

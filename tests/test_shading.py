@@ -14,6 +14,8 @@ from glprobe import MicroRender
 
 from baker import brdf, sh
 from baker.bakefolder import PAIR_MAPS
+from baker.errors import DirlightError
+from baker.variant import Base, Variant
 from viewer import shading
 from viewer.shaders import set_uniforms
 
@@ -358,13 +360,14 @@ def test_dominant_without_normal_map_is_the_weighted_diffuse():
 
 
 def test_storage_claims():
-    assert {m: shading.storage_bytes(m) for m in shading.MODES} == {
+    modes = [v for v in Variant.all() if not v.sun]  # each base, and ad+probes
+    assert {str(m): shading.storage_bytes(m) for m in modes} == {
         "flat": 6, "sh": 54, "dominant": 9, "ad": 15, "ad-unfiltered": 15, "ad+probes": 15}  # + the probes
-    assert {m: shading.gpu_bytes(m) for m in shading.MODES} == {
+    assert {str(m): shading.gpu_bytes(m) for m in modes} == {
         "flat": 8, "sh": 56, "dominant": 12, "ad": 16, "ad-unfiltered": 16, "ad+probes": 16}  # SH: 7 packed RGBA16F layers
-    assert shading.gpu_bytes("sh", "f4") == 112
-    with pytest.raises(ValueError, match="unknown shading mode"):
-        shading.storage_bytes("phong")
+    assert shading.gpu_bytes(Variant(Base.SH), "f4") == 112
+    with pytest.raises(DirlightError, match="unknown shading variant"):
+        shading.storage_bytes(Variant.parse("phong"))
 
 
 def test_fixture_maps_light_from_plus_x():

@@ -12,8 +12,9 @@ from conftest import demo_scene
 from baker.occlusion import FADE_START
 from baker.scene import CharacterOccluder, Shadows
 from viewer.camera import View
+from viewer.options import FrameOptions
 from viewer.passes.occluders import scene_rows
-from viewer.renderer import Renderer
+from viewer.renderer import LINEAR, Renderer
 
 SIZE = (120, 90)
 FRAMES = 48
@@ -30,20 +31,20 @@ def _visibility_sequence(ctx, influence: float, scale: int = 1) -> tuple[np.ndar
     scene, bake = demo_scene()
     walker = CharacterOccluder(path=np.array([[-2.2, 0.0, 1.4], [2.2, 0.0, 1.4]]), speed=1.2, height=1.6)
     scene = dataclasses.replace(scene, occluders=[walker], shadows=Shadows(cone_deg=12.0, influence=influence))
-    r = Renderer(ctx, scene, bake, shadow_scale=scale)
+    # characters=False: the pixels under the shadow, not the walker itself
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, characters=False).with_shadows(scale=scale))
     try:
         assert r.deferred and r.occluder_source is not None
-        r.scene_passes.remove(r.characters)  # the pixels under the shadow, not the walker itself
         w, h = SIZE
         out, dist = [], []
-        r.set_shadows(False)
+        r.configure(r.options.with_shadows(enabled=False))
         f = r.frame(View.from_camera(scene.cameras[0]), SIZE, time=0.0)
-        r.render(f, display=False)
+        r.render(f, outputs=LINEAR)
         unshadowed = np.maximum(r.read_radiance()[::-1] @ np.array([0.2126, 0.7152, 0.0722]), 1e-6)
-        r.set_shadows(True)
+        r.configure(r.options.with_shadows(enabled=True))
         for k in range(FRAMES):
             f = r.frame(View.from_camera(scene.cameras[0]), SIZE, time=k * DT)
-            r.render(f, display=False)
+            r.render(f, outputs=LINEAR)
             if scale == 1:
                 out.append(np.frombuffer(r.targets.gbuffer["visibility"].read(), np.float16).reshape(h, w, 4)[..., :2])
             else:  # GL row order, as the depth read below

@@ -18,10 +18,12 @@ import pytest
 
 from baker.errors import DirlightError
 from baker.props import DEFAULT_RESOLUTION
+from baker.variant import Base
 from dirlight import accuracy as studies
 from dirlight.jsonout import check_writable, write_json
 from lab import propstudy, shadowstudy
-from viewer.shading import DEFAULT_MODE
+
+DEFAULT_MODE = str(Base.AD)  # the rows' default mode ("ad": scenes without a sun layer), as compare() names it
 
 ROOT = Path(__file__).resolve().parent.parent
 NUMBER = re.compile(r"\d+(?:\.\d+)?")

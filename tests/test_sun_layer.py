@@ -31,11 +31,12 @@ from baker.bakefolder import read_bake
 from baker.integrate import bilinear
 from baker.scene import load_scene
 from baker.sides import split_double_sided
+from baker.variant import Base, Variant, default_variant
 from viewer import shading
 from viewer.camera import View, pixel_rays
 from viewer.imageio import read_exr, write_png
 from viewer.shaders import set_uniforms
-from viewer.shot import render_linear
+from viewer.shot import render_linear, shot_options
 from viewer.tonemap import tonemap
 
 REPO = Path(__file__).resolve().parents[1]
@@ -44,6 +45,12 @@ TEXEL_DENSITY = 4.0  # texels per metre: 0.25 m texels
 LIGHT_SAMPLES = 256  # sun rays per texel: 16 in each of the 4 x 4 sub-cells (sunmask.SUBDIV)
 SLAB_X0 = -4.0  # the slab spans x in [SLAB_X0, 0]; its edge at x = 0 throws the floor's shadow edge
 MAGNIFY = 16  # samples per texel in the magnification test: a pixel's footprint of 1/16 texel
+
+
+def _exactly(scene, mode: str, **changes):
+    """A shot's options for exactly the variant `mode` names (a plain mode: the talk's pair, the
+    sun layer off), as render_linear(mode=...) took it."""
+    return shot_options(scene, variant=Variant.parse(mode), **changes)
 
 
 def _bake_toml(light_samples: int = LIGHT_SAMPLES) -> str:
@@ -384,14 +391,14 @@ def test_sun_below_the_horizon(tmp_path, ctx):
     vis, dist = _decoded(b.maps["sun_mask"], uv, 1 / MAGNIFY)
     assert np.all(mask[:, 0] == 0) and np.all(vis == 0) and np.all(dist == 0)
     worst = {}
-    for name in shading.MODE_MAPS["ad"] + ("irradiance", "ambient_unfiltered", "directional_unfiltered"):
+    for name in shading.MODE_MAPS[Base.AD] + ("irradiance", "ambient_unfiltered", "directional_unfiltered"):
         full, nosun = b.maps[name][b.valid], b.maps[name + "_nosun"][b.valid]
         np.testing.assert_allclose(nosun, full, rtol=2.0 ** -11, atol=1e-7, err_msg=name)
         worst[name] = float(np.abs(nosun - full).max())
     np.testing.assert_allclose(b.sh_nosun, b.sh, rtol=2.0 ** -11, atol=1e-7)
     cam = scene.camera("a")
-    ad = render_linear(scene, b, cam, size=(64, 48), ssaa=2, ctx=ctx, mode="ad")
-    layer = render_linear(scene, b, cam, size=(64, 48), ssaa=2, ctx=ctx, mode="ad+sun")
+    ad = render_linear(scene, b, cam, size=(64, 48), ssaa=2, ctx=ctx, options=_exactly(scene, "ad"))
+    layer = render_linear(scene, b, cam, size=(64, 48), ssaa=2, ctx=ctx, options=_exactly(scene, "ad+sun"))
     diff = float(np.abs(ad - layer).max())
     print(f"\nmax |nosun - full| per map {worst}; max |ad+sun - ad| {diff:.2e} of {ad.max():.3f}")
     assert np.isfinite(ad).all() and np.isfinite(layer).all() and ad.mean() > 0.05
@@ -442,8 +449,8 @@ def test_sun_grazing_a_wall(tmp_path, ctx):
 
     cam = scene.camera("a")
     size = (64, 48)
-    ad = render_linear(scene, b, cam, size=size, ssaa=2, ctx=ctx, mode="ad")
-    layer = render_linear(scene, b, cam, size=size, ssaa=2, ctx=ctx, mode="ad+sun")
+    ad = render_linear(scene, b, cam, size=size, ssaa=2, ctx=ctx, options=_exactly(scene, "ad"))
+    layer = render_linear(scene, b, cam, size=size, ssaa=2, ctx=ctx, options=_exactly(scene, "ad+sun"))
     assert np.isfinite(ad).all() and np.isfinite(layer).all()
     rays = pixel_rays(View.from_camera(cam), size)
     t_hit = -cam.position[0] / rays[..., 0]  # the wall's plane x = 0
@@ -460,10 +467,11 @@ def test_sun_grazing_a_wall(tmp_path, ctx):
 # ---------------------------------------------------------------- no sun, no layer
 def test_scene_without_a_sun_has_no_layer(tmp_path, ctx):
     """A closed room lit by a point light: no sun_mask.exr and no _nosun file in the bake folder,
-    Bake.has_sun_layer False, default_variant "ad", Renderer(mode="ad+sun") a ValueError that
+    Bake.has_sun_layer False, default_variant "ad", a Renderer in ad+sun a DirlightError that
     says why, `dirlight shot --mode ad+sun` exit status 2 with one error line, and the shot
     without a mode bit for bit the shot with --mode ad (the same variant)."""
     from baker.errors import DirlightError
+    from viewer.options import FrameOptions
     from viewer.renderer import Renderer
 
     path = write_scene(tmp_path / "room", {"room": box([0, 1.5, 0], [6, 3, 6], "room", inward=True)},
@@ -474,11 +482,11 @@ def test_scene_without_a_sun_has_no_layer(tmp_path, ctx):
     files = sorted(p.name for p in b.folder.iterdir())
     assert "sun_mask.exr" not in files and not [f for f in files if "nosun" in f], files
     assert not b.has_sun_layer and b.sh_nosun is None and b.probes.sun_sh is None
-    assert shading.default_variant(scene, b) == "ad"
-    with pytest.raises(ValueError, match=r"no sun layer: the scene has no \[sun\]"):
-        Renderer(ctx, scene, b, mode="ad+sun")
-    with pytest.raises(DirlightError, match="no sun layer"):
-        render_linear(scene, b, scene.camera("a"), size=(16, 12), ssaa=1, ctx=ctx, mode="ad+sun")
+    assert str(default_variant(scene)) == "ad"
+    with pytest.raises(DirlightError, match=r"has no \[sun\] for the sun layer"):
+        Renderer(ctx, scene, b, FrameOptions.for_scene(scene, Variant.parse("ad+sun")))
+    with pytest.raises(DirlightError, match=r"has no \[sun\] for the sun layer"):
+        render_linear(scene, b, scene.camera("a"), size=(16, 12), ssaa=1, ctx=ctx, options=_exactly(scene, "ad+sun"))
 
     def shot(name: str, *mode: str) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "dirlight", "shot", str(path), "--camera", "a", "--out",
@@ -490,7 +498,8 @@ def test_scene_without_a_sun_has_no_layer(tmp_path, ctx):
     errors = [line for line in lines if line.startswith("dirlight:")]
     print(f"\nad+sun: exit {bad.returncode}, stderr {bad.stderr!r}")
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
-    assert len(errors) == 1 and errors[0] == lines[-1] and errors[0].startswith("dirlight: error: no sun layer"), bad.stderr
+    assert len(errors) == 1 and errors[0] == lines[-1] and errors[0].startswith("dirlight: error: ad+sun: "), bad.stderr
+    assert errors[0].endswith("has no [sun] for the sun layer"), bad.stderr
     assert not (tmp_path / "bad.png").exists() and not (tmp_path / "bad.exr").exists()
     plain, ad = shot("plain"), shot("ad", "--mode", "ad")
     assert plain.returncode == 0 and ad.returncode == 0, plain.stderr + ad.stderr
@@ -525,10 +534,11 @@ def test_layer_images_agree_with_the_pair_where_the_pair_is_exact(tmp_path, ctx)
         assert np.abs(b.maps[name]).max() < 1e-6, name
     cam = scene.camera("a")
     want = e_sun * albedo / math.pi * math.cos(a)
-    ad = render_linear(scene, b, cam, size=(48, 36), ssaa=2, ctx=ctx, mode="ad")
+    ad = render_linear(scene, b, cam, size=(48, 36), ssaa=2, ctx=ctx, options=_exactly(scene, "ad"))
     pair_tol = 2 * 2.0 ** -11 + math.sqrt(3) / 255 / math.cos(a)
     for encoding in ("distance", "visibility"):
-        layer = render_linear(scene, b, cam, size=(48, 36), ssaa=2, ctx=ctx, mode="ad+sun", sun_encoding=encoding)
+        layer = render_linear(scene, b, cam, size=(48, 36), ssaa=2, ctx=ctx,
+                              options=_exactly(scene, "ad+sun", sun_mask=encoding))
         closed = float(np.abs(layer / want - 1).max())
         pair = float(np.abs(ad / layer - 1).max())
         print(f"\n{encoding}: max |ad+sun / closed form - 1| {closed:.2e} (tolerance 1e-5); "

@@ -14,6 +14,7 @@ import pytest
 
 from baker.errors import DirlightError
 from baker.scene import load_scene
+from baker.variant import Base, Variant
 from dirlight import tune
 from tests.scenegen import box, quad, write_scene
 
@@ -129,7 +130,7 @@ def test_a_scene_without_cameras_is_one_clear_error(tmp_path, capsys):
     (["--mae4", "0.02"], "needs a budget"),
     (["--flip", "0"], "budget must be in"),
     (["--flip", "0.05", "--max-ref-spp", "8"], "--max-ref-spp"),
-    (["--flip", "0.05", "--modes", "ad-unfiltered"], "study mode"),
+    (["--flip", "0.05", "--modes", "ad-unfiltered"], "ad-unfiltered is a study's base"),
 ])
 def test_bad_tune_flags_are_one_error_line(scene_path, capsys, argv, text):
     from dirlight import cli
@@ -247,7 +248,7 @@ def test_the_patch_replaces_keys_in_place_adds_what_is_missing_and_loads(scene_p
     path = folder / "patched.toml"
     path.write_text(text)
     s = load_scene(path)
-    assert (s.bake.texel_density, s.bake.samples, s.bake.bounces, s.render_mode) == (2.5, 8, 0, "flat")
+    assert (s.bake.texel_density, s.bake.samples, s.bake.bounces, s.render_mode) == (2.5, 8, 0, Base.FLAT)
     assert s.bake.texel_scale == (("ground", 0.5),)  # the old [[mesh]] table is replaced, not kept
     assert s.render_size == (48, 36) and s.cameras[0].name == "view"
 
@@ -327,7 +328,7 @@ def test_the_occluder_knobs_take_the_cheapest_value_within_the_budget_of_the_fin
     from dirlight import tuneoccluders
 
     scene, b = occ_scene
-    occ = tuneoccluders.tune_occluders(scene, b, "ad+sun", [tune.Budget("flip", value)], spp=64, ssaa=2,
+    occ = tuneoccluders.tune_occluders(scene, b, Variant.parse("ad+sun"), [tune.Budget("flip", value)], spp=64, ssaa=2,
                                        log=lambda m: None)
     c, p = occ["characters"], occ["props"]
     assert all(n > 0 for n in c["pixels"])  # each pose's shadow region was found
@@ -416,11 +417,12 @@ def test_a_budget_the_pair_meets_alone_drops_the_probes_from_the_patch(probe_sce
 
 def test_the_patch_sets_every_probes_resolution(probe_scene_path):
     text = probe_scene_path.read_text() + PROBE.replace("0.0, 1.5, 0.0", "1.0, 1.5, 1.0")  # a second, without the key
-    chosen = {"texel_density": 4, "samples": 16, "bounces": 1, "render_mode": "ad+probes", "sun_layer": False,
+    # the mode ad+probes: the base ad, the probes kept (at 64 texels a side)
+    chosen = {"texel_density": 4, "samples": 16, "bounces": 1, "render_mode": "ad", "sun_layer": False,
               "texel_scale": {}, "reflection_probes": 64}
     path = probe_scene_path.with_name("probes_64.toml")
     path.write_text(tune.apply_patch(text, chosen, has_sun=False))
     s = load_scene(path)
-    # [render] mode "ad": drawn as ad+probes where the bake holds probes ("ad+probes" is no [render] mode)
-    assert [p.resolution for p in s.reflection_probes] == [64, 64] and s.render_mode == "ad"
+    # [render] mode "ad": drawn as ad+probes where the scene names probes ("ad+probes" is no [render] mode)
+    assert [p.resolution for p in s.reflection_probes] == [64, 64] and s.render_mode is Base.AD
     assert [list(p.position) for p in s.reflection_probes] == [[0, 1.5, 0], [1, 1.5, 1]]

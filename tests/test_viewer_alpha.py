@@ -18,11 +18,13 @@ from conftest import constant_sh, make_bake, make_scene, material, quad
 
 from baker import sh
 from baker.scene import Camera
+from baker.variant import Variant
 from viewer.camera import View
 from viewer.frame import Frame
 from viewer.imageio import write_png
+from viewer.options import FrameOptions
 from viewer.passes.lightmap import LightmapPass, bayer_threshold
-from viewer.renderer import Renderer
+from viewer.renderer import LINEAR, Renderer
 from viewer.resources import SceneResources
 from viewer.tonemap import tonemap
 
@@ -60,10 +62,12 @@ def render(ctx, scene, bake, path="forward", mode="ad", size=SIZE, gbuffer=None)
     the deferred G-buffer + lighting passes, or the lightmap pass without its depth pre-pass.
     gbuffer: a dict that receives the G-buffer targets (h, w, 3) of the deferred path."""
     view = View.from_camera(FACING)
+    variant = Variant.parse(mode)  # these scenes have no [sun]: the sun layer off, as the old default
+    assert scene.sun is None
     if path == "no-prepass":
         res = SceneResources(ctx, scene, bake)
-        r = Renderer(ctx, scene, bake, mode=mode, shadows=False)
-        p = LightmapPass(ctx, res, mode, depth_prepass=False)
+        r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, variant, deferred=False))
+        p = LightmapPass(ctx, res, variant, depth_prepass=False)
         try:
             frame = r.frame(view, (size, size))
             p.render(frame)
@@ -72,10 +76,10 @@ def render(ctx, scene, bake, path="forward", mode="ad", size=SIZE, gbuffer=None)
             p.release()
             res.release()
             r.release()
-    r = Renderer(ctx, scene, bake, mode=mode, shadows=path == "deferred", shadow_scale=1)
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, variant, deferred=path == "deferred").with_shadows(scale=1))
     try:
         frame: Frame = r.frame(view, (size, size))
-        r.render(frame, display=False)
+        r.render(frame, outputs=LINEAR)
         if gbuffer is not None and path == "deferred":
             for name in ("ambient", "direction", "normal"):
                 data = np.frombuffer(r.targets.gbuffer[name].read(), np.float16).reshape(size, size, 4)

@@ -11,9 +11,10 @@ import numpy as np
 from conftest import demo_scene
 from PIL import Image
 
-from viewer import bench as bench_mod
+from baker.variant import Variant
 from viewer.bench import bench, camera_path, format_report, write_chart
 from viewer.context import is_software
+from viewer.options import FrameOptions
 from viewer.renderer import Renderer
 
 
@@ -38,30 +39,21 @@ def test_bench_report_and_chart(ctx, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bench.png"]
 
 
-def test_a_new_pass_is_timed_without_bench_code(ctx, monkeypatch):
-    calls = []
-
-    class Extra:
-        name = "extra"
-        reads = ("radiance",)
-        writes = ("radiance",)
-
-        def render(self, frame):
-            calls.append(frame.size)
-
-        def release(self):
-            pass
-
-    class WithExtra(Renderer):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self.scene_passes.append(Extra())
-
-    monkeypatch.setattr(bench_mod, "Renderer", WithExtra)
+def test_every_pass_of_the_frame_is_timed_without_bench_code(ctx):
+    # options that add passes bench has no code for (the deferred path's, the seam view, FXAA):
+    # the report has one entry per pass of the renderer's frame graph, each timed every frame
     scene, bake = demo_scene()
-    report = bench(scene, bake, frames=2, size=(32, 24), ctx=ctx, warmup=0)
-    assert list(report["passes"]) == ["lightmap", "sky", "extra", "tonemap"]
-    assert calls == [(32, 24)] * 2 and len(report["samples"]["extra"]) == 2
+    options = FrameOptions.for_scene(scene, deferred=True, seams=True, aa="fxaa")
+    r = Renderer(ctx, scene, bake, options)
+    try:
+        names = list(r.graph().names)
+    finally:
+        r.release()
+    assert {"seams", "fxaa", "occluders", "characters"} <= set(names)
+    report = bench(scene, bake, frames=2, size=(32, 24), ctx=ctx, warmup=0, options=options)
+    assert list(report["passes"]) == names
+    for name in names:
+        assert len(report["samples"][name]) == 2, name
 
 
 def test_camera_paths():
@@ -89,7 +81,7 @@ def test_camera_paths():
 def test_bench_times_modes_side_by_side(ctx):
     scene, bake = demo_scene()
     modes = ["ad", "flat", "sh"]
-    report = bench(scene, bake, frames=3, size=(48, 32), ctx=ctx, warmup=1, modes=modes)
+    report = bench(scene, bake, frames=3, size=(48, 32), ctx=ctx, warmup=1, variants=[Variant.parse(m) for m in modes])
     json.dumps(report)
     assert report["mode"] == "ad" and report["baseline"] == "flat"
     assert list(report["modes"]) == modes

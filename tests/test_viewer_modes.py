@@ -9,13 +9,18 @@ from conftest import demo_scene, make_scene, material, quad
 
 from baker import sh
 from baker.bakefolder import AtlasMesh, Bake
+from baker.errors import DirlightError
 from baker.scene import Camera
 from baker.tangents import compute_tangents
+from baker.variant import Base, Variant
 from viewer import shading
 from viewer.camera import View, pixel_rays
-from viewer.renderer import Renderer
-from viewer.shading import MODES
-from viewer.shot import render_linear
+from viewer.options import FrameOptions
+from viewer.renderer import LINEAR, Renderer
+from viewer.shot import render_linear, shot_options
+
+# every shading mode without the sun layer (the old viewer.shading.MODES): each base, and ad+probes
+MODES = tuple(str(v) for v in Variant.all() if not v.sun and not v.probes)  # these bakes hold no probes
 
 FACING = Camera("facing", np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.0]), 90.0)
 W, H = 4, 2  # lightmap texels = normal-map texels = image pixels: every lookup hits a texel centre
@@ -54,6 +59,17 @@ def mapped_quad_scene(rng):
     return scene, bake
 
 
+def _exactly(scene, mode: str) -> FrameOptions:
+    """A shot of exactly the variant `mode` names (a plain mode: the sun layer off)."""
+    return shot_options(scene, variant=Variant.parse(mode))
+
+
+def _renderer(ctx, scene, bake, mode: str) -> Renderer:
+    """A renderer in `mode` with the scene's default sun layer (these scenes have no [sun]: off)."""
+    assert scene.sun is None
+    return Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, Variant.parse(mode)))
+
+
 def twin_image(scene, bake, mode: str) -> np.ndarray:
     """viewer.shading's radiance at every pixel centre of FACING's (W, H) view, row 0 = top."""
     mat, mesh = scene.materials[0], scene.meshes[0]
@@ -85,7 +101,7 @@ def twin_image(scene, bake, mode: str) -> np.ndarray:
 def test_each_mode_matches_its_twin_through_the_whole_pass(ctx, mode):
     # Textures, tangents, the 8-bit direction, the half-float maps, the LUT: all as the viewer uploads them.
     scene, bake = mapped_quad_scene(np.random.default_rng(21))
-    img = render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, mode=mode)
+    img = render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, options=_exactly(scene, mode))
     want = twin_image(scene, bake, mode)
     rel = np.abs(img - want) / np.maximum(np.abs(want), 0.05)
     assert rel.max() < 4e-3, f"{mode}: max relative error {rel.max():.2e}\n{img}\n{want}"
@@ -93,19 +109,28 @@ def test_each_mode_matches_its_twin_through_the_whole_pass(ctx, mode):
 
 def test_modes_differ_where_they_should(ctx):
     scene, bake = mapped_quad_scene(np.random.default_rng(22))
-    modes = [m for m in MODES if m != "ad+probes"]  # a bake without probes: ad (tests/test_reflections.py)
-    imgs = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, mode=m) for m in modes}
+    modes = list(MODES)  # ad+probes: tests/test_reflections.py (these bakes hold no probes)
+    imgs = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, options=_exactly(scene, m)) for m in modes}
     for a in modes:
         for b in modes:
             if a < b:
                 assert np.abs(imgs[a] - imgs[b]).max() > 1e-3, f"{a} and {b} render the same"
 
 
+def test_the_probes_are_refused_on_a_scene_without_them(ctx):
+    """ad+probes needs [[reflection_probe]] in the scene and probes in the bake: one error, no
+    frame drawn as something else (the pair) in its place."""
+    scene, bake = mapped_quad_scene(np.random.default_rng(21))
+    for v in ("ad+probes", "ad+probes+sun"):
+        with pytest.raises(DirlightError, match="reflection_probe|sun"):
+            render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, options=_exactly(scene, v))
+
+
 def test_normal_map_changes_the_picture_except_in_flat(ctx):
     scene, bake = mapped_quad_scene(np.random.default_rng(23))
-    with_map = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, mode=m) for m in ("flat", "ad")}
+    with_map = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, options=_exactly(scene, m)) for m in ("flat", "ad")}
     scene.materials[0].normal_texture = None
-    without = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, mode=m) for m in ("flat", "ad")}
+    without = {m: render_linear(scene, bake, FACING, size=(W, H), ssaa=1, ctx=ctx, options=_exactly(scene, m)) for m in ("flat", "ad")}
     np.testing.assert_array_equal(with_map["flat"], without["flat"])
     assert np.abs(with_map["ad"] - without["ad"]).max() > 1e-2
 
@@ -114,47 +139,47 @@ def test_normal_map_changes_the_picture_except_in_flat(ctx):
 def test_every_mode_renders_finite_non_negative_images(ctx, mode):
     scene, bake = demo_scene()  # maps fitted from the SH like the baker's (conftest.sh_maps)
     scene.materials[0].roughness, scene.materials[2].metallic = 0.05, 1.0  # sharp lobe, pure metal
-    img = render_linear(scene, bake, scene.cameras[0], size=(48, 36), ssaa=1, ctx=ctx, mode=mode)
+    img = render_linear(scene, bake, scene.cameras[0], size=(48, 36), ssaa=1, ctx=ctx,
+                        options=_exactly(scene, mode))
     assert np.isfinite(img).all() and img.min() >= 0 and img.max() > 0.05
 
 
 def test_set_mode_switches_and_uploads_only_what_modes_read(ctx):
     scene, bake = mapped_quad_scene(np.random.default_rng(24))
-    r = Renderer(ctx, scene, bake, mode="flat")
+    r = _renderer(ctx, scene, bake, "flat")
+    flat_v, ad_v = Variant(Base.FLAT), Variant(Base.AD)
     try:
-        assert r.mode == "flat" and sorted(r.resources._lightmaps) == ["irradiance"]
-        assert r.resources.uploaded_bytes() == W * H * shading.gpu_bytes("flat")
+        assert str(r.variant.with_sun(False)) == "flat" and sorted(r.resources._lightmaps) == ["irradiance"]
+        assert r.resources.uploaded_bytes() == W * H * shading.gpu_bytes(flat_v)
         frame = r.frame(View.from_camera(FACING), (W, H))
-        r.render(frame, display=False)
+        r.render(frame, outputs=LINEAR)
         flat = r.read_radiance()
-        r.set_mode("ad")
-        assert r.mode == "ad"
+        r.update(variant=r.variant.with_base(Base("ad")))
+        assert str(r.variant.with_sun(False)) == "ad"
         assert sorted(r.resources._lightmaps) == ["ambient", "direction", "directional", "irradiance"]
-        assert r.resources.uploaded_bytes() == W * H * (shading.gpu_bytes("flat") + shading.gpu_bytes("ad"))
-        assert shading.gpu_bytes("ad") == 16  # the pair packed in RGBA16F + RG16F, the direction RGBA8
-        r.render(frame, display=False)
+        assert r.resources.uploaded_bytes() == W * H * (shading.gpu_bytes(flat_v) + shading.gpu_bytes(ad_v))
+        assert shading.gpu_bytes(ad_v) == 16  # the pair packed in RGBA16F + RG16F, the direction RGBA8
+        r.render(frame, outputs=LINEAR)
         ad = r.read_radiance()
-        r.set_mode("flat")
-        r.render(frame, display=False)
+        r.update(variant=r.variant.with_base(Base("flat")))
+        r.render(frame, outputs=LINEAR)
         np.testing.assert_array_equal(r.read_radiance(), flat)
         assert np.abs(ad - flat).max() > 1e-3
-        with pytest.raises(ValueError, match="unknown shading mode"):
-            r.set_mode("phong")
-        assert r.mode == "flat"
+        with pytest.raises(DirlightError, match="unknown shading variant"):
+            r.update(variant=Variant.parse("phong"))
+        assert str(r.variant.with_sun(False)) == "flat"
     finally:
         r.release()
 
 
 def test_missing_map_is_a_clear_error(ctx):
-    from baker.errors import DirlightError
-
     scene, bake = mapped_quad_scene(np.random.default_rng(25))
     del bake.maps["direction"]
-    Renderer(ctx, scene, bake, mode="flat").release()  # flat does not read it
+    _renderer(ctx, scene, bake, "flat").release()  # flat does not read it
     with pytest.raises(DirlightError, match="has no 'direction' map; rebake"):
-        Renderer(ctx, scene, bake, mode="ad")
+        _renderer(ctx, scene, bake, "ad")
     bake.maps = {}  # the viewer never derives maps from the SH: a bake without them is rejected
-    Renderer(ctx, scene, bake, mode="sh").release()
+    _renderer(ctx, scene, bake, "sh").release()
     for mode in ("flat", "dominant", "ad", "ad-unfiltered"):
-        with pytest.raises(DirlightError, match=f"has no '{shading.MODE_MAPS[mode][0]}' map; rebake"):
-            Renderer(ctx, scene, bake, mode=mode)
+        with pytest.raises(DirlightError, match=f"has no '{shading.MODE_MAPS[Base(mode)][0]}' map; rebake"):
+            _renderer(ctx, scene, bake, mode)

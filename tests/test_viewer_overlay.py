@@ -7,13 +7,15 @@ import numpy as np
 import pytest
 from conftest import demo_scene
 
+from baker.variant import Variant
 from viewer import font
 from viewer.camera import View
-from viewer.passes import TextOverlayPass
+from viewer.options import FrameOptions
 from viewer.passes.overlay import MARGIN
 from viewer.renderer import Renderer
-from viewer.shading import MODES
 from viewer.walk import FrameClock
+
+MODES = tuple(str(v) for v in Variant.all())  # every name the readout shows
 
 
 def test_font_atlas_and_layout():
@@ -40,13 +42,12 @@ def test_frame_clock_text_uses_font_characters():
 
 def test_overlay_draws_text_in_the_top_left(ctx):
     scene, bake = demo_scene()
-    r = Renderer(ctx, scene, bake)
-    overlay = TextOverlayPass(ctx, scale=2)
-    r.display_passes.append(overlay)
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, overlay=True))
+    assert r.part("overlay").scale == 2
     frame = r.frame(View.from_camera(scene.cameras[0]), (160, 120))
     r.render(frame)
     plain = r.read_output(frame).astype(int)
-    overlay.text = "88.88 ms"
+    r.set_overlay("88.88 ms")
     r.render(frame)
     shown = r.read_output(frame).astype(int)
     r.release()
@@ -74,15 +75,14 @@ def test_font_has_distinct_glyphs_for_lowercase_and_dash():
 @pytest.mark.parametrize("mode", MODES)
 def test_overlay_draws_every_mode_name(ctx, mode):
     scene, bake = demo_scene()
-    r = Renderer(ctx, scene, bake)
-    overlay = TextOverlayPass(ctx, scale=1)
-    r.display_passes.append(overlay)
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, overlay=True))
+    r.part("overlay").scale = 1
     frame = r.frame(View.from_camera(scene.cameras[0]), (160, 40))
     try:
-        overlay.text = " " * len(mode)  # the background box alone
+        r.set_overlay(" " * len(mode))  # the background box alone
         r.render(frame)
         box = r.read_output(frame).astype(int)
-        overlay.text = mode
+        r.set_overlay(mode)
         r.render(frame)
         shown = r.read_output(frame).astype(int)
     finally:

@@ -16,9 +16,12 @@ from PIL import Image
 from scenegen import _join_glb, _split_glb, quad, write_scene
 
 from baker.bakefolder import default_folder, read_bake
+from baker.errors import DirlightError
+from baker.variant import Base, Variant
 from viewer.camera import View
+from viewer.options import FrameOptions
 from viewer.panel import PANEL_MARGIN, PANEL_WIDTH
-from viewer.renderer import Renderer
+from viewer.renderer import LINEAR, Renderer
 
 REPO = Path(__file__).resolve().parent.parent
 SIZE = (640, 400)  # the walk window in these tests
@@ -82,6 +85,8 @@ import json, sys
 import numpy as np
 from baker.bakefolder import default_folder, read_bake
 from baker.scene import load_scene
+from baker.variant import Variant
+from viewer.options import FrameOptions
 from viewer.walk import walk
 
 scene = load_scene(sys.argv[1])
@@ -92,7 +97,8 @@ def driver(wf):
     # read, click the screenshot button; frame 14: read
     if wf.count in (2, 6, 10, 14):
         frames[f"f{wf.count}"] = wf.read()
-        log.append({"count": wf.count, "mode": wf.renderer.mode, "cone": wf.renderer.cone_deg})
+        log.append({"count": wf.count, "mode": str(wf.renderer.variant.with_sun(False)),
+                    "cone": wf.renderer.options.shadows.cone_deg})
     if wf.count == 2:
         wf.panel.click("cone, deg ([ ])", fx=0.9)
     if wf.count == 6:
@@ -100,7 +106,8 @@ def driver(wf):
     if wf.count == 10:
         wf.panel.click("screenshot (PNG + EXR)")
 
-walk(scene, read_bake(default_folder(scene.path)), frames=14, size=(640, 400), driver=driver, mode="ad")
+walk(scene, read_bake(default_folder(scene.path)), frames=14, size=(640, 400), driver=driver,
+     options=FrameOptions.for_scene(scene, Variant.parse("ad")))  # mode "ad": the talk's pair, no sun layer
 np.savez(sys.argv[2], **frames)
 print(json.dumps(log))
 """
@@ -120,12 +127,12 @@ def test_panel_clicks_change_the_mode_and_the_cone(xvfb_display, sphere_scene, t
 
     scene = load_scene(sphere_scene)
     bake = read_bake(default_folder(scene.path))
-    r = Renderer(ctx, scene, bake, mode="ad", sun_layer=False)  # walk's mode "ad": the talk's pair
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, Variant.parse("ad")))  # walk's mode "ad": the talk's pair
     try:
         want = {}
         for key, mode, c in (("f2", "ad", None), ("f6", "ad", cone), ("f10", "flat", cone)):
-            r.set_mode(mode)
-            r.cone_deg = c
+            r.update(variant=r.variant.with_base(Base(mode)))
+            r.configure(r.options.with_shadows(cone_deg=c))
             frame = r.frame(View.from_camera(scene.cameras[0]), SIZE)
             r.render(frame)
             want[key] = r.read_output(frame).astype(int)[:, PANEL_COLUMNS:]
@@ -160,6 +167,8 @@ import json, sys
 import glfw
 from baker.bakefolder import default_folder, read_bake
 from baker.scene import load_scene
+from baker.variant import Variant
+from viewer.options import FrameOptions
 from viewer.walk import walk
 
 scene = load_scene(sys.argv[1])
@@ -169,14 +178,17 @@ keys = {2: glfw.KEY_F1, 4: glfw.KEY_M, 5: glfw.KEY_O, 6: glfw.KEY_RIGHT_BRACKET,
 
 def driver(wf):
     log.append({"count": wf.count, "panel": wf.state.show_panel, "drawn": wf.panel is not None and
-                any(p.name == "panel" and p.draw_data is not None for p in wf.renderer.display_passes),
+                any(p.name == "panel" and p.draw_data is not None for p in wf.renderer.passes),
                 "cursor": glfw.get_input_mode(wf.window, glfw.CURSOR) == glfw.CURSOR_DISABLED,
-                "mode": wf.renderer.mode, "shadows": wf.renderer.shadows, "cone": wf.renderer.cone_deg,
+                "mode": str(wf.renderer.variant.with_sun(False)),
+                "shadows": wf.renderer.deferred and wf.renderer.options.shadows.enabled,
+                "cone": wf.renderer.options.shadows.cone_deg,
                 "paused": wf.state.paused, "exposure": wf.state.exposure})
     if wf.count in keys:
         wf.press(keys[wf.count])
 
-walk(scene, read_bake(default_folder(scene.path)), frames=10, size=(640, 400), driver=driver, mode="ad")
+walk(scene, read_bake(default_folder(scene.path)), frames=10, size=(640, 400), driver=driver,
+     options=FrameOptions.for_scene(scene, Variant.parse("ad")))
 print(json.dumps(log))
 """
 
@@ -221,13 +233,13 @@ def test_debug_parts_add_up_to_the_frame(ctx):
     scene.materials = [dataclasses.replace(m, emission=np.zeros(3)) for m in scene.materials]  # the views share it
     view = View.from_camera(scene.cameras[0])
     for shadows in (False, True):
-        r = Renderer(ctx, scene, bake, shadows=shadows)
+        r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, deferred=shadows))
         try:
             parts = {}
             for name in ("off", "ambient", "directional"):
-                r.set_debug_view(name)
+                r.update(debug_view=name)
                 frame = r.frame(view, (64, 48))
-                r.render(frame, display=False)
+                r.render(frame, outputs=LINEAR)
                 parts[name] = r.read_radiance()
             depth = np.frombuffer(r.targets.depth.read(), np.float32).reshape(48, 64)[::-1]
             surface = depth < 1.0  # the sky is drawn in every view
@@ -235,22 +247,22 @@ def test_debug_parts_add_up_to_the_frame(ctx):
             np.testing.assert_allclose((parts["ambient"] + parts["directional"])[surface], parts["off"][surface],
                                        rtol=2e-3, atol=1e-5)
             assert parts["ambient"].mean() > 0.05 * parts["off"].mean() and parts["directional"].mean() > 0
-            r.set_debug_view("texels")
+            r.update(debug_view="texels")
             frame = r.frame(view, (64, 48))
             r.render(frame)
             shown = r.read_output(frame)
             greys = {tuple(p) for p in shown.reshape(-1, 3)}
             assert (217, 217, 217) in greys and (64, 64, 64) in greys  # 0.85 and 0.25 as they are (raw)
             if shadows:
-                r.set_debug_view("visibility")
+                r.update(debug_view="visibility")
                 frame = r.frame(view, (64, 48))
                 r.render(frame)
                 assert (r.read_output(frame) == 255).all(-1)[surface].all()  # no occluder: white on every surface
             else:
-                with pytest.raises(ValueError, match="needs the deferred path"):
-                    r.set_debug_view("visibility")
-            r.set_debug_view("off")
-            assert not r.tonemap.raw
+                with pytest.raises(DirlightError, match="needs the deferred path"):
+                    r.update(debug_view="visibility")
+            r.update(debug_view="off")
+            assert not r.part("tonemap").raw
         finally:
             r.release()
 
@@ -325,7 +337,7 @@ def test_prop_box_lines_and_pass(ctx):
     boxes = PropBoxPass(ctx, [vol])
     try:
         frame = r.frame(View.from_camera(scene.cameras[0]), (96, 72))
-        r.render(frame, display=False)
+        r.render(frame, outputs=LINEAR)
         before = r.read_radiance()
         boxes.placements = [PropPlacement(owner=0, matrix=np.eye(4), cone_rad=0.1)]
         boxes.render(frame)

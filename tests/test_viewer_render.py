@@ -15,11 +15,12 @@ from baker import brdf, sh
 from baker.bakefolder import AtlasMesh, Bake
 from baker.errors import DirlightError
 from baker.scene import Camera, Sky
+from baker.variant import Variant
 from viewer.camera import View, perspective, pixel_rays
 from viewer.renderer import Renderer
 from viewer.resources import LIGHTMAP_LAYERS, lightmap_layers, unpack_sh
 from viewer.shading import spec_lut
-from viewer.shot import box_downsample, render_linear
+from viewer.shot import box_downsample, render_linear, shot_options
 
 FACING = Camera("facing", np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.0]), 90.0)
 
@@ -66,7 +67,8 @@ def test_constant_sh_gives_albedo_times_radiance(ctx):
     np.testing.assert_allclose(img, want, rtol=LUT_RTOL, atol=1e-7)
     # The same in every mode that treats uniform light as uniform (not "dominant": it is all sun).
     for mode in ("flat", "sh", "ad-unfiltered"):
-        other = render_linear(scene, bake, FACING, size=(16, 12), ssaa=2, ctx=ctx, mode=mode)
+        other = render_linear(scene, bake, FACING, size=(16, 12), ssaa=2, ctx=ctx,
+                              options=shot_options(scene, variant=Variant.parse(mode)))
         np.testing.assert_allclose(other, want, rtol=LUT_RTOL, atol=1e-7, err_msg=mode)
 
 
@@ -82,7 +84,8 @@ def test_specular_zero_renders_pure_lambert(ctx, mode):
     lambert.specular = 0.0
     scene = make_scene([left, right], [lambert, material(albedo, name="glossy")], [FACING])
     bake = make_bake(scene, [constant_sh(radiance)] * 2)
-    img = render_linear(scene, bake, FACING, size=(16, 16), ssaa=1, ctx=ctx, mode=mode)
+    img = render_linear(scene, bake, FACING, size=(16, 16), ssaa=1, ctx=ctx,
+                        options=shot_options(scene, variant=Variant.parse(mode)))
     # exact up to the maps' half floats (unit roundoff 2^-11; measured 1.6e-4) and Y00's rounding (5e-6)
     np.testing.assert_allclose(img[:, :8], np.broadcast_to(albedo * radiance, (16, 8, 3)), rtol=6e-4)
     if mode != "dominant":  # (its lobe follows the direction map, not the uniform light)
@@ -115,7 +118,8 @@ def test_lightmap_texel_centres_and_rows(ctx, mode):
     bake = Bake(folder=None, manifest={}, sh=lm, atlas=[AtlasMesh(np.arange(4, dtype=np.int32),
                                                                   scene.meshes[0].indices, uv1)],
                 maps=sh_maps(lm, scene.meshes[0].normals[0]))
-    img = render_linear(scene, bake, FACING, size=(w, h), ssaa=1, ctx=ctx, mode=mode)
+    img = render_linear(scene, bake, FACING, size=(w, h), ssaa=1, ctx=ctx,
+                        options=shot_options(scene, variant=Variant.parse(mode)))
     want = (np.arange(w * h).reshape(h, w) + 1) * 0.1  # = radiance: albedo 1
     want = want * (uniform_base(FACING, (w, h), 1) + uniform_specular(FACING, (w, h), 1))[::-1, :, 0]
     np.testing.assert_allclose(img[::-1, :, 0], want, rtol=LUT_RTOL)

@@ -20,10 +20,11 @@ from conftest import make_bake, make_scene, material, quad, sky_sh
 
 from baker import brdf
 from baker.scene import Camera, Sky
+from baker.variant import Variant
 from viewer.camera import View, pixel_rays
 from viewer.reference import _scene_digest
 from viewer.shading import decode_direction, encode_direction, spec_lut
-from viewer.shot import render_linear
+from viewer.shot import render_linear, shot_options
 
 FACING = Camera("facing", np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.0]), 90.0)
 SIZE = (32, 16)  # two 16 x 16 halves, one per quad
@@ -91,7 +92,8 @@ def expected(bake, mode: str, colours) -> np.ndarray:
 @pytest.mark.parametrize("mode", ["ad", "dominant", "flat"])
 def test_coloured_highlight_matches_oracle(ctx, mode):
     scene, bake = _scene_and_bake()
-    img = render_linear(scene, bake, FACING, size=SIZE, ssaa=1, ctx=ctx, mode=mode).astype(np.float64)
+    img = render_linear(scene, bake, FACING, size=SIZE, ssaa=1, ctx=ctx,
+                        options=shot_options(scene, variant=Variant.parse(mode))).astype(np.float64)
     want = expected(bake, mode, (np.ones(3), COLOUR))
     np.testing.assert_allclose(img, want, rtol=RTOL, atol=ATOL)
     # The test can fail: with the colour ignored (white on both) the right half is far off ...

@@ -15,7 +15,7 @@ from PIL import Image
 
 from viewer.camera import View
 from viewer.passes.overlay import MARGIN
-from viewer.renderer import Renderer
+from viewer.renderer import LINEAR, Renderer
 
 REPO = Path(__file__).resolve().parent.parent
 SIZE = (320, 240)
@@ -56,22 +56,24 @@ def test_walk_renders_and_reads_back_the_window(xvfb_display, tmp_path, ctx):
 
 
 def test_mode_key_cycles_every_mode_and_the_readout_names_it():
+    from baker.errors import DirlightError
+    from baker.variant import Base, Variant
     from viewer import font
-    from viewer.shading import MODES
-    from viewer.walk import next_mode, overlay_text
+    from viewer.walk import next_base, overlay_text
 
-    seen, m = [], MODES[0]
-    for _ in MODES:
-        seen.append(m)
-        m = next_mode(m)
-    assert seen == list(MODES) and m == MODES[0]
-    for mode in MODES:
-        text = overlay_text(mode, "12.34 ms  81 fps")
-        assert text == f"{mode}  12.34 ms  81 fps"
+    bases = list(Base)
+    seen, v = [], Variant(bases[0])
+    for _ in bases:
+        seen.append(v.base)
+        v = next_base(v)
+    assert seen == bases and v == Variant(bases[0])
+    for variant in Variant.all():  # every mode, with and without its layers
+        text = overlay_text(variant, "12.34 ms  81 fps")
+        assert text == f"{variant}  12.34 ms  81 fps"
         assert len(font.layout(text, 0, 0, 1)) == 6 * len(text)  # every character is drawable
-    assert overlay_text("sh", "") == "sh"
-    with pytest.raises(ValueError, match="unknown shading mode"):
-        overlay_text("phong", "")
+    assert overlay_text(Variant(Base.SH), "") == "sh"
+    with pytest.raises(DirlightError, match="unknown shading variant"):
+        overlay_text(Variant.parse("phong"), "")
 
 
 def test_sun_key_toggles_the_layer_where_there_is_one(ctx, tmp_path):
@@ -91,7 +93,7 @@ def test_sun_key_toggles_the_layer_where_there_is_one(ctx, tmp_path):
     scene, fake = demo_scene()
     r = Renderer(ctx, scene, fake)
     try:
-        assert not toggle_sun_layer(r) and r.variant == "ad"
+        assert not toggle_sun_layer(r) and str(r.variant) == "ad"
     finally:
         r.release()
     sys.path.insert(0, str(Path(__file__).parent))
@@ -109,7 +111,7 @@ def test_sun_key_toggles_the_layer_where_there_is_one(ctx, tmp_path):
         view = View.from_camera(sun_scene.cameras[0])
         images = []
         for _ in range(3):
-            images.append((r.variant, _frame(r, view)))
+            images.append((str(r.variant), _frame(r, view)))
             assert toggle_sun_layer(r)
         assert [v for v, _ in images] == ["ad+sun", "ad", "ad+sun"]
         assert np.array_equal(images[0][1], images[2][1])  # back to the same frame
@@ -121,13 +123,15 @@ def test_sun_key_toggles_the_layer_where_there_is_one(ctx, tmp_path):
 
 def _frame(r, view) -> np.ndarray:
     frame = r.frame(view, (64, 48))
-    r.render(frame, display=False)
+    r.render(frame, outputs=LINEAR)
     return r.read_radiance()
 
 
 def test_shadow_keys_toggle_and_clamp_the_cone(ctx):
     from conftest import demo_scene
 
+    from baker.variant import Variant
+    from viewer.options import FrameOptions
     from viewer.renderer import Renderer
     from viewer.walk import CONE_RANGE_DEG, overlay_text, shadow_text, step_cone
 
@@ -135,19 +139,19 @@ def test_shadow_keys_toggle_and_clamp_the_cone(ctx):
     plain = Renderer(ctx, scene, bake)
     assert shadow_text(plain) == ""  # no occluders: nothing to say
     plain.release()
-    r = Renderer(ctx, scene, bake, shadows=True)
+    r = Renderer(ctx, scene, bake, FrameOptions.for_scene(scene, deferred=True))
     try:
         assert shadow_text(r).startswith("shadows on")
-        r.set_shadows(False)
-        assert not r.shadows and shadow_text(r).startswith("shadows off")
+        r.configure(r.options.with_shadows(enabled=False))
+        assert not (r.deferred and r.options.shadows.enabled) and shadow_text(r).startswith("shadows off")
         for _ in range(100):
             step_cone(r, +1)
-        assert r.cone_deg == CONE_RANGE_DEG[1]
+        assert r.options.shadows.cone_deg == CONE_RANGE_DEG[1]
         for _ in range(100):
             step_cone(r, -1)
-        assert r.cone_deg == CONE_RANGE_DEG[0] and "cone 0 deg" in shadow_text(r)
+        assert r.options.shadows.cone_deg == CONE_RANGE_DEG[0] and "cone 0 deg" in shadow_text(r)
         from viewer.font import CHARS
 
-        assert set(overlay_text("ad", "12.3 ms  81 fps", shadow_text(r))) <= set(CHARS)  # drawable
+        assert set(overlay_text(Variant.parse("ad"), "12.3 ms  81 fps", shadow_text(r))) <= set(CHARS)  # drawable
     finally:
         r.release()

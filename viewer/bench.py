@@ -16,18 +16,20 @@ import contextlib
 import math
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import moderngl
 import numpy as np
 
+from baker import atomic
 from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Scene
 from viewer.camera import View, start_view
 from viewer.context import current_backend, headless_context, is_software
+from viewer.options import FrameOptions
 from viewer.renderer import Renderer
-from viewer.shading import DEFAULT_MODE, split_variant
 
 DEFAULT_SIZE = (1280, 720)  # pixels
 WARMUP_FRAMES = 5  # rendered first and not recorded: shader compilation, first-touch allocation
@@ -36,7 +38,7 @@ CLOCK_CPU = "cpu-finish"  # perf_counter around each pass with ctx.finish() befo
 CLOCK_GPU = "gl-timer-query"  # GL_TIME_ELAPSED per pass
 BENCH_FPS = 30.0  # the dynamic occluders move as if the frames were this far apart
 MODE_BUDGET = 1.5  # the goal: no shading mode's median frame above this multiple of "flat"
-PROBE_BUDGET = 1.2  # the goal: ad+probes' median frame at most this multiple of ad's (issue #19)
+PROBE_BUDGET = 1.2  # the goal: ad+probes' median frame at most this multiple of ad's (docs/reflections.md)
 
 
 def camera_path(scene: Scene, frames: int) -> list[View]:
@@ -129,15 +131,13 @@ def _stats(ms: list[float]) -> dict[str, float]:
 
 
 def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | None = DEFAULT_SIZE,
-          ctx: moderngl.Context | None = None, warmup: int = WARMUP_FRAMES,
-          modes: list[str] | None = None, shadows: bool | None = None, sun_encoding: str | None = None) -> dict:
+          ctx: moderngl.Context | None = None, warmup: int = WARMUP_FRAMES, variants: list | None = None,
+          options: FrameOptions | None = None) -> dict:
     """Render `frames` headless frames along camera_path -> JSON-ready report (size None = DEFAULT_SIZE).
 
-    modes: shading modes timed side by side (viewer.shading.VARIANTS: "ad+sun" is ad with the sun
-    layer, its mask in sun_encoding; default [DEFAULT_MODE]); each frame of the path is rendered
-    once per mode, the order rotating by one mode per frame.
-    shadows: the Renderer's (None: the deferred path when the scene has occluders, walking at
-    BENCH_FPS; False: the forward path without them).
+    options: the frame's (default: the scene's; the occluders walk at BENCH_FPS); variants
+    (baker.variant.Variant): timed side by side (default: the options' own); each frame of the
+    path is rendered once per variant, the order rotating by one variant per frame.
     Keys: scene, renderer, backend (viewer.context.current_backend: egl or osmesa),
     gl_version, clock, size, frames, warmup, mode (the first of modes),
     passes {name: stats}, frame {stats + fps_median}, samples {"frame": [ms...], name: [ms...]}
@@ -147,30 +147,25 @@ def bench(scene: Scene, bake: Bake, frames: int = 60, size: tuple[int, int] | No
     """
     if frames < 1:
         raise DirlightError(f"bench needs at least one frame, got {frames}")
-    modes = list(dict.fromkeys(modes or [DEFAULT_MODE]))
-    for m in modes:
-        split_variant(m)  # a VARIANTS name, or ValueError
+    options = FrameOptions.for_scene(scene) if options is None else options
+    variants = list(dict.fromkeys(variants or [options.variant]))
+    for v in variants:  # every variant checked before anything is drawn
+        replace(options, variant=v).check(scene, bake)
+    modes = [str(v) for v in variants]
     size = DEFAULT_SIZE if size is None else tuple(size)
     ctx = headless_context() if ctx is None else ctx
     timer = pass_timer(ctx)
-    try:
-        renderer = Renderer(ctx, scene, bake, mode=split_variant(modes[0])[0], shadows=shadows,
-                            sun_layer=split_variant(modes[0])[1], sun_encoding=sun_encoding)
-    except ValueError as e:  # a +sun mode without a sun layer
-        raise DirlightError(str(e)) from None
+    renderer = Renderer(ctx, scene, bake, replace(options, variant=variants[0]))
     path = camera_path(scene, frames)
     samples: dict[str, dict[str, list[float]]] = {m: {"frame": []} for m in modes}
     try:
-        for m in modes:  # compile every program and upload its maps before any timing
-            try:
-                renderer.set_variant(m)
-            except ValueError as e:
-                raise DirlightError(str(e)) from None
+        for v in variants:  # compile every program and upload its maps before any timing
+            renderer.update(variant=v)
         for k in range(-warmup, frames):
             frame = renderer.frame(path[k % frames], size, time=max(k, 0) / BENCH_FPS)
             for j in range(len(modes)):
                 mode = modes[(j + k) % len(modes)]
-                renderer.set_variant(mode)
+                renderer.update(variant=variants[(j + k) % len(modes)])
                 ctx.finish()
                 t0 = time.perf_counter()
                 renderer.render(frame, hook=timer)
@@ -257,14 +252,14 @@ def probe_costs(report: dict) -> list[dict]:
     ad+sun and ad+probes+sun): they are drawn inside the lightmap (or G-buffer) pass
     (viewer/passes/reflections.py says why), so their pass is that pass's difference between the
     two modes. -> [{mode, without, pass, pass_ms, without_ms, probes_ms, frame_ratio}]."""
-    from viewer.shading import PROBE_MODE
+    from baker.variant import Variant
 
     modes = report.get("modes", {})
     out = []
     for m in modes:
-        base, layer = split_variant(m)
-        other = "ad" + ("+sun" if layer else "")
-        if base != PROBE_MODE or other not in modes:
+        variant = Variant.parse(m)
+        other = str(variant.with_probes(False))
+        if not variant.probes or other not in modes:
             continue
         name = "gbuffer" if "gbuffer" in modes[m]["passes"] else "lightmap"
         with_ms, without_ms = modes[m]["passes"][name]["median_ms"], modes[other]["passes"][name]["median_ms"]
@@ -296,9 +291,7 @@ def write_chart(report: dict, out_png: str | Path) -> Path:
         ax.set_ylim(0, None)
         ax.legend(loc="upper right", fontsize=8)
         fig.tight_layout()
-        tmp = out.with_name(f".{out.name}.tmp")
-        fig.savefig(tmp, format="png")
-        tmp.replace(out)
+        atomic.write_file(out, lambda tmp: fig.savefig(tmp, format="png"))
     finally:
         plt.close(fig)
     return out
@@ -311,7 +304,7 @@ PANEL_BUDGET = 0.05  # the goal: the panel costs under 5% of the frame
 
 def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
                   size: tuple[int, int] | None = DEFAULT_SIZE, ctx: moderngl.Context | None = None,
-                  warmup: int = WARMUP_FRAMES, mode: str | None = None) -> dict:
+                  warmup: int = WARMUP_FRAMES, options: FrameOptions | None = None) -> dict:
     """walk's display additions timed against the plain frame, interleaved like `bench`'s modes:
     every frame of camera_path is rendered once per arm, the order rotating each frame.
 
@@ -324,8 +317,6 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
     panel's layout) against plain's median frame does not, and format_display_report gives both.
     """
     from viewer.panel import Panel, TimingHistory, WalkState
-    from viewer.passes.panel import PanelPass
-    from viewer.shading import default_variant
 
     bad = [a for a in arms if a not in DISPLAY_ARMS]
     if bad or not arms:
@@ -334,12 +325,8 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
     size = DEFAULT_SIZE if size is None else tuple(size)
     ctx = headless_context() if ctx is None else ctx
     timer = pass_timer(ctx)
-    base, on = split_variant(mode or default_variant(scene, bake))
-    try:
-        renderer = Renderer(ctx, scene, bake, mode=base, sun_layer=on)
-    except ValueError as e:
-        raise DirlightError(str(e)) from None
-    panel, panel_pass = Panel(), PanelPass(ctx)
+    renderer = Renderer(ctx, scene, bake, options)
+    panel = Panel() if "panel" in arms else None
     state, history = WalkState(exposure=scene.exposure), TimingHistory()
     path = camera_path(scene, frames)
     samples: dict[str, dict[str, list[float]]] = {a: {"frame": []} for a in arms}
@@ -348,15 +335,13 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
             frame = renderer.frame(path[k % frames], size, time=max(k, 0) / BENCH_FPS)
             for j in range(len(arms)):
                 arm = arms[(j + k) % len(arms)]
-                renderer.set_aa("fxaa" if arm == "fxaa" else "none")
-                if arm == "panel":
-                    renderer.display_passes.append(panel_pass)
+                renderer.update(aa="fxaa" if arm == "fxaa" else "none", panel=arm == "panel")
                 ctx.finish()
                 t0 = time.perf_counter()
                 if arm == "panel":
                     panel.new_frame(size, 1.0 / BENCH_FPS)
                     panel.build(state, renderer, history)
-                    panel_pass.draw_data = panel.end_frame()
+                    renderer.set_panel(panel.end_frame())
                 layout_ms = (time.perf_counter() - t0) * 1000.0
                 renderer.render(frame, hook=timer)
                 ctx.finish()
@@ -364,8 +349,6 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
                 per_pass = timer.collect()
                 if arm == "panel":
                     per_pass[PANEL_LAYOUT] = layout_ms
-                if arm == "panel":
-                    renderer.display_passes.remove(panel_pass)
                 history.push({n: v for n, v in per_pass.items() if n != PANEL_LAYOUT}, frame_ms)
                 if k < 0:
                     continue
@@ -373,16 +356,15 @@ def bench_display(scene: Scene, bake: Bake, arms: list[str], frames: int = 60,
                 for name, ms in per_pass.items():
                     samples[arm].setdefault(name, []).append(ms)
     finally:
-        renderer.set_aa("none")
         renderer.release()
-        panel_pass.release()
-        panel.destroy()
+        if panel is not None:
+            panel.destroy()
     out = {a: {"frame": _stats(s["frame"]), "passes": {n: _stats(v) for n, v in s.items() if n != "frame"}}
            for a, s in samples.items()}
     for a in arms:
         out[a]["ratio"] = out[a]["frame"]["median_ms"] / out["plain"]["frame"]["median_ms"]
     return {"scene": scene.name, "renderer": ctx.info["GL_RENDERER"], "backend": current_backend() or "window",
-            "clock": timer.clock, "size": list(size), "frames": frames, "warmup": warmup, "mode": renderer.variant,
+            "clock": timer.clock, "size": list(size), "frames": frames, "warmup": warmup, "mode": str(renderer.variant),
             "arms": out, "baseline": "plain"}
 
 

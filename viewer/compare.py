@@ -9,17 +9,18 @@ import numpy as np
 
 from baker.bakefolder import Bake
 from baker.scene import Scene
-from viewer.shading import default_variant, gpu_bytes, split_variant, storage_bytes
+from baker.variant import Variant, default_variant
+from viewer.shading import gpu_bytes, storage_bytes
 
 BLOCK = 4  # pixels per side of the block means in the second rel. MAE
 
 
 def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None = None, spp: int = 1024,
             ssaa: int = 8, outdir: Path | None = None, noise_floor: bool = False, log=print,
-            mode: str | None = None, sun_encoding: str | None = None) -> dict:
-    """Render ours (ssaa x ssaa box-filtered, shading `mode`, a viewer.shading.VARIANTS name, None:
-    the scene's default_variant) and the cached reference; return the metrics, with the mode's
-    lightmap bytes per texel (packed storage and as uploaded; the sun layer's mask in sun_encoding).
+            variant: Variant | None = None, sun_mask: str | None = None) -> dict:
+    """Render ours (ssaa x ssaa box-filtered, shading `variant`, None: the scene's default) and the
+    cached reference; return the metrics, with the variant's lightmap bytes per texel (packed
+    storage and as uploaded; the sun layer's mask in sun_mask, None: the scene's [sun] mask).
 
     With noise_floor, a second reference with another seed is rendered and the same metrics
     between the two references are reported: the part of the error that is reference noise.
@@ -27,23 +28,24 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
     from viewer import metrics
     from viewer.imageio import write_exr
     from viewer.reference import render_reference_timed
-    from viewer.shot import render_linear
+    from viewer.shot import render_linear, shot_options
 
     cam = scene.camera(camera)
     size = tuple(size) if size else tuple(scene.render_size)
-    mode = default_variant(scene, bake) if mode is None else mode
-    base, layer = split_variant(mode)
-    encoding = (sun_encoding or scene.sun.mask) if layer else None
-    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa, mode=mode, sun_encoding=encoding)
+    variant = default_variant(scene) if variant is None else variant
+    layer = variant.sun
+    encoding = (sun_mask or scene.sun.mask) if layer else None
+    options = shot_options(scene, variant=variant, **({"sun_mask": encoding} if layer else {}))
+    ours = render_linear(scene, bake, cam, size=size, ssaa=ssaa, options=options)
     ref = render_reference_timed(scene, cam, size=size, spp=spp, seed=0)
     log(f"reference: {'cached' if ref.cached else f'rendered in {ref.seconds:.1f} s'} ({ref.path})")
     res = image_metrics(ours, ref.image, scene.exposure)
     block_mae = res[f"rel_mae_block{BLOCK}"]
     out = {
-        "scene": scene.name, "camera": cam.name, "mode": mode, "size": list(size), "spp": spp, "ssaa": ssaa,
+        "scene": scene.name, "camera": cam.name, "mode": str(variant), "size": list(size), "spp": spp, "ssaa": ssaa,
         "sun_layer": layer, "sun_mask": encoding,
-        "bytes_per_texel": storage_bytes(base, layer, encoding),
-        "gpu_bytes_per_texel": gpu_bytes(base, _sh_dtype(bake), layer, encoding),
+        "bytes_per_texel": storage_bytes(variant, encoding),
+        "gpu_bytes_per_texel": gpu_bytes(variant, _sh_dtype(bake), encoding),
         "rel_mae": res["rel_mae"], "rel_mse": res["rel_mse"], "flip_mean": res["flip_mean"],
         f"rel_mae_block{BLOCK}": block_mae,
         "reference_seconds": ref.seconds, "bake_settings": bake.manifest.get("settings", {}),
@@ -56,7 +58,7 @@ def compare(scene: Scene, bake: Bake, camera: str, size: tuple[int, int] | None 
         out.update({"noise_floor_rel_mae": nf["rel_mae"], "noise_floor_flip": nf["flip_mean"],
                     f"noise_floor_rel_mae_block{BLOCK}": nf_block_mae})
     if outdir is not None:
-        stem = f"{scene.name}_{cam.name}_{base}" + (f"_sun-{encoding}" if layer else "")
+        stem = f"{scene.name}_{cam.name}_{variant.with_sun(False)}" + (f"_sun-{encoding}" if layer else "")
         paths = metrics.write_comparison(outdir, stem, ours, ref.image, res, scene.exposure)
         write_exr(Path(outdir) / f"{stem}.ours.exr", np.asarray(ours, np.float32))
         (Path(outdir) / f"{stem}.json").write_text(json.dumps(out, indent=2, sort_keys=True))

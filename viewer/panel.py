@@ -2,12 +2,12 @@
 
 Dear ImGui through imgui-bundle (docs/libraries.md says why), drawn by viewer/passes/panel.py.
 `Panel.build` is the UI layer: it lays the widgets out and applies what the user changed to the
-Renderer and to the WalkState the walk loop owns. It records where each widget landed
+renderer's frame options (Renderer.configure) and to the WalkState the walk loop owns. It records where each widget landed
 (`rects`), so a test can click a widget by its label through ImGui's own input queue (`click`)
 exactly as the mouse would.
 
-At the top a screenshot button (PNG + EXR like `shot`); then the sections: shading (mode, sun
-layer, exposure), shadows (on/off, method, light axis, cone, influence, occluder-pass scale), view
+At the top a screenshot button (PNG + EXR like `shot`); then the sections: shading (base, probes,
+sun layer, exposure), shadows (on/off, method, light axis, cone, influence, occluder-pass scale), view
 (seams, debug view, prop boxes, antialiasing), time (time, pause), cameras (one button per scene
 camera), timing (one graph per pass, by the bench's pass names, and the frame; in a window of its
 own at the right where the window is SIDE_TIMING_WIDTH wide or more, else at the panel's end).
@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from viewer.shading import MODES
+from baker.scene import SHADOW_SCALES
+from baker.variant import Base
 
 PANEL_WIDTH = 330  # ImGui units (pixels at scale 1)
 PANEL_MARGIN = 8
@@ -33,7 +34,6 @@ EXPOSURE_STOPS = (-8.0, 8.0)  # the exposure slider's range, stops about 1
 INFLUENCE_RANGE = (0.05, 10.0)  # metres, the influence slider
 DEFAULT_INFLUENCE = 1.0  # metres: the slider's start where [shadows] sets no influence
 TIME_RANGE = (0.0, 120.0)  # seconds, the time slider
-SHADOW_SCALES = (1, 2, 4)
 
 
 @dataclass
@@ -229,15 +229,21 @@ class Panel:
 
     def _shading(self, state: WalkState, renderer) -> None:
         imgui = self.imgui
-        for k, mode in enumerate(MODES):
+        variant = renderer.variant
+        for k, base in enumerate(Base):
             if k % 3:
                 imgui.same_line()
-            if self._radio(mode, renderer.mode == mode):
-                renderer.set_mode(mode)
-        imgui.begin_disabled(not renderer.sun_available)
-        changed, on = self._checkbox("sun layer (L)", renderer.sun_layer)
+            if self._radio(str(base), variant.base is base):
+                renderer.update(variant=variant.with_base(base))
+        imgui.begin_disabled(not renderer.probes_available or variant.base is not Base.AD)
+        changed, on = self._checkbox("reflection probes (R)", variant.probes)
         if changed:
-            renderer.set_sun_layer(on)
+            renderer.update(variant=variant.with_probes(on))
+        imgui.end_disabled()
+        imgui.begin_disabled(not renderer.sun_available)
+        changed, on = self._checkbox("sun layer (L)", renderer.variant.sun)
+        if changed:
+            renderer.update(variant=renderer.variant.with_sun(on))
         imgui.end_disabled()
         stops = math.log2(state.exposure)
         changed, stops = self._slider("exposure, stops", stops, *EXPOSURE_STOPS, "%+.1f")
@@ -251,66 +257,74 @@ class Panel:
         if not renderer.deferred:
             imgui.text_wrapped("no dynamic occluders: the forward path has no shadow settings")
             return
-        changed, on = self._checkbox("shadows (O)", renderer.shadows)
+        s = renderer.options.shadows
+        options = renderer.options
+        changed, on = self._checkbox("shadows (O)", s.enabled)
         if changed:
-            renderer.set_shadows(on)
+            renderer.configure(options.with_shadows(enabled=on))
         imgui.text("method")
         for method in METHODS:
             imgui.same_line()
-            if self._radio(method, renderer.method == method):
-                renderer.set_method(method)
+            if self._radio(method, s.method == method):
+                renderer.configure(options.with_shadows(method=method))
         imgui.text("light axis")
         for light in ("dominant", "sun"):
             imgui.same_line()
             imgui.begin_disabled(light == "sun" and renderer.scene.sun is None)
-            if self._radio(f"{light}##light", renderer.light == light):  # "dominant" is a mode's label too
-                renderer.set_light(light)
+            if self._radio(f"{light}##light", s.light == light):  # "dominant" is a base's label too
+                renderer.configure(options.with_shadows(light=light))
             imgui.end_disabled()
-        cone = renderer.scene.shadows.cone_deg if renderer.cone_deg is None else renderer.cone_deg
+        cone = renderer.scene.shadows.cone_deg if s.cone_deg is None else s.cone_deg
         changed, cone = self._slider("cone, deg ([ ])", cone, 0.0, 90.0, "%.1f")
         if changed:
-            renderer.cone_deg = float(cone)
-        influence = renderer.influence
-        changed, scene_value = self._checkbox("scene's influence", influence is None)
+            renderer.configure(options.with_shadows(cone_deg=float(cone)))
+        changed, scene_value = self._checkbox("scene's influence", s.influence is None)
         if changed:  # one value for every occluder, from the scene's [shadows] influence where it sets one
-            renderer.influence = None if scene_value else float(renderer.scene.shadows.influence or DEFAULT_INFLUENCE)
-        if renderer.influence is not None:
-            changed, value = self._slider("influence, m", renderer.influence, *INFLUENCE_RANGE, "%.2f")
+            value = None if scene_value else float(renderer.scene.shadows.influence or DEFAULT_INFLUENCE)
+            renderer.configure(options.with_shadows(influence=value))
+        if renderer.options.shadows.influence is not None:
+            changed, value = self._slider("influence, m", renderer.options.shadows.influence, *INFLUENCE_RANGE, "%.2f")
             if changed:
-                renderer.influence = float(value)
+                renderer.configure(renderer.options.with_shadows(influence=float(value)))
         imgui.text("occluder pass at 1/")
         for scale in SHADOW_SCALES:
             imgui.same_line()
-            if self._radio(f"{scale}##scale", renderer.shadow_scale == scale):
-                renderer.set_shadow_scale(scale)
+            if self._radio(f"{scale}##scale", renderer.options.shadows.scale == scale):
+                renderer.configure(renderer.options.with_shadows(scale=scale))
 
     def _view(self, renderer) -> None:
+        from viewer.options import AA_MODES
         from viewer.passes.debug import DEBUG_VIEWS, VIEW_NAMES
-        from viewer.passes.fxaa import AA_MODES
 
         imgui = self.imgui
-        changed, on = self._checkbox("seams (K)", renderer.seam_view)
+        o = renderer.options
+        changed, on = self._checkbox("seams (K)", o.seams)
         if changed:
-            renderer.set_seam_view(on)
+            renderer.update(seams=on)
         imgui.text("debug view")
         for k, name in enumerate(VIEW_NAMES):
             if k % 3:
                 imgui.same_line()
             view = DEBUG_VIEWS.get(name)
             imgui.begin_disabled(view is not None and view.deferred and not renderer.deferred)
-            if self._radio(f"{name}##view", renderer.debug_view == name):
-                renderer.set_debug_view(name)
+            if self._radio(f"{name}##view", renderer.options.debug_view == name):
+                renderer.update(debug_view=name)
             imgui.end_disabled()
-        imgui.begin_disabled(renderer.props is None)
-        changed, on = self._checkbox("prop volume boxes", renderer.prop_boxes)
+        imgui.begin_disabled(not renderer.has_props)
+        changed, on = self._checkbox("prop volume boxes", renderer.options.prop_boxes)
         if changed:
-            renderer.set_prop_boxes(on)
+            renderer.update(prop_boxes=on)
+        imgui.end_disabled()
+        imgui.begin_disabled(not renderer.deferred)
+        changed, on = self._checkbox("characters drawn", renderer.options.characters)
+        if changed:
+            renderer.update(characters=on)
         imgui.end_disabled()
         imgui.text("antialiasing")
         for aa in AA_MODES:
             imgui.same_line()
-            if self._radio(f"{aa}##aa", renderer.aa == aa):
-                renderer.set_aa(aa)
+            if self._radio(f"{aa}##aa", renderer.options.aa == aa):
+                renderer.update(aa=aa)
 
     def _time(self, state: WalkState) -> None:
         changed, t = self._slider("time, s", state.time, *TIME_RANGE, "%.1f")

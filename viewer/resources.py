@@ -330,10 +330,10 @@ class SceneResources:
         self._lightmaps[name] = tex
         return tex
 
-    def mode_textures(self, mode: str, sun_layer: bool = False, encoding: str | None = None) -> dict[str, moderngl.Texture]:
-        """The lightmaps shading `mode` reads (with the sun layer: the _nosun maps and the mask),
-        by viewer.shading.layer_maps name."""
-        return {name: self.lightmap_texture(name) for name in layer_maps(mode, sun_layer, encoding)}
+    def mode_textures(self, variant, encoding: str | None = None) -> dict[str, moderngl.Texture]:
+        """The lightmaps shading `variant` (baker.variant.Variant) reads (with the sun layer: the
+        _nosun maps and the mask), by viewer.shading.layer_maps name."""
+        return {name: self.lightmap_texture(name) for name in layer_maps(variant, encoding)}
 
     def uploaded_bytes(self) -> int:
         """GPU bytes of the lightmaps uploaded so far (RGBA padding included)."""

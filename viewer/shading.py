@@ -45,10 +45,8 @@ from functools import lru_cache
 import numpy as np
 
 from baker import brdf, sh
+from baker.variant import Base, Variant
 
-PROBE_MODE = "ad+probes"  # the ad pair with the reflection probes' specular (issue #19)
-MODES = ("flat", "sh", "dominant", "ad", "ad-unfiltered", PROBE_MODE)
-DEFAULT_MODE = "ad"
 # the share of the pair's directional highlight kept where a probe covers a pixel, at roughness 0
 # and 1 (linear between): measured in docs/reflections.md ("replace" (0, 0), "add" (1, 1))
 PROBE_HIGHLIGHT = (0.0, 0.0)
@@ -62,14 +60,13 @@ PROBE_ROUGHNESS_FADE = (0.5, 0.7)
 # the lookup's roughness x min(1, t / l), t the pixel's and l the capture point's distance to the
 # box (Lagarde & Zanuttini 2012's distance-based roughness, sharpening only)
 PROBE_DISTANCE_ROUGHNESS = True
-# lightmaps each mode samples (Bake.maps keys; "sh" = the SH texture array)
+# lightmaps each base samples (Bake.maps keys; "sh" = the SH texture array); +probes reads the ad maps
 MODE_MAPS = {
-    "flat": ("irradiance",),
-    "sh": ("sh",),
-    "dominant": ("irradiance", "direction"),
-    "ad": ("ambient", "directional", "direction"),
-    "ad-unfiltered": ("ambient_unfiltered", "directional_unfiltered", "direction_unfiltered"),
-    PROBE_MODE: ("ambient", "directional", "direction"),
+    Base.FLAT: ("irradiance",),
+    Base.SH: ("sh",),
+    Base.DOMINANT: ("irradiance", "direction"),
+    Base.AD: ("ambient", "directional", "direction"),
+    Base.AD_UNFILTERED: ("ambient_unfiltered", "directional_unfiltered", "direction_unfiltered"),
 }
 # bytes per texel of each map as the bake folder stores it (RGB16F colour, RGB8 direction, 27 halves of SH) ...
 MAP_STORAGE_BYTES = {"irradiance": 6, "ambient": 6, "directional": 6, "direction": 3, "sh": 54}
@@ -93,11 +90,11 @@ def map_base(name: str) -> str:
     return name.removesuffix(NOSUN).removesuffix("_unfiltered")
 
 
-def layer_maps(mode: str, sun_layer: bool = False, encoding: str | None = None) -> tuple[str, ...]:
-    """The textures shading `mode` reads: MODE_MAPS, or with the sun layer their _nosun twins and
-    the mask in `encoding` ("sun_mask:distance")."""
-    names = MODE_MAPS[check_mode(mode)]
-    if not sun_layer:
+def layer_maps(variant: Variant, encoding: str | None = None) -> tuple[str, ...]:
+    """The textures `variant` reads: its base's MODE_MAPS, or with the sun layer their _nosun
+    twins and the mask in `encoding` ("sun_mask:distance")."""
+    names = MODE_MAPS[variant.base]
+    if not variant.sun:
         return names
     from baker.sunmask import DEFAULT_ENCODING, check_encoding
 
@@ -105,64 +102,25 @@ def layer_maps(mode: str, sun_layer: bool = False, encoding: str | None = None) 
     return (*(n + NOSUN for n in names), f"{SUN_MASK}:{enc}")
 
 
-def _mask_bytes(sun_layer: bool, encoding: str | None) -> int:
-    if not sun_layer:
+def _mask_bytes(variant: Variant, encoding: str | None) -> int:
+    if not variant.sun:
         return 0
     from baker.sunmask import BYTES, DEFAULT_ENCODING, check_encoding
 
     return BYTES[check_encoding(encoding or DEFAULT_ENCODING)]
 
 
-def storage_bytes(mode: str, sun_layer: bool = False, encoding: str | None = None) -> int:
-    """Packed bytes per texel of the lightmaps `mode` reads (flat 6, dominant 9, ad 15, sh 54),
+def storage_bytes(variant: Variant, encoding: str | None = None) -> int:
+    """Packed bytes per texel of the lightmaps `variant` reads (flat 6, dominant 9, ad 15, sh 54),
     + the sun layer's mask (1 byte as visibility, 2 as distance + penumbra)."""
-    return sum(MAP_STORAGE_BYTES[map_base(m)] for m in MODE_MAPS[check_mode(mode)]) + _mask_bytes(sun_layer, encoding)
+    return sum(MAP_STORAGE_BYTES[map_base(m)] for m in MODE_MAPS[variant.base]) + _mask_bytes(variant, encoding)
 
 
-def gpu_bytes(mode: str, sh_dtype: str = "f2", sun_layer: bool = False, encoding: str | None = None) -> int:
+def gpu_bytes(variant: Variant, sh_dtype: str = "f2", encoding: str | None = None) -> int:
     """Bytes per texel as uploaded (RGBA padding; SH as RGBA32F when it is not exactly half; the
     mask as R8 or RG8)."""
     per = {**MAP_GPU_BYTES, "sh": MAP_GPU_BYTES["sh"] if sh_dtype == "f2" else SH_F4_GPU_BYTES}
-    return sum(per[map_base(m)] for m in MODE_MAPS[check_mode(mode)]) + _mask_bytes(sun_layer, encoding)
-
-
-SUN_VARIANT = "+sun"  # "ad+sun": mode ad with the sun as its own layer; a plain mode is the talk's pair
-VARIANTS = MODES + tuple(m + SUN_VARIANT for m in MODES)
-
-
-def split_variant(variant: str) -> tuple[str, bool]:
-    """"ad+sun" -> ("ad", True), "ad" -> ("ad", False)."""
-    if variant.endswith(SUN_VARIANT):
-        return check_mode(variant[: -len(SUN_VARIANT)]), True
-    return check_mode(variant), False
-
-
-def sun_layer_available(scene, bake) -> bool:
-    """Whether the sun layer can be drawn: a sun, and a bake that holds its layer (format 5 on)."""
-    return getattr(scene, "sun", None) is not None and bool(getattr(bake, "has_sun_layer", False))
-
-
-def probes_available(bake) -> bool:
-    """Whether the bake holds reflection probes (baker/reflections.py)."""
-    refl = getattr(bake, "reflections", None)
-    return refl is not None and len(refl) > 0
-
-
-def default_variant(scene, bake, mode: str | None = None) -> str:
-    """`mode` (None: the scene's [render] mode, "ad" unless set, and "ad+probes" for "ad" where
-    the bake holds reflection probes) with the scene's [sun] layer default: "+sun" where the scene
-    has a sun whose layer is on (the default) and the bake holds the layer; else the plain mode."""
-    if mode is None:
-        mode = str(getattr(scene, "render_mode", DEFAULT_MODE))
-        if mode == "ad" and probes_available(bake):
-            mode = PROBE_MODE
-    return mode + SUN_VARIANT if sun_layer_available(scene, bake) and scene.sun.layer else mode
-
-
-def check_mode(mode: str) -> str:
-    if mode not in MODES:
-        raise ValueError(f"unknown shading mode {mode!r} (one of {', '.join(MODES)})")
-    return mode
+    return sum(per[map_base(m)] for m in MODE_MAPS[variant.base]) + _mask_bytes(variant, encoding)
 
 
 @lru_cache(maxsize=1)

@@ -125,9 +125,7 @@ def render_ours(renderer, view: View, size: tuple[int, int], t: float, ssaa: int
     """Our linear image of the scene at time t (occluders drawn; shadows on or off)."""
     from viewer.shot import render_view
 
-    renderer.set_shadows(shadows)
-    renderer.set_method(method)
-    renderer.cone_deg = cone_deg
+    renderer.configure(renderer.options.with_shadows(enabled=shadows, method=method, cone_deg=cone_deg))
     return render_view(renderer, view, size, ssaa, t)
 
 
@@ -180,33 +178,32 @@ class VolumeConfigs:
 
     def apply(self, renderer, kind: str, key, placements) -> None:
         """Set the renderer to one configuration."""
-        renderer.set_shadows(kind != "none")
+        renderer.configure(renderer.options.with_shadows(enabled=kind != "none",
+                                                          light="sun" if kind == "sun" else self.light))
         renderer.set_prop_volumes(self.volumes[key] if kind in ("volume", "sun") else [])
-        renderer.set_light("sun" if kind == "sun" else self.light)
         renderer.set_occluders(np.zeros((0, 12), np.float32))
 
 
-def prop_region_rows(scene: Scene, bake, cam, times, configs, keys, spp: int, ssaa: int, mode: str,
+def prop_region_rows(scene: Scene, bake, cam, times, configs, keys, spp: int, ssaa: int, variant,
                      cone_deg: float | None = None, log=print, on_image=None) -> tuple[list[dict], list[int]]:
     """Every placement (a time on the props' paths) x configuration (`keys` of `configs`) against
     the reference that holds the placed prop meshes -> (rows, region pixels per placement); a row:
     placement, time, kind, key, bytes, rel_mae, flip, pixels. The scene's characters are left out
     (the references hold none). on_image(placement, kind, key, ours, ref, region), if given, sees
-    every image."""
+    every image. variant: the shading variant (baker.variant.Variant) ours is drawn in."""
     from baker.props import prop_meshes
     from viewer.context import headless_context
+    from viewer.options import FrameOptions
     from viewer.passes.props import scene_placements
     from viewer.reference import render_reference_timed
     from viewer.renderer import Renderer
-    from viewer.shading import split_variant
     from viewer.shot import render_view
 
     view, size = View.from_camera(cam), tuple(scene.render_size)
     meshes = prop_meshes(scene)
     plain = render_reference_timed(scene, cam, size, spp, 0).image
-    renderer = Renderer(headless_context(), scene, bake, shadows=True, shadow_scale=1, mode=split_variant(mode)[0],
-                        sun_layer=split_variant(mode)[1])
-    renderer.characters.enabled = False
+    options = FrameOptions.for_scene(scene, variant, deferred=True, characters=False).with_shadows(scale=1)
+    renderer = Renderer(headless_context(), scene, bake, options)
     rows, pixels = [], []
     try:
         for i, t in enumerate(times):

@@ -6,23 +6,21 @@ are pixel-area averages like a box-filtered path-traced reference.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import moderngl
 import numpy as np
 
+from baker import atomic
 from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Camera, Scene
 from viewer.camera import View
 from viewer.context import headless_context
 from viewer.imageio import write_exr, write_png
-from viewer.renderer import Renderer
-from viewer.shading import default_variant, split_variant
+from viewer.options import FrameOptions
+from viewer.renderer import LINEAR, Renderer
 from viewer.tonemap import tonemap
-
-SEAMS_MODE = "seams"  # shot's debug view, not a lighting representation
 
 
 def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
@@ -34,18 +32,21 @@ def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
     return blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
 
 
+def shot_options(scene: Scene, time: float | None = None, **changes) -> FrameOptions:
+    """A shot's options: the scene's (FrameOptions.for_scene), the deferred path with the scene's
+    occluders only when the shot places them at a `time`; `changes` on top."""
+    return FrameOptions.for_scene(scene, **{"deferred": time is not None and bool(scene.occluders), **changes})
+
+
 def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[int, int] | None = None,
                   ssaa: int = 3, ctx: moderngl.Context | None = None, time: float | None = None,
-                  mode: str | None = None, sun_layer: bool | None = None, sun_encoding: str | None = None) -> np.ndarray:
+                  options: FrameOptions | None = None) -> np.ndarray:
     """Linear radiance of `camera`'s view -> (h, w, 3) float32, row 0 = top of the picture.
 
     size defaults to scene.render_size; ssaa >= 1 samples per pixel along each axis;
-    ctx defaults to the shared headless EGL context; mode is a viewer.shading.VARIANTS name ("ad",
-    the talk's pair, or "ad+sun", the sun as its own layer; None: viewer.shading.default_variant),
-    or "seams": the default variant with the lightmap's UV seams painted over it. time None: the static
-    scene (no dynamic occluders: what the plain references show); a time places the scene's
-    [[occluder]] entries, shadowed and drawn. sun_layer, sun_encoding: the sun as its own layer
-    (None: the scene's default, viewer.renderer.Renderer).
+    ctx defaults to the shared headless EGL context; options: the frame's (default: shot_options).
+    time None: the static scene (no dynamic occluders: what the plain references show); a time
+    places the scene's [[occluder]] entries, shadowed and drawn, on the deferred path.
     """
     w, h = scene.render_size if size is None else size
     if ssaa < 1 or w < 1 or h < 1:
@@ -55,18 +56,8 @@ def render_linear(scene: Scene, bake: Bake, camera: Camera | View, size: tuple[i
     if max(w, h) * ssaa > limit:
         raise DirlightError(f"{w}x{h} at ssaa {ssaa} exceeds the GL size limit {limit}; lower --ssaa or the size")
     view = camera if isinstance(camera, View) else View.from_camera(camera)
-    seams = mode == SEAMS_MODE
-    if mode is None or seams:
-        mode = default_variant(scene, bake)
+    renderer = Renderer(ctx, scene, bake, shot_options(scene, time) if options is None else options)
     try:
-        base, on = split_variant(mode)  # a plain mode is the talk's pair: the layer off
-        renderer = Renderer(ctx, scene, bake, mode=base,
-                            shadows=None if time is not None and scene.occluders else False,
-                            sun_layer=on if sun_layer is None else sun_layer, sun_encoding=sun_encoding)
-    except ValueError as e:  # a sun layer asked of a scene or bake without one
-        raise DirlightError(str(e)) from None
-    try:
-        renderer.set_seam_view(seams)
         return render_view(renderer, view, (w, h), ssaa, 0.0 if time is None else time)
     finally:
         renderer.release()
@@ -77,7 +68,7 @@ def render_view(renderer: Renderer, view: View, size: tuple[int, int], ssaa: int
     drawn at ssaa x the size, box-filtered down (the shared tail of every supersampled render)."""
     w, h = size
     frame = renderer.frame(view, (w * ssaa, h * ssaa), time=time)
-    renderer.render(frame, display=False)
+    renderer.render(frame, outputs=LINEAR)
     radiance = renderer.read_radiance()
     return box_downsample(radiance, ssaa) if ssaa > 1 else radiance
 
@@ -95,20 +86,9 @@ def write_shot(linear: np.ndarray, out_png: str | Path, exposure: float) -> tupl
     for target in (exr, png):
         if target.is_dir():
             raise DirlightError(f"cannot write {target} (a folder is in the way)")
-    # both written beside their targets first, then both renamed: a full disk leaves the old pair
-    staged_exr, staged_png = png.with_name(f".{png.stem}.staged.exr"), png.with_name(f".{png.stem}.staged.png")
-    try:
-        write_exr(staged_exr, linear)
-        write_png(staged_png, tonemap(linear, exposure))
-        os.replace(staged_exr, exr)
-        os.replace(staged_png, png)
+    try:  # both staged, then both renamed: a full disk leaves the old pair
+        atomic.write_files({exr: lambda tmp: write_exr(tmp, linear), png: lambda tmp: write_png(tmp, tonemap(linear, exposure))})
     except OSError as e:
         target = e.filename2 or e.filename or png
         raise DirlightError(f"cannot write {target} ({e.strerror or e})") from None
-    finally:
-        for p in (staged_exr, staged_png):
-            try:
-                p.unlink(missing_ok=True)
-            except OSError:
-                pass
     return png, exr

@@ -1,15 +1,15 @@
 """Interactive walkthrough in a glfw window: WASD + mouse look, frame time on screen.
 
 Keys: W/S forward/back, A/D left/right, Q/E down/up, Shift faster, -/= exposure down/up a half
-stop, M next shading mode (viewer/shading.py MODES; named on screen and in the title), R the
-reflection probes on / off (ad <-> ad+probes, issue #19; bakes with probes), L the sun
-as its own layer on / off (issue #13; scenes with a sun; "+sun" after the mode name), K seam view
-(lightmap UV seams painted: green stitched, orange creases); with dynamic occluders O toggles their
-shadows, [ and ] narrow / widen the light cone by 2 degrees, P pauses their animation; F1 shows /
-hides the panel (viewer/panel.py); Esc quits.
+stop, M next base representation (baker/variant.py; the variant is named on screen and in the
+title), R the reflection probes on / off (bakes with probes), L the sun as its own layer on / off
+(scenes with a sun), K seam view (lightmap UV seams painted: green stitched, orange creases); with
+dynamic occluders O toggles their shadows, [ and ] narrow / widen the light cone by 2 degrees, P
+pauses their animation; F1 shows / hides the panel (viewer/panel.py; the [panel] extra); Esc quits.
 With the panel hidden (F1, or panel=False) the mouse is captured (cursor disabled) and its motion
 turns the view; with the panel shown the cursor is free, and a drag with the left button outside
-the panel turns the view.
+the panel turns the view. Every key changes the frame's options (viewer/options.py), as the
+panel's widgets do.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import glfw
@@ -26,13 +26,13 @@ import numpy as np
 from baker.bakefolder import Bake
 from baker.errors import DirlightError
 from baker.scene import Scene
+from baker.variant import Base, Variant
 from viewer.camera import FlyCamera, View, start_view
 from viewer.context import create_window
 from viewer.frame import Frame
+from viewer.options import FrameOptions
 from viewer.panel import Panel, TimingHistory, WalkState
-from viewer.passes import TextOverlayPass
 from viewer.renderer import Renderer
-from viewer.shading import MODES, PROBE_MODE, check_mode, default_variant, probes_available, split_variant
 
 DEFAULT_SIZE = (1280, 720)  # window, pixels
 SPEED_PER_DIAGONAL = 0.25  # walking speed as a fraction of the scene box diagonal per second
@@ -42,6 +42,14 @@ READOUT_INTERVAL = 0.25  # seconds between updates of the on-screen and title fr
 SMOOTHING = 0.1  # exponential moving average weight of the newest frame time
 EXPOSURE_STEP = math.sqrt(2.0)  # half a stop per key press
 SCREENSHOT_DIR = Path("out/walk")  # the panel's screenshot button writes NAME_NNN.png + .exr here
+NO_PANEL = "no panel: pip install 'dirlight[panel]'"  # the title's note when imgui-bundle is missing
+
+
+def panel_installed() -> bool:
+    """Whether the panel's library (imgui-bundle, the [panel] extra) can be imported."""
+    from baker.extras import installed
+
+    return installed("panel")
 
 
 class FrameClock:
@@ -70,17 +78,20 @@ class FrameClock:
         return f"{self.shown_ms:.2f} ms  {1000.0 / max(self.shown_ms, 1e-6):.0f} fps"
 
 
-def next_mode(mode: str) -> str:
-    """The mode after `mode` in MODES, wrapping around (key M)."""
-    return MODES[(MODES.index(check_mode(mode)) + 1) % len(MODES)]
+def next_base(variant: Variant) -> Variant:
+    """The variant on the base after its own (key M), wrapping around; its layers kept where the
+    new base takes them."""
+    bases = list(Base)
+    return variant.with_base(bases[(bases.index(variant.base) + 1) % len(bases)])
 
 
 def toggle_probes(renderer) -> bool:
-    """Key R: ad+probes <-> ad (from any other mode: ad+probes), where the bake holds reflection
-    probes -> whether anything changed."""
-    if not probes_available(renderer.bake):
+    """Key R: the reflection probes on / off (on moves to the ad pair), where the bake holds
+    them -> whether anything changed."""
+    if not renderer.probes_available:
         return False
-    renderer.set_mode("ad" if renderer.mode == PROBE_MODE else PROBE_MODE)
+    v = renderer.variant
+    renderer.update(variant=v.with_probes(False) if v.probes else v.with_base(Base.AD).with_probes(True))
     return True
 
 
@@ -93,15 +104,14 @@ def toggle_sun_layer(renderer) -> bool:
     anything changed."""
     if not renderer.sun_available:
         return False
-    renderer.set_sun_layer(not renderer.sun_layer)
+    renderer.update(variant=renderer.variant.with_sun(not renderer.variant.sun))
     return True
 
 
-def overlay_text(mode: str, timing: str, shadows: str = "") -> str:
-    """On-screen readout: the mode name, the shadow settings, then the frame time (viewer/font.py
+def overlay_text(variant: Variant, timing: str, shadows: str = "") -> str:
+    """On-screen readout: the variant, the shadow settings, then the frame time (viewer/font.py
     draws all three)."""
-    split_variant(mode)  # a MODES name, or one with "+sun"
-    return "  ".join(t for t in (mode, shadows, timing) if t)
+    return "  ".join(t for t in (str(variant), shadows, timing) if t)
 
 
 def shadow_text(renderer) -> str:
@@ -109,16 +119,17 @@ def shadow_text(renderer) -> str:
     overlay font has: viewer/font.py)."""
     if not renderer.deferred:
         return ""
-    cone = "scene cone" if renderer.cone_deg is None else f"cone {renderer.cone_deg:.0f} deg"
-    return f"shadows {'on' if renderer.shadows else 'off'}  {cone}"
+    s = renderer.options.shadows
+    cone = "scene cone" if s.cone_deg is None else f"cone {s.cone_deg:.0f} deg"
+    return f"shadows {'on' if s.enabled else 'off'}  {cone}"
 
 
 def step_cone(renderer, sign: int) -> None:
     """[ / ]: the light-cone half-angle down / up by CONE_STEP_DEG, from the scene's first value."""
-    if renderer.cone_deg is None:
-        renderer.cone_deg = float(renderer.scene.shadows.cone_deg)
+    s = renderer.options.shadows
+    cone = float(renderer.scene.shadows.cone_deg) if s.cone_deg is None else s.cone_deg
     lo, hi = CONE_RANGE_DEG
-    renderer.cone_deg = float(np.clip(renderer.cone_deg + sign * CONE_STEP_DEG, lo, hi))
+    renderer.configure(renderer.options.with_shadows(cone_deg=float(np.clip(cone + sign * CONE_STEP_DEG, lo, hi))))
 
 
 def _movement(window) -> tuple[float, float, float, bool]:
@@ -164,7 +175,7 @@ def save_screenshot(renderer: Renderer, exposure: float, png: Path) -> tuple[Pat
 
     linear = renderer.read_radiance()
     png.parent.mkdir(parents=True, exist_ok=True)
-    if not renderer.tonemap.raw:
+    if not renderer.raw:
         return write_shot(linear, png, exposure)
     exr = png.with_suffix(".exr")
     write_exr(exr, linear)
@@ -174,143 +185,170 @@ def save_screenshot(renderer: Renderer, exposure: float, png: Path) -> tuple[Pat
 
 def walk(scene: Scene, bake: Bake, frames: int | None = None, screenshot: str | Path | None = None,
          size: tuple[int, int] | None = DEFAULT_SIZE, camera: str | None = None, vsync: bool = False,
-         mode: str | None = None, panel: bool = True, aa: str = "none",
+         options: FrameOptions | None = None, panel: bool = True,
          driver: Callable[[WalkFrame], None] | None = None) -> None:
     """Open a window and walk through the lit scene until Esc (or after `frames` frames).
 
     size: window (width, height), None = DEFAULT_SIZE. camera: start at this scene camera
     (default: the first). screenshot: PNG path for the last frame as shown (the window's
-    framebuffer, read back before the buffer swap, the panel included). mode: the shading mode to
-    start in, a viewer.shading.VARIANTS name (None: the scene's default_variant). panel: show the
-    panel (F1 toggles it). aa: "none" or "fxaa" (viewer/passes/fxaa.py). driver: called after each
-    frame is drawn with a WalkFrame (tests click the panel and read frames back through it).
+    framebuffer, read back before the buffer swap, the panel included). options: the frame's to
+    start with (default: the scene's). panel: show the panel (F1 toggles it; without imgui-bundle
+    there is none). driver: called after each frame is drawn with a WalkFrame (tests click the
+    panel and read frames back through it).
     """
-    from PIL import Image
-
-    from viewer.bench import pass_timer
-    from viewer.passes.panel import PanelPass
-
     size = DEFAULT_SIZE if size is None else size
-    fly = FlyCamera.from_view(start_view(scene, camera))
-    lo, hi = scene.bounds()
-    speed = max(MIN_SPEED, SPEED_PER_DIAGONAL * float(np.linalg.norm(hi - lo)))
     window, ctx = create_window(size, f"dirlight - {scene.name}", vsync)
-    renderer = ui = None
+    session = None
     try:
-        base, on = split_variant(mode or default_variant(scene, bake))
-        renderer = Renderer(ctx, scene, bake, mode=base, sun_layer=on)
-        renderer.set_aa(aa)
-        overlay = TextOverlayPass(ctx)
-        ui, ui_pass = Panel(), PanelPass(ctx)
-        renderer.display_passes += [overlay, ui_pass]
-        state = WalkState(exposure=scene.exposure, show_panel=panel)
-        history, timer = TimingHistory(), pass_timer(ctx)
-        drag = {"look": False}  # a left-button drag that began outside the panel turns the view
+        session = Walk(window, ctx, scene, bake, options, panel, camera)
+        session.run(frames, screenshot, driver)
+    finally:
+        if session is not None:
+            session.release()
+        glfw.destroy_window(window)
+        glfw.terminate()
 
-        def capture() -> None:
-            glfw.set_input_mode(window, glfw.CURSOR, glfw.CURSOR_NORMAL if state.show_panel else glfw.CURSOR_DISABLED)
 
-        def on_key(win, key, scancode, action, mods) -> None:
-            if action != glfw.PRESS:
-                return
-            if state.show_panel and ui.io.want_text_input:  # typing into a slider (ctrl+click)
-                return
-            if key == glfw.KEY_ESCAPE:
-                glfw.set_window_should_close(win, True)
-            elif key == glfw.KEY_F1:
-                state.show_panel = not state.show_panel
-                capture()
-            elif key == glfw.KEY_MINUS:
-                state.exposure /= EXPOSURE_STEP
-            elif key == glfw.KEY_EQUAL:
-                state.exposure *= EXPOSURE_STEP
-            elif key == glfw.KEY_M:
-                renderer.set_mode(next_mode(renderer.mode))
-            elif key == glfw.KEY_R:
-                toggle_probes(renderer)
-            elif key == glfw.KEY_L:
-                toggle_sun_layer(renderer)
-            elif key == glfw.KEY_K:
-                renderer.set_seam_view(not renderer.seam_view)
-            elif key == glfw.KEY_O:
-                renderer.set_shadows(not renderer.shadows)
-            elif key == glfw.KEY_LEFT_BRACKET:
-                step_cone(renderer, -1)
-            elif key == glfw.KEY_RIGHT_BRACKET:
-                step_cone(renderer, +1)
-            elif key == glfw.KEY_P:
-                state.paused = not state.paused
+class Walk:
+    """One walk: the window's input, the fly camera, the renderer and the panel, frame by frame."""
 
-        def on_button(win, button, action, mods) -> None:
-            ui.mouse_button(button, action == glfw.PRESS)
-            if button == glfw.MOUSE_BUTTON_LEFT:
-                drag["look"] = action == glfw.PRESS and not ui.wants_mouse
+    def __init__(self, window, ctx, scene: Scene, bake: Bake, options: FrameOptions | None, panel: bool,
+                 camera: str | None) -> None:
+        from viewer.bench import pass_timer
 
-        glfw.set_key_callback(window, on_key)
-        glfw.set_cursor_pos_callback(window, lambda win, x, y: ui.mouse_move(x, y))
-        glfw.set_mouse_button_callback(window, on_button)
-        glfw.set_scroll_callback(window, lambda win, dx, dy: ui.scroll(dx, dy))
-        capture()
+        self.window, self.ctx, self.scene = window, ctx, scene
+        self.fly = FlyCamera.from_view(start_view(scene, camera))
+        lo, hi = scene.bounds()
+        self.speed = max(MIN_SPEED, SPEED_PER_DIAGONAL * float(np.linalg.norm(hi - lo)))
+        options = FrameOptions.for_scene(scene) if options is None else options
+        installed = panel_installed()
+        self.renderer = Renderer(ctx, scene, bake, replace(options, overlay=True, panel=installed))
+        self.ui = Panel() if installed else None
+        self.state = WalkState(exposure=scene.exposure, show_panel=panel and self.ui is not None)
+        self.history, self.timer = TimingHistory(), pass_timer(ctx)
+        self.drag = {"look": False}  # a left-button drag that began outside the panel turns the view
+        glfw.set_key_callback(window, self.on_key)
+        glfw.set_cursor_pos_callback(window, lambda win, x, y: self.ui and self.ui.mouse_move(x, y))
+        glfw.set_mouse_button_callback(window, self.on_button)
+        glfw.set_scroll_callback(window, lambda win, dx, dy: self.ui and self.ui.scroll(dx, dy))
+        self.capture()
         if glfw.raw_mouse_motion_supported():
             glfw.set_input_mode(window, glfw.RAW_MOUSE_MOTION, True)
         glfw.poll_events()
-        cursor = glfw.get_cursor_pos(window)  # after disabling: that mode change may move it
-        clock, count, last = FrameClock(), 0, None
-        while not glfw.window_should_close(window):
-            glfw.poll_events()
-            dt = clock.tick()
-            if not state.paused:
-                state.time += min(dt, 0.1)
-            x, y = glfw.get_cursor_pos(window)
-            if not state.show_panel or drag["look"]:
-                fly.look(x - cursor[0], y - cursor[1])
-            cursor = (x, y)
-            forward, right, up, fast = _movement(window)
-            fly.move(forward, right, up, speed * (FAST_FACTOR if fast else 1.0) * min(dt, 0.1))
-            w, h = glfw.get_framebuffer_size(window)
-            if w == 0 or h == 0:  # minimised: nothing to draw into
+        self.cursor = glfw.get_cursor_pos(window)  # after disabling: that mode change may move it
+        self.clock = FrameClock()
+
+    def capture(self) -> None:
+        mode = glfw.CURSOR_NORMAL if self.state.show_panel else glfw.CURSOR_DISABLED
+        glfw.set_input_mode(self.window, glfw.CURSOR, mode)
+
+    def on_key(self, win, key, scancode, action, mods) -> None:
+        if action != glfw.PRESS:
+            return
+        r, state = self.renderer, self.state
+        if state.show_panel and self.ui.io.want_text_input:  # typing into a slider (ctrl+click)
+            return
+        actions = {
+            glfw.KEY_ESCAPE: lambda: glfw.set_window_should_close(win, True),
+            glfw.KEY_F1: self.toggle_panel,
+            glfw.KEY_MINUS: lambda: setattr(state, "exposure", state.exposure / EXPOSURE_STEP),
+            glfw.KEY_EQUAL: lambda: setattr(state, "exposure", state.exposure * EXPOSURE_STEP),
+            glfw.KEY_M: lambda: r.update(variant=next_base(r.variant)),
+            glfw.KEY_R: lambda: toggle_probes(r),
+            glfw.KEY_L: lambda: toggle_sun_layer(r),
+            glfw.KEY_K: lambda: r.update(seams=not r.options.seams),
+            glfw.KEY_O: lambda: r.deferred and r.configure(r.options.with_shadows(enabled=not r.options.shadows.enabled)),
+            glfw.KEY_LEFT_BRACKET: lambda: r.deferred and step_cone(r, -1),
+            glfw.KEY_RIGHT_BRACKET: lambda: r.deferred and step_cone(r, +1),
+            glfw.KEY_P: lambda: setattr(state, "paused", not state.paused),
+        }
+        if key in actions:
+            actions[key]()
+
+    def toggle_panel(self) -> None:
+        if self.ui is not None:
+            self.state.show_panel = not self.state.show_panel
+            self.capture()
+
+    def on_button(self, win, button, action, mods) -> None:
+        if self.ui is not None:
+            self.ui.mouse_button(button, action == glfw.PRESS)
+        if button == glfw.MOUSE_BUTTON_LEFT:
+            self.drag["look"] = action == glfw.PRESS and not (self.ui is not None and self.ui.wants_mouse)
+
+    def step(self) -> tuple[float, tuple[int, int]] | None:
+        """Input and motion for one frame -> (dt, framebuffer size), None when minimised."""
+        glfw.poll_events()
+        dt, state = self.clock.tick(), self.state
+        if not state.paused:
+            state.time += min(dt, 0.1)
+        x, y = glfw.get_cursor_pos(self.window)
+        if not state.show_panel or self.drag["look"]:
+            self.fly.look(x - self.cursor[0], y - self.cursor[1])
+        self.cursor = (x, y)
+        forward, right, up, fast = _movement(self.window)
+        self.fly.move(forward, right, up, self.speed * (FAST_FACTOR if fast else 1.0) * min(dt, 0.1))
+        w, h = glfw.get_framebuffer_size(self.window)
+        return None if w == 0 or h == 0 else (dt, (w, h))
+
+    def draw(self, dt: float, size: tuple[int, int]) -> Frame:
+        """The display additions (title, overlay, panel), then the frame, timed when the panel shows."""
+        r, state = self.renderer, self.state
+        self.ctx.screen.viewport = (0, 0, *size)
+        timing = self.clock.text()
+        r.set_overlay("" if state.show_panel else overlay_text(r.variant, timing, shadow_text(r)))
+        if timing:
+            note = "" if self.ui is not None else f" - {NO_PANEL}"
+            glfw.set_window_title(self.window, f"dirlight - {self.scene.name} - {r.variant} - {timing}{note}")
+        if self.ui is not None:
+            r.set_panel(None)
+        if state.show_panel:
+            self.ui.new_frame(glfw.get_window_size(self.window), dt)
+            self.ui.build(state, r, self.history)
+            r.set_panel(self.ui.end_frame())
+        if state.camera is not None:
+            self.fly = FlyCamera.from_view(View.from_camera(self.scene.camera(state.camera)))
+            state.camera = None
+        frame = r.frame(self.fly.view(), size, output=self.ctx.screen, exposure=state.exposure, time=state.time)
+        t0 = time.perf_counter()
+        r.render(frame, hook=self.timer if state.show_panel else None)
+        if state.show_panel:
+            self.ctx.finish()
+            self.history.push(self.timer.collect(), (time.perf_counter() - t0) * 1000.0)
+        return frame
+
+    def screenshot(self) -> None:
+        """The panel's button: PNG + EXR of the frame just drawn; the walk goes on if it fails."""
+        self.state.screenshot = False
+        try:
+            png, _ = save_screenshot(self.renderer, self.state.exposure, next_screenshot(SCREENSHOT_DIR, self.scene.name))
+            self.state.message = f"wrote {png} + .exr"
+        except (DirlightError, OSError) as e:
+            self.state.message = f"screenshot failed: {e}"
+
+    def run(self, frames: int | None, screenshot: str | Path | None, driver) -> None:
+        """Frames until the window closes (or `frames` are drawn); the last one to `screenshot`."""
+        from PIL import Image
+
+        count = 0
+        while not glfw.window_should_close(self.window):
+            stepped = self.step()
+            if stepped is None:  # minimised: nothing to draw into
                 continue
-            ctx.screen.viewport = (0, 0, w, h)
-            timing = clock.text()
-            overlay.text = "" if state.show_panel else overlay_text(renderer.variant, timing, shadow_text(renderer))
-            if timing:
-                glfw.set_window_title(window, f"dirlight - {scene.name} - {renderer.variant} - {timing}")
-            ui_pass.draw_data = None
-            if state.show_panel:
-                ui.new_frame(glfw.get_window_size(window), dt)
-                ui.build(state, renderer, history)
-                ui_pass.draw_data = ui.end_frame()
-            if state.camera is not None:
-                fly = FlyCamera.from_view(View.from_camera(scene.camera(state.camera)))
-                state.camera = None
-            frame = renderer.frame(fly.view(), (w, h), output=ctx.screen, exposure=state.exposure, time=state.time)
-            t0 = time.perf_counter()
-            renderer.render(frame, hook=timer if state.show_panel else None)
-            if state.show_panel:
-                ctx.finish()
-                history.push(timer.collect(), (time.perf_counter() - t0) * 1000.0)
+            frame = self.draw(*stepped)
             count += 1
-            if state.screenshot:
-                state.screenshot = False
-                try:
-                    png, _ = save_screenshot(renderer, state.exposure, next_screenshot(SCREENSHOT_DIR, scene.name))
-                    state.message = f"wrote {png} + .exr"
-                except (DirlightError, OSError) as e:  # the walk goes on; the panel says why
-                    state.message = f"screenshot failed: {e}"
+            if self.state.screenshot:
+                self.screenshot()
             if driver is not None:
-                driver(WalkFrame(count, renderer, ui, state, frame, window,
-                                 lambda key: on_key(window, key, 0, glfw.PRESS, 0)))
+                driver(WalkFrame(count, self.renderer, self.ui, self.state, frame, self.window,
+                                 lambda key: self.on_key(self.window, key, 0, glfw.PRESS, 0)))
             if frames is not None and count >= frames:
                 if screenshot is not None:
-                    last = renderer.read_output(frame)
+                    Image.fromarray(self.renderer.read_output(frame)).save(str(screenshot))
                 break
-            glfw.swap_buffers(window)
-        if last is not None:
-            Image.fromarray(last).save(str(screenshot))
-    finally:
-        if renderer is not None:
-            renderer.release()
-        if ui is not None:
-            ui.destroy()
-        glfw.destroy_window(window)
-        glfw.terminate()
+            glfw.swap_buffers(self.window)
+
+    def release(self) -> None:
+        self.renderer.release()
+        if self.ui is not None:
+            self.ui.destroy()

@@ -12,6 +12,7 @@ import math
 import moderngl
 import numpy as np
 
+from baker.sh import K00
 from viewer.frame import Frame
 from viewer.passes.occluders import OCCLUDER_FLOATS, pow2_capacity
 from viewer.resources import pack_sh
@@ -44,7 +45,7 @@ def fallback_probes(sky) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     (origin (3,), spacing (3,), sh (1, 1, 1, 9, 3))."""
     radiance = np.zeros(3) if sky is None else 0.5 * (np.asarray(sky.zenith) + np.asarray(sky.horizon))
     sh = np.zeros((1, 1, 1, 9, 3))
-    sh[..., 0, :] = radiance * 4 * math.pi * 0.282095  # L00 of a constant
+    sh[..., 0, :] = radiance * 4 * math.pi * K00  # L00 of a constant
     return np.zeros(3), np.ones(3), sh
 
 
@@ -116,7 +117,7 @@ class CharacterPass:
     """Draws the capsules of `source(time)` rows (viewer/passes/occluders.py) lit by the probes."""
 
     name = "characters"
-    reads = ("depth",)
+    reads = ("depth", "radiance")  # drawn over the lit frame, depth-tested
     writes = ("radiance", "depth")
 
     def __init__(self, ctx: moderngl.Context, probes, sky=None, source=None, sun=None, sun_layer: bool = False) -> None:

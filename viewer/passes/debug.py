@@ -97,7 +97,7 @@ class PropBoxPass:
     """Each placed prop's volume box (its mesh's bounds grown by the margin) as lines."""
 
     name = "prop_boxes"
-    reads = ("depth",)
+    reads = ("depth", "radiance")  # lines over the frame
     writes = ("radiance",)
 
     def __init__(self, ctx: moderngl.Context, volumes) -> None:

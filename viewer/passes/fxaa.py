@@ -14,7 +14,6 @@ from viewer.frame import Frame
 from viewer.passes.base import fullscreen_vao
 from viewer.shaders import load_program, set_uniforms
 
-AA_MODES = ("none", "fxaa")
 LDR_UNIT = 0
 
 

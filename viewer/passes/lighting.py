@@ -14,7 +14,7 @@ from viewer.shaders import load_program, set_uniforms
 
 class LightingPass:
     name = "lighting"
-    reads = ("ambient", "directional", "visibility", "depth")
+    reads = ("ambient", "directional", "direction", "visibility", "depth", "radiance")  # added onto the emission
     writes = ("radiance",)
 
     def __init__(self, ctx: moderngl.Context) -> None:

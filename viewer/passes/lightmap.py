@@ -1,7 +1,7 @@
 """Lighting from the baked lightmaps into the linear radiance target (shaders/lightmap.glsl).
 
-One program per shading mode (viewer/shading.py MODES), compiled on first use; `mode` picks the
-one `render` draws with, so switching modes costs nothing after the first frame in each.
+One program per shading variant (baker/variant.py), compiled on first use; `variant` picks the
+one `render` draws with, so switching variants costs nothing after the first frame in each.
 
 With `depth_prepass` (the default) the meshes are first drawn depth-only (shaders/depth.glsl) and
 then shaded with an EQUAL depth test: every pixel runs the lighting shader once, as a deferred
@@ -31,9 +31,9 @@ EQUAL test then keeps out of the lighting (and the G-buffer, the direction targe
 passes read included); without the pre-pass in the lighting programs themselves. Holes follow the
 mipmapped alpha, so thin cut-outs thin out with distance.
 
-The sun layer (issue #13; `sun_layer`, `sun_encoding`): the programs built with SUN_LAYER read
-the mode's maps without the sun (viewer.shading.layer_maps) and shade the sun per pixel times its
-mask (include/sun.glsl); programs are kept per (mode, layer, encoding), so switching costs nothing
+The sun layer (a variant's +sun; `sun_encoding`): the programs built with SUN_LAYER read
+the base's maps without the sun (viewer.shading.layer_maps) and shade the sun per pixel times its
+mask (include/sun.glsl); programs are kept per (variant, encoding), so switching costs nothing
 after the first frame in each.
 
 With `deferred` it is the deferred path's G-buffer pass ("gbuffer"): the same programs built with
@@ -53,29 +53,30 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from baker.variant import Base, Variant
 from viewer.frame import GBUFFER, Frame
 from viewer.resources import SceneResources
 from viewer.shaders import load_program, set_uniforms
-from viewer.shading import DEFAULT_MODE, PROBE_MODE, check_mode, layer_maps
+from viewer.shading import layer_maps
 
 # texture units
 BASE_COLOR_UNIT = 0
 NORMAL_UNIT = 1
 METALLIC_ROUGHNESS_UNIT = 2
 SPEC_LUT_UNIT = 3
-LIGHTMAP_UNIT = 4  # the mode's lightmaps take this unit and the ones after it
+LIGHTMAP_UNIT = 4  # the variant's lightmaps take this unit and the ones after it
 
-# mode -> (program define, sampler uniform of each of MODE_MAPS[mode] in order)
+# base -> (program define, sampler uniform of each of MODE_MAPS[base] in order); +probes adds
+# PROBES (viewer/passes/reflections.py)
 PROGRAMS = {
-    "flat": ("MODE_FLAT", ("u_irradiance",)),
-    "sh": ("MODE_SH", ("u_lightmap",)),
-    "dominant": ("MODE_DOMINANT", ("u_irradiance", "u_direction")),
-    "ad": ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),
-    "ad-unfiltered": ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),
-    PROBE_MODE: ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),  # + PROBES (viewer/passes/reflections.py)
+    Base.FLAT: ("MODE_FLAT", ("u_irradiance",)),
+    Base.SH: ("MODE_SH", ("u_lightmap",)),
+    Base.DOMINANT: ("MODE_DOMINANT", ("u_irradiance", "u_direction")),
+    Base.AD: ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),
+    Base.AD_UNFILTERED: ("MODE_AD", ("u_ambient", "u_directional", "u_direction")),
 }
-USES_NORMAL_MAP = {m: m != "flat" for m in PROGRAMS}
-USES_SPEC_LUT = {m: m != "dominant" for m in PROGRAMS}
+USES_NORMAL_MAP = {b: b is not Base.FLAT for b in PROGRAMS}
+USES_SPEC_LUT = {b: b is not Base.DOMINANT for b in PROGRAMS}
 
 
 BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]])  # include/alpha.glsl
@@ -104,24 +105,23 @@ class _ModeProgram:
 
 
 class LightmapPass:
-    """Clears radiance + depth, draws every atlas mesh shaded in `mode` (+ emission)."""
+    """Clears radiance + depth, draws every atlas mesh shaded in `variant` (+ emission)."""
 
     name = "lightmap"
     reads = ()
     writes = ("radiance", "depth")
 
-    def __init__(self, ctx: moderngl.Context, resources: SceneResources, mode: str = DEFAULT_MODE,
-                 depth_prepass: bool = True, deferred: bool = False, sun=None, sun_layer: bool = False,
-                 sun_encoding: str | None = None, probes=None) -> None:
-        """sun: the scene's baker.scene.Sun (the sun layer's direction and irradiance); sun_layer:
-        draw the sun as its own layer (needs a sun and a bake that holds the layer); probes: the
-        bake's viewer.passes.reflections.ReflectionProbes, which the ad+probes programs read."""
+    def __init__(self, ctx: moderngl.Context, resources: SceneResources, variant: Variant | None = None,
+                 depth_prepass: bool = True, deferred: bool = False, sun=None, sun_encoding: str | None = None,
+                 probes=None) -> None:
+        """sun: the scene's baker.scene.Sun (the sun layer's direction and irradiance; a variant
+        with +sun needs it and a bake that holds the layer); probes: the bake's
+        viewer.passes.reflections.ReflectionProbes, which the +probes programs read."""
         from baker.sunmask import DEFAULT_ENCODING, check_encoding
 
         self.ctx = ctx
         self.res = resources
         self.sun = sun
-        self.sun_layer = bool(sun_layer)
         self.sun_encoding = check_encoding(sun_encoding or DEFAULT_ENCODING)
         self.depth_prepass = depth_prepass
         self.deferred = deferred
@@ -140,16 +140,16 @@ class LightmapPass:
         self.lightmap_size = (1, 1)  # atlas (W, H) texels, for the texel checker (Renderer sets it)
         self.probes = probes  # owned by the Renderer
         self._reaching: dict[tuple, tuple[int, ...]] = {}  # (mesh index, probes' fade) -> its probe subset
-        self.mode = check_mode(mode)
-        self.program(self.mode)
+        self.variant = Variant() if variant is None else variant
+        self.program(self.variant)
 
-    def _key(self, mode: str) -> tuple:
-        return (check_mode(mode), self.sun_layer, self.sun_encoding if self.sun_layer else None, self.debug is not None)
+    def _key(self, variant: Variant) -> tuple:
+        return (variant, self.sun_encoding if variant.sun else None, self.debug is not None)
 
-    def _load(self, mode: str, alpha_test: bool, subset=None) -> moderngl.Program:
-        define, samplers = PROGRAMS[mode]
+    def _load(self, variant: Variant, alpha_test: bool, subset=None) -> moderngl.Program:
+        define, samplers = PROGRAMS[variant.base]
         defines = {define: 1}
-        if self.sun_layer:
+        if variant.sun:
             defines["SUN_LAYER"] = 1
             if self.sun_encoding == "distance":
                 defines["SUN_DISTANCE"] = 1
@@ -160,59 +160,53 @@ class LightmapPass:
             defines["ALPHA_TEST"] = 1
         if self.debug is not None:
             defines["DEBUG_VIEW"] = 1
-        if mode == PROBE_MODE:
+        if variant.probes:
             defines.update(self.probes.defines(subset) if self.probes is not None else {"PROBES": 1, "PROBE_COUNT": 0})
         prog = load_program(self.ctx, "lightmap", defines)
         units = {"u_base_color_texture": BASE_COLOR_UNIT, "u_metallic_roughness": METALLIC_ROUGHNESS_UNIT}
-        if USES_NORMAL_MAP[mode]:
+        if USES_NORMAL_MAP[variant.base]:
             units["u_normal_texture"] = NORMAL_UNIT
-        if USES_SPEC_LUT[mode]:
+        if USES_SPEC_LUT[variant.base]:
             units["u_spec_lut"] = SPEC_LUT_UNIT
         for k, sampler in enumerate(samplers):
             units[sampler] = LIGHTMAP_UNIT + k
-        if mode == PROBE_MODE and self.probes is not None:
+        if variant.probes and self.probes is not None:
             units.update(self.probes.units(subset))
         set_uniforms(prog, units)
-        if self.sun_layer:
+        if variant.sun:
             set_uniforms(prog, {"u_sun_direction": np.asarray(self.sun.direction, np.float32),
                                 "u_sun_irradiance": np.asarray(self.sun.irradiance, np.float32)})
-        prog.extra = dict(prog.extra or {}, mode=mode)
         return prog
 
-    def program(self, mode: str) -> _ModeProgram:
-        """mode's program(s), VAOs and lightmaps (made, and the maps uploaded, on first use)."""
-        key = self._key(mode)
+    def program(self, variant: Variant) -> _ModeProgram:
+        """variant's program(s), VAOs and lightmaps (made, and the maps uploaded, on first use)."""
+        key = self._key(variant)
         mp = self._programs.get(key)
         if mp is not None:
             return mp
-        names = layer_maps(mode, self.sun_layer, self.sun_encoding)
-        maps = self.res.mode_textures(mode, self.sun_layer, self.sun_encoding)
+        names = layer_maps(variant, self.sun_encoding)
+        maps = self.res.mode_textures(variant, self.sun_encoding)
         textures = [(LIGHTMAP_UNIT + k, maps[name]) for k, name in enumerate(names)]
-        prog = self._load(mode, False)
+        prog = self._load(variant, False)
         tested = [self.res.materials[m.material].alpha_tested for m in self.res.meshes]
-        alpha_prog = self._load(mode, True) if any(tested) and not self.depth_prepass else None
+        alpha_prog = self._load(variant, True) if any(tested) and not self.depth_prepass else None
         vaos = [(self.res.vertex_array(alpha_prog if t and alpha_prog is not None else prog, m), m.material)
                 for m, t in zip(self.res.meshes, tested, strict=True)]
         mp = _ModeProgram(prog, vaos, textures, alpha_prog)
         self._programs[key] = mp
         return mp
 
-    def set_mode(self, mode: str) -> None:
-        self.program(mode)
-        self.mode = mode
-
-    def set_sun_layer(self, on: bool, encoding: str | None = None) -> None:
-        """Draw the sun as its own layer (on) or inside the pair; the mask in `encoding`."""
+    def configure(self, variant: Variant, encoding: str, debug) -> None:
+        """Draw `variant` with the sun mask in `encoding`, or the debug view `debug` (a
+        viewer.passes.debug.DebugView, None: the lighting); its programs are made on first use."""
         from baker.sunmask import check_encoding
 
-        old = (self.sun_layer, self.sun_encoding)
-        self.sun_layer = bool(on)
-        if encoding is not None:
-            self.sun_encoding = check_encoding(encoding)
+        old = (self.variant, self.sun_encoding, self.debug)
+        self.variant, self.sun_encoding, self.debug = variant, check_encoding(encoding), debug
         try:
-            self.program(self.mode)
+            self.program(variant)
         except BaseException:
-            self.sun_layer, self.sun_encoding = old
+            self.variant, self.sun_encoding, self.debug = old
             raise
 
     def _probe_vao(self, mp: _ModeProgram, i: int, vao, mat, frame_values: dict, ready: set):
@@ -228,13 +222,13 @@ class LightmapPass:
             self.probes.use_textures()
             return vao
         if subset not in mp.variants:
-            mp.variants[subset] = (self._load(self.mode, False, subset), {})
+            mp.variants[subset] = (self._load(self.variant, False, subset), {})
         prog, vaos = mp.variants[subset]
         if i not in vaos:
             vaos[i] = self.res.vertex_array(prog, self.res.meshes[i])
         if subset not in ready:  # once per frame: this frame's values
             set_uniforms(prog, frame_values)
-            self.probes.bind(prog, sun_in_pair=not self.sun_layer, subset=subset)
+            self.probes.bind(prog, sun_in_pair=not self.variant.sun, subset=subset)
             ready.add(subset)
         self.probes.use_textures(subset)
         return vaos[i]
@@ -246,8 +240,8 @@ class LightmapPass:
             self.ctx.enable(moderngl.CULL_FACE)
 
     def render(self, frame: Frame) -> None:
-        mp = self.program(self.mode)
-        uses_normal = USES_NORMAL_MAP[self.mode]
+        mp = self.program(self.variant)
+        uses_normal = USES_NORMAL_MAP[self.variant.base]
         fbo = frame.targets.gbuffer.fbo if self.deferred else frame.targets.radiance_fbo
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
@@ -274,7 +268,7 @@ class LightmapPass:
             self.ctx.depth_func = "<"
         for unit, tex in mp.textures:
             tex.use(unit)
-        if USES_SPEC_LUT[self.mode]:
+        if USES_SPEC_LUT[self.variant.base]:
             self.res.spec_lut.use(SPEC_LUT_UNIT)
         frame_values = {"u_view_proj": frame.view_proj, "u_eye": np.asarray(frame.view.position, np.float32)}
         if self.debug is not None:
@@ -283,9 +277,9 @@ class LightmapPass:
         for prog in (mp.prog, mp.alpha_prog):
             if prog is not None:
                 set_uniforms(prog, frame_values)
-                if self.mode == PROBE_MODE and self.probes is not None:
-                    self.probes.bind(prog, sun_in_pair=not self.sun_layer)
-        probes = self.mode == PROBE_MODE and self.probes is not None and self.probes.count > 0
+                if self.variant.probes and self.probes is not None:
+                    self.probes.bind(prog, sun_in_pair=not self.variant.sun)
+        probes = self.variant.probes and self.probes is not None and self.probes.count > 0
         ready: set = set()
         for i, (vao, mat_index) in enumerate(mp.vaos):
             mat = materials[mat_index]

@@ -145,7 +145,7 @@ class PropMeshPass:
     shadow them)."""
 
     name = "prop_meshes"
-    reads = ("depth",)
+    reads = ("depth", "radiance")  # drawn over the lit frame, depth-tested
     writes = ("radiance", "depth")
 
     def __init__(self, ctx: moderngl.Context, meshes: dict[int, PropMesh], probes, sky=None, sun=None,

@@ -28,7 +28,7 @@ class SeamPass:
     """Draws every seam edge as a line, depth-tested against the lit scene."""
 
     name = "seams"
-    reads = ("depth",)
+    reads = ("depth", "radiance")  # lines over the lit frame
     writes = ("radiance",)
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, bake: Bake) -> None:

@@ -15,7 +15,7 @@ class SkyPass:
     """Sky.radiance of each pixel's view ray (black without a sky), behind the geometry."""
 
     name = "sky"
-    reads = ("depth",)
+    reads = ("depth", "radiance")  # only where nothing was drawn
     writes = ("radiance",)
 
     def __init__(self, ctx: moderngl.Context, sky: Sky | None) -> None:
