@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Generate a large benchmark level (issue #17): the courtyard tiled N x N with varied props.
+"""Generate a large benchmark level (docs/bake.md): the courtyard tiled N x N with varied props.
 
     python assets/make_level.py --tiles 10          # writes out/level_10/{level.glb,scene.toml}
     python assets/make_level.py --tiles 10 --texels # ... and prints the atlas and texel counts

@@ -121,7 +121,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                                    ("texel density", cfg.texel_density, 0.01 <= cfg.texel_density <= 1000,
                                     "in [0.01, 1000] texels/m"),
                                    ("workers", cfg.workers, 1 <= cfg.workers <= 256, "an integer in [1, 256]")):
-        if not ok:  # 0 is not "the default" (issue #15): a zero asked for is refused, not replaced
+        if not ok:  # 0 is not "the default" (docs/commands.md): a zero asked for is refused, not replaced
             raise DirlightError(f"bake {name} must be {want}, got {value}")
     if cfg.reflection_resolution:  # before any work: the probes bake last
         check_probe_resolution(cfg.reflection_resolution, "bake reflection probe resolution")

@@ -50,7 +50,7 @@ MANIFEST = "manifest.json"  # written last: a folder that holds it is a whole ba
 WRITE_THREADS = 2  # threads write_bake encodes its images on (this machine's cores)
 # 2: without probes.npz (Bake.probes is None); 3: without props.npz (Bake.props is empty);
 # 4: without the sun layer (no _nosun maps, no sun_mask: the viewer draws the talk's pair only);
-# 5: direction maps as half-float EXR (6 bytes a texel where the viewer reads 3: issue #15)
+# 5: direction maps as half-float EXR (6 bytes a texel where the viewer reads 3)
 READABLE_FORMATS = (2, 3, 4, 5, FORMAT_VERSION)
 CHANNELS = "RGB"
 PAIR_MAPS = ("irradiance", "ambient", "directional", "direction",

@@ -8,7 +8,7 @@ Light paths, per texel:
 Pass 0 gathers only the sky; pass k adds the k-th diffuse bounce, so `bounces` = B needs B + 1
 gather passes over the same irradiance map (the classic iterative lightmap gather).
 
-Surfaces seen from behind (issue #12):
+Surfaces seen from behind (docs/gltf.md):
   one-sided (glTF doubleSided false)  the back is no surface: a gather ray that hits it carries
           nothing (black, absorbing) and every ray stops there (opaque to shadow rays too): never
           the front's light. A back face hit within PUSH_RADIUS texels (or of a closed mesh, at

@@ -1,4 +1,4 @@
-"""Compiled kernels (numba) of baker/post.py's chart filter and dilation (issue #17).
+"""Compiled kernels (numba) of baker/post.py's chart filter and dilation (docs/bake.md).
 
 The numpy versions they replace built, for every window offset, full-map temporaries of shape
 (H, W, C): 49 offsets x a 30-channel map per filter call, over every texel of the map, chart or

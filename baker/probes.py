@@ -78,7 +78,7 @@ class ProbeGrid:
     spacing: np.ndarray
     sh: np.ndarray
     valid: np.ndarray
-    # the sun layer (issue #13): the sun's direct share of sh (nz, ny, nx, 9, 3) and its
+    # the sun layer (docs/sun.md): the sun's direct share of sh (nz, ny, nx, 9, 3) and its
     # visibility from each probe (nz, ny, nx) in [0, 1]; None in scenes without a sun
     sun_sh: np.ndarray | None = None
     sun_visibility: np.ndarray | None = None

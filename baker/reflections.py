@@ -1,4 +1,4 @@
-"""Baked reflection probes for glossy surfaces (issue #19; docs/reflections.md).
+"""Baked reflection probes for glossy surfaces (docs/reflections.md).
 
 A probe is a point that the scene names ([[reflection_probe]], baker/scene.py) with a box around
 it. The bake captures the baked scene's radiance seen from the point, prefilters it per roughness

@@ -26,7 +26,7 @@ class Sun:
     direction: np.ndarray  # (3,) unit, towards the sun
     irradiance: np.ndarray  # (3,) on a surface facing the sun
     angular_diameter_deg: float = 0.53
-    # the sun as a layer of its own (issue #13, baker/sunmask.py): the viewer's default; false is
+    # the sun as a layer of its own (docs/sun.md, baker/sunmask.py): the viewer's default; false is
     # the talk's single pair. The bake holds both either way.
     layer: bool = True
     mask: str = "distance"  # the layer's mask encoding: "distance" or "visibility" (baker.sunmask.ENCODINGS)
@@ -152,7 +152,7 @@ CHARACTER_LODS = (1, 3, 6, 13)  # primitives per character that baker.occluders 
 
 @dataclass(kw_only=True)
 class SphereSetOccluder(Occluder):
-    """kind = "spheres": a set of spheres (e.g. `dirlight fitspheres MESH --toml N` fitted to a
+    """kind = "spheres": a set of spheres (e.g. `dirlight study fitspheres MESH --toml N` fitted to a
     character's mesh) as offsets [x, y, z, r] from the point moving along the path, turning with
     its heading like a character (local +z forward, +y up)."""
 

@@ -20,8 +20,8 @@ linearly with the seam texels. CG stops at 1e-5 of the initial residual per chan
 from the exact solution, below the half-float rounding of the stored maps. Only texels inside some
 footprint are unknowns. Texel values are values, never holes: a black texel is a black texel.
 
-Bilinear footprints use exact texel-centre math: x = u W - 0.5, x0 = floor(x) (the peer's
-issue #3 was a round() here), clamped to the map like GL's CLAMP_TO_EDGE.
+Bilinear footprints use exact texel-centre math: x = u W - 0.5, x0 = floor(x) (ands/seamoptimizer's
+bug report #3 was a round() here), clamped to the map like GL's CLAMP_TO_EDGE.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The sun as a layer of its own (issue #13): a per-texel shadow mask instead of sun light in the pair.
+"""The sun as a layer of its own (docs/sun.md): a per-texel shadow mask instead of sun light in the pair.
 
 With the layer, the sun's direct light leaves the SH, the irradiance and the ambient + directional
 maps (their `_nosun` twins in the bake folder); the viewer shades the sun per pixel from its true

@@ -4,7 +4,7 @@ A texel is claimed by the triangle nearest to its centre (distance 0 when the ce
 Texels that a triangle only partly covers still get a sample: the closest point of the triangle
 to the texel centre, so lightmap edges are baked where bilinear lookups will read them.
 
-Open geometry (issue #12): real levels are one-sided quads, walls stood on a floor that runs
+Open geometry (docs/gltf.md): real levels are one-sided quads, walls stood on a floor that runs
 under them, ceilings that overhang, walls that run past each other at corners. A texel whose
 sample lies just behind such a wall (the floor's strip under and outside it, the end of a wall
 past a corner) would bake the outside's light, and the bilinear lookups and the gather filter of

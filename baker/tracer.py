@@ -1,6 +1,6 @@
 """The one wrapper around embreex: float32 casts, the ray count and alpha cut-outs, in one place.
 
-Alpha (glTF 2.0 §3.9.4, issue #12): coverage at a hit = material alpha x the alpha texture
+Alpha (glTF 2.0 §3.9.4; docs/gltf.md): coverage at a hit = material alpha x the alpha texture
 (bilinear, repeating, at the hit's uv0) x the interpolated COLOR_0 alpha.
   MASK    coverage < alphaCutoff is a hole: the ray goes on through it;
   BLEND   the ray goes on with probability 1 - coverage (stochastic transmission, hashed from the

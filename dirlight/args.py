@@ -184,7 +184,7 @@ def int_list(text: str, flag: str, lo: int, hi: int) -> tuple[int, ...]:
 def check_outputs(args) -> None:
     """Every output a command was asked to write, checked before its work (a bake, a render):
     the folder of --out FILE.png / --screenshot / --chart / --json FILE, the --outdir folder, and
-    the folder a --out bake folder would go in (issue #15)."""
+    the folder a --out bake folder would go in (docs/commands.md)."""
     from dirlight.jsonout import check_writable as json_writable
     from viewer.imageio import check_writable
 

@@ -1,5 +1,5 @@
 """`dirlight tune SCENE --flip F | --mae M [--mae4 M]`: the cheapest bake settings and shading mode
-whose measured error meets a budget on every camera of the scene (issue #14; docs/tune.md).
+whose measured error meets a budget on every camera of the scene (docs/tune.md).
 
 What it searches (the knobs that cost bake time, bytes or frame time):
 - texel density (`DENSITY` x the scene's [bake] texel_density), gather samples (`SAMPLES`) and
@@ -10,7 +10,7 @@ What it searches (the knobs that cost bake time, bytes or frame time):
   COARSEN_SHARE of the mean error per pixel, and those no camera sees, are coarsened together;
 - the representation: every base of `BASES` (flat, dominant, ad, sh and, with a sun layer, their
   +sun twins) is measured on every bake: one bake holds them all, so a mode costs renders, not bakes;
-- the reflection probes (issue #19), where the scene names [[reflection_probe]] entries: their
+- the reflection probes (docs/reflections.md), where the scene names [[reflection_probe]] entries: their
   resolution (`PROBE_RESOLUTIONS`, the scene's own added; the knob `probes`) and whether to use
   them at all (mode ad+probes, and its +sun twin, among the modes, their bytes in its cost). A
   choice without them drops the scene's [[reflection_probe]] tables from the patch: a scene whose

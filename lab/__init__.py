@@ -2,8 +2,8 @@
 
 It imports the product (baker, viewer, dirlight) and the product never imports it: `dirlight
 study NAME` finds these through the `dirlight.studies` entry point (pyproject.toml), so the
-studies are a plug-in of the command line, not a part of it. Each module has `main(argv)`;
-`python3 -m lab.NAME` runs the same.
+studies are a plug-in of the command line, not a part of it. Each module has `main(argv)`, and
+`python3 -m lab.MODULE ARGS` runs the same as `dirlight study NAME ARGS`.
 """
 
 # name -> (module, one line for `dirlight study --list`)
@@ -20,6 +20,7 @@ STUDIES = {
                                    "fitted sphere sets, pass cost"),
     "raybench": ("lab.raybench", "the bake's ray rate against raw embreex casting the same rays"),
     "reflstudy": ("lab.reflstudy", "the reflection probes: accuracy, bake cost, the specular split"),
+    "referencebench": ("lab.referencebench", "the Mitsuba reference's render time and its noise floor between two seeds"),
     "scalebench": ("lab.scalebench", "the post passes and the seam stage on a scene's own atlas (no rays)"),
     "seambench": ("lab.seambench", "seam stitching time and memory against seam texels, and the stitch-point density"),
     "shadowstudy": ("lab.shadowstudy", "character shadows against Mitsuba renders with the actual capsules"),

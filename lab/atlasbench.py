@@ -1,13 +1,13 @@
-"""The atlas study (issue #17, docs/atlas.md): what the repacking (baker/atlaspack.py) saves and
+"""The atlas study (docs/atlas.md): what the repacking (baker/atlaspack.py) saves and
 what it costs. Run as a module:
 
-    python3 -m lab.atlasbench fill SCENE... [--quality draft|default|high]
+    dirlight study atlasbench fill SCENE... [--quality draft|default|high]
         per scene xatlas's own packing, with padding 1, with its brute-force packer
         (PackOptions.bruteForce) and the repacked one, at the same texel density: the map, its
         texels (the bake's, baker/texels.py), the share of the map they fill, texels per m^2 of
         surface (both sides of double-sided meshes), whether it passes the bake's padding rule
         (baker/lightmapuv.check) and the atlas seconds;
-    python3 -m lab.atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
+    dirlight study atlasbench error SCENE [--cameras a,b] [--quality q] [--spp 1024] [--ssaa 8]
         the scene baked twice into temporary folders, xatlas's packing and the repacked one (the
         same settings and seed), each drawn in the scene's default mode and compared with the
         cached Mitsuba reference: FLIP, rel. MAE and 4x4 MAE per camera, and the bake seconds.

@@ -1,4 +1,4 @@
-"""`dirlight daskbench SCENE...`: the local two-process bake against the same bake on a local Dask
+"""`dirlight study daskbench SCENE...`: the local two-process bake against the same bake on a local Dask
 cluster of 1 and 2 workers, each the `dirlight bake` command a user runs, interleaved: its wall
 seconds from start to exit and the bake's own (bake(), from its manifest), the overhead ratios,
 whether the bakes are identical bit for bit, the task profile per pass (time per task, bytes

@@ -1,5 +1,5 @@
 """Studies of the directional stage on an existing bake: the direction filter's radius and the
-fit's error measure (`dirlight dirstudy SCENE`).
+fit's error measure (`dirlight study dirstudy SCENE`).
 
 The SH in the bake folder is refitted in memory for each setting (no re-tracing): the texels are
 re-rasterised from the bake's own atlas, so they are the bake's texels. For every setting this

@@ -1,4 +1,4 @@
-"""`dirlight bench SCENE --occluders`: what the occluder passes cost, by count and by coverage.
+"""`dirlight study occluderbench SCENE`: what the occluder passes cost, by count and by coverage.
 
 Two sweeps at one camera (the scene's first), headless, each pass timed by name as in bench.py:
 - counts: N spheres whose influence boxes together cover the same share of the screen (radius

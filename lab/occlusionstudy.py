@@ -1,7 +1,7 @@
 """The occlusion formulas of baker/occlusion.py against Monte Carlo ray casting: the study that
 measured their errors (tests/test_occlusion.py pins the bounds it found; the bake never runs it).
 
-    python -m lab.occlusionstudy    # prints the markdown table
+    dirlight study occlusionstudy    # prints the markdown table
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`dirlight propstudy SCENE`: rigid-prop shadows (baker/props.py occlusion volumes) against
+"""`dirlight study propstudy SCENE`: rigid-prop shadows (baker/props.py occlusion volumes) against
 Mitsuba renders that contain the actual prop mesh, per grid resolution, beside sphere sets fitted
 to the same mesh (baker/spherefit.py), with the passes' cost.
 
@@ -171,7 +171,7 @@ def _timings(renderer, configs: _Configs, keys, view: View, placements) -> list[
 
 def prop_bench(scene: Scene, bake, camera=None, t: float | None = None, resolutions=RESOLUTIONS,
                counts=SPHERE_COUNTS, rays: int = 256, log=print) -> dict:
-    """`dirlight bench SCENE --props`: the timing half of the study, no reference renders."""
+    """`dirlight study occluderbench SCENE --props`: the timing half of the study, no reference renders."""
     from viewer.context import headless_context
     from viewer.passes.props import scene_placements
     from viewer.renderer import Renderer

@@ -1,20 +1,20 @@
-"""The reflection probes' study (issue #19, docs/reflections.md): run as a module.
+"""The reflection probes' study (docs/reflections.md).
 
-    python3 -m lab.reflstudy accuracy SCENE [--cameras a,b] [--spp 4096] [--ssaa 8]
+    dirlight study reflstudy accuracy SCENE [--cameras a,b] [--spp 4096] [--ssaa 8]
         per camera against the cached Mitsuba reference: FLIP, rel. MAE and 4x4 MAE of ad and
         ad+probes (with the sun as its own layer where the scene has one, as the default), the
         error in the region (REGION: floor pixels in front of the room's barrel), and the
         alternatives of the highlight blend and of the normalisation;
-    python3 -m lab.reflstudy bake SCENE [--resolutions 16,32,64,128] [--repeats 3]
+    dirlight study reflstudy bake SCENE [--resolutions 16,32,64,128] [--repeats 3]
         the probes captured again from the scene's bake at each resolution: bake seconds (median
         of the repeats) and stored bytes per probe.
 
-    python3 -m lab.reflstudy specular SCENE [--camera inside] [--rays 200000]
+    dirlight study reflstudy specular SCENE [--camera inside] [--rays 200000]
         where the region's error comes from: at points of the region's floor, the specular of the
         glTF lobe over the baked radiance by Monte Carlo from the point, the split sum evaluated at
         the point, and the baked probe (specular_split);
 
-    python3 -m lab.reflstudy frames SCENE OUT.npz [--ssaa 2]   then   ... diff A.npz B.npz
+    dirlight study reflstudy frames SCENE OUT.npz [--ssaa 2]   then   ... diff A.npz B.npz
         every camera's frame in the scene's default mode, saved; the largest difference per
         camera between two such files (the same bake drawn by two checkouts: PYTHONPATH picks).
 

@@ -1,7 +1,7 @@
-"""Scale benchmarks of issue #17 on a scene's own atlas (no rays): the post passes and the seams.
+"""Scale benchmarks on a scene's own atlas (no rays): the post passes and the seams.
 
-    python3 -m lab.scalebench post SCENE [--quality draft] [--repeats 3]
-    python3 -m lab.scalebench seams SCENE [--quality draft] [--repeats 3]
+    dirlight study scalebench post SCENE [--quality draft] [--repeats 3]
+    dirlight study scalebench seams SCENE [--quality draft] [--repeats 3]
 
 post: one bounce pass's post work (the order-2 chart filter of the gathered SH + irradiance,
 30 channels, and the dilation of the exitant map, 3 channels) on the scene's own charts, numpy
@@ -10,8 +10,8 @@ median of `repeats`; the values are random (the time does not depend on them). T
 regression weights are cached across passes in a bake: the first pass pays for them, and both
 columns are timed without the cache ("first pass") and with it ("later passes").
 
-seams: find + build + solve of the scene's seams (baker/seams.py) with the vertex welding of
-before issue #17 (np.unique over rows) and now (a column lexsort), the solve of one RGB map and
+seams: find + build + solve of the scene's seams (baker/seams.py) with two vertex weldings,
+np.unique over rows ("unique") and the column lexsort the bake uses ("lexsort"), the solve of one RGB map and
 of the 30 channels the bake's first stitch solves, and µs per seam texel.
 
 Both print markdown tables; timings are wall clock on this machine (noisy when shared: the two
@@ -108,7 +108,7 @@ def post_markdown(r: dict) -> str:
 
 
 def _row_ids_unique(key: np.ndarray) -> np.ndarray:
-    """The vertex welding of before issue #17: np.unique over rows."""
+    """The vertex welding by np.unique over rows (the lexsort's alternative)."""
     return np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
 
 
@@ -121,11 +121,11 @@ def seam_bench(scene_path: str, quality: str = "draft", repeats: int = 3) -> dic
     new_ids = seams.row_ids
     rows = {}
     systems = {}
-    for version in ("before", "after"):
+    for version in ("unique", "lexsort"):
         rows[version] = {"find": [], "build": [], "rgb": [], "ch30": []}
     seams.bilinear_footprint(np.zeros((1, 2)), (4, 4))  # compile / load the kernels first
     for _ in range(repeats):
-        for version, ids in (("before", _row_ids_unique), ("after", new_ids)):
+        for version, ids in (("unique", _row_ids_unique), ("lexsort", new_ids)):
             seams.row_ids = ids
             try:
                 t0 = time.perf_counter()
@@ -144,7 +144,7 @@ def seam_bench(scene_path: str, quality: str = "draft", repeats: int = 3) -> dic
             for name, v in (("find", t1 - t0), ("build", t2 - t1), ("rgb", t3 - t2), ("ch30", t4 - t3)):
                 rows[version][name].append(v)
             systems[version] = (found, system)
-    (_, sa), (fb, sb) = systems["before"], systems["after"]
+    (_, sa), (fb, sb) = systems["unique"], systems["lexsort"]
     same = (np.array_equal(sa.idx, sb.idx) and np.array_equal(sa.w, sb.w) and np.array_equal(sa.texels, sb.texels))
     return {"scene": scene.name, "quality": quality, "map": f"{size[0]}x{size[1]}", "triangles": len(tris),
             "seam_edges": len(fb), "creases": int(fb.crease.sum()), "points": sb.points,
@@ -156,18 +156,18 @@ def seam_markdown(r: dict) -> str:
     k = r["seam_texels"]
     lines = [f"{r['scene']} ({r['quality']}: map {r['map']}, {r['triangles']} triangles, {r['seam_edges']} seam "
              f"edges of which {r['creases']} creases, {r['points']} stitch points, {k} seam texels, "
-             f"{r['iterations']} CG iterations; the same system before and after: {r['same_system']}), "
+             f"{r['iterations']} CG iterations; the same system with either welding: {r['same_system']}), "
              f"median of {r['repeats']}:", "",
-             "| version | find seams s | points + build s | solve RGB s | find + build + RGB s | µs per seam texel "
+             "| welding | find seams s | points + build s | solve RGB s | find + build + RGB s | µs per seam texel "
              "| solve 30 ch. s |", "|---|---|---|---|---|---|---|"]
-    for v in ("before", "after"):
+    for v in ("unique", "lexsort"):
         m = r["median"][v]
         tot = m["find"] + m["build"] + m["rgb"]
         lines.append(f"| {v} | {m['find']:.3f} | {m['build']:.3f} | {m['rgb']:.3f} | {tot:.3f} | "
                      f"{tot / max(k, 1) * 1e6:.1f} | {m['ch30']:.3f} |")
-    b, a = r["median"]["before"], r["median"]["after"]
+    b, a = r["median"]["unique"], r["median"]["lexsort"]
     lines.append("")
-    lines.append(f"find seams: {b['find'] / a['find']:.1f}x faster; find + build + RGB solve "
+    lines.append(f"the lexsort against np.unique: find seams {b['find'] / a['find']:.1f}x faster; find + build + RGB solve "
                  f"{(b['find'] + b['build'] + b['rgb']) / (a['find'] + a['build'] + a['rgb']):.1f}x")
     return "\n".join(lines)
 

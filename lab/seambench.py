@@ -1,4 +1,4 @@
-"""`dirlight seambench`: seam-stitching time and memory against the number of seam texels.
+"""`dirlight study seambench`: seam-stitching time and memory against the number of seam texels.
 
 A synthetic worst case: an n x n grid of unit quads in one plane (continuous shading everywhere),
 each quad its own chart of `cell` x `cell` texels with 2 texels of padding, so every interior

@@ -1,4 +1,4 @@
-"""`dirlight shadowstudy SCENE`: our character shadows against Mitsuba renders that contain the
+"""`dirlight study shadowstudy SCENE`: our character shadows against Mitsuba renders that contain the
 actual spheres and capsules, in and around the shadow, per cap-intersection form and cone angle.
 
 For each pose (a time on the walk) the reference is rendered twice at the same seed: with the

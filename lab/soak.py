@@ -1,6 +1,6 @@
-"""`dirlight soak SCENE`: many frames headless along the bench's camera path, with the scene's
+"""`dirlight study soak SCENE`: many frames headless along the bench's camera path, with the scene's
 characters and props, and the scene reloaded many times; resident memory and the count of live GL
-objects at the start and at the end (issue #15).
+objects at the start and at the end (docs/commands.md).
 
 Live GL objects are counted by the driver itself: glIsTexture / glIsBuffer / glIsFramebuffer /
 glIsVertexArray / glIsRenderbuffer / glIsProgram over every name up to the next one the driver

@@ -1,7 +1,6 @@
-"""Where a bake's time goes: one bake with every stage timed (issue #17's "whole bake at most
-1.1x its trace time").
+"""Where a bake's time goes: one bake with every stage timed, beside its trace time.
 
-    python3 -m lab.stages SCENE [--quality draft] [--workers 2] [--json F] [bake flags...]
+    dirlight study stages SCENE [--quality draft] [--workers 2] [--json F] [bake flags...]
 
 Wraps the functions baker.bake calls (by name, in its module: nothing in bake.py changes) with
 timers that charge each second to the innermost stage running (directional_maps' own dilations

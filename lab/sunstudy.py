@@ -1,4 +1,4 @@
-"""`dirlight sunstudy SCENE`: the sun layer's mask encodings against lightmap texel density.
+"""`dirlight study sunstudy SCENE`: the sun layer's mask encodings against lightmap texel density.
 
 For each texel density the scene is baked into a temporary folder; then, per encoding (the talk's
 pair with the sun inside, the sun layer with the "visibility" mask, with the "distance" mask):

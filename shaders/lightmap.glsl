@@ -11,11 +11,11 @@
 // toward the viewer (n0, T and B, as the glTF sample viewer does). With ALPHA_TEST (MASK and
 // BLEND materials drawn without the depth pre-pass) the material's holes are discarded
 // (include/alpha.glsl); after the pre-pass the EQUAL depth test already leaves them out.
-// With SUN_LAYER (issue #13) the maps are the ones without the sun's direct light and the sun is
+// With SUN_LAYER (docs/sun.md) the maps are the ones without the sun's direct light and the sun is
 // shaded here per pixel times its baked mask (include/sun.glsl; SUN_DISTANCE picks the encoding);
 // in the deferred path into the G-buffer's spare alpha channels (no extra target), for the
 // lighting pass to dim by the occluders' cone around the sun.
-// With PROBES (mode ad+probes, issue #19; MODE_AD only) the specular comes from the baked reflection
+// With PROBES (variant ad+probes, docs/reflections.md; MODE_AD only) the specular comes from the baked reflection
 // probes (reflections.glsl: PROBE_COUNT of them, parallax-corrected, normalised to the pair's
 // irradiance); the pair's own specular where no probe box reaches.
 // With DEBUG_VIEW (walk's debug views, viewer/passes/debug.py) u_parts weighs the ambient part,

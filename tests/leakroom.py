@@ -1,4 +1,4 @@
-"""The leak room of issue #12, written once as a description and built twice: as a baker Scene
+"""The leak room (docs/leaks.md), written once as a description and built twice: as a baker Scene
 (Mesh / Material objects made here, not through baker/scene.py's loader) and as a Mitsuba scene
 dict (one-sided `rectangle`s with `diffuse` BSDFs), and the path-traced irradiance at points.
 

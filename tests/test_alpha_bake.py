@@ -1,4 +1,4 @@
-"""Alpha for the baker's rays (issue #12): MASK holes, BLEND transmission, COLOR_0 alpha, and the
+"""Alpha for the baker's rays (docs/gltf.md): MASK holes, BLEND transmission, COLOR_0 alpha, and the
 backs of one-sided and double-sided surfaces; expectations from the cases' own geometry."""
 
 from __future__ import annotations

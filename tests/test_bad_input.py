@@ -94,7 +94,7 @@ def test_crashed_bake_keeps_the_previous_bake_and_resumes(baked, capsys, monkeyp
     assert code == 0 and any("resuming after pass 0" in line for line in err)
     assert _folder_digest(folder) != digest
     assert not (folder.parent / "ok.bake.partial").exists()
-    # the resumed bake equals an uninterrupted one, bit for bit (issue #15)
+    # the resumed bake equals an uninterrupted one, bit for bit (docs/commands.md)
     fresh = folder.parent / "fresh.bake"
     assert main(["bake", str(path), "--workers", "1", "--out", str(fresh)]) == 0
     _assert_same_bake(folder, fresh)
@@ -193,7 +193,7 @@ def test_unknown_camera_is_one_line(baked, capsys, tmp_path, command):
     (["study", "occluderbench", "--props"], "no [[occluder]] kind = \"prop\""),
     (["bake", "--prop-resolution", "1"], "prop resolution"),
     (["bake", "--prop-resolution", "0"], "prop resolution"),
-    (["bake", "--samples", "0"], "bake samples must be"),  # 0 was read as "the default" (issue #15)
+    (["bake", "--samples", "0"], "bake samples must be"),  # 0 was read as "the default" (docs/commands.md)
     (["bake", "--texel-density", "0"], "bake texel density must be"),
     (["bake", "--workers", "0"], "bake workers must be"),
     (["bake", "--bounces", "-1"], "bake bounces must be"),

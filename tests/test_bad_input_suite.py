@@ -1,4 +1,4 @@
-"""The bad-input suite (issue #15): one table of cases, each one `python3 -m dirlight ...` in a
+"""The bad-input suite (docs/commands.md): one table of cases, each one `python3 -m dirlight ...` in a
 subprocess, each pinned to the same contract:
 
 - exit code exactly 2;
@@ -617,7 +617,7 @@ FLAG_CASES = [
     F("bake-seed-text", *BAKE, "--seed", "x", says="--seed", usage=True),
     F("bake-out-over-a-file", *BAKE, "--out", "{out}/r.json", says="r.json"),
     F("bake-folder-without-scene-toml", "bake", "{tmp}/empty", says="scene file not found", setup=_sceneless),
-    # a bare glTF is a scene (issue #18); a damaged one is one error line
+    # a bare glTF is a scene (docs/walk.md); a damaged one is one error line
     F("bake-scene-is-a-damaged-glb", "bake", "{tmp}/bad.glb", says="bad.glb", setup=_damaged_glb),
     F("init-damaged-glb", "init", "{tmp}/bad.glb", says="bad.glb", setup=_damaged_glb),
     F("init-not-a-gltf", "init", "{scene}", says="takes a .glb or .gltf"),
@@ -643,7 +643,7 @@ FLAG_CASES = [
     F("shot-time-nan", *SHOT, "--time", "nan", says="time"),
     F("shot-time-text", *SHOT, "--time", "later", says="--time", usage=True),
     F("shot-out-not-png", *SHOT[:4], "--out", "{out}/x.jpg", says=".png"),
-    # --camera defaults to the first (issue #18): a scene with none says so, before any bake
+    # --camera defaults to the first (docs/walk.md): a scene with none says so, before any bake
     F("shot-camera-missing-and-none-in-the-scene", "shot", "{scene}", "--out", "{out}/x.png", says="no [[camera]]",
       setup=_edit(lambda doc: doc.pop("camera"))),
     F("shot-camera-empty", *SHOT[:3], "", *SHOT[4:], says="camera"),

@@ -71,7 +71,7 @@ def test_wall_lit_on_one_side_has_a_dark_side(tmp_path):
 def test_room_of_one_sided_quads_matches_the_path_traced_reference(tmp_path):
     """The room of tests/leakroom.py (floor running under the walls, walls past the corners, an
     overhanging ceiling, a window, sunlit ground outside), baked, against Mitsuba's irradiance at
-    the same points, built from the same description. Before issue #12's leak handling: mean
+    the same points, built from the same description. Without the leak handling (docs/leaks.md): mean
     +10.8%, worst 4x4 block +59%, worst corner square +196%, worst 2.5 cm edge strip +148%."""
     import leakroom
 

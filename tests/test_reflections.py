@@ -1,4 +1,4 @@
-"""Baked reflection probes (issue #19; baker/reflections.py, shaders/include/reflections.glsl).
+"""Baked reflection probes (docs/reflections.md; baker/reflections.py, shaders/include/reflections.glsl).
 
 The bake side against independent estimates: the octahedral map's solid angles, the GGX
 prefilter against Karis's importance-sampled loop (Monte Carlo), the split sum's environment BRDF

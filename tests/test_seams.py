@@ -273,7 +273,7 @@ def test_a_solve_that_does_not_converge_is_reported_and_stored(monkeypatch):
     assert S.summary(stats).startswith("seams: WARNING: the stitch solve did not converge in 1 ")
 
 
-# --- the vertex welding at scale (issue #17) ---------------------------------------------------
+# --- the vertex welding at scale (docs/bake.md) ---------------------------------------------------
 
 def test_row_ids_are_np_unique_inverse():
     """The column-lexsort welding gives np.unique(axis=0)'s ids exactly (so every seam, stitch
@@ -289,7 +289,7 @@ def test_row_ids_are_np_unique_inverse():
 
 def test_stitched_maps_equal_np_unique_welding(monkeypatch):
     """A bake's seams on a mesh with shared corners, creases and charts in random order, stitched
-    with the welding of before issue #17 (np.unique over rows) and now: the same maps."""
+    with np.unique's welding over rows and with the column lexsort's: the same maps."""
     from lab import seambench
 
     tris, size = seambench.grid_of_charts(12, cell=4, pad=2)

@@ -1,7 +1,7 @@
-"""The soak (viewer/soak.py, `dirlight soak`), short: frames along the bench path with a walking
+"""The soak (viewer/soak.py, `dirlight study soak`), short: frames along the bench path with a walking
 character, then reloads; the live GL objects (counted by the driver: glIs* over every name) are
 the same at the start and the end, the reloads leave none behind, and memory stays within a bound.
-The 10,000-frame run is the command's (`dirlight soak SCENE`: docs/tests.md)."""
+The 10,000-frame run is the command's (`dirlight study soak SCENE`: docs/tests.md)."""
 
 from __future__ import annotations
 

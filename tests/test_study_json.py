@@ -1,4 +1,4 @@
-"""`--json FILE` of accuracy, shadowstudy and propstudy (issue #13): every number the markdown
+"""`--json FILE` of accuracy, shadowstudy and propstudy (docs/sun.md): every number the markdown
 prints is in the JSON, the top-level rel_mae / flip are the default configuration's, the file is
 written whole or not at all, and an unwritable path is one error line before any work.
 

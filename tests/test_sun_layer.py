@@ -1,4 +1,4 @@
-"""The sun as its own layer (issue #13): the baked shadow mask (baker/sunmask.py) against closed
+"""The sun as its own layer (docs/sun.md): the baked shadow mask (baker/sunmask.py) against closed
 forms, its two encodings magnified, a sun below the horizon and one grazing a wall, scenes without
 a sun, the layer's images against the talk's pair, the GLSL (shaders/include/sun.glsl,
 shading.glsl sun_light) against the numpy twins, and the probes' sun visibility.

@@ -1,4 +1,4 @@
-"""`dirlight tune` (issue #14): the search's stability cases on a tiny scene, the reference's
+"""`dirlight tune` (docs/tune.md): the search's stability cases on a tiny scene, the reference's
 halves, the per-mesh texel scale it writes, the mesh attribution and the scene.toml patch.
 
 The tiny scene: a 4 m ground quad and a 1 m box under a uniform sky, one camera, 48 x 36 pixels;
@@ -359,7 +359,7 @@ def test_the_patch_sets_an_occluder_table_by_its_number(scene_path):
         tune.apply_patch(text, {**chosen, "character_spheres": {2: 3}}, has_sun=False)
 
 
-# ---------------------------------------------------------------- the reflection probes (issue #19)
+# ---------------------------------------------------------------- the reflection probes (docs/reflections.md)
 PROBE = "\n[[reflection_probe]]\nposition = [0.0, 1.5, 0.0]\nbox_min = [-2.0, 0.0, -2.0]\nbox_max = [2.0, 3.0, 2.0]\n"
 
 

@@ -1,4 +1,4 @@
-"""glTF materials in the viewer (issue #12): alphaMode MASK and BLEND, doubleSided, COLOR_0 and the
+"""glTF materials in the viewer (docs/gltf.md): alphaMode MASK and BLEND, doubleSided, COLOR_0 and the
 loader's tangents, as micro-renders whose expected images come from the case's description.
 
 Every case is pure Lambert (KHR_materials_specular factor 0, metallic 0) under a lightmap whose

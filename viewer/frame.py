@@ -5,7 +5,7 @@ Targets by name (what passes declare in `reads`/`writes`):
   "depth"     depth attachment of the radiance framebuffer
   "ambient", "directional", "normal", "direction"
               the deferred path's G-buffer (RGBA16F each, allocated on first use; GBuffer below)
-              with the sun layer (issue #13) the alphas of ambient, directional and direction hold
+              with the sun layer (docs/sun.md) the alphas of ambient, directional and direction hold
               its masked radiance (r, g, b)
   "visibility" RGBA16F: r = ambient, g = directional, b = sun visibility, multiplied into by the occluders;
               1/shadow_scale of the frame along each axis, upsampled by the lighting pass

@@ -364,7 +364,7 @@ def _upsample_bilinear(a: np.ndarray, k: int) -> np.ndarray:
 
 
 def _alpha_sides(mi, bsdf, material: Material, has_uv: bool):
-    """glTF alpha and sidedness around a BSDF (issue #12). doubleSided -> `twosided`: the back
+    """glTF alpha and sidedness around a BSDF (docs/gltf.md). doubleSided -> `twosided`: the back
     shades as the front with the normal flipped, as the viewer does. MASK -> `mask` with opacity 1
     where alpha x alpha_texture >= alphaCutoff, thresholded on the texture upsampled MASK_UPSAMPLE x
     bilinearly (the viewer thresholds its bilinear lookup) and read nearest. BLEND -> `mask` with
@@ -704,36 +704,3 @@ def reference_noise_floor(scene: Scene, camera: Camera | str, size: tuple[int, i
     out = noise_floor(a.image, b.image, scene.exposure)
     out["seconds"] = (a.seconds, b.seconds)
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m viewer.reference SCENE CAMERA [--spp N] [--size W H]`: render time and noise
-    floor of the reference (a benchmark command, not a test)."""
-    import argparse
-
-    from baker.errors import DirlightError
-    from baker.scene import load_scene
-
-    ap = argparse.ArgumentParser(prog="python -m viewer.reference", description=main.__doc__)
-    ap.add_argument("scene")
-    ap.add_argument("camera")
-    ap.add_argument("--spp", type=int, default=1024)
-    ap.add_argument("--size", type=int, nargs=2, metavar=("W", "H"))
-    args = ap.parse_args(argv)
-    try:
-        scene = load_scene(args.scene)
-        nf = reference_noise_floor(scene, args.camera, args.size, args.spp)
-    except DirlightError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    w, h = args.size or scene.render_size
-    rate = w * h * args.spp / max(nf["seconds"][0], 1e-9) / 1e6
-    print(f"{scene.name}/{args.camera} {w}x{h} @ {args.spp} spp ({SAMPLER}, {variant()}): "
-          f"{nf['seconds'][0]:.1f} s + {nf['seconds'][1]:.1f} s ({rate:.2f} Msamples/s on the first); "
-          f"noise floor between seeds: rel_mae {nf['rel_mae']:.4f}, rel_mse {nf['rel_mse']:.2e}, "
-          f"FLIP {nf['flip_mean']:.4f}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -22,14 +22,14 @@ make_surface in the GLSL.
   ad             the talk's pair: ambient part (W_amb albedo + S(v)) a, directional part
                  W(d) albedo / pi c max(0, n.d) + c spec(d)
   ad-unfiltered  the same with the pair fitted along the unfiltered direction
-  ad+probes      ad with the specular from the baked reflection probes (issue #19, docs/reflections.md):
+  ad+probes      ad with the specular from the baked reflection probes (docs/reflections.md):
                  ambient part W_amb albedo a + S(v) (P + (1 - w) a), directional part
                  W(d) albedo / pi c max(0, n.d) + k c spec(d), k = 1 - w + w h(roughness), with
                  P, w the probes' blended normalised radiance and weight (baker.reflections
                  probe_radiance, faded out with roughness: PROBE_ROUGHNESS_FADE) and h the share
                  of the pair's highlight kept under a probe (PROBE_HIGHLIGHT: none)
 
-The sun layer (issue #13; baker/sunmask.py): with it every mode reads its maps without the sun's
+The sun layer (docs/sun.md; baker/sunmask.py): with it every mode reads its maps without the sun's
 direct light (the "_nosun" maps) and adds the sun per pixel, shade_sun:
   (W(l) albedo / pi max(0, n.l) + spec(l)) E_sun mask, l the sun's direction, n normal-mapped
 (flat: n = n0), mask the decoded shadow mask (baker.sunmask.decode_*).

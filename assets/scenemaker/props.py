@@ -1,4 +1,4 @@
-"""The rigid props (issue #6): dynamic occluders with a mesh of their own, not in the scene's glb
+"""The rigid props (docs/props.md): dynamic occluders with a mesh of their own, not in the scene's glb
 (they move, so the lightmap never sees them); untextured, so our probe-lit drawing and Mitsuba
 shade the same material.  Local frame: standing on y = 0, centred on x = z = 0.  The courtyard's
 table and the room's open crate."""

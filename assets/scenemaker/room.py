@@ -97,7 +97,7 @@ def scene_room(texsets):
         b = B(name, "wood_furniture", R=rot_y(rdeg), T=(x, 0.0, z))
         b.box((-s / 2, -ov, -s / 2), (s / 2, s, s / 2))
         sc.add(b.finish())
-    # a round barrel: smooth curved sides, so the room has lightmap seams to stitch (issue #4)
+    # a round barrel: smooth curved sides, so the room has lightmap seams to stitch (docs/seams.md)
     b = B("barrel", "wood_furniture", T=(-1.6, 0.0, 1.5))
     b.prism(0.0, 0.0, 0.3, -ov, 0.8, sides=24)
     sc.add(b.finish())
@@ -117,7 +117,7 @@ def scene_room(texsets):
             cam("inside", [1.8, 1.5, 2.0], [-2.0, 1.0, -0.5], 70.0),
             cam("corner", [-2.7, 2.5, 2.2], [0.4, 0.3, -1.0], 65.0),
         ],
-        "shadows": {"cone_deg": 20.0, "influence": 2.0, "method": "exact"},  # shadowstudy: best cone (issues #4, #13)
+        "shadows": {"cone_deg": 20.0, "influence": 2.0, "method": "exact"},  # shadowstudy: best cone (docs/shadows.md)
         # a walker through the window's sun patch (x = -1.35, z in [-1.1, 0.05]: its shadow falls
         # towards the table), then east between the table (z > -1.1) and the bench (z < -1.95);
         # in view of both cameras, 0.45 m clear of the table and 0.9 m of the barrel
@@ -129,7 +129,7 @@ def scene_room(texsets):
             {"kind": "prop", "mesh": "crate.glb", "path": [[-2.1, 0.0, -0.5], [-2.1, 0.0, 0.1]], "speed": 0.1,
              "rotation_deg": [0.0, -15.0, 0.0], "influence": 1.0},
         ],
-        # the varnished floor reflects the window (issue #19): one probe at the room's centre, its box
+        # the varnished floor reflects the window (docs/reflections.md): one probe at the room's centre, its box
         # the room's inside; a second low in front of the barrel, where the first sees past the barrel
         # and the table to the lit walls (reflstudy specular), its parallax box the room's and its
         # influence the floor around the barrel (nested: it takes over there, docs/reflections.md)

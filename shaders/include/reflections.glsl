@@ -1,4 +1,4 @@
-// Baked reflection probes (issue #19, docs/reflections.md): the specular of the ad+probes mode.
+// Baked reflection probes (docs/reflections.md): the specular of the ad+probes mode.
 // Numpy twins: baker/reflections.py (oct_encode, box_weight, parallax_lookup, sample_levels)
 // and viewer/shading.py shade_ad_probes. Needs PROBE_COUNT (0..4) defined and include/shading.glsl
 // and include/sh.glsl included before it.

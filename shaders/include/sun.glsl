@@ -1,4 +1,4 @@
-// The sun layer (issue #13; numpy twins in baker/sunmask.py and viewer/shading.py shade_sun): the
+// The sun layer (docs/sun.md; numpy twins in baker/sunmask.py and viewer/shading.py shade_sun): the
 // sun is shaded per pixel from its true direction, with the normal map and the glTF specular lobe,
 // times the baked shadow mask, decoded from one of its two encodings (baker/sunmask.py):
 //   visibility (SUN_DISTANCE undefined)  R8: the mask itself, bilinear;

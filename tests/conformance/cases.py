@@ -1,4 +1,4 @@
-"""The conformance cases of issue #12: small glTF files, one or more per feature, each written by
+"""The glTF conformance cases (docs/gltf.md): small glTF files, one or more per feature, each written by
 an independent writer (the hand writer of handwriter.py, pygltflib, or trimesh's exporter), each
 with what the loader must return computed from the case's own description (describe.py).
 

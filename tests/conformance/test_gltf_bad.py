@@ -1,4 +1,4 @@
-"""Bad glTF (issue #12): truncated buffers, accessors out of range, indices past the vertex
+"""Bad glTF (docs/gltf.md): truncated buffers, accessors out of range, indices past the vertex
 count, NaN in any attribute, unsupported required extensions, missing images or buffers. Each
 gives one error line on stderr, exit 2 and nothing written (no bake folder, no other file).
 

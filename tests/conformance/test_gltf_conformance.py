@@ -1,4 +1,4 @@
-"""glTF 2.0 conformance (issue #12): each case's loaded arrays against what its writer wrote.
+"""glTF 2.0 conformance (docs/gltf.md): each case's loaded arrays against what its writer wrote.
 
 The cases (cases.py) are written by the hand writer, pygltflib or trimesh's exporter; what they
 must load as is computed from their own description (describe.py), never through baker/."""

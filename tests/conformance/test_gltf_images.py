@@ -1,4 +1,4 @@
-"""glTF conformance where shading depends on it (issue #12): the viewer's image of a tiny
+"""glTF conformance where shading depends on it (docs/gltf.md): the viewer's image of a tiny
 scene around a case's file against a Mitsuba 3 path-traced reference built directly from the
 case's own description (the positions, normals, albedo, colours, uvs and masks the test wrote),
 never through baker/scene.py.

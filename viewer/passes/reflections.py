@@ -1,4 +1,4 @@
-"""The reflection probes on the GPU (issue #19; shaders/include/reflections.glsl, docs/reflections.md).
+"""The reflection probes on the GPU (docs/reflections.md; shaders/include/reflections.glsl, docs/reflections.md).
 
 Each baked probe (baker/reflections.py BakedProbe) becomes one RGB16F 2D texture whose mip levels
 are its prefiltered octahedral levels (trilinear: LINEAR_MIPMAP_LINEAR, clamp to edge), bound to
