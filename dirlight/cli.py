@@ -14,7 +14,7 @@ from baker.errors import DirlightError
 from baker.extras import require
 from dirlight.args import add_bake_args, add_gl_args, add_mode_arg, ensure_bake, frame_options, load, log, modes, run, scene_and_bake, size
 
-STUDY_GROUP = "dirlight.studies"  # entry points: each a {name: (module, one-line help)} mapping
+STUDY_GROUP = "dirlight.studies"  # entry points: each a {name: (module, one-line help, extras needed)} mapping
 
 
 def _bake_parsers(sub) -> None:
@@ -371,8 +371,8 @@ def cmd_tune(args) -> int:
 
 
 
-def studies() -> dict[str, tuple[str, str]]:
-    """name -> (module, one-line help) of every study that an installed package registers."""
+def studies() -> dict[str, tuple]:
+    """name -> (module, one-line help, extras it needs) of every study an installed package registers."""
     from importlib.metadata import entry_points
 
     found: dict[str, tuple[str, str]] = {}
@@ -388,14 +388,18 @@ def cmd_study(args) -> int:
     if args.list or not args.name or args.name in ("-h", "--help"):
         width = max((len(n) for n in known), default=0)
         print("dirlight study NAME [--help]: the studies and benchmarks (lab/)")
-        for name, (_, text) in known.items():
+        for name, (_, text, *_) in known.items():
             print(f"  {name:<{width}}  {text}")
         if not known:
             print("  (none installed: `pip install -e .` from a checkout registers them)")
         return 0
     if args.name not in known:
         raise DirlightError(f"unknown study {args.name!r}: `dirlight study --list` names them")
-    return importlib.import_module(known[args.name][0]).main(args.study_args)
+    module, _, *needs = known[args.name]
+    if not {"-h", "--help"} & set(args.study_args):  # a study's help needs none of its extras
+        for extra in (needs[0] if needs else ()):
+            require(extra, f"dirlight study {args.name}")
+    return importlib.import_module(module).main(args.study_args)
 
 
 COMMANDS = {"init": cmd_init, "bake": cmd_bake, "shot": cmd_shot, "compare": cmd_compare, "accuracy": cmd_accuracy,

@@ -52,6 +52,8 @@ def test_a_plain_install_bakes_shoots_and_benches(plain_scene, tmp_path):
     (["bench", "{scene}", "--chart", "{tmp}/c.png"], "charts"),
     (["bench", "{scene}", "--panel"], "panel"),
     (["bake", "{scene}", "--dask", "local:1", "--force"], "cluster"),
+    (["study", "shadowstudy", "{scene}"], "reference"),
+    (["study", "daskbench", "{scene}"], "cluster"),
 ])
 def test_a_command_without_its_extra_is_one_line_naming_it(plain_scene, tmp_path, argv, extra):
     argv = [a.format(scene=plain_scene, tmp=tmp_path) for a in argv]
