@@ -3,8 +3,8 @@
 
     python assets/make_street.py            # writes assets/scenes/street/{street.glb,scene.toml}
 
-Issue #12 asks for a shipped scene that the project's own writer (assets/make_scenes.py) did not
-make, so that the loader is measured on the habits of other exporters rather than on ours. This
+A shipped scene that the project's own writer (assets/make_scenes.py) did not make, so that the
+loader is measured on the habits of other exporters rather than on ours. This
 script shares no code with make_scenes.py: the glTF goes through pygltflib, and it has what
 artists' files have and ours never had:
 

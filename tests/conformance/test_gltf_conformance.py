@@ -93,7 +93,7 @@ def test_points_and_lines_warn_once(load_case):
 
 
 def test_case_count_and_writers():
-    """Issue #12: at least 25 cases, from more than one independent writer."""
+    """At least 25 cases, from more than one independent writer."""
     import tempfile
     from pathlib import Path
 
