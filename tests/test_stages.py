@@ -48,6 +48,8 @@ def test_a_profiled_bake_lists_the_threaded_stages_outside_the_total(tmp_path):
     assert rows["checkpoint" + stages.BESIDE]["calls"] == 3  # one per gather pass (bounces + 1), beside the next
     assert rows["setup: bounce albedo" + stages.BESIDE]["calls"] == 1
     assert rows["checkpoint"]["calls"] == 0 and rows["setup: bounce albedo"]["calls"] == 0
-    main_rows = [r for r in res["rows"] if not r["stage"].endswith(stages.BESIDE)]
-    assert abs(sum(r["seconds"] for r in main_rows) - res["total_seconds"]) < 1e-6
+    # the stages timed on the bake's thread do not overlap: were one timed inside another, their sum
+    # would pass the bake's own wall time and the unclaimed rest would be negative
+    assert rows["other (unclaimed)"]["seconds"] >= 0.0
+    assert 0.0 < rows["trace (worker passes)"]["seconds"] < res["total_seconds"]
     assert "checkpoint" + stages.BESIDE in stages.markdown(res)
