@@ -26,7 +26,7 @@ from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.post import chart_filter, dilate, to_map
-from baker.scene import TEXEL_SCALE_RANGE, Scene, check_probe_resolution, mesh_matches
+from baker.scene import TEXEL_SCALE_RANGE, Scene, check_denoise, check_probe_resolution, mesh_matches
 from baker.sides import split_double_sided
 from baker.texels import filter_labels, push_out_of_walls, rasterize
 
@@ -53,6 +53,8 @@ class BakeConfig:
     seed: int = 0
     exact_normal: bool = True  # constrain each texel's SH to its exact irradiance at the normal
     filter_sigma: float = 1.5  # texels; cross-bilateral blur of the gathered (indirect) light, 0 = off
+    # the gathered light's filter: "chart" (chart_filter at filter_sigma), "oidn" (baker/denoise.py), "none"
+    denoise: str = "chart"
     direction_sigma: float = 1.5  # texels; within-chart Gaussian on the band-1 vectors before the fit, 0 = off (docs/directional.md)
     fit: str = "irradiance"  # ambient + directional measure: baker.directional.FITS
     stitch: bool = True  # least-squares seam stitching of the maps the viewer samples (baker/seams.py)
@@ -76,6 +78,8 @@ class BakeConfig:
             d.pop("texel_scale")
         if not d["reflection_resolution"]:  # the scene's own probe resolutions: the key as before the override
             d.pop("reflection_resolution")
+        if d["denoise"] == "chart":  # the chart filter: the key of the bakes made before the choice existed
+            d.pop("denoise")
         return hashlib.sha256(json.dumps([BAKER_VERSION, scene_hash, d], sort_keys=True).encode()).hexdigest()
 
 
@@ -88,7 +92,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
                    probe_samples: int | None = None, prop_resolution: int | None = None,
                    prop_rays: int | None = None, lightmap_uv: str | None = None,
                    texel_scale: dict[str, float] | None = None,
-                   reflection_resolution: int | None = None) -> BakeConfig:
+                   reflection_resolution: int | None = None, denoise: str | None = None) -> BakeConfig:
     if quality not in QUALITY:
         raise DirlightError(f"unknown quality '{quality}' (draft, default, high)")
     q, b = QUALITY[quality], scene.bake
@@ -102,6 +106,7 @@ def resolve_config(scene: Scene, quality: str = "default", samples: int | None =
         seed=int(seed),
         exact_normal=bool(exact_normal),
         filter_sigma=BakeConfig.filter_sigma if filter_sigma is None else float(filter_sigma),
+        denoise=b.denoise if denoise is None else check_denoise(denoise, "bake denoise"),
         direction_sigma=BakeConfig.direction_sigma if direction_sigma is None else float(direction_sigma),
         fit=BakeConfig.fit if fit is None else str(fit),
         stitch=bool(stitch),
@@ -269,6 +274,24 @@ def _filter_gather(g: integrate.Result, texels, size, valid_map, labels, normal_
     return integrate.Result(flat[:, :27].reshape(n, 9, 3).copy(), flat[:, 27:].copy(), g.backface)
 
 
+def _denoise_gather(g: integrate.Result, cfg: BakeConfig, texels, size, valid_map, labels, normal_map,
+                    last: bool) -> tuple[integrate.Result, float, float]:
+    """The gathered light of a pass through cfg.denoise's filter -> (filtered, its wall seconds,
+    this process's CPU seconds meanwhile: all its threads, OIDN's included): the
+    chart filter (_filter_gather) on every pass, OIDN chart by chart (baker/denoise.py) on the
+    `last` pass only (the light the maps hold; an earlier pass only lights the next bounce, and
+    denoising it changed no map measurably: docs/bake.md), or none."""
+    t, cpu = time.perf_counter(), time.process_time()
+    if cfg.denoise == "oidn" and last:
+        from baker.denoise import denoise_gather
+
+        coeffs, e, _ = denoise_gather(g.sh, g.irradiance, texels.index, size, valid_map, labels)
+        g = integrate.Result(coeffs, e, g.backface)
+    elif cfg.denoise == "chart":
+        g = _filter_gather(g, texels, size, valid_map, labels, normal_map, cfg.filter_sigma)
+    return g, time.perf_counter() - t, time.process_time() - cpu
+
+
 def scene_eps(scene: Scene) -> float:
     lo, hi = scene.bounds()
     return float(max(1e-4, 2e-4 * np.linalg.norm(hi - lo)))
@@ -335,8 +358,8 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels
     the traced passes (_trace_passes), the lit maps per variant (_lit_maps), their directional
     fit (_fitted_maps), the probes, props and reflection probes (_volumes), then the folder."""
     tris, texels = work.tris, work.texels
-    state, albedo, rays, t_trace = _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map,
-                                                 has_sun, cluster, log)
+    state, albedo, rays, t_trace, t_denoise = _trace_passes(scene, cfg, key, ckpt, state, work, size, labels,
+                                                            normal_map, has_sun, cluster, log)
     valid_map = to_map(state["valid"], texels.index, size).astype(bool)
     lit = _lit_maps(state, cfg, tris, texels, size, valid_map, labels, has_sun, scene.sun)
     seam_stats: dict = {"enabled": False}
@@ -354,7 +377,9 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels
         "texels": len(texels), "texels_rejected": int((~state["valid"]).sum()), "triangles": len(tris),
         "rays": int(rays), "trace_seconds": round(t_trace, 3), "setup_seconds": round(t_setup, 3),
         "rays_per_second": round(rays / t_trace, 1) if t_trace > 0 else None,
-        "seconds": round(elapsed, 3), "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
+        "seconds": round(elapsed, 3), "denoise": {"method": cfg.denoise, "seconds": round(float(t_denoise[0]), 3),
+                                                   "cpu_seconds": round(float(t_denoise[1]), 3)},
+        "directional": dir_stats, "seams": seam_stats, "probes": probe_stats,
         "props": prop_stats, "reflections": refl_stats, "lightmap_uv": uv_sources(scene.meshes, atlas),
     }
     if cluster is not None:
@@ -372,9 +397,10 @@ def _bake_passes(scene, cfg, folder, key, ckpt, state, work, atlas, size, labels
 
 
 def _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map, has_sun, cluster,
-                  log) -> tuple[dict, np.ndarray, int, float]:
+                  log) -> tuple[dict, np.ndarray, int, float, np.ndarray]:
     """The direct pass (unless `state`, a checkpoint, has it) and the gather passes after the
-    checkpoint's, each checkpointed -> (state, bounce albedo (T, 3), rays traced, trace seconds).
+    checkpoint's, each checkpointed -> (state, bounce albedo (T, 3), rays traced, trace seconds,
+    (2,) wall and CPU seconds of the gathered light's filter: _denoise_gather).
 
     While the workers trace, the main process mostly waits, so one thread beside them computes the
     bounce albedo (first read after the direct pass) and writes each pass's checkpoint while the
@@ -387,6 +413,7 @@ def _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map, 
     n_chunks = -(-len(texels) // CHUNK_TEXELS)
     rays = 0
     t_trace = 0.0
+    t_denoise = np.zeros(2)  # the gathered light's filter: wall and CPU seconds
     writing = None  # the checkpoint being written (a Future)
     with tqdm(total=n_chunks * (cfg.bounces + 2), desc="bake", unit="chunk", leave=False,
               disable=None) as bar, (contextlib.nullcontext(cluster) if cluster else Workers(work, size, cfg.workers)) as pool, \
@@ -415,7 +442,8 @@ def _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map, 
             if state["valid"] is None:  # decided once, from the first gather pass
                 state["valid"] = g.backface <= integrate.BACKFACE_REJECT
             valid_map = to_map(state["valid"], texels.index, size).astype(bool)
-            g = _filter_gather(g, texels, size, valid_map, labels, normal_map, cfg.filter_sigma)
+            g, seconds, cpu = _denoise_gather(g, cfg, texels, size, valid_map, labels, normal_map, p == cfg.bounces)
+            t_denoise += np.array([seconds, cpu])
             albedo = albedo_job.result()
             exitant = albedo[texels.triangle] / np.pi * (state["direct_e"] + g.irradiance)
             exitant_map, _ = dilate(to_map(exitant, texels.index, size), valid_map)
@@ -425,7 +453,7 @@ def _trace_passes(scene, cfg, key, ckpt, state, work, size, labels, normal_map, 
         if writing is not None:
             writing.result()
         albedo = albedo_job.result()
-    return state, albedo, rays, t_trace
+    return state, albedo, rays, t_trace, t_denoise
 
 
 def _variants(state: dict, has_sun: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -505,6 +533,8 @@ def _log_bake(log, folder: Path, cfg: BakeConfig, elapsed: float, rays: int, t_t
         f"{rays / max(t_trace, 1e-9) / 1e6:.2f} M rays/s, {stats['texels_rejected']} texels rejected; "
         f"ambient+directional ({cfg.fit} fit) hemisphere RMS error {dir_stats['hemisphere_rms']:.1%} "
         f"(unfiltered direction {dir_stats['hemisphere_rms_unfiltered']:.1%})")
+    if stats["denoise"]["method"] != "chart":
+        log(f"gathered light filter: {stats['denoise']['method']}, {stats['denoise']['seconds']:.2f} s")
     log(seams.summary(stats["seams"]))
     log(probes.summary(stats["probes"]))
     if stats["reflections"]["count"]:

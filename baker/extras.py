@@ -3,7 +3,8 @@ before any work, that the extra it needs is there.
 
 A plain `pip install dirlight` bakes, shoots, benches and walks; `dirlight[reference]` adds the
 path-traced truth and its metrics (compare, accuracy, chart, tune, the studies), `[cluster]` the
-Dask bake, `[panel]` walk's panel, `[charts]` bench's chart; `[all]` all of them.
+Dask bake, `[panel]` walk's panel, `[charts]` bench's chart, `[denoise]` the Open Image Denoise
+filter of the gathered light (`[bake] denoise = "oidn"`); `[all]` all of them.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ EXTRAS = {  # extra -> the modules it brings (pyproject.toml [project.optional-d
     "cluster": ("distributed",),
     "panel": ("imgui_bundle",),
     "charts": ("matplotlib",),
+    "denoise": ("pyoidn",),
 }
 
 

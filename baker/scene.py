@@ -78,6 +78,10 @@ class BakeSettings:
     texel_scale: tuple[tuple[str, float], ...] = ()
     # cells along the longest axis of every prop's occlusion grid (None: baker.props.DEFAULT_RESOLUTION)
     prop_resolution: int | None = None
+    # the filter of the gathered light: "chart" (the within-chart filter, baker/post.py), "oidn"
+    # (Intel Open Image Denoise's RTLightmap filter chart by chart, baker/denoise.py; the
+    # [denoise] extra) or "none"
+    denoise: str = "chart"
 
 
 @dataclass
@@ -234,7 +238,7 @@ TEXEL_SCALE_RANGE = (1.0 / 16.0, 16.0)
 _SUN_KEYS = {"direction", "irradiance", "angular_diameter_deg", "layer", "mask"}
 _SKY_KEYS = {"radiance", "zenith", "horizon"}
 _BAKE_KEYS = {"texel_density", "samples", "bounces", "light_samples", "sun_samples", "stitch_lambda", "probe_spacing",
-              "lightmap_uv", "prop_resolution"}
+              "lightmap_uv", "prop_resolution", "denoise"}
 LIGHTMAP_UV_MODES = ("auto", "generate", "TEXCOORD_1")
 _RENDER_KEYS = {"size", "exposure", "mode"}
 RENDER_MODES = tuple(b for b in Base if b not in STUDY_BASES)  # [render] mode: the base a scene is viewed in
@@ -344,7 +348,20 @@ def _parse_bake(t: dict) -> BakeSettings:
         stitch_lambda=_num(t.get("stitch_lambda", d.stitch_lambda), "bake.stitch_lambda", 1e-6, 1e6),
         probe_spacing=_num(t.get("probe_spacing", d.probe_spacing), "bake.probe_spacing", 0.05, 100.0),
         prop_resolution=None if "prop_resolution" not in t else _int(t["prop_resolution"], "bake.prop_resolution", 2, 256),
+        denoise=check_denoise(t.get("denoise", d.denoise), "bake.denoise"),
     )
+
+
+def check_denoise(value, where: str) -> str:
+    """A denoiser's name (baker.denoise.DENOISERS); "oidn" also needs the [denoise] extra here,
+    checked now, before any bake work (else one DirlightError naming the install)."""
+    from baker.denoise import DENOISERS
+    from baker.extras import require
+
+    name = _choice(value, where, DENOISERS)
+    if name == "oidn":
+        require("denoise", f'{where} = "oidn"')
+    return name
 
 
 BACK_SUFFIX = " (back)"  # the name of a double-sided mesh's back copy: NAME + this (baker/sides.py)

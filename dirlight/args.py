@@ -43,6 +43,11 @@ def add_bake_args(p: argparse.ArgumentParser, out: bool = True, where: bool = Tr
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--filter", type=float, dest="filter_sigma",
                    help="blur of the gathered light within charts, sigma in texels (default 1.5; 0 = off)")
+    from baker.denoise import DENOISERS
+
+    p.add_argument("--denoise", choices=DENOISERS,
+                   help="the gathered light's filter: the chart filter (--filter), Intel Open Image Denoise chart by "
+                        "chart (the [denoise] extra) or none (default: the scene's [bake] denoise, chart)")
     p.add_argument("--direction-filter", type=float, dest="direction_sigma",
                    help="low-pass of the dominant direction within charts, sigma in texels (default 1.5; 0 = off)")
     p.add_argument("--no-stitch", action="store_true", help="leave lightmap UV seams unstitched")
@@ -140,7 +145,8 @@ def bake_config(scene, args):
                           args.seed, args.workers, exact_normal=not getattr(args, "no_exact_normal", False),
                           filter_sigma=args.filter_sigma, direction_sigma=args.direction_sigma, fit=args.fit,
                           stitch=not args.no_stitch, stitch_lambda=args.stitch_lambda,
-                          prop_resolution=args.prop_resolution, lightmap_uv=args.lightmap_uv)
+                          prop_resolution=args.prop_resolution, lightmap_uv=args.lightmap_uv,
+                          denoise=getattr(args, "denoise", None))
 
 
 def ensure_bake(scene, args) -> Path:
