@@ -12,6 +12,8 @@ STUDIES = {
                    ("reference",)),
     "daskbench": ("lab.daskbench", "the local bake against --dask local:1 and local:2, interleaved: seconds, overhead, "
                                    "identical or not, task profile", ("cluster",)),
+    "denoise": ("lab.denoisestudy", "the gathered light's filters (none, chart, OIDN) against a high-sample bake: "
+                                    "rel. MAE of the sun-free irradiance and SH, seconds", ("denoise",)),
     "dirstudy": ("lab.dirstudy", "direction filter radius and fit measure, refitted from SCENE's bake", ("reference",)),
     "fitspheres": ("lab.spherefit", "fit N spheres to a closed mesh: volume IoU and surface distance against N", ()),
     "occluderbench": ("lab.occluderbench", "the occluder passes' cost by count, coverage and scale; the prop pass "

@@ -36,6 +36,7 @@ STAGES = (
     ("bake.Workers.__init__", "workers: fork + BVH"),
     ("bake.Workers.run_pass", "trace (worker passes)"),
     ("bake.chart_filter", "chart filter (order 2, gather)"),
+    ("denoise.denoise_gather", "OIDN denoise (gather)"),
     ("post.chart_filter", "chart filter (order 0, directions)"),
     ("bake.dilate", "dilate"),
     ("bake.to_map", "to_map"),
