@@ -372,6 +372,8 @@ TOML_CASES = [
     toml("bake-probe-spacing-string", "bake.probe_spacing", "1"),
     toml("bake-lightmap-uv-unknown", "bake.lightmap_uv", "uv1"),
     toml("bake-lightmap-uv-number", "bake.lightmap_uv", 1),
+    toml("bake-denoise-unknown", "bake.denoise", "optix"),
+    toml("bake-denoise-number", "bake.denoise", 1),
     # [render]
     toml("render-size-one", "render.size", [64]),
     toml("render-size-string-element", "render.size", [64, "48"]),
@@ -607,6 +609,7 @@ FLAG_CASES = [
     F("bake-workers-text", *BAKE[:2], "--workers", "many", says="--workers", usage=True),
     F("bake-quality-unknown", *BAKE, "--quality", "ultra", says="--quality", usage=True),
     F("bake-fit-unknown", *BAKE, "--fit", "best", says="--fit", usage=True),
+    F("bake-denoise-unknown", *BAKE, "--denoise", "optix", says="--denoise", usage=True),
     F("bake-filter-negative", *BAKE, "--filter", "-1", says="filter"),
     F("bake-direction-filter-huge", *BAKE, "--direction-filter", "100", says="filter"),
     F("bake-stitch-lambda-zero", *BAKE, "--stitch-lambda", "0", says="lambda"),

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TOML = ('[sky]\nradiance = [0.5, 0.5, 0.5]\n[bake]\ntexel_density = 2\nsamples = 8\nbounces = 1\n'
         '[render]\nsize = [32, 24]\n[[camera]]\nname = "a"\nposition = [0, 3, 6]\ntarget = [0, 0, 0]\n')
 # every module an extra brings (baker/extras.py EXTRAS), blocked from import as if not installed
-BLOCKED = ("mitsuba", "flip_evaluator", "matplotlib", "distributed", "bokeh", "imgui_bundle", "drjit")
+BLOCKED = ("mitsuba", "flip_evaluator", "matplotlib", "distributed", "bokeh", "imgui_bundle", "drjit", "pyoidn")
 BARE = ("import sys\nfor m in {blocked!r}: sys.modules[m] = None\n"
         "from dirlight.cli import main\nsys.exit(main({argv!r}))\n")
 
@@ -54,6 +54,8 @@ def test_a_plain_install_bakes_shoots_and_benches(plain_scene, tmp_path):
     (["bake", "{scene}", "--dask", "local:1", "--force"], "cluster"),
     (["study", "shadowstudy", "{scene}"], "reference"),
     (["study", "daskbench", "{scene}"], "cluster"),
+    (["bake", "{scene}", "--denoise", "oidn", "--force"], "denoise"),
+    (["study", "denoise", "{scene}"], "denoise"),
 ])
 def test_a_command_without_its_extra_is_one_line_naming_it(plain_scene, tmp_path, argv, extra):
     argv = [a.format(scene=plain_scene, tmp=tmp_path) for a in argv]
