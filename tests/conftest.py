@@ -52,9 +52,13 @@ def ctx(gl_session):
 # ---------------------------------------------------------------- a display for the window tests
 @pytest.fixture
 def xvfb_display():
-    """Start `Xvfb :9x` on a free display number -> ":9x"; stopped after the test. Skipped where
-    Xvfb is missing, except under CI, where that fails."""
+    """Start an Xvfb on a display number of its own choosing -> ":N"; stopped after the test.
+    `-displayfd` has the server take the first free number (its lock file is created atomically)
+    and write it back once it accepts connections, so tests in parallel processes (pytest -n) and
+    other X servers on the machine never race for one. Skipped where Xvfb is missing, except under
+    CI, where that fails."""
     import os
+    import select
     import shutil
     import subprocess
     import time
@@ -63,20 +67,24 @@ def xvfb_display():
         if os.environ.get("CI"):  # CI installs xvfb (Makefile APT_PKGS): a missing one is a failure there
             pytest.fail("Xvfb is not installed (CI must run the window tests)")
         pytest.skip("Xvfb is not installed")
-    for n in range(90, 100):
-        if not Path(f"/tmp/.X{n}-lock").exists() and not Path(f"/tmp/.X11-unix/X{n}").exists():
-            break
-    else:
-        pytest.fail("no free X display number in :90..:99")
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    read_end, write_end = os.pipe()
+    try:
+        proc = subprocess.Popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, pass_fds=(write_end,))
+    finally:
+        os.close(write_end)
+    number = b""
     deadline = time.monotonic() + XVFB_START_TIMEOUT
-    while not Path(f"/tmp/.X11-unix/X{n}").exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            pytest.fail(f"Xvfb :{n} did not start: {proc.stderr.read().decode(errors='replace')[-500:]}")
-        time.sleep(0.05)
-    yield f":{n}"
+    with os.fdopen(read_end, "rb", buffering=0) as pipe:
+        while not number.endswith(b"\n"):
+            left = deadline - time.monotonic()
+            chunk = pipe.read(16) if left > 0 and select.select([pipe], [], [], left)[0] else b""
+            if not chunk:  # closed (the server exited) or timed out
+                proc.kill()
+                proc.wait(timeout=10)
+                pytest.fail(f"Xvfb did not start: {proc.stderr.read().decode(errors='replace')[-500:]}")
+            number += chunk
+    yield f":{int(number)}"
     proc.terminate()
     proc.wait(timeout=10)
 
