@@ -78,9 +78,11 @@ def test_oracle_is_the_specification_text(roughness, metallic, specular, colour)
 
 @pytest.mark.parametrize("roughness", [0.05, 0.3, 1.0])
 def test_ggx_projected_area_is_one(roughness):
-    # int D(h) (n.h) dh = 1 over the hemisphere (theta Gauss-Legendre in cos^2 substitution)
+    # int D(h) (n.h) dh = 1 over the hemisphere (theta Gauss-Legendre in cos^2 substitution);
+    # 500 nodes a piece leave 1e-11 of quadrature error at all three roughnesses (4000 no less,
+    # at 200 times leggauss's cost)
     a = float(brdf.alpha(roughness))
-    x, w = np.polynomial.legendre.leggauss(4000)
+    x, w = np.polynomial.legendre.leggauss(500)
     mu = (x + 1) / 2  # mu = cos theta_h
     # dh = 2 pi d(mu); the peak is of width a^2 in mu^2 near 1: split at 1 - 50 a^2
     total = 0.0
