@@ -23,6 +23,54 @@ MEAN_NORMAL_EPS = 1e-3  # a mean normal shorter than this (a closed box) is no n
 XVFB_START_TIMEOUT = 10.0  # seconds
 
 
+# ---------------------------------------------------------------- markers and selections (docs/tests.md)
+# `slow`: left out of `make check` (the edit loop); `make test` runs it. These modules are slow as a
+# whole (they bake, render Mitsuba references or run `python3 -m dirlight` in subprocesses in most
+# of their tests, or share a module fixture that does): every test in them is marked here. Elsewhere
+# a slow test carries @pytest.mark.slow itself.
+SLOW_MODULES = frozenset({
+    "conformance/test_gltf_images.py", "test_alpha_bake.py", "test_bad_input.py", "test_bad_input_suite.py",
+    "test_bake.py", "test_bare_gltf.py", "test_cluster.py", "test_double_sided.py", "test_extras.py",
+    "test_gather_estimator.py", "test_gl_backends.py", "test_leaks.py", "test_reference.py", "test_seams_bake.py",
+    "test_shadow_stability.py", "test_soak.py", "test_dirstudy.py", "test_spherefit.py", "test_sun_layer.py", "test_tune.py",
+    "test_viewer_panel.py",
+})
+TESTS = Path(__file__).resolve().parent
+FAST = "not slow and not full"  # `pytest --fast`: what `make check` runs
+
+
+def pytest_addoption(parser):
+    parser.addoption("--fast", action="store_true",
+                     help=f"the edit loop's selection (make check): -m '{FAST}', and the SLOW_MODULES of "
+                          "tests/conftest.py not even imported")
+
+
+def pytest_configure(config):
+    if config.getoption("--fast"):
+        config.option.markexpr = f"({config.option.markexpr}) and {FAST}" if config.option.markexpr else FAST
+
+
+def pytest_ignore_collect(collection_path, config):
+    if config.getoption("--fast") and collection_path.suffix == ".py":
+        try:
+            rel = collection_path.resolve().relative_to(TESTS).as_posix()
+        except ValueError:
+            return None
+        if rel in SLOW_MODULES:
+            return True
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        try:
+            rel = item.path.resolve().relative_to(TESTS).as_posix()
+        except ValueError:
+            continue
+        if rel in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def gl_session():
     """The process's one headless context (viewer.context.headless_context): EGL, or the backend

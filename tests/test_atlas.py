@@ -9,6 +9,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 from baker import atlas
 
@@ -41,6 +42,7 @@ def test_the_atlas_covers_every_mesh_and_its_workers_are_found_asleep():
     assert uv.min() >= 0 and uv.max() <= 1
 
 
+@pytest.mark.slow
 def test_many_atlases_in_a_row_never_hang():
     """A regression guard for the lost wakeup: 400 atlases back to back in a child process that
     must finish within its timeout (it took ~3 s here)."""

@@ -823,6 +823,22 @@ FULL_DISK_CASES = [
 CASES = TOML_CASES + GLTF_CASES + FLAG_CASES + UNWRITABLE_CASES + FULL_DISK_CASES
 
 
+def _study_full_case_ids(cases: list[Case]) -> set[str]:
+    """The cases of `dirlight study NAME` after the first of each study: the studies' full case
+    (marked `full`, in `make test-all`); `make test` keeps each study's first case as its smoke
+    test of the contract (docs/tests.md)."""
+    seen, full = set(), set()
+    for c in cases:
+        if c.args[:1] == ("study",):
+            if c.args[1] in seen:
+                full.add(c.id)
+            seen.add(c.args[1])
+    return full
+
+
+STUDY_FULL = _study_full_case_ids(CASES)
+
+
 # ---------------------------------------------------------------- the checks
 ERROR = "dirlight: error:"
 ANY_ERROR = re.compile(r"^dirlight(?: [a-z]+){0,2}: error:")
@@ -910,7 +926,8 @@ def test_the_table(baked):
     read_bake(folder / "ok.bake")
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, id=c.id, marks=pytest.mark.full if c.id in STUDY_FULL else ())
+                                  for c in CASES])
 def test_bad_input(baked, tmp_path, case):
     base, wrapper = baked
     env = Env(tmp=tmp_path, folder=tmp_path / "ok", out=tmp_path / "out")

@@ -189,6 +189,7 @@ def test_plugin_eval_is_the_oracle(mi, material):
 MC = 1 << 20  # samples per Monte Carlo estimate
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("material", MATERIALS)
 @pytest.mark.parametrize("nv", [0.15, 0.6, 0.98])
 def test_plugin_sampling_gives_the_oracles_directional_albedo(mi, material, nv):

@@ -69,6 +69,7 @@ def test_uniform_light_is_all_ambient(measure):
     assert np.allclose(a, [[0.3, 0.4, 0.5]], rtol=1e-3) and np.allclose(c, 0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_irradiance_fit_matches_monte_carlo_nnls():
     """The 2 x 2 normal equations with the quadrature moments against a brute-force NNLS over
     400k uniformly sampled hemisphere normals."""
@@ -88,6 +89,7 @@ def test_irradiance_fit_matches_monte_carlo_nnls():
             assert abs(c[i, ch] - x[1]) < 0.005 * scale * np.pi
 
 
+@pytest.mark.slow
 def test_exact_irradiance_fit_preserves_the_normal_and_matches_a_brute_force_search():
     """The constrained fit: pi a + c max(0, n0.d) = E(n0) exactly; its c is the best c on that line
     (a dense grid search over the Monte Carlo objective agrees)."""
@@ -245,6 +247,7 @@ def test_frames_are_orthonormal_with_n_as_third_column():
 
 # --- in the bake ------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_bake_writes_the_maps_and_a_sunlit_plane_gets_the_sun(tmp_path):
     """A plane under a 40-degree sun and a dim sky: the direction map points at the sun, the pair
     reproduces the irradiance map at the geometric normal, and the maps round-trip through the folder."""

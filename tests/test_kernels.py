@@ -148,6 +148,7 @@ print(before, (len(kernels.gather_rays.signatures), len(kernels.shade_gather.sig
 """
 
 
+@pytest.mark.slow
 def test_warm_compiles_the_signatures_a_bake_uses():
     """kernels.warm (the Dask forkserver's preload) must load the very signatures a bake's gather
     calls, or every worker still compiles or loads its own: in a fresh process, a gather after it

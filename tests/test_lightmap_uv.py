@@ -142,6 +142,7 @@ def test_xatlas_layouts_pass_the_padding_rule():
     assert v.charts >= 7
 
 
+@pytest.mark.slow
 def test_a_100k_triangle_layout_checks_in_well_under_two_seconds():
     rects = [((3 * i, 3 * j, 1, 1), (0.02 + 0.5 * i, 0.02 + 0.5 * j, 0.46, 0.46)) for i in range(2) for j in range(2)]
     m = grid("big", rects, n=112)

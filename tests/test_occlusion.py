@@ -162,6 +162,7 @@ def test_sphere_ao_inside_and_touching():
     assert np.all(np.diff(f, axis=0) <= 1e-12)
 
 
+@pytest.mark.slow
 def test_solid_angle_variant_measured_against_both_truths():
     # It is exactly what it claims (unweighted fraction of the hemisphere), and it is the wrong
     # quantity for a Lambertian receiver: far outside the cosine-weighted MC's noise.
@@ -271,6 +272,7 @@ def directional_grid(seed: int):
     return p, d, c, r, cone, alpha, ratio, vis
 
 
+@pytest.mark.slow
 def test_directional_visibility_matches_ray_cast_cone():
     p, d, c, r, cone, _, _, vis = directional_grid(30)
     got = occ.directional_visibility(p, d, c, r, cone)
@@ -282,6 +284,7 @@ def test_directional_visibility_matches_ray_cast_cone():
         occ.directional_visibility(p, d, c, r, cone, "fast")
 
 
+@pytest.mark.slow
 def test_sphere_angle_is_asin_not_atan():
     # The tangent cone of a sphere has sin(theta) = r / D. With atan, a sphere near the receiver
     # looks much smaller than the rays see: a light 48° off the centre of a sphere at D = 1.2 r is
@@ -351,6 +354,7 @@ def test_closest_point_segment_ray_against_brute_force():
     np.testing.assert_allclose(got[:20], occ.closest_point_segment(p[:20], a[:20], b[:20]), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_capsule_ao_against_ray_cast_capsules():
     p, n, a, b, r = capsule_setup(41)
     truth = hit_capsule(p, rays(n, 42, count=8192), a, b, r).mean(1)
@@ -384,6 +388,7 @@ def test_capsule_ao_inside_and_degenerate():
         occ.capsule_ao(p, nn, a, b, r, "best")
 
 
+@pytest.mark.slow
 def test_capsule_directional_against_ray_cast_capsules():
     p, _, a, b, r = capsule_setup(44)
     m = len(r)

@@ -107,6 +107,7 @@ def lit_floor(tmp_path_factory):
     return scene, read_bake(bake(scene, resolve_config(scene, workers=1), log=lambda m: None))
 
 
+@pytest.mark.slow
 def test_probe_above_a_lit_floor_sees_its_radiance_from_below(lit_floor):
     scene, b = lit_floor
     points = np.array([[0.0, 1.0, 0.0], [1.5, 0.4, -2.0], [-3.0, 2.5, 2.5]])
@@ -151,6 +152,7 @@ def boxed(tmp_path_factory):
     return scene, read_bake(folder), lines
 
 
+@pytest.mark.slow
 def test_probes_inside_a_box_are_invalid_and_filled(boxed):
     scene, b, lines = boxed
     grid = b.probes

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 
 from baker import propcones as pc
@@ -51,6 +52,7 @@ def test_points_inside_are_fully_occluded_and_an_empty_cone_is_defined():
     assert np.isfinite(pc.prop_cones(np.zeros((0, 3, 3)), np.zeros((2, 3)))["axis"]).all()
 
 
+@pytest.mark.slow
 def test_the_volume_matches_the_cap_outside_and_does_not_bleed_the_inside():
     from baker import props
 

@@ -108,6 +108,7 @@ def test_a_plate_seen_from_above_its_edge_hides_its_exact_solid_angle():
         assert got["axis"][0, 1] < -0.5 and got["axis"][0, 0] > 0  # down, and towards the plate
 
 
+@pytest.mark.slow
 def test_the_baked_volume_reproduces_a_sphere_cap_between_its_cells():
     c, r = np.array([0.0, 0.5, 0.0]), 0.4
     sphere = _mesh(trimesh.creation.icosphere(4, r).apply_translation(c))

@@ -2,6 +2,7 @@
 against closed forms under uniform radiance, where the split sum is exact."""
 
 import numpy as np
+import pytest
 
 from baker import brdf
 from lab.reflstudy import specular_terms
@@ -12,6 +13,7 @@ def _sphere(m: int, seed: int = 0) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+@pytest.mark.slow
 def test_uniform_radiance_gives_the_directional_albedo():
     """L = 1 everywhere: the specular layer reflects its directional albedo S(v) (the split-sum
     LUT's F0 A + B, itself checked against Monte Carlo in tests/test_brdf.py), and the prefiltered

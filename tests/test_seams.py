@@ -287,6 +287,7 @@ def test_row_ids_are_np_unique_inverse():
     assert S.row_ids(np.zeros((0, 3), np.int64)).shape == (0,)
 
 
+@pytest.mark.slow
 def test_stitched_maps_equal_np_unique_welding(monkeypatch):
     """A bake's seams on a mesh with shared corners, creases and charts in random order, stitched
     with np.unique's welding over rows and with the column lexsort's: the same maps."""

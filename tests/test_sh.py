@@ -1,6 +1,7 @@
 """SH basis, projection and irradiance against Monte Carlo estimates."""
 
 import numpy as np
+import pytest
 
 from baker import sh
 
@@ -17,6 +18,7 @@ def _project_mc(f, dirs: np.ndarray) -> np.ndarray:
     return 4 * np.pi * (sh.basis(dirs) * f(dirs)[:, None]).mean(0)
 
 
+@pytest.mark.slow
 def test_basis_is_orthonormal():
     d = _sphere(N_MC)
     y = sh.basis(d)
@@ -30,6 +32,7 @@ def test_light_from_plus_x_projects_onto_L11():
     assert c[3] > 0.48 and abs(c[1]) < 1e-9 and abs(c[2]) < 1e-9
 
 
+@pytest.mark.slow
 def test_irradiance_of_band_limited_radiance_matches_monte_carlo():
     # band-limited radiance: the A_hat convolution is exact, so only MC noise remains
     f = lambda d: 1.0 + 0.6 * d[:, 1] - 0.3 * d[:, 0] + 0.4 * (d[:, 0] ** 2 - d[:, 1] ** 2) + 0.2 * d[:, 1] * d[:, 2]

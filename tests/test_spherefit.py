@@ -1,5 +1,10 @@
-"""Sphere-set fitting: a sphere is fitted by one sphere, the humanoid's error falls as spheres are
-added, the report and the CLI run, and bad input is one DirlightError line."""
+"""Sphere-set fitting (lab/spherefit.py, `dirlight study fitspheres`): a sphere is fitted by one
+sphere, the humanoid's error falls as spheres are added, the report and the CLI run, and bad input
+is one DirlightError line.
+
+`make test` runs the study's smoke test (one tiny run of the command: a ball, one sphere), its bad
+input and the humanoid asset's checks; the fits themselves are its full case (`full`, in
+`make test-all`)."""
 
 from __future__ import annotations
 
@@ -26,6 +31,7 @@ def _glb(path: Path, mesh, name: str = "thing") -> Path:
     return path
 
 
+@pytest.mark.full
 def test_a_sphere_is_fitted_by_one_sphere():
     import trimesh
 
@@ -39,6 +45,7 @@ def test_a_sphere_is_fitted_by_one_sphere():
     assert e["volume"] == pytest.approx(m.volume)
 
 
+@pytest.mark.full
 def test_fit_is_deterministic_and_shaped():
     import trimesh
 
@@ -53,6 +60,7 @@ def humanoid():
     return load_mesh(HUMANOID)
 
 
+@pytest.mark.full
 def test_humanoid_error_falls_with_more_spheres(humanoid):
     v, f, name = humanoid
     assert name == "humanoid"
@@ -88,6 +96,7 @@ def test_make_character_rebuilds_the_asset():
     np.testing.assert_allclose(v.max(0), stored_v.max(0), atol=1e-5)
 
 
+@pytest.mark.full
 def test_fit_report_table(tmp_path):
     import trimesh
 
@@ -145,6 +154,7 @@ def test_bad_arrays_raise():
         fit_spheres(m.vertices, m.faces[:-1], 2)
 
 
+@pytest.mark.full
 def test_a_union_of_touching_closed_parts_is_fitted():
     """A prop built of boxes that touch along edges (not one watertight surface) is fitted through
     ShellUnion: its volume and the spheres' inside match the two boxes."""

@@ -23,6 +23,7 @@ OVERLAY_ROWS = 40  # the frame-time readout's band at the top; excluded from the
 WALK_TIMEOUT = 120  # seconds for the walk subprocess (llvmpipe, 2 cores)
 
 
+@pytest.mark.slow
 def test_walk_renders_and_reads_back_the_window(xvfb_display, tmp_path, ctx):
     scene, bake = demo_scene()
     with open(tmp_path / "scene.pkl", "wb") as f:

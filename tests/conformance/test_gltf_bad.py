@@ -163,6 +163,7 @@ def test_bad_gltf_one_line_exit_2_nothing_written(tmp_path, capfd, name):
     assert _listing(toml.parent) == before, "files were written"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["nan_position", "unsupported_required_extension"])
 def test_bad_gltf_through_python_m_dirlight(tmp_path, name):
     """The same through the real entry point, `python3 -m dirlight bake SCENE`."""
