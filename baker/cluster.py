@@ -39,12 +39,11 @@ from baker.errors import DirlightError
 CONNECT_TIMEOUT = os.environ.get("DIRLIGHT_DASK_TIMEOUT", "20s")  # to reach the scheduler, and to give up on one lost mid-bake
 TASKS_PER_THREAD = 4  # tasks per worker thread and pass: enough to balance, few enough to be cheap
 RESUBMITS = 3  # a pass's tasks sent again after a worker died with their shared data (DaskPool._run)
-TASK_HOOK = None  # tests: called with (pool, task index) as each task's result arrives
 MISSING = "--dask needs the package distributed: pip install 'dirlight[cluster]'"
 # dask settings of the bake's client, and of a local cluster's scheduler and workers (a LocalCluster's
 # nannies hand the client process's dask config to the workers they start); a remote cluster keeps its own
 LOCAL_CONFIG = {
-    # the workers' statistical profiler samples the task thread every 10 ms under the GIL (docs/dask.md)
+    # the workers' statistical profiler samples the task thread every 10 ms under the GIL (docs/design.md §1.3)
     "distributed.worker.profile.enabled": False,
     # the servers poll less while idle: distributed's defaults (20 ms event-loop tick, 100 ms memory
     # monitor, 500 ms system monitor) cost a share of the two cores through the bake
@@ -57,7 +56,7 @@ LOCAL_CONFIG = {
     "distributed.scheduler.active-memory-manager.start": False,
     # distributed's nannies start their workers with MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's
     # mmap threshold at 128 KiB: every temporary array of a chunk is then mmapped and faulted in afresh
-    # (docs/dask.md measures it); None unsets it (distributed's documented way to drop a variable)
+    # (docs/design.md §1.3); None unsets it (distributed's documented way to drop a variable)
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
 }
 LOCAL_PRELOAD = ["baker.kernelwarm"]  # each local worker loads the compiled gather kernels as it starts
@@ -170,7 +169,7 @@ def _map_task(fn, shared, task):
 
 @dataclass
 class PassProfile:
-    """What one pass cost on the cluster: for docs/scale.md's paper estimate at more workers."""
+    """What one pass cost on the cluster: for the paper estimate at more workers (lab/daskbench.py)."""
 
     kind: str
     tasks: int
@@ -259,12 +258,15 @@ class DaskPool:
         self._config = dask.config.set({**LOCAL_CONFIG, "distributed.comm.timeouts.connect": CONNECT_TIMEOUT})
         if address == "local":
             n = n_local or min(2, os.cpu_count() or 1)
-            self.cluster = _local_cluster(n)
-            # the results straight from the workers, not relayed by the scheduler (a remote cluster's
-            # client may not reach its workers: it keeps distributed's default)
-            client = Client(self.cluster, timeout=CONNECT_TIMEOUT, direct_to_workers=True)
-            client.wait_for_workers(n, timeout=60)
-            return client
+            try:
+                self.cluster = _local_cluster(n)
+                # the results straight from the workers, not relayed by the scheduler (a remote cluster's
+                # client may not reach its workers: it keeps distributed's default)
+                self.client = Client(self.cluster, timeout=CONNECT_TIMEOUT, direct_to_workers=True)  # closed by close()
+                self.client.wait_for_workers(n, timeout=60)
+            except Exception as e:  # a worker that cannot start (its preload failed, no free port, ...)
+                raise DirlightError(f"the local Dask cluster did not start ({type(e).__name__}: {_first_line(e)})") from e
+            return self.client
         try:
             if Path(address).is_file():
                 return Client(scheduler_file=address, timeout=CONNECT_TIMEOUT)
@@ -312,8 +314,6 @@ class DaskPool:
                 rays += r["rays"]
                 prof.task_seconds.append(r["seconds"])
                 progress.update(len(groups[i]))
-                if TASK_HOOK is not None:
-                    TASK_HOOK(self, i)
             prof.workers_lost = len(workers_before - set(self.client.nthreads()))
             if prof.workers_lost:
                 self.log(f"dask: {prof.workers_lost} worker(s) lost during {_what(kind, pass_index)}; "

@@ -87,27 +87,41 @@ def test_dask_bake_equals_the_local_bake(local_bake, tmp_path, monkeypatch, spec
 
 @pytest.mark.parametrize("spec", ["local:2", "local:1"])
 def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypatch, spec):
-    """SIGKILL a worker process after the first task of bounce pass 1 has come back: its tasks rerun
-    on the other worker and on the one its nanny starts in its place (on local:1 the bake can finish
-    only there, after the pass's tasks are sent again with the bounce map the dead worker held);
-    the bake is the local one, bit for bit."""
+    """SIGKILL a worker process that holds a task of bounce pass 1, once the pass's first task has
+    come back (DaskPool._completed wrapped to kill after a result): its tasks rerun on the other
+    worker and on the one its nanny starts in its place (on local:1 the bake can finish only there,
+    after the pass's tasks are sent again with the bounce map the dead worker held); the bake is
+    the local one, bit for bit."""
     path, local = local_bake
     monkeypatch.setattr(cluster, "TASKS_PER_THREAD", 100)  # one seed chunk per task: ~11 tasks per pass
     killed, later = [], []
 
-    def kill_one(pool, index):
+    def kill_one(pool):
         prof_kinds = [p.kind for p in pool.profiles]
         if prof_kinds.count("gather") == 2 and not later:  # a pass later: the nanny's new worker joins
             pool.client.wait_for_workers(pool.workers, timeout=60)
             later.append(set(pool.client.nthreads()))
         if killed or prof_kinds.count("gather") != 1:  # in the second gather pass (the first is not in profiles yet)
             return
-        pids = pool.client.run(os.getpid)
-        victim = sorted(pids.items())[0]
+        # a worker with a task of this pass in hand (an idle one's death could go unseen until the pass is over)
+        busy = sorted(w for w, keys in pool.client.processing().items() if any("-gather1-" in str(k) for k in keys))
+        if not busy:
+            return  # every task of the pass done: try at the next result
+        victim = (busy[0], pool.client.run(os.getpid, workers=busy[:1])[busy[0]])
         os.kill(victim[1], signal.SIGKILL)
         killed.append(victim)
+        deadline = time.monotonic() + 60  # the pass goes on once the scheduler has dropped the dead worker
+        while victim[0] in pool.client.nthreads() and time.monotonic() < deadline:
+            time.sleep(0.05)
 
-    monkeypatch.setattr(cluster, "TASK_HOOK", kill_one)
+    completed = cluster.DaskPool._completed
+
+    def completed_then_kill(self, futures):  # the pool's own loop, a kill_one after each result it hands on
+        for item in completed(self, futures):
+            yield item
+            kill_one(self)
+
+    monkeypatch.setattr(cluster.DaskPool, "_completed", completed_then_kill)
     out = tmp_path / "killed.bake"
     assert main(["bake", str(path), "--dask", spec, "--out", str(out)]) == 0
     workers = int(spec.partition(":")[2])
@@ -202,7 +216,7 @@ def test_a_second_local_cluster_takes_large_messages_and_its_workers_keep_glibcs
     """Two local clusters one after the other in one process (the tests do this), each sent an
     array above distributed's offload threshold (10 MiB): both take it. Their workers' environment
     holds no MALLOC_TRIM_THRESHOLD_ (distributed's nannies set it by default; cluster.LOCAL_CONFIG
-    unsets it: it pins glibc's mmap threshold, docs/dask.md)."""
+    unsets it: it pins glibc's mmap threshold, docs/design.md §1.3)."""
     import numpy as np
 
     big = np.arange(3 * 2**20, dtype=np.float32)  # 12 MiB
