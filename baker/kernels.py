@@ -210,10 +210,9 @@ def gather_rays(position, face_normal, frames, azimuth, jitter, eps):
 
 def warm() -> None:
     """Load (or compile) both gather kernels for the argument types the bake passes them, on one
-    texel of two rays. The Dask forkserver imports baker.kernelwarm, which calls this, before it
-    forks the workers: each worker then inherits the loaded code instead of spending ~0.5 s of its
-    first gather pass on numba's cache (tests/test_kernels.py checks that a bake's gather needs
-    no other signature)."""
+    texel of two rays. Each local Dask worker imports baker.kernelwarm, which calls this, as it
+    starts: its first gather task then does not wait on numba's cache (tests/test_kernels.py
+    checks that a bake's gather needs no other signature)."""
     n, k, t = 1, 2, 1
     f32, i32 = np.float32, np.int32
     o, d = gather_rays(np.zeros((n, 3), f32), np.array([[0, 0, 1]], f32), np.eye(3, dtype=f32)[None].copy(),

@@ -2,7 +2,7 @@
 cluster of 1 and 2 workers, each the `dirlight bake` command a user runs, interleaved: its wall
 seconds from start to exit and the bake's own (bake(), from its manifest), the overhead ratios,
 whether the bakes are identical bit for bit, the task profile per pass (time per task, bytes
-moved), and from it a paper estimate of the bake at 8-64 workers (docs/dask.md)."""
+moved), and from it a paper estimate of the bake at 8-64 workers (docs/design.md §1.3)."""
 
 from __future__ import annotations
 
