@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from baker import atomic, directional, integrate, probes, props, reflections, seams, sh, sunmask
+from baker import atomic, directional, forking, integrate, probes, props, reflections, seams, sh, sunmask
 from baker.atlas import build_atlas, uv_sources
 from baker.bakefolder import default_folder, read_manifest, write_bake
 from baker.errors import DirlightError
@@ -223,7 +223,7 @@ class Workers:
                 "sun_sh": _shared_array((n, 9, 3)), "sun_e": _shared_array((n, 3)),
                 "sun_sub": _shared_array((n, sunmask.SUBDIV ** 2)), "sun_t": _shared_array((n,))}
         self.n = n
-        self.pool = mp.get_context("fork").Pool(count, initializer=_ignore_sigint) if count > 1 else None
+        self.pool = forking.fork_pool(count, initializer=_ignore_sigint) if count > 1 else None
         warm = [("warm", 0, i, i, i, False) for i in range(count)]
         if self.pool is not None:
             self.pool.map(_task, warm, chunksize=1)

@@ -38,14 +38,13 @@ viewer) loads ProbeGrid without the ray tracer's compiled kernels.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import time
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from baker import sh
+from baker import forking, sh
 from baker.sampling import stratified, to_world, uniform_cone
 from baker.scene import Light, Sky, Sun
 
@@ -378,7 +377,7 @@ def trace_all(w: ProbeWork, points: np.ndarray, workers: int = 1, progress=None,
             results = cluster.map(_cluster_task, (replace(w, tracer=None), _POINTS, cluster.bake_tracer), tasks,
                                   what="probes")
         elif workers > 1 and len(tasks) > 1 and n * w.samples >= min_rays:
-            pool = mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=_ignore_sigint)
+            pool = forking.fork_pool(min(workers, len(tasks)), initializer=_ignore_sigint)
             results = pool.imap_unordered(_task, tasks)
         else:
             results = map(_task, tasks)

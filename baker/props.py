@@ -23,13 +23,13 @@ Memory: nx ny nz x (8 bytes RGBA16F + 1 byte R8) per prop.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from baker import forking
 from baker.errors import DirlightError
 
 FILE = "props.npz"
@@ -187,7 +187,7 @@ def bake_volume(mesh: PropMesh, margin: float, resolution: int = DEFAULT_RESOLUT
         if cluster is not None:
             parts = dict(cluster.map(_cluster_task, mesh.triangles, chunks, what="prop volume"))
         elif workers > 1 and len(chunks) > 1:
-            with mp.get_context("fork").Pool(min(workers, len(chunks))) as pool:
+            with forking.fork_pool(min(workers, len(chunks))) as pool:
                 parts = dict(pool.imap_unordered(_chunk_task, chunks))
         else:
             parts = dict(map(_chunk_task, chunks))
