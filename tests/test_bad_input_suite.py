@@ -1,5 +1,7 @@
-"""The bad-input suite (docs/commands.md): one table of cases, each one `python3 -m dirlight ...` in a
-subprocess, each pinned to the same contract:
+"""The bad-input suite (docs/commands.md): one table of cases, each one `dirlight ...` command in a
+process of its own (a fork of an interpreter that has built the command line's parser and runs the
+command as `python3 -m dirlight` does: ZYGOTE; the full-disk wrapper's in fresh interpreters),
+each pinned to the same contract:
 
 - exit code exactly 2;
 - stderr ends with exactly one line starting `dirlight: error:`, holds no other error line and no
@@ -107,11 +109,127 @@ def _quad(half: float = 2.0) -> Gltf:
     return g
 
 
-def _dirlight(args: list[str], env: dict | None = None, wrapper: Path | None = None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(wrapper)] if wrapper else [sys.executable, "-m", "dirlight"]
+def _case_env(env: dict | None = None) -> dict:
     run_env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}  # demo: no display
     run_env.update(env or {})
-    return subprocess.run([*cmd, *args], cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT_S, env=run_env)
+    return run_env
+
+
+def _python_m_dirlight(args: list[str], env: dict | None = None, wrapper: Path | None = None) -> subprocess.CompletedProcess:
+    """`python3 -m dirlight ARGS` (or `python3 WRAPPER ARGS`) in a fresh interpreter."""
+    cmd = [sys.executable, str(wrapper)] if wrapper else [sys.executable, "-m", "dirlight"]
+    return subprocess.run([*cmd, *args], cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT_S,
+                          env=_case_env(env))
+
+
+# ---------------------------------------------------------------- the zygote
+# A fresh interpreter costs each case about 0.3 CPU seconds before the command parses a flag
+# (Python's start and the imports of the command line's parser): most of the suite's time, 300
+# times over. So the cases run in forks of one interpreter that has built the parser once and done
+# nothing else (one thread, no GL, no embree): 0.06 s a case. Each fork takes the case's
+# environment, folder and argv, points its stdout and stderr at files of its own, and runs
+# `dirlight` as `python3 -m dirlight` does (runpy, `__main__`), then leaves through the
+# interpreter's own exit (SystemExit, or a traceback and 1). The full-disk wrapper's cases run in
+# fresh interpreters (_dirlight), and test_the_zygote_answers_as_python_m_dirlight checks the
+# zygote's answers against fresh interpreters'.
+ZYGOTE = r"""
+import gc, json, os, runpy, sys
+import dirlight.cli
+dirlight.cli.build_parser()  # imports what `python3 -m dirlight` imports before it parses a flag
+gc.freeze()  # the forks' collections leave the zygote's objects (and their pages) alone
+requests, replies = os.fdopen(int(sys.argv[1]), "rb"), int(sys.argv[2])
+for line in requests:
+    job = json.loads(line)
+    pid = os.fork()
+    if pid:
+        os.write(replies, b"%d\n" % pid)
+        os.write(replies, b"%d\n" % os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
+        continue
+    requests.close()
+    os.close(replies)
+    os.chdir(job["cwd"])
+    os.environ.clear()
+    os.environ.update(job["env"])
+    for fd, path, flags in ((0, os.devnull, os.O_RDONLY), (1, job["out"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC),
+                            (2, job["err"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC)):
+        f = os.open(path, flags, 0o644)
+        os.dup2(f, fd)
+        os.close(f)
+    sys.argv = ["-m", *job["args"]]
+    sys.path[0] = job["cwd"]
+    runpy.run_module("dirlight", run_name="__main__", alter_sys=True)
+    break  # the command returned without sys.exit: the interpreter exits 0
+"""
+
+
+class Zygote:
+    def __init__(self) -> None:
+        req_r, self._req = os.pipe()
+        self._rep, rep_w = os.pipe()
+        env = _case_env()
+        self.proc = subprocess.Popen([sys.executable, "-c", ZYGOTE, str(req_r), str(rep_w)], cwd=REPO, env=env,
+                                     pass_fds=(req_r, rep_w), stdin=subprocess.DEVNULL)
+        os.close(req_r)
+        os.close(rep_w)
+        self._buf = b""
+
+    def _line(self, deadline: float | None) -> bytes | None:
+        import select
+        import time
+
+        while b"\n" not in self._buf:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and (left <= 0 or not select.select([self._rep], [], [], left)[0]):
+                return None
+            chunk = os.read(self._rep, 64)
+            if not chunk:
+                raise RuntimeError(f"the zygote exited ({self.proc.wait()})")
+            self._buf += chunk
+        line, self._buf = self._buf.split(b"\n", 1)
+        return line
+
+    def run(self, args: list[str], env: dict | None = None) -> subprocess.CompletedProcess:
+        import time
+
+        with tempfile.TemporaryDirectory() as tmp:
+            out, err = Path(tmp) / "stdout", Path(tmp) / "stderr"
+            job = {"args": list(args), "env": _case_env(env), "cwd": str(REPO), "out": str(out), "err": str(err)}
+            os.write(self._req, json.dumps(job).encode() + b"\n")
+            pid = int(self._line(None))
+            code = self._line(time.monotonic() + TIMEOUT_S)
+            if code is None:
+                os.kill(pid, 9)
+                self._line(None)
+                raise subprocess.TimeoutExpired(args, TIMEOUT_S)
+            return subprocess.CompletedProcess(args, int(code), out.read_text(errors="replace"),
+                                               err.read_text(errors="replace"))
+
+    def close(self) -> None:
+        os.close(self._req)
+        self.proc.wait(timeout=60)
+        os.close(self._rep)
+
+
+_ZYGOTE: Zygote | None = None
+
+
+@pytest.fixture(scope="module")
+def zygote():
+    global _ZYGOTE
+    _ZYGOTE = Zygote()
+    yield _ZYGOTE
+    _ZYGOTE.close()
+    _ZYGOTE = None
+
+
+def _dirlight(args: list[str], env: dict | None = None, wrapper: Path | None = None) -> subprocess.CompletedProcess:
+    """One case's command: in a fork of the module's zygote (ZYGOTE), or, for the full-disk
+    wrapper, in a fresh interpreter, since the wrapper patches the writes before dirlight's
+    modules are imported (a module that bound one at import would keep the real one in a fork)."""
+    if wrapper is not None:
+        return _python_m_dirlight(args, env, wrapper)
+    assert _ZYGOTE is not None, "the zygote fixture starts the zygote"
+    return _ZYGOTE.run(args, env)
 
 
 # ---------------------------------------------------------------- the full-disk wrapper
@@ -898,7 +1016,7 @@ def _unwritable(env: Env) -> Path:
 
 
 @pytest.fixture(scope="module")
-def baked(tmp_path_factory):
+def baked(tmp_path_factory, zygote):
     """The tiny scene baked once (samples 16, bounces 0, texel density 2) and the wrapper script."""
     root = tmp_path_factory.mktemp("bad_input_suite")
     folder = root / "ok"
@@ -982,6 +1100,34 @@ def test_bad_input(baked, tmp_path, case):
         assert not left, f"left beside the bake: {left}: {where}"
         assert _files(env.out) == out_before and _entries(env.out) == out_entries_before, \
             f"the outputs folder changed: {sorted(_entries(env.out) ^ out_entries_before)} {where}"
+    finally:
+        for cleanup in reversed(env.cleanups):
+            cleanup()
+
+
+# one case of each kind, and one that bakes before it fails
+ZYGOTE_CHECKS = ("toml-sun-direction-string", "gltf-node-cycle", "flag-no-command", "flag-shot-gpu-text",
+                 "flag-shadowstudy-camera-unknown", "unwritable-shadowstudy-json-under-proc")
+
+
+@pytest.mark.parametrize("case_id", ZYGOTE_CHECKS)
+def test_the_zygote_answers_as_python_m_dirlight(baked, tmp_path, case_id):
+    """A case's command in a fork of the zygote and in a fresh `python3 -m dirlight`: the same exit
+    code, stdout and stderr."""
+    (case,) = [c for c in CASES if c.id == case_id]
+    base, _ = baked
+    env = Env(tmp=tmp_path, folder=tmp_path / "ok", out=tmp_path / "out")
+    shutil.copytree(base, env.folder)
+    env.out.mkdir()
+    try:
+        if any("{ro}" in a for a in case.args):
+            env.ro = _unwritable(env)
+        if case.setup:
+            case.setup(env)
+        args = [a.format(**env.fields()) for a in case.args]
+        forked, fresh = _dirlight(args), _python_m_dirlight(args)
+        assert (forked.returncode, forked.stdout, forked.stderr) == (fresh.returncode, fresh.stdout, fresh.stderr)
+        assert fresh.returncode == 2
     finally:
         for cleanup in reversed(env.cleanups):
             cleanup()
