@@ -22,13 +22,23 @@ def _folder_digest(folder: Path) -> dict:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
 
 
-@pytest.fixture
-def baked(tmp_path):
-    """A valid scene with a finished bake; yields (scene.toml, bake folder, digest of the bake)."""
-    path = write_scene(tmp_path / "ok", {"ground": quad([0, 0, 0], [2, 2], 1, "ground")}, TOML)
+@pytest.fixture(scope="module")
+def baked_once(tmp_path_factory):
+    """The valid scene baked once a module: its folder (scene, geometry, ok.bake)."""
+    path = write_scene(tmp_path_factory.mktemp("bad_input") / "ok", {"ground": quad([0, 0, 0], [2, 2], 1, "ground")}, TOML)
     assert main(["bake", str(path), "--workers", "1"]) == 0
-    folder = path.parent / "ok.bake"
-    return path, folder, _folder_digest(folder)
+    return path.parent
+
+
+@pytest.fixture
+def baked(baked_once, tmp_path):
+    """A valid scene with a finished bake, a copy of its own (mtimes kept); yields (scene.toml,
+    bake folder, digest of the bake)."""
+    import shutil
+
+    shutil.copytree(baked_once, tmp_path / "ok")
+    folder = tmp_path / "ok" / "ok.bake"
+    return tmp_path / "ok" / "scene.toml", folder, _folder_digest(folder)
 
 
 def _run(args, capsys) -> tuple[int, list[str]]:
