@@ -321,12 +321,27 @@ def occ_scene(tmp_path_factory):
     return scene, b
 
 
-@pytest.mark.parametrize("value", [0.99, 1e-6])
-def test_the_occluder_knobs_take_the_cheapest_value_within_the_budget_of_the_finest(occ_scene, value):
-    """A budget anything meets picks the fewest primitives, the coarsest pass and the smallest grid;
-    a budget of 1e-6 picks the cheapest value whose region FLIP is no worse than the finest's."""
-    from dirlight import tuneoccluders
+_VOLUMES: dict = {}  # the occluder scene's prop volumes, baked by the first budget's tune and read by the second's
 
+
+@pytest.mark.parametrize("value", [0.99, 1e-6])
+def test_the_occluder_knobs_take_the_cheapest_value_within_the_budget_of_the_finest(occ_scene, value, monkeypatch):
+    """A budget anything meets picks the fewest primitives, the coarsest pass and the smallest grid;
+    a budget of 1e-6 picks the cheapest value whose region FLIP is no worse than the finest's.
+    Both budgets' tunes read one bake of the prop volumes (deterministic, seed 0; only their
+    constructor keeps state), as they read one cache of Mitsuba references."""
+    from dirlight import tuneoccluders
+    from viewer import shadowregion
+
+    real = shadowregion.VolumeConfigs
+
+    def shared(scene, meshes, resolutions, rays, log):
+        key = (str(scene.path), tuple(resolutions), rays)
+        if key not in _VOLUMES:
+            _VOLUMES[key] = real(scene, meshes, resolutions, rays, log)
+        return _VOLUMES[key]
+
+    monkeypatch.setattr(shadowregion, "VolumeConfigs", shared)
     scene, b = occ_scene
     occ = tuneoccluders.tune_occluders(scene, b, Variant.parse("ad+sun"), [tune.Budget("flip", value)], spp=64, ssaa=2,
                                        log=lambda m: None)
