@@ -12,11 +12,18 @@ BRDF's specular model does not enter. On failure the test writes ours/ref/FLIP/d
 beside the case (the path is in the message).
 
 Tolerances: measured on these scenes, then given a margin, and each stated where it is used;
-each fault it guards against moves the numbers far more (the faults are named per test)."""
+each fault it guards against moves the numbers far more (the faults are named per test).
+
+The references are kept in tests/data/gltf_images_reference.npz under a key of everything they
+depend on (the description the test wrote, the camera, the light, the film, spp and seed), as
+tests/leakroom.py keeps its room's: a case whose description changes renders afresh (about 6 s)
+and stores its new reference."""
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -139,6 +146,48 @@ def reference(shapes: list[Shape], position, target, spp: int = SPP, seed: int =
     for k, s in enumerate(shapes):
         d[f"shape_{k}"] = _mesh(mi, s, f"shape_{k}")
     return np.asarray(mi.render(mi.load_dict(d), spp=spp, seed=seed), np.float32)[..., :3].copy()
+
+
+REFERENCE_FILE = Path(__file__).resolve().parent.parent / "data" / "gltf_images_reference.npz"
+
+
+def reference_key(shapes: list[Shape], position, target, spp: int = SPP, seed: int = 0) -> str:
+    """Everything reference() renders from: the shapes as described, the camera, sun and sky, the
+    film, the path length, spp and seed."""
+    h = hashlib.sha256(repr((SIZE, SUN_DIR, SUN_E, SKY_ZENITH, SKY_HORIZON, MAX_DEPTH, spp, seed,
+                             [float(c) for c in position], [float(c) for c in target])).encode())
+    for s in shapes:
+        for a in (s.positions, s.normals, s.uv, s.albedo, s.texture, s.colors, s.opacity):
+            h.update(b"none" if a is None else np.ascontiguousarray(np.asarray(a, np.float64)).round(9).tobytes())
+    return h.hexdigest()
+
+
+def _stored() -> dict[str, np.ndarray]:
+    try:
+        with np.load(REFERENCE_FILE) as z:
+            return {k: z[k] for k in z.files}
+    except OSError:
+        return {}
+
+
+def cached_reference(name: str, shapes: list[Shape], position, target) -> np.ndarray:
+    """reference() of a case, from REFERENCE_FILE when its key matches, else rendered and stored
+    (under a lock: the cases of one run may render on several workers)."""
+    import fcntl
+
+    key = reference_key(shapes, position, target)
+    stored = _stored()
+    if str(stored.get(f"{name}.key", "")) == key:
+        return stored[name]
+    img = reference(shapes, position, target)
+    with open(Path(tempfile.gettempdir()) / "dirlight-gltf-images-reference.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        stored = _stored()  # as the other writers left it
+        stored.update({name: img, f"{name}.key": np.array(key)})
+        tmp = REFERENCE_FILE.with_name(f".{REFERENCE_FILE.name}.{os.getpid()}.tmp.npz")
+        np.savez_compressed(tmp, **stored)
+        os.replace(tmp, REFERENCE_FILE)  # whole or not at all
+    return img
 
 
 # ---------------------------------------------------------------- ours, and the comparison
@@ -323,4 +372,4 @@ IMAGES = {
 def test_image_against_mitsuba(tmp_path, name):
     build, max_mean, max_block_mae, max_flip = IMAGES[name]
     shapes, cam = build(tmp_path)
-    compare(tmp_path, name, ours(tmp_path, *cam), reference(shapes, *cam), max_mean, max_block_mae, max_flip)
+    compare(tmp_path, name, ours(tmp_path, *cam), cached_reference(name, shapes, *cam), max_mean, max_block_mae, max_flip)
