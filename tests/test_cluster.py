@@ -96,17 +96,25 @@ def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypa
     monkeypatch.setattr(cluster, "TASKS_PER_THREAD", 100)  # one seed chunk per task: ~11 tasks per pass
     killed, later = [], []
 
-    def kill_one(pool):
+    def kill_one(pool, futures):
         prof_kinds = [p.kind for p in pool.profiles]
         if prof_kinds.count("gather") == 2 and not later:  # a pass later: the nanny's new worker joins
             pool.client.wait_for_workers(pool.workers, timeout=60)
             later.append(set(pool.client.nthreads()))
         if killed or prof_kinds.count("gather") != 1:  # in the second gather pass (the first is not in profiles yet)
             return
-        # a worker with a task of this pass in hand (an idle one's death could go unseen until the pass is over)
-        busy = sorted(w for w, keys in pool.client.processing().items() if any("-gather1-" in str(k) for k in keys))
+        # a worker with a task of this pass in hand (an idle one's death could go unseen until the pass is
+        # over), looked for from the moment the pass's tasks are sent: its tasks take milliseconds, so by its
+        # first result every task may be done
+        deadline = time.monotonic() + 30
+        busy = []
+        while not busy and time.monotonic() < deadline:
+            busy = sorted(w for w, keys in pool.client.processing().items() if any("-gather1-" in str(k) for k in keys))
+            if not busy and all(f.done() for f in futures):
+                return  # the pass ran out before a worker was seen with its tasks: the assertions below fail
+            time.sleep(0.0005)
         if not busy:
-            return  # every task of the pass done: try at the next result
+            return
         victim = (busy[0], pool.client.run(os.getpid, workers=busy[:1])[busy[0]])
         os.kill(victim[1], signal.SIGKILL)
         killed.append(victim)
@@ -116,10 +124,11 @@ def test_a_worker_killed_mid_pass_changes_nothing(local_bake, tmp_path, monkeypa
 
     completed = cluster.DaskPool._completed
 
-    def completed_then_kill(self, futures):  # the pool's own loop, a kill_one after each result it hands on
+    def completed_then_kill(self, futures):  # the pool's own loop, a kill_one as it starts and after each result
+        kill_one(self, futures)
         for item in completed(self, futures):
             yield item
-            kill_one(self)
+            kill_one(self, futures)
 
     monkeypatch.setattr(cluster.DaskPool, "_completed", completed_then_kill)
     out = tmp_path / "killed.bake"
