@@ -29,22 +29,21 @@ xatlas 0.0.11's task scheduler loses a wakeup at shutdown: its destructor sets a
 notifies the worker's condition variable without holding the worker's mutex, so a worker that has
 checked the flag but not yet gone to sleep (just started, or back from its last task) sleeps on
 and the destructor's join waits for ever. It hung a test run twice (the main thread in
-~TaskScheduler's join, the worker in its condition wait). `_settle` therefore waits until every
+~TaskScheduler's join, the worker in its condition wait). `forking.settle` therefore waits until every
 thread xatlas started is asleep (Linux: /proc/self/task state S) before the atlas is freed; a
 sleeping worker is woken by the notify.
 """
 
 from __future__ import annotations
 
-import os
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from baker import forking
 from baker.atlasmesh import AtlasMesh
 from baker.errors import DirlightError
 from baker.scene import Mesh
@@ -55,7 +54,6 @@ if TYPE_CHECKING:
 PADDING = 2  # texels between charts: bilinear lookups never reach another chart
 MAX_SIZE = 4096  # texels; a larger atlas means the texel density is too high for the scene
 SETTLE_TIMEOUT = 5.0  # seconds to wait for xatlas's worker threads to fall asleep before freeing the atlas
-TASKS = "/proc/self/task"
 MODES = ("auto", "generate", "TEXCOORD_1")  # [bake] lightmap_uv (baker.scene.LIGHTMAP_UV_MODES)
 BOX_HALF = 1.0  # texels: a block's box holds every texel centre within this Chebyshev distance of it (its footprint)
 MAX_NOTES = 5  # "why" lines printed in auto mode; the rest are counted
@@ -64,35 +62,7 @@ REPACK = True  # xatlas's charts repacked into a smaller map (baker/atlaspack.py
 PACK_OPTIONS: dict = {}  # extra xatlas Chart/PackOptions for every atlas (a study's knob: baker/atlasbench.py)
 
 
-def _threads() -> set[int]:
-    try:
-        return {int(t) for t in os.listdir(TASKS)}
-    except OSError:  # not Linux: no way to look, nothing to wait for
-        return set()
-
-
-def _asleep(tid: int) -> bool:
-    """The thread is blocked (state S or D), or gone."""
-    try:
-        with open(f"{TASKS}/{tid}/stat") as f:
-            state = f.read().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return True
-    return state in ("S", "D")
-
-
 _UNFREED: list = []  # atlases whose workers never settled: never freed (module doc)
-
-
-def _settle(workers: set[int]) -> bool:
-    """Wait until xatlas's worker threads sleep, so that freeing the atlas can wake them (see the
-    module docstring) -> whether they did within SETTLE_TIMEOUT."""
-    deadline = time.monotonic() + SETTLE_TIMEOUT
-    while not all(_asleep(t) for t in workers):
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.0005)
-    return True
 
 
 def build_atlas(meshes: list[Mesh], texel_density: float, mode: str = "generate",
@@ -358,15 +328,15 @@ def _child() -> None:
 def _xatlas_here(meshes: list, texel_density: float, pack: dict | None = None) -> tuple[list[AtlasMesh], tuple[int, int]]:
     import xatlas
 
-    before = _threads()
+    before = forking.threads()
     atlas = xatlas.Atlas()
-    workers = _threads() - before
+    workers = forking.threads() - before
     try:
         return _generate(atlas, meshes, texel_density, pack)
     finally:
-        if _settle(workers):
+        if forking.settle(workers, SETTLE_TIMEOUT):
             del atlas  # freed here, with its workers asleep
-        else:  # freeing it now risks the very hang _settle guards against: keep it, unfreed
+        else:  # freeing it now risks the very hang the wait guards against: keep it, unfreed
             _UNFREED.append(atlas)
             print(f"dirlight: note: xatlas's workers did not settle in {SETTLE_TIMEOUT:g} s; its atlas is left "
                   "unfreed until the process ends", file=sys.stderr)

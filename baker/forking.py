@@ -9,7 +9,7 @@ release, and the child's first embree call (rtcCommitScene of its BVH) waits on 
 bake hung that way under `make test` on a loaded machine (the child in
 tbb::detail::r1::thread_request_serializer::update, the parent in Pool.imap_unordered). So
 `fork_pool` first waits, up to SETTLE_TIMEOUT, until every other thread of the process is blocked
-(Linux: /proc/self/task state S or D), as baker/atlas.py does before freeing an xatlas atlas; a
+(Linux: /proc/self/task state S or D), as baker/atlas.py waits on xatlas's workers before freeing its atlas; a
 thread that stays busy longer (one of the caller's own) only costs the wait.
 """
 
@@ -24,14 +24,15 @@ SETTLE_TIMEOUT = 2.0  # seconds to wait for the other threads to sleep before fo
 TASKS = "/proc/self/task"
 
 
-def _others() -> set[int]:
+def threads() -> set[int]:
+    """The native ids of the process's threads (empty where /proc cannot tell: not Linux)."""
     try:
-        return {int(t) for t in os.listdir(TASKS)} - {threading.get_native_id()}
+        return {int(t) for t in os.listdir(TASKS)}
     except OSError:  # not Linux: no way to look, nothing to wait for
         return set()
 
 
-def _asleep(tid: int) -> bool:
+def asleep(tid: int) -> bool:
     """The thread is blocked (state S or D), or gone."""
     try:
         with open(f"{TASKS}/{tid}/stat") as f:
@@ -41,10 +42,13 @@ def _asleep(tid: int) -> bool:
     return state in ("S", "D")
 
 
-def settle(timeout: float = SETTLE_TIMEOUT) -> bool:
-    """Wait until every other thread of the process is blocked -> whether they were within `timeout`."""
+def settle(tids: set[int] | None = None, timeout: float = SETTLE_TIMEOUT) -> bool:
+    """Wait until the threads `tids` (default: every thread of the process but the caller) are
+    blocked -> whether they were within `timeout` seconds."""
+    if tids is None:
+        tids = threads() - {threading.get_native_id()}
     deadline = time.monotonic() + timeout
-    while not all(_asleep(t) for t in _others()):
+    while not all(asleep(t) for t in tids):
         if time.monotonic() > deadline:
             return False
         time.sleep(0.0005)

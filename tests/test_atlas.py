@@ -11,7 +11,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from baker import atlas
+from baker import atlas, forking
 
 
 def _box_mesh():
@@ -29,12 +29,12 @@ def _box_mesh():
 def test_the_atlas_covers_every_mesh_and_its_workers_are_found_asleep():
     import xatlas
 
-    before = atlas._threads()
+    before = forking.threads()
     a = xatlas.Atlas()
-    workers = atlas._threads() - before
+    workers = forking.threads() - before
     assert len(workers) >= 1  # xatlas starts max(1, hardware_concurrency - 1) workers
-    assert atlas._settle(workers)
-    assert all(atlas._asleep(t) for t in workers)
+    assert forking.settle(workers, atlas.SETTLE_TIMEOUT)
+    assert all(forking.asleep(t) for t in workers)
     del a
     charts, (w, h) = atlas.build_atlas([_box_mesh(), _box_mesh()], 8.0)
     assert len(charts) == 2 and 0 < w <= atlas.MAX_SIZE and 0 < h <= atlas.MAX_SIZE
@@ -74,7 +74,7 @@ def test_the_child_process_atlas_equals_the_in_process_one():
 def test_workers_that_never_settle_keep_their_atlas_unfreed(monkeypatch, capsys):
     """When xatlas's workers do not fall asleep within SETTLE_TIMEOUT, the atlas is not freed
     (freeing it then is the hang the timeout guards against): it stays referenced, with one note."""
-    monkeypatch.setattr(atlas, "_settle", lambda workers: False)
+    monkeypatch.setattr(forking, "settle", lambda tids=None, timeout=None: False)
     before = len(atlas._UNFREED)  # the module's own list: the atlas stays unfreed until the process ends
     charts, _ = atlas._xatlas_here([_box_mesh()], 8.0)
     assert len(charts) == 1 and len(atlas._UNFREED) == before + 1
