@@ -187,6 +187,17 @@ def int_list(text: str, flag: str, lo: int, hi: int) -> tuple[int, ...]:
     return values
 
 
+def number_list(text: str, flag: str, lo: float, hi: float, what: str) -> tuple[float, ...]:
+    """"1,2.5" -> (1.0, 2.5), each in [lo, hi]; else one error line: `flag must be what, got text`."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise DirlightError(f"{flag} must be comma-separated numbers, got {text!r}") from None
+    if not values or not all(lo <= v <= hi for v in values):
+        raise DirlightError(f"{flag} must be {what}, got {text!r}")
+    return values
+
+
 def check_outputs(args) -> None:
     """Every output a command was asked to write, checked before its work (a bake, a render):
     the folder of --out FILE.png / --screenshot / --chart / --json FILE, the --outdir folder, and

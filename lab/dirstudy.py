@@ -18,7 +18,6 @@ import numpy as np
 
 from baker.bake import BakeConfig, directional_maps, scene_eps
 from baker.bakefolder import Bake
-from baker.errors import DirlightError
 from baker.geometry import flatten
 from baker.scene import Scene
 from baker.texels import filter_labels, push_out_of_walls, rasterize
@@ -174,12 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
 def command(args) -> int:
     import json
 
-    try:
-        sigmas = tuple(float(v) for v in args.sigmas.split(","))
-    except ValueError:
-        raise DirlightError(f"--sigmas must be comma-separated numbers, got {args.sigmas!r}") from None
-    if not sigmas or not all(0 <= v <= 16 for v in sigmas):  # the bake's own range (baker.bake.resolve_config)
-        raise DirlightError(f"--sigmas must be direction-filter radii in [0, 16] texels, got {args.sigmas!r}")
+    # the bake's own range (baker.bake.resolve_config)
+    sigmas = args_.number_list(args.sigmas, "--sigmas", 0, 16, "direction-filter radii in [0, 16] texels")
     scene, bake = args_.scene_and_bake(args)
     rows = study(scene, bake, sigmas=sigmas, spp=args.spp, ssaa=args.ssaa, log=args_.log)
     print(json.dumps(rows, indent=2) if args.json else study_markdown(rows))

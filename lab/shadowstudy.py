@@ -204,12 +204,7 @@ def command(args) -> int:
     if args.light == "sun" and plain.sun is None:
         raise DirlightError(f"{args.scene}: --light sun needs a scene with a [sun]")
     scene, bake = args_.scene_and_bake(args)
-    try:
-        cones = tuple(float(v) for v in args.cones.split(","))
-    except ValueError:
-        raise DirlightError(f"--cones must be comma-separated numbers, got {args.cones!r}") from None
-    if not cones or min(cones) < 0 or max(cones) > 90:
-        raise DirlightError("--cones must be half-angles in [0, 90] degrees")
+    cones = args_.number_list(args.cones, "--cones", 0, 90, "half-angles in [0, 90] degrees")
     camera = parse_view(args.view) if args.view else args.camera
     if isinstance(camera, str):
         scene.camera(camera)

@@ -201,12 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def command(args) -> int:
-    try:
-        densities = tuple(float(v) for v in args.densities.split(","))
-    except ValueError:
-        raise DirlightError(f"--densities must be comma-separated numbers, got {args.densities!r}") from None
-    if not densities or min(densities) < 0.5 or max(densities) > 256:
-        raise DirlightError("--densities must be in [0.5, 256] texels/m")
+    densities = args_.number_list(args.densities, "--densities", 0.5, 256, "in [0.5, 256] texels/m")
     scene = args_.load(args.scene)
     if scene.sun is None:
         raise DirlightError(f"{scene.path} has no [sun]: no sun layer to study")
