@@ -30,12 +30,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baker.color import luminance
+
 DENOISERS = ("chart", "oidn", "none")  # [bake] denoise: chart_filter, OIDN, no filter of the gathered light
 MARGIN = 6  # texels of a chart's own mirrored values around it in its image
 MIN_TEXELS = 25  # charts with fewer valid texels are not filtered
 KEY = 0.18  # the level a chart's mean luminance is shown to OIDN at (its auto-exposure's key value)
 BAND_BOUNDS = (math.sqrt(3.0), math.sqrt(5.0))  # |c_1m| / c_00 and |c_2m| / c_00 of a non-negative radiance
-LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 (baker/color.py's weights)
 
 
 @dataclass(frozen=True)
@@ -144,7 +145,7 @@ def denoise_maps(hdr: list[np.ndarray], directional: list[tuple[np.ndarray, int]
     for chart in parts:
         img = fill(values, chart)
         for i, h in enumerate(hdr):
-            mean = float(np.mean(h[chart.src] @ LUMA))
+            mean = float(np.mean(luminance(h[chart.src])))
             scales.append(mean if mean > 0 else 1.0)
             jobs.append((img[..., 3 * i : 3 * i + 3] / scales[-1], False, KEY))
         for j, (_, band) in enumerate(directional):
