@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-LUMA = np.array([0.2126, 0.7152, 0.0722])
+from baker.color import LUMINANCE
+
 FILTERS = ("none", "chart", "oidn")
 
 
@@ -46,10 +47,10 @@ def measures(bake, ref) -> dict:
     and the bake's filter and total seconds."""
     name = "irradiance_nosun" if "irradiance_nosun" in ref.maps else "irradiance"
     valid = ref.valid
-    y, y_ref = bake.maps[name][valid] @ LUMA, ref.maps[name][valid] @ LUMA
+    y, y_ref = bake.maps[name][valid] @ LUMINANCE, ref.maps[name][valid] @ LUMINANCE
     sh = bake.sh_nosun if bake.sh_nosun is not None else bake.sh
     sh_ref = ref.sh_nosun if ref.sh_nosun is not None else ref.sh
-    c, c_ref = sh[valid] @ LUMA, sh_ref[valid] @ LUMA
+    c, c_ref = sh[valid] @ LUMINANCE, sh_ref[valid] @ LUMINANCE
     stats = bake.manifest["stats"]
     return {"irradiance_rel_mae": float(np.abs(y - y_ref).sum() / y_ref.sum()),
             "sh_rel_mae": float(np.abs(c - c_ref).sum() / np.abs(c_ref).sum()),
@@ -146,7 +147,7 @@ def _images(values: np.ndarray, parts: list, dilated: bool = False) -> tuple[lis
             img, _ = dilate(img.reshape(*c.shape, 3), known.reshape(c.shape), rings=max(c.shape))
         else:
             img = fill(values, c)
-        mean = float(np.mean(values[c.src] @ LUMA))
+        mean = float(np.mean(values[c.src] @ LUMINANCE))
         scales.append(mean / KEY if mean > 0 else 1.0)
         images.append(img / scales[-1])
     return images, scales
@@ -177,12 +178,12 @@ def _layouts(kept: dict, ref) -> dict:
     valid, size = kept["valid"], kept["size"]
     e = to_map(kept["e"], kept["index"], size).reshape(-1, 3)
     parts = charts(valid, kept["labels"])
-    r = ref.maps["irradiance_nosun" if "irradiance_nosun" in ref.maps else "irradiance"] @ LUMA
+    r = ref.maps["irradiance_nosun" if "irradiance_nosun" in ref.maps else "irradiance"] @ LUMINANCE
     lab = np.where(valid, kept["labels"], 0)
     border = valid & (ndimage.maximum_filter(lab, 5) != ndimage.minimum_filter(lab, 5))  # 2 texels from an edge
 
     def err(x: np.ndarray) -> tuple[float, float]:
-        y = x.reshape(*valid.shape, 3) @ LUMA
+        y = x.reshape(*valid.shape, 3) @ LUMINANCE
         return tuple(float(np.abs(y[m] - r[m]).sum() / r[m].sum()) for m in (valid, border))
 
     def back(outs, scales) -> np.ndarray:
@@ -202,11 +203,11 @@ def _layouts(kept: dict, ref) -> dict:
     packed = back([big[y : y + c.shape[0], x : x + c.shape[1]] for c, (y, x) in zip(parts, corners, strict=True)],
                   scales)
     whole_in, _ = dilate(e.reshape(*valid.shape, 3), valid)
-    mean = float(np.mean(whole_in[valid] @ LUMA))
+    mean = float(np.mean(whole_in[valid] @ LUMINANCE))
     (whole,) = _filter_images([(whole_in * (KEY / mean), False, 1.0)])
     done = np.concatenate([c.src for c in parts])
-    own = np.concatenate([np.full(len(c.src), np.mean(alone[c.src] @ LUMA)) for c in parts])
-    moved = np.abs(packed[done] @ LUMA - alone[done] @ LUMA) / np.maximum(own, 1e-30)
+    own = np.concatenate([np.full(len(c.src), np.mean(alone[c.src] @ LUMINANCE)) for c in parts])
+    moved = np.abs(packed[done] @ LUMINANCE - alone[done] @ LUMINANCE) / np.maximum(own, 1e-30)
     return {"alone": err(alone), "alone, dilated fill": err(dilated), "side by side in one image": err(packed),
             "whole atlas as one image": err(whole * (mean / KEY)),
             "side by side against alone": {"mean": float(moved.mean()), "p99": float(np.percentile(moved, 99)),
@@ -236,7 +237,7 @@ def _by_size(kept: dict, ref) -> list[dict]:
     for c, o, sc in zip(parts, _filter_images([(img, False, 1.0) for img in images]), scales, strict=True):
         oidn[c.src] = np.maximum(o.reshape(-1, 3)[c.dst] * sc, 0)
     name = "irradiance_nosun" if "irradiance_nosun" in ref.maps else "irradiance"
-    r_all = ref.maps[name].reshape(-1, 3) @ LUMA
+    r_all = ref.maps[name].reshape(-1, 3) @ LUMINANCE
     rows = []
     for lo, hi in SIZE_BINS:
         sel = [c for c in parts if lo <= len(c.src) <= hi]
@@ -245,7 +246,7 @@ def _by_size(kept: dict, ref) -> list[dict]:
         src = np.concatenate([c.src for c in sel])
         r = r_all[src]
         rows.append({"texels": f"{lo}-{hi}" if hi < 1 << 30 else f">{lo - 1}", "charts": len(sel), "valid texels": len(src),
-                     **{k: float(np.abs(x[src] @ LUMA - r).sum() / r.sum())
+                     **{k: float(np.abs(x[src] @ LUMINANCE - r).sum() / r.sum())
                         for k, x in (("none", e), ("chart", chart), ("oidn", oidn))}})
     return rows
 
